@@ -1,0 +1,77 @@
+"""Task registry: ``make(name, **overrides)``, ``names()``, and each task's controllers.
+
+Tasks register lazily (by module path) so that importing ``envs`` compiles nothing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+from typing import Any, Callable
+
+from rpl_jax.validation import unknown_name_error
+
+# name -> "module:factory"; the factory takes the keyword overrides and returns an Env.
+_TASKS: dict[str, str] = {
+    "FetchReach": "envs.fetch.reach:FetchReach",
+    "FetchPush": "envs.fetch.push:FetchPush",
+}
+
+# env name -> controller name -> "module:factory"; factory() returns a Controller.
+_CONTROLLERS: dict[str, dict[str, str]] = {
+    "FetchReach": {"p": "envs.fetch.controllers:reach_p"},
+    "FetchPush": {
+        "imperfect": "envs.fetch.controllers:push_imperfect",
+        "slippery": "envs.fetch.controllers:push_slippery",
+    },
+}
+
+
+def register(name: str, target: str, controllers: dict[str, str] | None = None) -> None:
+    """Adds a task (``"module:factory"``) and optionally its controllers."""
+    _TASKS[name] = target
+    if controllers:
+        _CONTROLLERS.setdefault(name, {}).update(controllers)
+
+
+def names() -> list[str]:
+    return sorted(_TASKS)
+
+
+def controller_names(env_name: str) -> list[str]:
+    check_name(env_name)
+    return sorted(_CONTROLLERS.get(env_name, {}))
+
+
+def check_name(name: str) -> None:
+    if name not in _TASKS:
+        raise unknown_name_error("env", name, _TASKS)
+
+
+def _load(target: str) -> Callable[..., Any]:
+    module, attr = target.split(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+def make(name: str, **overrides: Any):
+    """Builds task ``name`` with its config fields overridden (validated before any tracing)."""
+    check_name(name)
+    return _load(_TASKS[name])(**overrides)
+
+
+def make_controller(env_name: str, name: str):
+    """Returns the named baseline :class:`~rpl_jax.controller.Controller` of ``env_name``."""
+    check_name(env_name)
+    table = _CONTROLLERS.get(env_name, {})
+    if name not in table:
+        raise unknown_name_error(f"controller for {env_name}", name, table)
+    return _load(table[name])()
+
+
+def make_with_controller(env_name: str, controller: str | None, **overrides: Any):
+    """``(env, controller)`` where the controller's env overrides (e.g. a slippery table)
+    are applied under the user's own overrides."""
+    ctrl = make_controller(env_name, controller) if controller else None
+    merged = dict(ctrl.env_overrides) if ctrl else {}
+    merged.update(overrides)
+    return make(env_name, **merged), ctrl

@@ -1,0 +1,1 @@
+"""Fetch-style goal-conditioned tasks on a primitive Cartesian gripper."""

@@ -1,0 +1,338 @@
+"""Fetch-style tasks on a primitive Cartesian gripper (shared machinery).
+
+The conventions of gymnasium-robotics Fetch are kept (../shared/FETCH_REFERENCE.md): 25 Hz
+control (20 substeps of 2 ms), 50-step episodes without early termination, action
+``[dx, dy, dz, grip]`` in [-1, 1] with a 5 cm displacement scale, the 25-D observation order,
+goal sampling, sparse reward ``-(d > 0.05)`` (dense ``-d`` as an option).
+
+The 7-DoF arm and its meshes are replaced by a gripper on three world-aligned slide joints
+driven by stiff position servos (kp 2e4, critically damped): the servo target is the current
+grip position plus the commanded displacement, exactly what Fetch does with its mocap weld,
+without the weld's six constraint rows. Finger command: ``grip`` maps linearly to a finger
+opening in [0, 0.05] m per finger (-1 closed, +1 open); with ``block_gripper`` the fingers
+stay closed and ``grip`` is ignored.
+
+Per-episode randomisation (driven by the reset key): table-object friction, object mass and
+object half-size, each uniform in its configured range, applied by replacing those fields of
+the MJX model inside ``step`` (the values live in ``EnvState.info["params"]``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.resources
+import math
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import mujoco
+from mujoco import mjx
+
+from rpl_jax.env import Env, EnvState
+from rpl_jax.validation import check_range, did_you_mean
+
+INITIAL_GRIPPER = (1.3419, 0.7491, 0.555)
+TABLE_Z = 0.4
+DISPLACEMENT = 0.05  # m per unit action
+FINGER_MAX = 0.05
+GRIP_Z_MIN = TABLE_Z + 0.012  # fingertips stay 2 mm above the table top
+
+
+@dataclasses.dataclass(frozen=True)
+class FetchConfig:
+    """Task settings; every field can be overridden through ``envs.make(name, **overrides)``.
+
+    Attributes:
+      reward_type: "sparse" gives -(d > distance_threshold); "dense" gives -d.
+      distance_threshold: success radius in metres.
+      episode_length: steps per episode (truncation).
+      n_substeps: physics steps per control step.
+      timestep: physics step in seconds (control dt = n_substeps * timestep).
+      solver_iterations: MJX Newton iterations (opt.iterations).
+      ls_iterations: MJX line-search iterations (opt.ls_iterations).
+      block_gripper: keep the fingers closed and ignore the grip action.
+      gripper_extra_height: added to the initial gripper height.
+      obj_range: half-width of the object's initial xy box around the gripper.
+      target_range: half-width of the goal box around the initial gripper position.
+      target_offset: offset of the goal box centre.
+      target_in_the_air: half the goals are lifted by U(0, 0.45) m.
+      friction_range: table-object sliding friction, uniform per episode.
+      mass_range: object mass in kg, uniform per episode.
+      size_range: object half-size in m (a cube), uniform per episode.
+    """
+
+    reward_type: str = "sparse"
+    distance_threshold: float = 0.05
+    episode_length: int = 50
+    n_substeps: int = 20
+    timestep: float = 0.002
+    solver_iterations: int = 4
+    ls_iterations: int = 8
+    block_gripper: bool = True
+    gripper_extra_height: float = 0.0
+    obj_range: float = 0.15
+    target_range: float = 0.15
+    target_offset: tuple = (0.0, 0.0, 0.0)
+    target_in_the_air: bool = False
+    friction_range: tuple = (1.0, 1.0)
+    mass_range: tuple = (2.0, 2.0)
+    size_range: tuple = (0.025, 0.025)
+
+    def validated(self) -> "FetchConfig":
+        errors = []
+
+        def check(cond, msg):
+            if not cond:
+                errors.append(msg)
+
+        check(self.reward_type in ("sparse", "dense"),
+              f"reward_type must be 'sparse' or 'dense', got {self.reward_type!r}")
+        for name in ("episode_length", "n_substeps", "solver_iterations", "ls_iterations"):
+            v = getattr(self, name)
+            check(isinstance(v, int) and not isinstance(v, bool) and v > 0,
+                  f"{name} must be a positive integer, got {v!r}")
+        for name in ("distance_threshold", "timestep"):
+            v = getattr(self, name)
+            check(isinstance(v, (int, float)) and math.isfinite(v) and v > 0,
+                  f"{name} must be a positive finite number, got {v!r}")
+        for name in ("obj_range", "target_range"):
+            v = getattr(self, name)
+            check(isinstance(v, (int, float)) and math.isfinite(v) and v >= 0,
+                  f"{name} must be a finite number >= 0, got {v!r}")
+        check(len(tuple(self.target_offset)) == 3,
+              f"target_offset must have 3 entries, got {self.target_offset!r}")
+        ranges = {}
+        for name, low in (("friction_range", 0.0), ("mass_range", 1e-6), ("size_range", 0.005)):
+            try:
+                ranges[name] = check_range(name, getattr(self, name), low=low)
+            except ValueError as e:
+                errors.append(str(e))
+        if errors:
+            raise ValueError("invalid task config: " + "; ".join(errors))
+        return dataclasses.replace(
+            self, target_offset=tuple(float(x) for x in self.target_offset), **ranges
+        )
+
+
+def build_config(cls: type, defaults: dict, overrides: dict) -> Any:
+    """A validated config of ``cls`` from task defaults and user overrides."""
+    fields = {f.name for f in dataclasses.fields(cls)}
+    unknown = [k for k in overrides if k not in fields]
+    if unknown:
+        raise ValueError(
+            "unknown task option(s): "
+            + ", ".join(f"{k!r}{did_you_mean(k, fields)}" for k in unknown)
+            + f"; valid: {', '.join(sorted(fields))}"
+        )
+    return cls(**{**defaults, **overrides}).validated()
+
+
+def load_model(asset: str, cfg: FetchConfig) -> mujoco.MjModel:
+    xml = importlib.resources.files("envs.fetch").joinpath("assets", asset).read_text()
+    model = mujoco.MjModel.from_xml_string(xml)
+    model.opt.timestep = cfg.timestep
+    model.opt.iterations = cfg.solver_iterations
+    model.opt.ls_iterations = cfg.ls_iterations
+    return model
+
+
+def quat_to_euler(q: jax.Array) -> jax.Array:
+    """MuJoCo quaternion (w, x, y, z) -> (roll, pitch, yaw), R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    roll = jnp.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = jnp.arcsin(jnp.clip(2 * (w * y - z * x), -1.0, 1.0))
+    yaw = jnp.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return jnp.stack([roll, pitch, yaw])
+
+
+def goal_distance(a: jax.Array, b: jax.Array) -> jax.Array:
+    return jnp.linalg.norm(a - b, axis=-1)
+
+
+class FetchBase(Env):
+    """Shared Fetch machinery. Subclasses set ``ASSET`` and implement the task hooks."""
+
+    ASSET: str = ""
+    HAS_OBJECT: bool = True
+    action_size = 4
+    goal_conditioned = True
+
+    def __init__(self, cfg: FetchConfig):
+        self.cfg = cfg
+        self.episode_length = cfg.episode_length
+        self.dt = cfg.n_substeps * cfg.timestep
+        self.mj_model = load_model(self.ASSET, cfg)
+        self.mjx_model = mjx.put_model(self.mj_model)
+        m = self.mj_model
+        self._grip_site = m.site("grip").id
+        self._grip_home = jnp.asarray(m.body("gripper").pos, jnp.float32)
+        self._grip_qadr = jnp.asarray([m.joint(n).qposadr[0] for n in ("grip_x", "grip_y", "grip_z")])
+        self._grip_vadr = jnp.asarray([m.joint(n).dofadr[0] for n in ("grip_x", "grip_y", "grip_z")])
+        self._finger_qadr = jnp.asarray([m.joint(n).qposadr[0] for n in ("finger_l", "finger_r")])
+        self._finger_vadr = jnp.asarray([m.joint(n).dofadr[0] for n in ("finger_l", "finger_r")])
+        lo = m.actuator_ctrlrange[:3, 0].copy()
+        lo[2] = max(lo[2], GRIP_Z_MIN - float(m.body("gripper").pos[2]))
+        self._grip_ctrl_lo = jnp.asarray(lo, jnp.float32)
+        self._grip_ctrl_hi = jnp.asarray(m.actuator_ctrlrange[:3, 1], jnp.float32)
+        init = jnp.asarray(INITIAL_GRIPPER, jnp.float32) + jnp.array([0.0, 0.0, cfg.gripper_extra_height])
+        self.initial_gripper = init
+        if self.HAS_OBJECT:
+            self._obj_body = m.body("object").id
+            self._obj_geom = m.geom("object").id
+            self._obj_qadr = int(m.joint("object").qposadr[0])
+            self._obj_vadr = int(m.joint("object").dofadr[0])
+            self._table_pair = m.pair("object_table").id
+            self._inertia_per_mass_size2 = jnp.asarray(
+                m.body_inertia[self._obj_body] / (m.body_mass[self._obj_body] * m.geom_size[self._obj_geom, 0] ** 2),
+                jnp.float32,
+            )
+        self._data0 = mjx.make_data(self.mjx_model)
+
+    # ---- randomisation -------------------------------------------------------------------
+    def _sample_params(self, key: jax.Array) -> dict:
+        if not self.HAS_OBJECT:
+            return {}
+        kf, km, ks = jax.random.split(key, 3)
+        u = lambda k, r: jax.random.uniform(k, (), jnp.float32, r[0], r[1])
+        return {
+            "friction": u(kf, self.cfg.friction_range),
+            "mass": u(km, self.cfg.mass_range),
+            "size": u(ks, self.cfg.size_range),
+        }
+
+    def model_for(self, params: dict) -> mjx.Model:
+        """The MJX model with this episode's randomised fields."""
+        m = self.mjx_model
+        if not self.HAS_OBJECT:
+            return m
+        b, g, p = self._obj_body, self._obj_geom, self._table_pair
+        fr = m.pair_friction.at[p, 0].set(params["friction"]).at[p, 1].set(params["friction"])
+        size = m.geom_size.at[g].set(jnp.full((3,), params["size"]))
+        rbound = m.geom_rbound.at[g].set(params["size"] * math.sqrt(3.0))
+        mass = m.body_mass.at[b].set(params["mass"])
+        inertia = m.body_inertia.at[b].set(self._inertia_per_mass_size2 * params["mass"] * params["size"] ** 2)
+        return m.replace(pair_friction=fr, geom_size=size, geom_rbound=rbound, body_mass=mass, body_inertia=inertia)
+
+    # ---- Env API -------------------------------------------------------------------------
+    def reset(self, key: jax.Array) -> EnvState:
+        kp, ko, kg = jax.random.split(key, 3)
+        params = self._sample_params(kp)
+        model = self.model_for(params)
+        grip = self.initial_gripper
+        qpos = self._data0.qpos.at[self._grip_qadr].set(grip - self._grip_home)
+        ctrl = self._data0.ctrl.at[:3].set(grip - self._grip_home)
+        if self.HAS_OBJECT:
+            obj_xy = self._sample_object_xy(ko, grip[:2])
+            obj_pos = jnp.concatenate([obj_xy, jnp.array([TABLE_Z]) + params["size"]])
+            qpos = qpos.at[self._obj_qadr:self._obj_qadr + 3].set(obj_pos)
+            qpos = qpos.at[self._obj_qadr + 3:self._obj_qadr + 7].set(jnp.array([1.0, 0.0, 0.0, 0.0]))
+        if not self.cfg.block_gripper:
+            ctrl = ctrl.at[3:5].set(0.0)
+        data = self._data0.replace(qpos=qpos, qvel=jnp.zeros_like(self._data0.qvel), ctrl=ctrl)
+        data = mjx.forward(model, data)
+        goal = self._sample_goal(kg, params)
+        info = {"goal": goal, "params": params}
+        obs = self._obs(data, goal)
+        zero = jnp.zeros((), jnp.float32)
+        metrics = {"is_success": zero, "distance": goal_distance(obs["achieved_goal"], goal)}
+        return EnvState(data=data, obs=obs, reward=zero, done=zero, truncated=zero, metrics=metrics, info=info)
+
+    def step(self, state: EnvState, action: jax.Array) -> EnvState:
+        if jnp.shape(action) != (self.action_size,):
+            raise ValueError(f"action has shape {jnp.shape(action)}, expected ({self.action_size},)")
+        a = jnp.clip(action, -1.0, 1.0)
+        data = state.data
+        grip = data.site_xpos[self._grip_site]
+        target = jnp.clip(grip + DISPLACEMENT * a[:3] - self._grip_home, self._grip_ctrl_lo, self._grip_ctrl_hi)
+        ctrl = data.ctrl.at[:3].set(target)
+        if not self.cfg.block_gripper:
+            ctrl = ctrl.at[3:5].set(0.5 * (a[3] + 1.0) * FINGER_MAX)
+        model = self.model_for(state.info["params"])
+        data = data.replace(ctrl=ctrl)
+        data = jax.lax.fori_loop(0, self.cfg.n_substeps, lambda _, d: mjx.step(model, d), data)
+        goal = state.info["goal"]
+        obs = self._obs(data, goal)
+        reward = self.compute_reward(obs["achieved_goal"], goal)
+        metrics = {
+            "is_success": self.is_success(obs["achieved_goal"], goal),
+            "distance": goal_distance(obs["achieved_goal"], goal),
+        }
+        zero = jnp.zeros((), jnp.float32)
+        return state.replace(data=data, obs=obs, reward=reward, done=zero, truncated=zero, metrics=metrics)
+
+    def compute_reward(self, achieved_goal: jax.Array, desired_goal: jax.Array) -> jax.Array:
+        d = goal_distance(achieved_goal, desired_goal)
+        if self.cfg.reward_type == "sparse":
+            return -(d > self.cfg.distance_threshold).astype(jnp.float32)
+        return -d.astype(jnp.float32)
+
+    def is_success(self, achieved_goal: jax.Array, desired_goal: jax.Array) -> jax.Array:
+        return (goal_distance(achieved_goal, desired_goal) < self.cfg.distance_threshold).astype(jnp.float32)
+
+    # ---- task hooks ----------------------------------------------------------------------
+    def _sample_object_xy(self, key: jax.Array, grip_xy: jax.Array) -> jax.Array:
+        """Gripper xy + U(-obj_range, obj_range)^2, resampled until >= 0.1 m from the gripper."""
+        r = self.cfg.obj_range
+
+        def cond(c):
+            return (jnp.linalg.norm(c[1]) < 0.1) & (c[2] < 64)
+
+        def body(c):
+            k, _, n = c
+            k, sub = jax.random.split(k)
+            return k, jax.random.uniform(sub, (2,), jnp.float32, -r, r), n + 1
+
+        k, sub = jax.random.split(key)
+        first = jax.random.uniform(sub, (2,), jnp.float32, -r, r)
+        _, off, _ = jax.lax.while_loop(cond, body, (k, first, jnp.int32(0)))
+        # Degenerate ranges (obj_range < 0.1) cannot satisfy the rule: push out to 0.1 m.
+        norm = jnp.linalg.norm(off)
+        off = jnp.where(norm < 0.1, off / jnp.maximum(norm, 1e-6) * 0.1, off)
+        off = jnp.where(norm < 1e-6, jnp.array([0.1, 0.0]), off)
+        return grip_xy + off
+
+    def _sample_goal(self, key: jax.Array, params: dict) -> jax.Array:
+        k1, k2, k3 = jax.random.split(key, 3)
+        r = self.cfg.target_range
+        goal = self.initial_gripper + jax.random.uniform(k1, (3,), jnp.float32, -r, r)
+        goal = goal + jnp.asarray(self.cfg.target_offset, jnp.float32)
+        if not self.HAS_OBJECT:
+            return goal
+        z = TABLE_Z + params["size"]
+        if self.cfg.target_in_the_air:
+            lift = jnp.where(jax.random.uniform(k2) < 0.5, jax.random.uniform(k3, (), jnp.float32, 0.0, 0.45), 0.0)
+            z = z + lift
+        return goal.at[2].set(z)
+
+    def _gripper_terms(self, data: mjx.Data) -> tuple:
+        grip_pos = data.site_xpos[self._grip_site]
+        grip_velp = data.qvel[self._grip_vadr] * self.dt
+        fingers = data.qpos[self._finger_qadr]
+        finger_vel = data.qvel[self._finger_vadr] * self.dt
+        return grip_pos, grip_velp, fingers, finger_vel
+
+    def _obs(self, data: mjx.Data, goal: jax.Array) -> dict:
+        grip_pos, grip_velp, fingers, finger_vel = self._gripper_terms(data)
+        if not self.HAS_OBJECT:
+            observation = jnp.concatenate([grip_pos, fingers, grip_velp, finger_vel])
+            achieved = grip_pos
+        else:
+            q, v = self._obj_qadr, self._obj_vadr
+            obj_pos = data.qpos[q:q + 3]
+            obj_rot = quat_to_euler(data.qpos[q + 3:q + 7])
+            obj_velp = data.qvel[v:v + 3] * self.dt - grip_velp
+            obj_velr = data.qvel[v + 3:v + 6] * self.dt
+            observation = jnp.concatenate([
+                grip_pos, obj_pos, obj_pos - grip_pos, fingers, obj_rot,
+                obj_velp, obj_velr, grip_velp, finger_vel,
+            ])
+            achieved = obj_pos
+        return {
+            "observation": observation.astype(jnp.float32),
+            "achieved_goal": achieved.astype(jnp.float32),
+            "desired_goal": goal.astype(jnp.float32),
+        }
+
+    def observation_spec(self) -> dict[str, tuple[int, ...]]:
+        return {"observation": (25 if self.HAS_OBJECT else 10,), "achieved_goal": (3,), "desired_goal": (3,)}

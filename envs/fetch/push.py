@@ -1,0 +1,15 @@
+"""FetchPush: push a 5 cm box to a goal on the table (gripper blocked closed)."""
+
+from __future__ import annotations
+
+from envs.fetch.base import FetchBase, FetchConfig, build_config
+
+DEFAULTS = dict(block_gripper=True, gripper_extra_height=0.0, obj_range=0.15, target_range=0.15)
+
+
+class FetchPush(FetchBase):
+    ASSET = "push.xml"
+    HAS_OBJECT = True
+
+    def __init__(self, **overrides):
+        super().__init__(build_config(FetchConfig, DEFAULTS, overrides))

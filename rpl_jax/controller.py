@@ -1,0 +1,65 @@
+"""Baseline controllers: pure ``jnp`` functions ``f(obs, params) -> action`` (seed 002 eq. 7).
+
+A :class:`Controller` bundles the function with its default parameters (a pytree, so later
+work can learn them), the env overrides that define its setting (FetchPushSlippery is the
+push controller on a 0.1-friction table), and an optional per-env state for controllers
+with memory (``init_state`` / ``step``). Stateless controllers have the empty state ``()``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+
+
+@dataclasses.dataclass(frozen=True)
+class Controller:
+    """A baseline policy for ONE env (vmap it for a batch).
+
+    Attributes:
+      name: registry name.
+      fn: ``fn(obs, params, differentiable) -> action`` for stateless controllers, or
+        ``fn(obs, params, differentiable, cstate, key) -> (action, cstate)`` if ``stateful``.
+      params: default parameter pytree (gains, thresholds...).
+      env_overrides: task config overrides that define the controller's setting.
+      stateful: whether ``fn`` carries state.
+      init_state_fn: ``() -> cstate`` for stateful controllers.
+      differentiable: replace hard phase switches with smooth sigmoid gates.
+    """
+
+    name: str
+    fn: Callable[..., Any]
+    params: Any
+    env_overrides: dict = dataclasses.field(default_factory=dict)
+    stateful: bool = False
+    init_state_fn: Callable[[], Any] | None = None
+    differentiable: bool = False
+
+    def with_differentiable(self, flag: bool = True) -> "Controller":
+        return dataclasses.replace(self, differentiable=bool(flag))
+
+    def init_state(self) -> Any:
+        return self.init_state_fn() if self.stateful else ()
+
+    def __call__(self, obs: Any, params: Any = None) -> jax.Array:
+        """Stateless action for one env."""
+        if self.stateful:
+            raise TypeError(f"controller {self.name!r} is stateful: use .step(...)")
+        return self.fn(obs, self.params if params is None else params, self.differentiable)
+
+    def step(self, obs: Any, cstate: Any, key: jax.Array, params: Any = None):
+        """General form for one env: ``(action, new_cstate)``."""
+        p = self.params if params is None else params
+        if self.stateful:
+            return self.fn(obs, p, self.differentiable, cstate, key)
+        return self.fn(obs, p, self.differentiable), cstate
+
+
+def gate(x: jax.Array, differentiable: bool, temperature: float = 0.005) -> jax.Array:
+    """Soft or hard step ``1[x > 0]``: sigmoid(x / temperature) when differentiable."""
+    if differentiable:
+        return jax.nn.sigmoid(x / temperature)
+    return (x > 0).astype(jnp.result_type(x, jnp.float32))

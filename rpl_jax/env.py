@@ -1,0 +1,202 @@
+"""The environment contract: single-instance pure tasks and a vectorising wrapper.
+
+A task implements ``reset(key) -> EnvState`` and ``step(state, action) -> EnvState`` for ONE
+environment, purely (no Python-side mutable state reachable from traced code). Vectorisation,
+the episode horizon and auto-reset live in :class:`VecEnv`, never inside a task.
+
+Goal-conditioned tasks return ``obs = {"observation", "achieved_goal", "desired_goal"}`` and
+provide a pure, broadcasting ``compute_reward(achieved_goal, desired_goal)`` and
+``is_success(achieved_goal, desired_goal)``: HER recomputes rewards with it on relabelled goals.
+
+Auto-reset convention (what the learner sees after ``VecEnv.step``):
+
+- ``reward``, ``done`` (= terminated), ``truncated`` and ``metrics`` belong to the transition
+  that was just taken;
+- ``info["final_obs"]`` is that transition's next observation (the finished episode's final
+  observation when the episode ended);
+- ``obs`` is the observation the policy acts on next: the new episode's first observation
+  where the episode ended, else equal to ``info["final_obs"]``.
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import Any, Mapping
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+# Keys of ``EnvState.info`` owned by VecEnv; tasks must not use them.
+WRAPPER_INFO_KEYS = ("t", "rng", "final_obs", "episode_end")
+
+
+@struct.dataclass
+class EnvState:
+    """State of one environment (or, under VecEnv, a batch of them along axis 0).
+
+    Attributes:
+      data: the physics state (``mjx.Data`` for MJX tasks; any pytree for analytic tasks).
+      obs: ``{"observation": [obs_dim], "achieved_goal": [g], "desired_goal": [g]}`` for
+        goal-conditioned tasks, else a flat ``[obs_dim]`` array.
+      reward: scalar float32 reward of the last transition.
+      done: scalar float32, 1.0 when the last transition TERMINATED the episode (no bootstrap).
+      truncated: scalar float32, 1.0 when the episode was cut by the time limit (bootstrap).
+      metrics: named float32 scalars of the last transition (``is_success``, reward terms...).
+      info: task bookkeeping (goal, per-episode randomised parameters, ...) plus the wrapper's
+        keys in ``WRAPPER_INFO_KEYS``.
+    """
+
+    data: Any
+    obs: Any
+    reward: jax.Array
+    done: jax.Array
+    truncated: jax.Array
+    metrics: dict = struct.field(default_factory=dict)
+    info: dict = struct.field(default_factory=dict)
+
+
+class Env(abc.ABC):
+    """A single-instance, pure task. Subclasses set the attributes below in ``__init__``.
+
+    Attributes:
+      action_size: number of action dimensions, actions live in [-1, 1].
+      episode_length: fixed horizon T applied by VecEnv (truncation, not termination).
+      goal_conditioned: whether ``obs`` is the goal dict and ``compute_reward`` exists.
+    """
+
+    action_size: int
+    episode_length: int
+    goal_conditioned: bool = True
+    dt: float = 0.04
+
+    @abc.abstractmethod
+    def reset(self, key: jax.Array) -> EnvState:
+        """Samples a new episode (randomisation included) from ``key``."""
+
+    @abc.abstractmethod
+    def step(self, state: EnvState, action: jax.Array) -> EnvState:
+        """Advances one control step. ``action``: ``[action_size]`` in [-1, 1]."""
+
+    def observation_spec(self) -> dict[str, tuple[int, ...]]:
+        """Shapes of one env's observation leaves (the goal dict keys for goal tasks)."""
+        raise NotImplementedError
+
+    def compute_reward(self, achieved_goal: jax.Array, desired_goal: jax.Array) -> jax.Array:
+        """Pure reward from goals; broadcasts over leading axes ``[..., g] -> [...]``."""
+        raise NotImplementedError
+
+    def is_success(self, achieved_goal: jax.Array, desired_goal: jax.Array) -> jax.Array:
+        """Float32 1.0 where the goal is reached; broadcasts like ``compute_reward``."""
+        raise NotImplementedError
+
+    @property
+    def unwrapped(self) -> "Env":
+        return self
+
+
+def _where_tree(mask: jax.Array, a: Any, b: Any) -> Any:
+    """Per-env select between two batched pytrees; ``mask`` is ``[N]``."""
+
+    def sel(x, y):
+        m = jnp.reshape(mask, mask.shape + (1,) * (x.ndim - mask.ndim))
+        return jnp.where(m, x, y)
+
+    return jax.tree_util.tree_map(sel, a, b)
+
+
+def _check_positive_int(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return value
+
+
+class VecEnv:
+    """Vectorises a single-instance :class:`Env` over ``num_envs`` with a fixed horizon.
+
+    ``reset(key)`` and ``step(state, action)`` are pure and jittable; states carry the batch
+    on axis 0. An episode ends when the task terminates (``done``) or after
+    ``episode_length`` steps (``truncated``, unless it also terminated); finished envs are
+    reset with fresh keys from their own stream, and ``info["final_obs"]`` keeps the finished
+    episode's final observation for the learner (see the module docstring).
+    """
+
+    def __init__(self, env: Env, num_envs: int, episode_length: int | None = None):
+        self.env = env
+        self.num_envs = _check_positive_int("num_envs", num_envs)
+        self.episode_length = _check_positive_int(
+            "episode_length", env.episode_length if episode_length is None else episode_length
+        )
+        self.action_size = env.action_size
+
+    @property
+    def unwrapped(self) -> Env:
+        return self.env
+
+    def _check_action(self, action: jax.Array) -> None:
+        expected = (self.num_envs, self.action_size)
+        if tuple(jnp.shape(action)) != expected:
+            raise ValueError(
+                f"action has shape {tuple(jnp.shape(action))}, expected {expected} "
+                f"(num_envs, action_size)"
+            )
+
+    def reset(self, key: jax.Array) -> EnvState:
+        stream, first = jax.vmap(lambda k: tuple(jax.random.split(k)))(
+            jax.random.split(key, self.num_envs)
+        )
+        state = jax.vmap(self.env.reset)(first)
+        clash = set(state.info) & set(WRAPPER_INFO_KEYS)
+        if clash:
+            raise ValueError(f"task info uses keys reserved for VecEnv: {sorted(clash)}")
+        info = dict(state.info)
+        info["t"] = jnp.zeros((self.num_envs,), jnp.int32)
+        info["rng"] = stream
+        info["final_obs"] = state.obs
+        info["episode_end"] = jnp.zeros((self.num_envs,), jnp.float32)
+        return state.replace(info=info)
+
+    def step(self, state: EnvState, action: jax.Array) -> EnvState:
+        self._check_action(action)
+        wrapper = {k: state.info[k] for k in WRAPPER_INFO_KEYS}
+        task_info = {k: v for k, v in state.info.items() if k not in WRAPPER_INFO_KEYS}
+        nxt = jax.vmap(self.env.step)(state.replace(info=task_info), action)
+
+        t = wrapper["t"] + 1
+        terminated = nxt.done > 0
+        end = terminated | (t >= self.episode_length)
+        truncated = jnp.where(end & ~terminated, 1.0, 0.0).astype(jnp.float32)
+
+        split = jax.vmap(lambda k: tuple(jax.random.split(k)))(wrapper["rng"])
+        stream, reset_keys = split
+
+        def do_reset(_):
+            fresh = jax.vmap(self.env.reset)(reset_keys)
+            return _where_tree(end, (fresh.data, fresh.obs, fresh.info), (nxt.data, nxt.obs, nxt.info))
+
+        def keep(_):
+            return nxt.data, nxt.obs, nxt.info
+
+        # Resets are rare (once per episode): skip the whole batched reset when no env ended.
+        data, obs, info = jax.lax.cond(jnp.any(end), do_reset, keep, None)
+        info = dict(info)
+        info["t"] = jnp.where(end, 0, t).astype(jnp.int32)
+        info["rng"] = stream
+        info["final_obs"] = nxt.obs
+        info["episode_end"] = end.astype(jnp.float32)
+        return EnvState(
+            data=data,
+            obs=obs,
+            reward=nxt.reward,
+            done=nxt.done,
+            truncated=jnp.maximum(nxt.truncated, truncated),
+            metrics=nxt.metrics,
+            info=info,
+        )
+
+
+def flatten_obs(obs: Mapping[str, jax.Array] | jax.Array) -> jax.Array:
+    """Concatenates a goal observation as ``[observation, desired_goal]`` (policy input)."""
+    if isinstance(obs, Mapping):
+        return jnp.concatenate([obs["observation"], obs["desired_goal"]], axis=-1)
+    return obs

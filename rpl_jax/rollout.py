@@ -1,0 +1,82 @@
+"""Batched episode rollouts of a controller (or any per-env policy) and their statistics."""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from rpl_jax.controller import Controller
+from rpl_jax.env import Env, VecEnv
+
+# policy(obs_single_env, pstate, key) -> (action, pstate)
+PolicyFn = Callable[[Any, Any, jax.Array], tuple]
+
+
+def controller_policy(ctrl: Controller) -> tuple[PolicyFn, Any]:
+    """A controller as a per-env policy plus its initial per-env state."""
+    return (lambda obs, s, k: ctrl.step(obs, s, k)), ctrl.init_state()
+
+
+def random_policy(action_size: int) -> tuple[PolicyFn, Any]:
+    return (lambda obs, s, k: (jax.random.uniform(k, (action_size,), minval=-1.0, maxval=1.0), s)), ()
+
+
+def make_episode_fn(venv: VecEnv, policy: PolicyFn, pstate0: Any) -> Callable[[jax.Array], dict]:
+    """A jitted ``key -> stats`` running one episode in each of ``venv.num_envs`` envs.
+
+    Stats per env: ``success`` (is_success at the final step, the Fetch convention),
+    ``return`` (sum of rewards) and ``final_distance`` where the task reports it.
+    """
+    n, horizon = venv.num_envs, venv.episode_length
+
+    def run(key):
+        k_reset, k_act = jax.random.split(key)
+        state = venv.reset(k_reset)
+        pstate = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), pstate0)
+
+        def body(carry, k):
+            state, pstate, ret = carry
+            keys = jax.random.split(k, n)
+            action, pstate = jax.vmap(policy)(state.obs, pstate, keys)
+            state = venv.step(state, action)
+            return (state, pstate, ret + state.reward), state.metrics
+
+        (state, _, ret), metrics = jax.lax.scan(
+            body, (state, pstate, jnp.zeros((n,), jnp.float32)), jax.random.split(k_act, horizon)
+        )
+        out = {"return": ret}
+        for name, values in metrics.items():
+            out["final_" + name if name != "is_success" else "success"] = values[-1]
+        return out
+
+    return jax.jit(run)
+
+
+def evaluate_episodes(venv: VecEnv, policy: PolicyFn, pstate0: Any, episodes: int, key: jax.Array) -> dict:
+    """Runs ``ceil(episodes / num_envs)`` batches and averages the first ``episodes``."""
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes <= 0:
+        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+    fn = make_episode_fn(venv, policy, pstate0)
+    batches = math.ceil(episodes / venv.num_envs)
+    t0 = time.perf_counter()
+    first = jax.block_until_ready(fn(jax.random.fold_in(key, 0)))
+    compile_and_first = time.perf_counter() - t0
+    results = [first]
+    t1 = time.perf_counter()
+    for i in range(1, batches):
+        results.append(fn(jax.random.fold_in(key, i)))
+    results = jax.block_until_ready(results)
+    steady = time.perf_counter() - t1
+    stacked = {k: np.concatenate([np.asarray(r[k]) for r in results])[:episodes] for k in first}
+    summary = {k if k != "success" else "success_rate": float(np.mean(v)) for k, v in stacked.items()}
+    summary["episodes"] = episodes
+    summary["num_envs"] = venv.num_envs
+    summary["first_batch_seconds"] = compile_and_first
+    if batches > 1:
+        summary["env_steps_per_second"] = (batches - 1) * venv.num_envs * venv.episode_length / steady
+    return summary

@@ -1,0 +1,35 @@
+"""Shared argument checking: one clear error naming the value and what is allowed."""
+
+from __future__ import annotations
+
+import difflib
+import math
+from typing import Any, Iterable
+
+
+def did_you_mean(name: str, allowed: Iterable[str]) -> str:
+    """``" (did you mean 'x'?)"`` for the closest allowed name, or ``""``."""
+    close = difflib.get_close_matches(str(name), list(allowed), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def unknown_name_error(kind: str, name: str, allowed: Iterable[str]) -> ValueError:
+    allowed = sorted(allowed)
+    return ValueError(
+        f"unknown {kind} {name!r}{did_you_mean(name, allowed)}; valid: {', '.join(allowed)}"
+    )
+
+
+def check_range(name: str, value: Any, *, low: float = 0.0, allow_equal: bool = True) -> tuple:
+    """A ``(lo, hi)`` range of finite numbers with ``low <= lo <= hi``."""
+    try:
+        lo, hi = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a pair (low, high) of numbers, got {value!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if lo < low:
+        raise ValueError(f"{name} must be >= {low} (got low {lo}); allowed: {low} <= low <= high")
+    if hi < lo or (not allow_equal and hi == lo):
+        raise ValueError(f"{name} must have low <= high, got {value!r}")
+    return (lo, hi)
