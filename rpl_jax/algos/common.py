@@ -1,0 +1,135 @@
+"""The one learner interface shared by DDPG, TD3 and SAC, and their common pieces.
+
+An :class:`Algo` is four pure functions over an :class:`AlgoState`. The training loop
+(collector, buffer, normaliser, HER, burn-in) only ever calls these, so the three learners
+differ in networks, losses and update step alone. Learning rates are applied by hand after
+``optax.scale_by_adam`` so that they, like every coefficient in :class:`HParams`, are traced
+values a sweep can vmap over.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+
+@struct.dataclass
+class HParams:
+    """Traced scalar coefficients (float32 scalars; vmap a sweep over any of them)."""
+
+    gamma: jax.Array
+    polyak: jax.Array
+    actor_lr: jax.Array
+    critic_lr: jax.Array
+    alpha_lr: jax.Array
+    action_l2: jax.Array
+    random_eps: jax.Array
+    noise_eps: jax.Array
+    policy_noise: jax.Array
+    noise_clip: jax.Array
+    init_alpha: jax.Array
+    target_entropy: jax.Array
+    burn_in_beta: jax.Array
+    her_p: jax.Array
+    obs_clip: jax.Array
+    norm_clip: jax.Array
+
+
+@struct.dataclass
+class Batch:
+    """One update batch. ``x``/``next_x``: normalised policy inputs ``[B, x_dim]``;
+    ``action``: ``[B, A]`` (the residual in residual mode); ``reward``, ``terminated``: ``[B]``."""
+
+    x: jax.Array
+    action: jax.Array
+    reward: jax.Array
+    terminated: jax.Array
+    next_x: jax.Array
+
+
+@struct.dataclass
+class AlgoState:
+    """Parameters, targets and optimiser states. Unused slots (SAC's target actor,
+    DDPG/TD3's temperature) hold ``()``."""
+
+    actor: Any
+    critic: Any
+    target_actor: Any
+    target_critic: Any
+    actor_opt: Any
+    critic_opt: Any
+    log_alpha: Any
+    alpha_opt: Any
+    step: jax.Array
+
+
+class Algo(NamedTuple):
+    """A learner.
+
+    Attributes:
+      name: ``ddpg`` | ``td3`` | ``sac``.
+      init: ``(key, x_dim, hp) -> AlgoState``.
+      act: ``(state, x [B, x_dim], key, hp, deterministic: bool (static)) -> action [B, A]``
+        in [-1, 1]; exploration included when not deterministic.
+      update: ``(state, Batch, key, hp, actor_on: bool scalar) -> (state, metrics)``; one
+        gradient step; the actor (and SAC's temperature) only moves where ``actor_on``.
+      q: ``(state, x, a) -> [num_critics, B]`` online Q-values.
+    """
+
+    name: str
+    init: Callable[..., AlgoState]
+    act: Callable[..., jax.Array]
+    update: Callable[..., tuple[AlgoState, dict]]
+    q: Callable[..., jax.Array]
+
+
+ADAM = optax.scale_by_adam()
+
+
+def adam_step(params: Any, opt_state: Any, grads: Any, lr: jax.Array):
+    """One Adam step with a traced learning rate: ``(params, opt_state)``."""
+    updates, opt_state = ADAM.update(grads, opt_state, params)
+    return optax.apply_updates(params, jax.tree_util.tree_map(lambda u: -lr * u, updates)), opt_state
+
+
+def gated_adam_step(on: jax.Array, params: Any, opt_state: Any, grads: Any, lr: jax.Array):
+    """``adam_step`` where ``on``, else params and optimiser state unchanged (``lax.cond``)."""
+    return jax.lax.cond(
+        on,
+        lambda: adam_step(params, opt_state, grads, lr),
+        lambda: (params, opt_state),
+    )
+
+
+def polyak(target: Any, online: Any, coef: jax.Array) -> Any:
+    """``coef * target + (1 - coef) * online`` (seed 002 A.1: coef 0.95)."""
+    return jax.tree_util.tree_map(lambda t, o: coef * t + (1.0 - coef) * o, target, online)
+
+
+def update_targets(state: AlgoState, coef: jax.Array) -> AlgoState:
+    """Polyak-averages every target network present (SAC has no target actor)."""
+    no_target_actor = state.target_actor == ()
+    return state.replace(
+        target_actor=() if no_target_actor else polyak(state.target_actor, state.actor, coef),
+        target_critic=polyak(state.target_critic, state.critic, coef),
+    )
+
+
+def explore(key: jax.Array, action: jax.Array, hp: HParams) -> jax.Array:
+    """Seed 002 A.1 exploration: Gaussian noise (scale ``noise_eps``), clip to [-1, 1], then
+    a uniform random action with probability ``random_eps``."""
+    k_noise, k_rand, k_mask = jax.random.split(key, 3)
+    noisy = jnp.clip(action + hp.noise_eps * jax.random.normal(k_noise, action.shape), -1.0, 1.0)
+    random = jax.random.uniform(k_rand, action.shape, minval=-1.0, maxval=1.0)
+    use_random = jax.random.uniform(k_mask, action.shape[:-1] + (1,)) < hp.random_eps
+    return jnp.where(use_random, random, noisy)
+
+
+def td_target(batch: Batch, next_value: jax.Array, hp: HParams) -> jax.Array:
+    """``r + gamma * (1 - terminated) * next_value``: truncated steps bootstrap (their
+    ``next_x`` is the final observation), terminated ones do not."""
+    return batch.reward + hp.gamma * (1.0 - batch.terminated) * next_value

@@ -1,0 +1,96 @@
+"""DDPG (HER baselines flavour): deterministic tanh actor, one critic, target networks."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from rpl_jax.algos.common import (
+    ADAM,
+    Algo,
+    AlgoState,
+    Batch,
+    HParams,
+    adam_step,
+    explore,
+    gated_adam_step,
+    td_target,
+)
+from rpl_jax.networks import Critic, DeterministicActor
+
+
+def init_deterministic(actor: DeterministicActor, critic: Critic, action_size: int):
+    """``init(key, x_dim, hp)`` for learners with a deterministic actor and target actor."""
+
+    def init(key: jax.Array, x_dim: int, hp: HParams) -> AlgoState:
+        del hp
+        k_a, k_c = jax.random.split(key)
+        x = jnp.zeros((1, x_dim), jnp.float32)
+        a = jnp.zeros((1, action_size), jnp.float32)
+        pa = actor.init(k_a, x)
+        pc = critic.init(k_c, x, a)
+        return AlgoState(
+            actor=pa,
+            critic=pc,
+            target_actor=pa,
+            target_critic=pc,
+            actor_opt=ADAM.init(pa),
+            critic_opt=ADAM.init(pc),
+            log_alpha=(),
+            alpha_opt=(),
+            step=jnp.zeros((), jnp.int32),
+        )
+
+    return init
+
+
+def deterministic_act(actor: DeterministicActor):
+    def act(state: AlgoState, x: jax.Array, key: jax.Array, hp: HParams, deterministic: bool) -> jax.Array:
+        action = actor.apply(state.actor, x)
+        return action if deterministic else explore(key, action, hp)
+
+    return act
+
+
+def actor_loss_fn(actor: DeterministicActor, critic: Critic):
+    """``-Q_1(s, pi(s)) + action_l2 * mean(pi(s)^2)`` (the penalty acts on the tanh output,
+    i.e. the residual in residual mode, as in HER baselines)."""
+
+    def loss(actor_params, critic_params, batch: Batch, hp: HParams):
+        pi = actor.apply(actor_params, batch.x)
+        q = critic.apply(critic_params, batch.x, pi)[0]
+        return -jnp.mean(q) + hp.action_l2 * jnp.mean(jnp.square(pi))
+
+    return loss
+
+
+def make_ddpg(hidden, action_size: int, zero_last: bool) -> Algo:
+    actor = DeterministicActor(hidden, action_size, zero_last)
+    critic = Critic(hidden, num_critics=1)
+    actor_loss = actor_loss_fn(actor, critic)
+
+    def critic_loss(critic_params, state: AlgoState, batch: Batch, hp: HParams):
+        next_a = actor.apply(state.target_actor, batch.next_x)
+        next_q = critic.apply(state.target_critic, batch.next_x, next_a)[0]
+        target = jax.lax.stop_gradient(td_target(batch, next_q, hp))
+        q = critic.apply(critic_params, batch.x, batch.action)[0]
+        return jnp.mean(jnp.square(q - target)), q
+
+    def update(state: AlgoState, batch: Batch, key: jax.Array, hp: HParams, actor_on: jax.Array):
+        del key
+        (c_loss, q), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(state.critic, state, batch, hp)
+        critic_params, critic_opt = adam_step(state.critic, state.critic_opt, c_grads, hp.critic_lr)
+        a_loss, a_grads = jax.value_and_grad(actor_loss)(state.actor, critic_params, batch, hp)
+        actor_params, actor_opt = gated_adam_step(actor_on, state.actor, state.actor_opt, a_grads, hp.actor_lr)
+        state = state.replace(
+            actor=actor_params, critic=critic_params, actor_opt=actor_opt, critic_opt=critic_opt, step=state.step + 1
+        )
+        return state, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q)}
+
+    return Algo(
+        name="ddpg",
+        init=init_deterministic(actor, critic, action_size),
+        act=deterministic_act(actor),
+        update=update,
+        q=lambda state, x, a: critic.apply(state.critic, x, a),
+    )

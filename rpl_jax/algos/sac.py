@@ -1,0 +1,88 @@
+"""SAC: squashed Gaussian actor, twin critics (no target actor), learned temperature with
+target entropy ``-|A|`` by default.
+
+In residual mode the squashed sample ``tanh(u)`` is the residual, so the env action is
+``clip(f(s) + tanh(u), -1, 1)``; the deterministic (evaluation) residual is ``tanh(mean)``.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from rpl_jax.algos.common import ADAM, Algo, AlgoState, Batch, HParams, adam_step, gated_adam_step, td_target
+from rpl_jax.networks import Critic, GaussianActor, tanh_gaussian_sample
+
+
+def make_sac(
+    hidden, action_size: int, zero_last: bool, learn_alpha: bool, log_std_min: float, log_std_max: float
+) -> Algo:
+    actor = GaussianActor(hidden, action_size, zero_last, log_std_min, log_std_max)
+    critic = Critic(hidden, num_critics=2)
+
+    def init(key: jax.Array, x_dim: int, hp: HParams) -> AlgoState:
+        k_a, k_c = jax.random.split(key)
+        x = jnp.zeros((1, x_dim), jnp.float32)
+        pa = actor.init(k_a, x)
+        pc = critic.init(k_c, x, jnp.zeros((1, action_size), jnp.float32))
+        log_alpha = jnp.log(hp.init_alpha)
+        return AlgoState(
+            actor=pa,
+            critic=pc,
+            target_actor=(),
+            target_critic=pc,
+            actor_opt=ADAM.init(pa),
+            critic_opt=ADAM.init(pc),
+            log_alpha=log_alpha,
+            alpha_opt=ADAM.init(log_alpha),
+            step=jnp.zeros((), jnp.int32),
+        )
+
+    def act(state: AlgoState, x: jax.Array, key: jax.Array, hp: HParams, deterministic: bool) -> jax.Array:
+        mean, log_std = actor.apply(state.actor, x)
+        if deterministic:
+            return jnp.tanh(mean)
+        return tanh_gaussian_sample(key, mean, log_std)[0]
+
+    def critic_loss(critic_params, state: AlgoState, batch: Batch, key: jax.Array, hp: HParams):
+        next_a, next_logp = tanh_gaussian_sample(key, *actor.apply(state.actor, batch.next_x))
+        next_q = jnp.min(critic.apply(state.target_critic, batch.next_x, next_a), axis=0)
+        alpha = jnp.exp(state.log_alpha)
+        target = jax.lax.stop_gradient(td_target(batch, next_q - alpha * next_logp, hp))
+        q = critic.apply(critic_params, batch.x, batch.action)
+        return jnp.mean(jnp.square(q - target[None])), q
+
+    def actor_loss(actor_params, critic_params, log_alpha, batch: Batch, key: jax.Array, hp: HParams):
+        a, logp = tanh_gaussian_sample(key, *actor.apply(actor_params, batch.x))
+        q = jnp.min(critic.apply(critic_params, batch.x, a), axis=0)
+        loss = jnp.mean(jnp.exp(log_alpha) * logp - q) + hp.action_l2 * jnp.mean(jnp.square(a))
+        return loss, logp
+
+    def alpha_loss(log_alpha, logp, hp: HParams):
+        return -jnp.mean(log_alpha * jax.lax.stop_gradient(logp + hp.target_entropy))
+
+    def update(state: AlgoState, batch: Batch, key: jax.Array, hp: HParams, actor_on: jax.Array):
+        k_c, k_a = jax.random.split(key)
+        (c_loss, q), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(state.critic, state, batch, k_c, hp)
+        critic_params, critic_opt = adam_step(state.critic, state.critic_opt, c_grads, hp.critic_lr)
+        (a_loss, logp), a_grads = jax.value_and_grad(actor_loss, has_aux=True)(
+            state.actor, critic_params, state.log_alpha, batch, k_a, hp
+        )
+        actor_params, actor_opt = gated_adam_step(actor_on, state.actor, state.actor_opt, a_grads, hp.actor_lr)
+        log_alpha, alpha_opt = state.log_alpha, state.alpha_opt
+        if learn_alpha:
+            al_grad = jax.grad(alpha_loss)(state.log_alpha, logp, hp)
+            log_alpha, alpha_opt = gated_adam_step(actor_on, log_alpha, alpha_opt, al_grad, hp.alpha_lr)
+        state = state.replace(
+            actor=actor_params,
+            critic=critic_params,
+            actor_opt=actor_opt,
+            critic_opt=critic_opt,
+            log_alpha=log_alpha,
+            alpha_opt=alpha_opt,
+            step=state.step + 1,
+        )
+        metrics = {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q), "alpha": jnp.exp(log_alpha)}
+        return state, metrics
+
+    return Algo(name="sac", init=init, act=act, update=update, q=lambda state, x, a: critic.apply(state.critic, x, a))

@@ -1,0 +1,337 @@
+"""Experiment configuration: frozen dataclasses, YAML loading, dotted overrides, validation.
+
+Defaults are seed 002 appendix A.1 (DDPG + HER). Every error of a config (unknown keys with
+a did-you-mean, wrong types, impossible values) is collected and raised at once, in one
+``ValueError``, before anything is traced or compiled.
+
+Scaling to thousands of envs: one cycle collects ``num_envs * T`` transitions (A.1 with 2
+envs: 100 per cycle for 50 updates of 256, a replay ratio of ~128 sampled per new
+transition). With 4096 envs a cycle brings 204,800 new transitions, so keep the ratio sane by
+raising ``algo.batch_size`` (e.g. 4096-16384; larger batches are nearly free on an
+accelerator) and ``train.updates_per_cycle`` together, and lower ``cycles_per_epoch``;
+``buffer_size`` must then hold many cycles (>= 20 x num_envs x T). ``her_k``, ``gamma`` and
+the learning rates need not change; polyak is per target update (see ``target_update``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from typing import Any, Iterable
+
+import jax.numpy as jnp
+import yaml
+
+from rpl_jax.algos.common import HParams
+from rpl_jax.validation import did_you_mean
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvConfig:
+    name: str = "FetchReach"
+    """Registered task name (``envs.names()``)."""
+    controller: str | None = None
+    """Baseline controller name (``envs.controller_names(name)``); required iff residual."""
+    overrides: dict = dataclasses.field(default_factory=dict)
+    """Task config overrides passed to ``envs.make``, e.g. ``{reward_type: dense}``."""
+
+
+@dataclasses.dataclass(frozen=True)
+class AlgoConfig:
+    name: str = "ddpg"
+    """Learner: ddpg | td3 | sac."""
+    hidden: int = 256
+    """Units per hidden layer (actor and critic)."""
+    depth: int = 3
+    """Hidden layers (A.1: 3 for DDPG, A.2: 2 for SAC)."""
+    actor_lr: float = 1e-3
+    """Adam learning rate of the actor (traced)."""
+    critic_lr: float = 1e-3
+    """Adam learning rate of the critic(s) (traced)."""
+    alpha_lr: float = 3e-4
+    """SAC: Adam learning rate of log(temperature) (traced)."""
+    gamma: float = 0.98
+    """Discount factor (traced)."""
+    polyak: float = 0.95
+    """target <- polyak * target + (1 - polyak) * online at each target update (traced)."""
+    target_update: str = "cycle"
+    """When targets are averaged: once per 'cycle' (HER baselines, A.1) or every 'step'."""
+    batch_size: int = 256
+    """Transitions per gradient update; scale with num_envs (module docstring)."""
+    action_l2: float = 1.0
+    """Coefficient of mean(actor_output^2) in the actor loss (the residual in residual mode)."""
+    random_eps: float = 0.3
+    """DDPG/TD3 exploration: probability of a uniform random action."""
+    noise_eps: float = 0.2
+    """DDPG/TD3 exploration: std of the Gaussian action noise."""
+    policy_noise: float = 0.2
+    """TD3: std of the target policy smoothing noise."""
+    noise_clip: float = 0.5
+    """TD3: clip of the target policy smoothing noise."""
+    policy_delay: int = 2
+    """TD3: the actor is updated every policy_delay critic updates."""
+    init_alpha: float = 0.2
+    """SAC: initial temperature (A.2: 0.2)."""
+    learn_alpha: bool = True
+    """SAC: learn the temperature towards target_entropy."""
+    target_entropy: float | None = None
+    """SAC: target entropy; None means -action_size."""
+    log_std_min: float = -20.0
+    """SAC: lower clip of the actor's log std (A.2)."""
+    log_std_max: float = 2.0
+    """SAC: upper clip of the actor's log std (A.2)."""
+    obs_clip: float = 200.0
+    """Raw observations and goals are clipped to [-obs_clip, obs_clip] before normalising."""
+    norm_clip: float = 5.0
+    """Normalised inputs are clipped to [-norm_clip, norm_clip]."""
+    norm_eps: float = 0.01
+    """Lower bound of the normaliser's std."""
+    residual: bool = False
+    """Learn a residual on env.controller (last actor layer zero-initialised)."""
+    burn_in: bool = False
+    """Freeze the actor until the monitored loss settles (seed 002 section 4.2)."""
+    burn_in_beta: float = 0.005
+    """Burn-in ends after the first epoch whose |loss(e) - loss(e-1)| < beta."""
+    burn_in_monitor: str = "critic"
+    """Loss monitored by burn-in: 'critic' (seed 002) or 'actor' (RPL's code, C.1)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    num_envs: int = 2
+    """Training envs stepped in parallel; each cycle collects one full episode per env."""
+    num_eval_envs: int = 50
+    """Deterministic evaluation episodes at the end of every epoch (A.1: 50)."""
+    epochs: int = 50
+    """Epochs (one jitted call each)."""
+    cycles_per_epoch: int = 40
+    """Collect-then-update cycles per epoch (A.1: 40)."""
+    updates_per_cycle: int = 50
+    """Gradient updates per cycle (A.1: 50 batches per cycle)."""
+    buffer_size: int = 1_000_000
+    """Replay capacity in transitions (rounded down to whole episodes)."""
+    her_strategy: str = "future"
+    """HER goal strategy: future | final | episode | none (none for non-goal tasks)."""
+    her_k: float = 4.0
+    """HER: relabelled goals per real one; relabel probability 1 - 1/(1+k)."""
+    seed: int = 0
+    """Seed of the first run; run i of --seeds N uses seed + i."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    env: EnvConfig = dataclasses.field(default_factory=EnvConfig)
+    """Task and controller."""
+    algo: AlgoConfig = dataclasses.field(default_factory=AlgoConfig)
+    """Learner, networks and their coefficients."""
+    train: TrainConfig = dataclasses.field(default_factory=TrainConfig)
+    """Loop sizes, buffer, HER and seed."""
+
+
+SECTIONS = {"env": EnvConfig, "algo": AlgoConfig, "train": TrainConfig}
+CHOICES = {
+    "algo.name": ("ddpg", "td3", "sac"),
+    "algo.target_update": ("cycle", "step"),
+    "algo.burn_in_monitor": ("critic", "actor"),
+    "train.her_strategy": ("future", "final", "episode", "none"),
+}
+_POSITIVE = ("algo.hidden", "algo.depth", "algo.batch_size", "algo.policy_delay", "algo.obs_clip",
+             "algo.norm_clip", "algo.norm_eps", "train.num_envs", "train.num_eval_envs", "train.epochs",
+             "train.cycles_per_epoch", "train.updates_per_cycle", "train.buffer_size")
+_NON_NEGATIVE = ("algo.actor_lr", "algo.critic_lr", "algo.alpha_lr", "algo.action_l2", "algo.noise_eps",
+                 "algo.policy_noise", "algo.noise_clip", "algo.init_alpha", "algo.burn_in_beta", "train.her_k")
+_UNIT = ("algo.gamma", "algo.polyak", "algo.random_eps")
+
+
+def _coerce(key: str, value: Any, hint: Any, errors: list[str]) -> Any:
+    """Checks ``value`` against a field's type hint; ints are accepted for floats, and
+    strings such as '3e-4' (which YAML 1.1 reads as text) for floats."""
+    optional = typing.get_origin(hint) in (typing.Union, types.UnionType)
+    if optional:
+        if value is None:
+            return None
+        hint = next(h for h in typing.get_args(hint) if h is not type(None))
+    if hint is float:
+        if isinstance(value, str):
+            try:
+                value = float(value)
+            except ValueError:
+                pass
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            if not math.isfinite(value):
+                errors.append(f"{key}: must be finite, got {value!r}")
+            return float(value)
+    elif hint is int and isinstance(value, int) and not isinstance(value, bool):
+        return value
+    elif hint is bool and isinstance(value, bool):
+        return value
+    elif hint is str and isinstance(value, str):
+        return value
+    elif hint is dict and isinstance(value, dict):
+        return dict(value)
+    name = getattr(hint, "__name__", str(hint))
+    errors.append(f"{key}: expected {name}{' or null' if optional else ''}, got {type(value).__name__} {value!r}")
+    return value
+
+
+def _section(name: str, raw: Any, errors: list[str]):
+    cls = SECTIONS[name]
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, dict):
+        errors.append(f"{name}: expected a mapping, got {type(raw).__name__}")
+        return cls()
+    hints = typing.get_type_hints(cls)
+    fields = {f.name for f in dataclasses.fields(cls)}
+    values = {}
+    for key, value in raw.items():
+        if key not in fields:
+            errors.append(f"{name}.{key}: unknown key{did_you_mean(key, fields)}; valid: {', '.join(sorted(fields))}")
+            continue
+        values[key] = _coerce(f"{name}.{key}", value, hints[key], errors)
+    try:
+        return cls(**values)
+    except TypeError as e:  # only reachable through a coercion error already recorded
+        errors.append(f"{name}: {e}")
+        return cls()
+
+
+def _value_errors(cfg: Config) -> list[str]:
+    errors = []
+
+    def get(key):
+        section, field = key.split(".")
+        return getattr(getattr(cfg, section), field)
+
+    for key, allowed in CHOICES.items():
+        if get(key) not in allowed:
+            errors.append(f"{key}: {get(key)!r} is not one of {', '.join(allowed)}{did_you_mean(get(key), allowed)}")
+    checks = [(k, lambda v: v > 0, "must be > 0") for k in _POSITIVE]
+    checks += [(k, lambda v: v >= 0, "must be >= 0") for k in _NON_NEGATIVE]
+    checks += [(k, lambda v: 0 <= v <= 1, "must be in [0, 1]") for k in _UNIT]
+    for key, ok, msg in checks:
+        value = get(key)
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and not ok(value):
+            errors.append(f"{key}: {msg}, got {value!r}")
+    a, t = cfg.algo, cfg.train
+    if isinstance(a.batch_size, int) and isinstance(t.buffer_size, int) and a.batch_size > t.buffer_size:
+        errors.append(f"algo.batch_size: {a.batch_size} is larger than the buffer (train.buffer_size={t.buffer_size})")
+    if isinstance(a.log_std_min, float) and isinstance(a.log_std_max, float) and a.log_std_min >= a.log_std_max:
+        errors.append(f"algo.log_std_min: must be < algo.log_std_max, got {a.log_std_min} >= {a.log_std_max}")
+    if a.name == "sac" and a.learn_alpha is True and isinstance(a.init_alpha, float) and a.init_alpha <= 0:
+        errors.append("algo.init_alpha: must be > 0 when algo.learn_alpha is true")
+    if a.residual is True and cfg.env.controller is None:
+        errors.append("algo.residual: true needs env.controller (the base policy)")
+    if a.residual is False and cfg.env.controller is not None:
+        errors.append(f"env.controller: {cfg.env.controller!r} is set but algo.residual is false")
+    return errors
+
+
+def _env_errors(cfg: Config) -> list[str]:
+    import envs  # the registry imports no task module
+
+    if cfg.env.name not in envs.names():
+        return [f"env.name: unknown env {cfg.env.name!r}{did_you_mean(cfg.env.name, envs.names())}; "
+                f"valid: {', '.join(envs.names())}"]
+    ctrls = envs.controller_names(cfg.env.name)
+    if cfg.env.controller is not None and cfg.env.controller not in ctrls:
+        return [f"env.controller: unknown controller {cfg.env.controller!r} for {cfg.env.name}"
+                f"{did_you_mean(cfg.env.controller, ctrls)}; valid: {', '.join(ctrls) or '(none)'}"]
+    return []
+
+
+def from_dict(raw: Any, *, check_env: bool = True) -> Config:
+    """Validates a nested mapping into a :class:`Config`; raises ONE ``ValueError`` listing
+    every problem. ``check_env`` also checks env/controller names against ``envs``."""
+    errors: list[str] = []
+    raw = {} if raw is None else raw
+    if not isinstance(raw, dict):
+        raise ValueError(f"config must be a mapping, got {type(raw).__name__}")
+    for key in raw:
+        if key not in SECTIONS:
+            errors.append(f"{key}: unknown section{did_you_mean(key, SECTIONS)}; valid: {', '.join(SECTIONS)}")
+    sections = {name: _section(name, raw.get(name), errors) for name in SECTIONS}
+    cfg = Config(**sections)
+    if not errors:
+        errors += _value_errors(cfg)
+        if check_env and not errors:
+            errors += _env_errors(cfg)
+    if errors:
+        raise ValueError(f"{len(errors)} config error(s):\n  " + "\n  ".join(errors))
+    return cfg
+
+
+def apply_overrides(raw: dict, overrides: Iterable[str]) -> dict:
+    """``["algo.actor_lr=3e-4", "env.overrides.reward_type=dense"]`` applied to a nested
+    mapping (values parsed as YAML). Returns a new mapping."""
+    raw = to_nested(raw)
+    errors = []
+    for item in overrides:
+        path, sep, text = item.partition("=")
+        keys = path.strip().split(".")
+        if not sep or len(keys) < 2 or not all(keys):
+            errors.append(f"--set {item!r}: expected SECTION.KEY=VALUE")
+            continue
+        node = raw
+        for k in keys[:-1]:
+            child = node.get(k)
+            if child is None:
+                child = node[k] = {}
+            if not isinstance(child, dict):
+                errors.append(f"--set {item!r}: {k} is not a mapping")
+                break
+            node = child
+        else:
+            node[keys[-1]] = yaml.safe_load(text)
+    if errors:
+        raise ValueError(f"{len(errors)} override error(s):\n  " + "\n  ".join(errors))
+    return raw
+
+
+def to_nested(cfg: Config | dict) -> dict:
+    """A deep copy as plain nested dicts (for YAML dumps and overrides)."""
+    if isinstance(cfg, Config):
+        return dataclasses.asdict(cfg)
+    return {k: to_nested(v) if isinstance(v, dict) else v for k, v in cfg.items()}
+
+
+def load(path: str | None, overrides: Iterable[str] = (), *, check_env: bool = True) -> Config:
+    """Reads a YAML file (or defaults when ``path`` is None), applies overrides, validates."""
+    raw = {}
+    if path is not None:
+        with open(path) as f:
+            raw = yaml.safe_load(f) or {}
+    return from_dict(apply_overrides(raw, overrides), check_env=check_env)
+
+
+def dump(cfg: Config) -> str:
+    """The resolved config as YAML."""
+    return yaml.safe_dump(to_nested(cfg), sort_keys=False)
+
+
+def hparams(cfg: Config, action_size: int) -> HParams:
+    """The traced coefficients of ``cfg`` as float32 scalars."""
+    from rpl_jax.her import relabel_p
+
+    a, t = cfg.algo, cfg.train
+    values = {
+        "gamma": a.gamma,
+        "polyak": a.polyak,
+        "actor_lr": a.actor_lr,
+        "critic_lr": a.critic_lr,
+        "alpha_lr": a.alpha_lr,
+        "action_l2": a.action_l2,
+        "random_eps": a.random_eps,
+        "noise_eps": a.noise_eps,
+        "policy_noise": a.policy_noise,
+        "noise_clip": a.noise_clip,
+        "init_alpha": a.init_alpha,
+        "target_entropy": -float(action_size) if a.target_entropy is None else a.target_entropy,
+        "burn_in_beta": a.burn_in_beta,
+        "her_p": 0.0 if t.her_strategy == "none" else relabel_p(t.her_k),
+        "obs_clip": a.obs_clip,
+        "norm_clip": a.norm_clip,
+    }
+    return HParams(**{k: jnp.asarray(v, jnp.float32) for k, v in values.items()})

@@ -1,0 +1,68 @@
+"""Fixed-horizon rollouts (shared by the collector and the evaluation) and episode statistics.
+
+A rollout resets every env, then scans ``T`` VecEnv steps, so each env contributes exactly
+one episode whose steps are aligned with the time axis. Steps after an early termination
+belong to an auto-reset episode and are masked out (``valid``).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+
+from rpl_jax.env import VecEnv
+from rpl_jax.residual import init_cstate, reset_cstate
+
+
+def rollout(venv: VecEnv, policy: Callable, controller: Any, key: jax.Array, goal: bool) -> dict:
+    """One episode per env with ``policy(obs, cstate, key) -> (action, residual, cstate)``.
+
+    Returns ``{"step": transitions, "valid", "is_success"}``, leaves ``[N, T, ...]`` where
+    ``step`` holds ``obs``, ``action`` (the residual), ``reward``, ``terminated``, ``next_obs``
+    (for goal tasks only ``observation`` and ``achieved_goal``: the goal is per episode).
+    """
+    k_reset, k_steps = jax.random.split(key)
+    state = venv.reset(k_reset)
+    cstate = init_cstate(controller, venv.num_envs)
+
+    def step(carry, k):
+        state, cstate = carry
+        action, residual, cstate = policy(state.obs, cstate, k)
+        nxt = venv.step(state, action)
+        final = nxt.info["final_obs"]
+        next_obs = {"observation": final["observation"], "achieved_goal": final["achieved_goal"]} if goal else final
+        out = {
+            "obs": state.obs,
+            "action": residual,
+            "reward": nxt.reward,
+            "terminated": nxt.done,
+            "next_obs": next_obs,
+        }
+        success = nxt.metrics.get("is_success", jnp.zeros_like(nxt.reward))
+        cstate = reset_cstate(controller, cstate, nxt.info["episode_end"])
+        return (nxt, cstate), (out, success)
+
+    keys = jax.random.split(k_steps, venv.episode_length)
+    _, (steps, success) = jax.lax.scan(step, (state, cstate), keys)
+    steps, success = jax.tree_util.tree_map(lambda x: jnp.swapaxes(x, 0, 1), (steps, success))
+    # A step is valid while no earlier step of the row terminated.
+    done_before = jnp.cumsum(steps["terminated"], axis=1) - steps["terminated"]
+    return {"step": steps, "valid": (done_before == 0).astype(jnp.float32), "is_success": success}
+
+
+def episode_stats(traj: dict) -> dict:
+    """``success`` (is_success at the episode's last step, Fetch convention) and ``return``
+    (undiscounted sum of valid rewards), each averaged over envs."""
+    length = jnp.sum(traj["valid"], axis=1).astype(jnp.int32)
+    last = jnp.take_along_axis(traj["is_success"], (length - 1)[:, None], axis=1)[:, 0]
+    ret = jnp.sum(traj["step"]["reward"] * traj["valid"], axis=1)
+    return {"success": jnp.mean(last), "return": jnp.mean(ret), "length": length}
+
+
+def evaluate(venv: VecEnv, policy: Callable, controller: Any, key: jax.Array, goal: bool) -> dict:
+    """Success rate and mean return of ``policy`` (pass a deterministic one) over one
+    episode of each of ``venv``'s envs: ``{"eval_success", "eval_return"}`` scalars."""
+    stats = episode_stats(rollout(venv, policy, controller, key, goal))
+    return {"eval_success": stats["success"], "eval_return": stats["return"]}

@@ -1,0 +1,98 @@
+"""Residual composition ``action = clip(f(s) + residual(s), -1, 1)`` and the critic burn-in.
+
+The base controller ``f`` (a :class:`~rpl_jax.controller.Controller`) sees the raw
+observation of each env; the learner's actor sees the normalised one and outputs the
+residual. The critic is trained on the residual: the controller is part of the environment
+(Silver et al.'s view), so the buffer stores residuals and the action L2 penalty keeps the
+policy near ``f``. From-scratch training is the same code with ``controller=None`` (f = 0,
+and ``clip(0 + r) = r`` for ``r`` in [-1, 1]).
+
+SAC: the squashed Gaussian sample ``tanh(u)`` is the residual; deterministic (evaluation)
+actions use ``tanh(mean)``. With the zero-initialised last layer the deterministic residual is
+exactly 0 at init, so the policy's actions equal the controller's bit for bit.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from rpl_jax.controller import Controller
+
+
+def init_cstate(controller: Controller | None, num_envs: int) -> Any:
+    """Per-env controller state, leaves ``[num_envs, ...]`` (``()`` for stateless / none)."""
+    if controller is None:
+        return ()
+    return jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (num_envs,) + jnp.shape(x)), controller.init_state())
+
+
+def reset_cstate(controller: Controller | None, cstate: Any, episode_end: jax.Array) -> Any:
+    """Restores the initial controller state where ``episode_end`` ``[N]`` is set."""
+    if controller is None:
+        return cstate
+    fresh = init_cstate(controller, episode_end.shape[0])
+    mask = episode_end > 0
+    return jax.tree_util.tree_map(
+        lambda f, c: jnp.where(jnp.reshape(mask, mask.shape + (1,) * (c.ndim - 1)), f, c), fresh, cstate
+    )
+
+
+def compose(
+    controller: Controller | None, residual_fn: Callable[[Any, jax.Array], jax.Array]
+) -> Callable[[Any, Any, jax.Array], tuple[jax.Array, jax.Array, Any]]:
+    """A batched residual policy.
+
+    Args:
+      controller: base policy for one env (vmapped here), or None for from-scratch.
+      residual_fn: ``(obs [N, ...], key) -> residual [N, A]`` in [-1, 1].
+
+    Returns:
+      ``policy(obs, cstate, key) -> (action [N, A], residual [N, A], cstate)``.
+    """
+
+    def policy(obs: Any, cstate: Any, key: jax.Array):
+        k_res, k_ctrl = jax.random.split(key)
+        residual = residual_fn(obs, k_res)
+        if controller is None:
+            return jnp.clip(residual, -1.0, 1.0), residual, cstate
+        keys = jax.random.split(k_ctrl, residual.shape[0])
+        base, cstate = jax.vmap(lambda o, c, k: controller.step(o, c, k))(obs, cstate, keys)
+        return jnp.clip(base + residual, -1.0, 1.0), residual, cstate
+
+    return policy
+
+
+@struct.dataclass
+class BurnIn:
+    """Burn-in gate. ``actor_on``: bool scalar; ``start_epoch``: int32, first epoch with the
+    actor training (-1 while frozen); ``prev_loss``: the last epoch's monitored loss."""
+
+    actor_on: jax.Array
+    start_epoch: jax.Array
+    prev_loss: jax.Array
+
+
+def init_burn_in(enabled: bool) -> BurnIn:
+    """Frozen actor when ``enabled``; else training from epoch 0."""
+    return BurnIn(
+        actor_on=jnp.asarray(not enabled),
+        start_epoch=jnp.asarray(-1 if enabled else 0, jnp.int32),
+        prev_loss=jnp.asarray(jnp.nan, jnp.float32),
+    )
+
+
+def burn_in_step(state: BurnIn, loss: jax.Array, epoch: jax.Array, beta: jax.Array) -> BurnIn:
+    """After epoch ``epoch`` with monitored loss ``loss``: open the gate (from epoch + 1) once
+    ``|loss - prev_loss| < beta`` (seed 002 section 4.2); it never closes again. The first
+    epoch has no previous loss (NaN) and so never opens it."""
+    settled = jnp.abs(loss - state.prev_loss) < beta
+    opens = ~state.actor_on & settled
+    return BurnIn(
+        actor_on=state.actor_on | settled,
+        start_epoch=jnp.where(opens, epoch + 1, state.start_epoch).astype(jnp.int32),
+        prev_loss=jnp.asarray(loss, jnp.float32),
+    )

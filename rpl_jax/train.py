@@ -1,0 +1,306 @@
+"""The training loop: ``make_train(cfg, env) -> Trainer`` with a jitted, seed-vmappable epoch.
+
+An epoch is one jitted call: a ``lax.scan`` over ``cycles_per_epoch`` cycles, each of which
+collects one full episode per env (``num_envs x T`` steps, see :mod:`rpl_jax.evaluate`),
+inserts it in the buffer, updates the normaliser, then runs ``updates_per_cycle`` gradient
+updates (an inner ``lax.scan``). The deterministic evaluation and the burn-in gate close the
+epoch. Nothing inside an epoch returns to the host; per-epoch scalar metrics do.
+
+The functions below are module-level and pure in ``(setup, state, key)``; ``Setup`` holds
+everything static (shapes, loop counts, env, learner), ``TrainState.hp`` the traced
+coefficients.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from rpl_jax import her
+from rpl_jax.algos import Algo, AlgoState, Batch, HParams, make_algo
+from rpl_jax.algos.common import update_targets
+from rpl_jax.buffer import BufferState, EpisodeBuffer, make_episode_buffer
+from rpl_jax.config import Config, hparams
+from rpl_jax.controller import Controller
+from rpl_jax.env import Env, VecEnv
+from rpl_jax.evaluate import episode_stats, evaluate, rollout
+from rpl_jax.normalizer import RunningStats, init_stats, normalize, update_stats
+from rpl_jax.residual import BurnIn, burn_in_step, compose, init_burn_in
+
+
+@struct.dataclass
+class TrainState:
+    """Everything that changes during training (one seed; vmapped runs add a leading axis).
+
+    Attributes:
+      algo: learner parameters, targets, optimiser states.
+      norm: normaliser statistics: ``{"observation", "goal"}`` (goal tasks) or ``{"obs"}``.
+      buffer: replay buffer.
+      burn_in: actor gate and the epoch the actor started at.
+      hp: traced coefficients.
+      key: PRNG key.
+      epoch: int32, epochs completed.
+    """
+
+    algo: AlgoState
+    norm: dict
+    buffer: BufferState
+    burn_in: BurnIn
+    hp: HParams
+    key: jax.Array
+    epoch: jax.Array
+
+
+@dataclasses.dataclass(frozen=True)
+class Setup:
+    """Static part of a run (hashable by identity; closed over by the jitted functions)."""
+
+    cfg: Config
+    env: Env
+    controller: Controller | None
+    venv: VecEnv
+    eval_venv: VecEnv
+    algo: Algo
+    buffer: EpisodeBuffer
+    goal: bool
+    obs_shapes: Any
+    x_dim: int
+
+    @property
+    def steps_per_epoch(self) -> int:
+        return self.cfg.train.cycles_per_epoch * self.venv.num_envs * self.venv.episode_length
+
+
+def make_setup(cfg: Config, env: Env, controller: Controller | None = None) -> Setup:
+    """Checks ``cfg`` against the task and builds the static pieces (nothing compiled)."""
+    a, t = cfg.algo, cfg.train
+    T = env.episode_length
+    goal = bool(env.goal_conditioned)
+    capacity = t.buffer_size // T
+    errors = []
+    if a.residual and controller is None:
+        errors.append("algo.residual is true but no controller was given")
+    if controller is not None and not a.residual:
+        errors.append(f"controller {controller.name!r} given but algo.residual is false")
+    if not goal and t.her_strategy != "none":
+        errors.append(f"train.her_strategy={t.her_strategy!r} needs a goal-conditioned task; use 'none'")
+    if capacity < t.num_envs:
+        errors.append(
+            f"train.buffer_size={t.buffer_size} holds {capacity} episodes of T={T}, fewer than "
+            f"train.num_envs={t.num_envs} (one insert)"
+        )
+    if errors:
+        raise ValueError(f"{len(errors)} config error(s):\n  " + "\n  ".join(errors))
+    obs_shapes = jax.eval_shape(env.reset, jax.random.key(0)).obs
+    x_dim = (obs_shapes["observation"].shape[-1] + obs_shapes["desired_goal"].shape[-1]) if goal else obs_shapes.shape[-1]
+    return Setup(
+        cfg=cfg,
+        env=env,
+        controller=controller,
+        venv=VecEnv(env, t.num_envs),
+        eval_venv=VecEnv(env, t.num_eval_envs),
+        algo=make_algo(a, env.action_size),
+        buffer=make_episode_buffer(capacity, T, t.num_envs),
+        goal=goal,
+        obs_shapes=obs_shapes,
+        x_dim=int(x_dim),
+    )
+
+
+def example_step(setup: Setup) -> Any:
+    """Shapes of one stored step of one env (what :func:`rpl_jax.evaluate.rollout` emits)."""
+    f32 = lambda *s: jax.ShapeDtypeStruct(s, jnp.float32)  # noqa: E731
+    obs = setup.obs_shapes
+    next_obs = {"observation": obs["observation"], "achieved_goal": obs["achieved_goal"]} if setup.goal else obs
+    return {"obs": obs, "action": f32(setup.env.action_size), "reward": f32(), "terminated": f32(), "next_obs": next_obs}
+
+
+def init_norm(setup: Setup) -> dict:
+    if setup.goal:
+        return {
+            "observation": init_stats(setup.obs_shapes["observation"].shape[-1]),
+            "goal": init_stats(setup.obs_shapes["desired_goal"].shape[-1]),
+        }
+    return {"obs": init_stats(setup.obs_shapes.shape[-1])}
+
+
+def policy_input(setup: Setup, norm: dict, hp: HParams, obs: Any) -> jax.Array:
+    """Clipped, normalised ``[observation, desired_goal]`` (or flat obs): ``[B, x_dim]``."""
+    eps = setup.cfg.algo.norm_eps
+
+    def norm_one(stats: RunningStats, x):
+        return normalize(stats, jnp.clip(x, -hp.obs_clip, hp.obs_clip), hp.norm_clip, eps)
+
+    if setup.goal:
+        return jnp.concatenate(
+            [norm_one(norm["observation"], obs["observation"]), norm_one(norm["goal"], obs["desired_goal"])], axis=-1
+        )
+    return norm_one(norm["obs"], obs)
+
+
+def update_norm(setup: Setup, norm: dict, hp: HParams, traj: dict) -> dict:
+    """Adds the valid steps of a rollout; goal statistics see desired AND achieved goals
+    (hindsight goals are achieved goals)."""
+    clip = lambda x: jnp.clip(x, -hp.obs_clip, hp.obs_clip)  # noqa: E731
+    step, valid = traj["step"], traj["valid"]
+    if not setup.goal:
+        return {"obs": update_stats(norm["obs"], clip(step["obs"]), valid)}
+    goals = jnp.concatenate([step["obs"]["desired_goal"], step["next_obs"]["achieved_goal"]], axis=0)
+    return {
+        "observation": update_stats(norm["observation"], clip(step["obs"]["observation"]), valid),
+        "goal": update_stats(norm["goal"], clip(goals), jnp.concatenate([valid, valid], axis=0)),
+    }
+
+
+def make_policy(setup: Setup, ts: TrainState, deterministic: bool) -> Callable:
+    """The batched env policy of the current parameters (see :func:`rpl_jax.residual.compose`)."""
+
+    def residual(obs, key):
+        return setup.algo.act(ts.algo, policy_input(setup, ts.norm, ts.hp, obs), key, ts.hp, deterministic)
+
+    return compose(setup.controller, residual)
+
+
+def init_train_state(setup: Setup, key: jax.Array, hp: HParams) -> TrainState:
+    k_algo, k_run = jax.random.split(key)
+    return TrainState(
+        algo=setup.algo.init(k_algo, setup.x_dim, hp),
+        norm=init_norm(setup),
+        buffer=setup.buffer.init(example_step(setup)),
+        burn_in=init_burn_in(setup.cfg.algo.burn_in),
+        hp=hp,
+        key=k_run,
+        epoch=jnp.zeros((), jnp.int32),
+    )
+
+
+def collect(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, dict]:
+    """One exploring episode per env, inserted in the buffer and the normaliser."""
+    traj = rollout(setup.venv, make_policy(setup, ts, False), setup.controller, key, setup.goal)
+    stats = episode_stats(traj)
+    ts = ts.replace(
+        buffer=setup.buffer.insert(ts.buffer, traj["step"], stats["length"]),
+        norm=update_norm(setup, ts.norm, ts.hp, traj),
+    )
+    return ts, {"train_success": stats["success"], "train_return": stats["return"]}
+
+
+def sample_batch(setup: Setup, ts: TrainState, key: jax.Array) -> Batch:
+    """A (HER-relabelled, for goal tasks) update batch with normalised inputs."""
+    n = setup.cfg.algo.batch_size
+    strategy = setup.cfg.train.her_strategy
+    if setup.goal and strategy != "none":
+        tr, _ = her.sample(
+            setup.buffer, ts.buffer, key, n, strategy=strategy, p=ts.hp.her_p, compute_reward=setup.env.compute_reward
+        )
+    else:
+        tr = setup.buffer.sample(ts.buffer, key, n)
+    if setup.goal:
+        next_obs = dict(tr["next_obs"], desired_goal=tr["obs"]["desired_goal"])
+    else:
+        next_obs = tr["next_obs"]
+    return Batch(
+        x=policy_input(setup, ts.norm, ts.hp, tr["obs"]),
+        action=tr["action"],
+        reward=tr["reward"],
+        terminated=tr["terminated"],
+        next_x=policy_input(setup, ts.norm, ts.hp, next_obs),
+    )
+
+
+def update(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, dict]:
+    """One gradient step of the learner on a fresh batch."""
+    k_batch, k_update = jax.random.split(key)
+    batch = sample_batch(setup, ts, k_batch)
+    algo, metrics = setup.algo.update(ts.algo, batch, k_update, ts.hp, ts.burn_in.actor_on)
+    if setup.cfg.algo.target_update == "step":
+        algo = update_targets(algo, ts.hp.polyak)
+    return algo, metrics
+
+
+def cycle(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, dict]:
+    """Collect, then ``updates_per_cycle`` updates (inner scan), then (per-cycle) targets."""
+    k_collect, k_updates = jax.random.split(key)
+    ts, collect_metrics = collect(setup, ts, k_collect)
+
+    def body(algo, k):
+        return update(setup, ts.replace(algo=algo), k)
+
+    keys = jax.random.split(k_updates, setup.cfg.train.updates_per_cycle)
+    algo, update_metrics = jax.lax.scan(body, ts.algo, keys)
+    if setup.cfg.algo.target_update == "cycle":
+        algo = update_targets(algo, ts.hp.polyak)
+    metrics = {k: jnp.mean(v) for k, v in update_metrics.items()}
+    return ts.replace(algo=algo), {**collect_metrics, **metrics}
+
+
+def train_epoch(setup: Setup, ts: TrainState) -> tuple[TrainState, dict]:
+    """One epoch (pure; jit / vmap it). Returns the new state and scalar metrics."""
+    key, k_cycles, k_eval = jax.random.split(ts.key, 3)
+    ts = ts.replace(key=key)
+    keys = jax.random.split(k_cycles, setup.cfg.train.cycles_per_epoch)
+    ts, cycle_metrics = jax.lax.scan(lambda s, k: cycle(setup, s, k), ts, keys)
+    metrics = {k: jnp.mean(v) for k, v in cycle_metrics.items()}
+    metrics.update(evaluate(setup.eval_venv, make_policy(setup, ts, True), setup.controller, k_eval, setup.goal))
+    monitored = metrics[f"{setup.cfg.algo.burn_in_monitor}_loss"]
+    burn_in = burn_in_step(ts.burn_in, monitored, ts.epoch, ts.hp.burn_in_beta)
+    metrics.update(
+        epoch=ts.epoch,
+        env_steps=(ts.epoch + 1).astype(jnp.float32) * setup.steps_per_epoch,
+        actor_on=ts.burn_in.actor_on.astype(jnp.float32),
+        actor_start_epoch=burn_in.start_epoch,
+        burn_in_delta=jnp.abs(monitored - ts.burn_in.prev_loss),
+        buffer_episodes=ts.buffer.size,
+    )
+    return ts.replace(burn_in=burn_in, epoch=ts.epoch + 1), metrics
+
+
+class Trainer(NamedTuple):
+    """What :func:`make_train` returns.
+
+    Attributes:
+      init: ``init(key, hp=None) -> TrainState`` (jitted; ``hp`` defaults to the config's).
+      epoch: ``epoch(ts) -> (ts, metrics)`` (jitted, ``ts`` donated).
+      init_seeds: ``init_seeds(seeds [S] int, hp=None) -> TrainState`` with a leading seed
+        axis; seed ``s`` equals ``init(jax.random.key(s))``.
+      epoch_seeds: ``jit(vmap(epoch))`` over the seed axis, ``ts`` donated.
+      setup: the static :class:`Setup`.
+      buffer_nbytes: replay storage bytes of ONE seed.
+      epoch_fn: the pure, unjitted ``epoch`` (for custom transforms).
+    """
+
+    init: Callable
+    epoch: Callable
+    init_seeds: Callable
+    epoch_seeds: Callable
+    setup: Setup
+    buffer_nbytes: int
+    epoch_fn: Callable
+
+
+def make_train(cfg: Config, env: Env, controller: Controller | None = None) -> Trainer:
+    """Builds the jitted init / epoch functions of ``cfg`` on ``env`` (see :class:`Trainer`)."""
+    setup = make_setup(cfg, env, controller)
+    default_hp = hparams(cfg, env.action_size)
+
+    def init_fn(key, hp):
+        return init_train_state(setup, key, hp)
+
+    def epoch_fn(ts):
+        return train_epoch(setup, ts)
+
+    init_jit = jax.jit(init_fn)
+    seeds_jit = jax.jit(jax.vmap(lambda seed, hp: init_fn(jax.random.key(seed), hp), in_axes=(0, None)))
+    return Trainer(
+        init=lambda key, hp=None: init_jit(key, default_hp if hp is None else hp),
+        epoch=jax.jit(epoch_fn, donate_argnums=0),
+        init_seeds=lambda seeds, hp=None: seeds_jit(jnp.asarray(seeds, jnp.int32), default_hp if hp is None else hp),
+        epoch_seeds=jax.jit(jax.vmap(epoch_fn), donate_argnums=0),
+        setup=setup,
+        buffer_nbytes=setup.buffer.nbytes(example_step(setup)),
+        epoch_fn=epoch_fn,
+    )

@@ -1,0 +1,154 @@
+"""Cheap pure-jnp tasks implementing the Env contract, with analytic values.
+
+Each ``q(obs, action, gamma)`` gives the true Q of the (fixed) task; learners must reach it.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from rpl_jax.env import Env, EnvState
+
+
+def _state(data, obs, reward=0.0, done=0.0, metrics=None) -> EnvState:
+    return EnvState(
+        data=data,
+        obs=obs,
+        reward=jnp.asarray(reward, jnp.float32),
+        done=jnp.asarray(done, jnp.float32),
+        truncated=jnp.zeros((), jnp.float32),
+        metrics={} if metrics is None else metrics,
+        info={},
+    )
+
+
+class ConstantReward(Env):
+    """One step, reward 1, terminates: Q = 1."""
+
+    action_size = 1
+    episode_length = 1
+    goal_conditioned = False
+
+    def reset(self, key):
+        return _state((), jnp.zeros((1,), jnp.float32))
+
+    def step(self, state, action):
+        return _state((), state.obs, 1.0, 1.0)
+
+    @staticmethod
+    def q(obs, action, gamma):
+        return jnp.ones(obs.shape[:1])
+
+
+class ObsReward(Env):
+    """One step, reward = obs in {-1, 1}, terminates: Q(s) = s."""
+
+    action_size = 1
+    episode_length = 1
+    goal_conditioned = False
+
+    def reset(self, key):
+        return _state((), jnp.where(jax.random.bernoulli(key), 1.0, -1.0)[None].astype(jnp.float32))
+
+    def step(self, state, action):
+        return _state((), state.obs, state.obs[0], 1.0)
+
+    @staticmethod
+    def q(obs, action, gamma):
+        return obs[:, 0]
+
+
+class TwoStep(Env):
+    """obs = [t]; reward 1 per step; terminates after 2 steps: Q(0) = 1 + gamma, Q(1) = 1."""
+
+    action_size = 1
+    episode_length = 2
+    goal_conditioned = False
+
+    def reset(self, key):
+        return _state((), jnp.zeros((1,), jnp.float32))
+
+    def step(self, state, action):
+        return _state((), state.obs + 1.0, 1.0, state.obs[0])
+
+    @staticmethod
+    def q(obs, action, gamma):
+        return jnp.where(obs[:, 0] > 0.5, 1.0, 1.0 + gamma)
+
+
+class ActionReward(Env):
+    """One step, obs s ~ U(-0.5, 0.5), reward -(a - s)^2, terminates: Q(s, a) = -(a - s)^2."""
+
+    action_size = 1
+    episode_length = 1
+    goal_conditioned = False
+
+    def reset(self, key):
+        return _state((), jax.random.uniform(key, (1,), minval=-0.5, maxval=0.5))
+
+    def step(self, state, action):
+        return _state((), state.obs, -jnp.square(action[0] - state.obs[0]), 1.0)
+
+    @staticmethod
+    def q(obs, action, gamma):
+        return -jnp.square(action[:, 0] - obs[:, 0])
+
+
+class Truncated(Env):
+    """Reward 1 forever, cut at T = 3 by the time limit: bootstrapping gives Q = 1/(1-gamma)."""
+
+    action_size = 1
+    episode_length = 3
+    goal_conditioned = False
+
+    def reset(self, key):
+        return _state((), jnp.zeros((1,), jnp.float32))
+
+    def step(self, state, action):
+        return _state((), state.obs, 1.0, 0.0)
+
+    @staticmethod
+    def q(obs, action, gamma):
+        return jnp.full(obs.shape[:1], 1.0 / (1.0 - gamma))
+
+
+class PointGoal(Env):
+    """Goal-conditioned 2-D point: position += 0.2 * action; goal ~ U(-1, 1)^2; T = 10.
+
+    Dense reward ``-d`` (or sparse ``-(d > 0.1)``), success ``d < 0.1``.
+    """
+
+    action_size = 2
+    goal_conditioned = True
+
+    def __init__(self, reward_type: str = "dense", episode_length: int = 10):
+        self.reward_type = reward_type
+        self.episode_length = episode_length
+
+    def _obs(self, pos, goal):
+        return {"observation": pos, "achieved_goal": pos, "desired_goal": goal}
+
+    def compute_reward(self, achieved_goal, desired_goal):
+        d = jnp.linalg.norm(achieved_goal - desired_goal, axis=-1)
+        return -d if self.reward_type == "dense" else -(d > 0.1).astype(jnp.float32)
+
+    def is_success(self, achieved_goal, desired_goal):
+        return (jnp.linalg.norm(achieved_goal - desired_goal, axis=-1) < 0.1).astype(jnp.float32)
+
+    def reset(self, key):
+        k_p, k_g = jax.random.split(key)
+        pos = jax.random.uniform(k_p, (2,), minval=-0.5, maxval=0.5)
+        goal = jax.random.uniform(k_g, (2,), minval=-1.0, maxval=1.0)
+        return _state(goal, self._obs(pos, goal), metrics={"is_success": self.is_success(pos, goal)})
+
+    def step(self, state, action):
+        goal = state.data
+        pos = jnp.clip(state.obs["observation"] + 0.2 * action, -1.5, 1.5)
+        return _state(
+            goal,
+            self._obs(pos, goal),
+            self.compute_reward(pos, goal),
+            0.0,
+            metrics={"is_success": self.is_success(pos, goal)},
+        )
