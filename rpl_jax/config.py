@@ -206,14 +206,15 @@ def _value_errors(cfg: Config) -> list[str]:
         return getattr(getattr(cfg, section), field)
 
     for key, allowed in CHOICES.items():
-        if get(key) not in allowed:
+        if isinstance(get(key), str) and get(key) not in allowed:
             errors.append(f"{key}: {get(key)!r} is not one of {', '.join(allowed)}{did_you_mean(get(key), allowed)}")
     checks = [(k, lambda v: v > 0, "must be > 0") for k in _POSITIVE]
     checks += [(k, lambda v: v >= 0, "must be >= 0") for k in _NON_NEGATIVE]
     checks += [(k, lambda v: 0 <= v <= 1, "must be in [0, 1]") for k in _UNIT]
     for key, ok, msg in checks:
         value = get(key)
-        if isinstance(value, (int, float)) and not isinstance(value, bool) and not ok(value):
+        numeric = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+        if numeric and not ok(value):
             errors.append(f"{key}: {msg}, got {value!r}")
     a, t = cfg.algo, cfg.train
     if isinstance(a.batch_size, int) and isinstance(t.buffer_size, int) and a.batch_size > t.buffer_size:
@@ -254,10 +255,10 @@ def from_dict(raw: Any, *, check_env: bool = True) -> Config:
             errors.append(f"{key}: unknown section{did_you_mean(key, SECTIONS)}; valid: {', '.join(SECTIONS)}")
     sections = {name: _section(name, raw.get(name), errors) for name in SECTIONS}
     cfg = Config(**sections)
-    if not errors:
-        errors += _value_errors(cfg)
-        if check_env and not errors:
-            errors += _env_errors(cfg)
+    errors += _value_errors(cfg)
+    env_typed = isinstance(cfg.env.name, str) and isinstance(cfg.env.controller, (str, type(None)))
+    if check_env and env_typed:
+        errors += _env_errors(cfg)
     if errors:
         raise ValueError(f"{len(errors)} config error(s):\n  " + "\n  ".join(errors))
     return cfg

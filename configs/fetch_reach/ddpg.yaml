@@ -1,0 +1,23 @@
+# FetchReach (dense reward) with DDPG + HER from scratch, sized for a CPU in a few minutes.
+# Residual variant: --set env.controller=p --set algo.residual=true --set algo.burn_in=true
+env:
+  name: FetchReach
+  controller: null
+  overrides: {reward_type: dense}
+algo:
+  name: ddpg
+  hidden: 64
+  depth: 2
+  batch_size: 256
+  gamma: 0.98
+  polyak: 0.95
+  target_update: cycle
+train:
+  num_envs: 8
+  num_eval_envs: 16
+  epochs: 10
+  cycles_per_epoch: 5
+  updates_per_cycle: 20
+  buffer_size: 100000
+  her_strategy: future
+  her_k: 4

@@ -1,0 +1,77 @@
+import glob
+import math
+
+import pytest
+
+from rpl_jax import config
+
+
+def test_defaults_are_seed_002_a1():
+    cfg = config.from_dict({}, check_env=False)
+    a = cfg.algo
+    assert (a.hidden, a.depth, a.actor_lr, a.critic_lr, a.batch_size, a.gamma, a.polyak) == (256, 3, 1e-3, 1e-3, 256, 0.98, 0.95)
+    assert (a.random_eps, a.noise_eps, a.action_l2, a.obs_clip, a.norm_clip, a.burn_in_beta) == (0.3, 0.2, 1.0, 200.0, 5.0, 0.005)
+    assert cfg.train.her_k == 4 and cfg.train.her_strategy == "future"
+
+
+def test_overrides_parse_values_and_scientific_notation():
+    cfg = config.load(None, ["algo.actor_lr=3e-4", "train.num_envs=64", "algo.residual=true", "env.controller=p",
+                             "env.overrides.reward_type=dense"], check_env=False)
+    assert cfg.algo.actor_lr == 3e-4 and isinstance(cfg.algo.actor_lr, float)
+    assert cfg.train.num_envs == 64 and cfg.algo.residual is True
+    assert cfg.env.overrides == {"reward_type": "dense"}
+
+
+def test_all_errors_reported_at_once_with_did_you_mean():
+    with pytest.raises(ValueError) as e:
+        config.from_dict({"algo": {"actor_lrr": 1e-3, "gamma": "high", "name": "ddgp"},
+                          "train": {"num_envs": 0, "epochs": 2.5}, "trian": {}}, check_env=False)
+    msg = str(e.value)
+    for part in ("algo.actor_lrr: unknown key (did you mean 'actor_lr'?)", "algo.gamma: expected float",
+                 "train.epochs: expected int", "trian: unknown section (did you mean 'train'?)",
+                 "algo.name: 'ddgp' is not one of", "train.num_envs: must be > 0"):
+        assert part in msg, msg
+    assert msg.startswith("6 config error(s)")
+
+
+def test_impossible_values():
+    with pytest.raises(ValueError) as e:
+        config.from_dict({"algo": {"name": "ddgp", "batch_size": 512, "gamma": 1.5, "critic_lr": math.nan},
+                          "train": {"num_envs": 0, "buffer_size": 256}}, check_env=False)
+    msg = str(e.value)
+    for part in ("algo.name: 'ddgp' is not one of ddpg, td3, sac (did you mean 'ddpg'?)",
+                 "train.num_envs: must be > 0", "algo.gamma: must be in [0, 1]", "algo.critic_lr: must be finite",
+                 "algo.batch_size: 512 is larger than the buffer"):
+        assert part in msg, msg
+
+
+def test_residual_needs_controller_and_bool_is_not_int():
+    with pytest.raises(ValueError, match="algo.residual: true needs env.controller"):
+        config.from_dict({"algo": {"residual": True}}, check_env=False)
+    with pytest.raises(ValueError, match="train.num_envs: expected int, got bool"):
+        config.from_dict({"train": {"num_envs": True}}, check_env=False)
+
+
+def test_env_names_checked_against_registry():
+    with pytest.raises(ValueError, match="did you mean 'FetchReach'"):
+        config.from_dict({"env": {"name": "FetchRaech"}})
+    with pytest.raises(ValueError, match="unknown controller 'q' for FetchReach"):
+        config.from_dict({"env": {"name": "FetchReach", "controller": "q"}, "algo": {"residual": True}})
+
+
+def test_bad_override_syntax():
+    with pytest.raises(ValueError, match="expected SECTION.KEY=VALUE"):
+        config.apply_overrides({}, ["algo.gamma"])
+
+
+@pytest.mark.parametrize("path", sorted(glob.glob("configs/**/*.yaml", recursive=True)))
+def test_shipped_configs_load_and_round_trip(path):
+    cfg = config.load(path)
+    assert config.from_dict(__import__("yaml").safe_load(config.dump(cfg))) == cfg
+
+
+def test_hparams_are_float32_scalars():
+    cfg = config.from_dict({"algo": {"name": "sac"}}, check_env=False)
+    hp = config.hparams(cfg, action_size=4)
+    assert float(hp.target_entropy) == -4.0 and abs(float(hp.her_p) - 0.8) < 1e-6
+    assert all(x.shape == () and x.dtype == "float32" for x in __import__("jax").tree_util.tree_leaves(hp))
