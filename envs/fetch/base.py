@@ -206,13 +206,20 @@ class FetchBase(Env):
         m = self.mjx_model
         if not self.HAS_OBJECT:
             return m
+        # A degenerate range is a constant: use the Python value, so under vmap the field
+        # stays shared by all envs instead of becoming a per-env copy.
+        c = self.cfg
+        fric = c.friction_range[0] if c.friction_range[0] == c.friction_range[1] else params["friction"]
+        mass = c.mass_range[0] if c.mass_range[0] == c.mass_range[1] else params["mass"]
+        size = c.size_range[0] if c.size_range[0] == c.size_range[1] else params["size"]
         b, g, p = self._obj_body, self._obj_geom, self._table_pair
-        fr = m.pair_friction.at[p, 0].set(params["friction"]).at[p, 1].set(params["friction"])
-        size = m.geom_size.at[g].set(jnp.full((3,), params["size"]))
-        rbound = m.geom_rbound.at[g].set(params["size"] * math.sqrt(3.0))
-        mass = m.body_mass.at[b].set(params["mass"])
-        inertia = m.body_inertia.at[b].set(self._inertia_per_mass_size2 * params["mass"] * params["size"] ** 2)
-        return m.replace(pair_friction=fr, geom_size=size, geom_rbound=rbound, body_mass=mass, body_inertia=inertia)
+        return m.replace(
+            pair_friction=m.pair_friction.at[p, 0].set(fric).at[p, 1].set(fric),
+            geom_size=m.geom_size.at[g].set(jnp.full((3,), size, jnp.float32)),
+            geom_rbound=m.geom_rbound.at[g].set(size * math.sqrt(3.0)),
+            body_mass=m.body_mass.at[b].set(mass),
+            body_inertia=m.body_inertia.at[b].set(self._inertia_per_mass_size2 * mass * size**2),
+        )
 
     # ---- Env API -------------------------------------------------------------------------
     def reset(self, key: jax.Array) -> EnvState:

@@ -1,0 +1,104 @@
+"""Env throughput against num_envs: raw MJX physics (the ceiling) and env + controller.
+
+  python benchmarks/env_throughput.py --env FetchPush --num-envs 1024 4096 --out push.json
+
+``raw``: the task's MJX model stepped ``n_substeps`` times per control step with zero
+control, vmapped, no task logic (the ceiling). ``env+controller``: ``VecEnv.step`` with the
+baseline controller's actions (observation, reward, auto-reset included). Figures are
+control steps per second (one control step = ``n_substeps`` physics steps).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import envs
+from rpl_jax.env import VecEnv
+from rpl_jax.rollout import controller_policy, make_episode_fn
+
+
+def _time(fn, *args, repeats: int):
+    t0 = time.perf_counter()
+    out = jax.block_until_ready(fn(*args))
+    compile_s = time.perf_counter() - t0
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = jax.block_until_ready(fn(*args))
+        best = min(best, time.perf_counter() - t0)
+    return out, compile_s, best
+
+
+def raw_physics(env, num_envs: int, steps: int, repeats: int) -> dict:
+    from mujoco import mjx
+
+    model = env.mjx_model
+    d0 = env.reset(jax.random.PRNGKey(0)).data
+    batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (num_envs,) + x.shape), d0)
+    n_sub = env.cfg.n_substeps
+
+    @jax.jit
+    def run(d):
+        def control_step(d, _):
+            d = jax.lax.fori_loop(0, n_sub, lambda _, x: jax.vmap(mjx.step, in_axes=(None, 0))(model, x), d)
+            return d, ()
+
+        return jax.lax.scan(control_step, d, None, length=steps)[0].qpos
+
+    _, compile_s, best = _time(run, batch, repeats=repeats)
+    return {"kind": "raw", "num_envs": num_envs, "steps_per_second": num_envs * steps / best,
+            "compile_seconds": compile_s, "seconds": best, "steps": steps}
+
+
+def env_controller(env, ctrl, num_envs: int, repeats: int) -> dict:
+    venv = VecEnv(env, num_envs)
+    policy, s0 = controller_policy(ctrl)
+    fn = make_episode_fn(venv, policy, s0)
+    out, compile_s, best = _time(fn, jax.random.PRNGKey(1), repeats=repeats)
+    steps = venv.episode_length
+    return {"kind": "env+controller", "num_envs": num_envs, "steps_per_second": num_envs * steps / best,
+            "compile_seconds": compile_s, "seconds": best, "steps": steps,
+            "success_rate": float(np.mean(out["success"]))}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--env", default="FetchPush")
+    p.add_argument("--controller", default="imperfect")
+    p.add_argument("--num-envs", type=int, nargs="+", default=[1024, 4096, 16384, 65536])
+    p.add_argument("--raw-steps", type=int, default=50)
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="task overrides (YAML values)")
+    p.add_argument("--out", default=None)
+    args = p.parse_args()
+    import yaml
+
+    overrides = {k: yaml.safe_load(v) for k, v in (s.split("=", 1) for s in args.set)}
+    env, ctrl = envs.make_with_controller(args.env, args.controller, **overrides)
+    rows = []
+    for n in args.num_envs:
+        for row in (raw_physics(env, n, args.raw_steps, args.repeats), env_controller(env, ctrl, n, args.repeats)):
+            row.update(env=args.env, controller=args.controller, overrides=overrides)
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    import mujoco
+
+    meta = {"device": str(jax.devices()[0].device_kind), "platform": jax.devices()[0].platform,
+            "jax": jax.__version__, "mujoco": mujoco.__version__, "python": platform.python_version(),
+            "n_substeps": env.cfg.n_substeps, "timestep": env.cfg.timestep,
+            "solver_iterations": env.cfg.solver_iterations, "ls_iterations": env.cfg.ls_iterations}
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump({"meta": meta, "rows": rows}, f, indent=1)
+    print(json.dumps(meta))
+
+
+if __name__ == "__main__":
+    main()

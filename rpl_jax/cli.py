@@ -1,0 +1,111 @@
+"""``rpl-jax`` command line: ``rollout`` (controllers and policies), ``train`` and friends.
+
+Arguments are validated before anything is compiled; a bad value exits with status 2 and
+one line naming it and what is allowed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import sys
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive integer (> 0), got {value}")
+    return value
+
+
+def _override(text: str) -> tuple:
+    if "=" not in text:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    key, value = text.split("=", 1)
+    import yaml
+
+    return key.strip(), yaml.safe_load(value)
+
+
+def _add_rollout(sub) -> None:
+    p = sub.add_parser("rollout", help="run a baseline controller (or random actions) and report success")
+    p.add_argument("--env", required=True, help="task name (see `rpl-jax envs`)")
+    p.add_argument("--controller", default=None, help="baseline controller of the task; 'random' for random actions")
+    p.add_argument("--episodes", type=_positive_int, default=1000)
+    p.add_argument("--num-envs", type=_positive_int, default=256)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--set", dest="overrides", type=_override, action="append", default=[],
+                   metavar="KEY=VALUE", help="task option override, e.g. --set friction_range=[0.5,1.0]")
+    p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
+    p.set_defaults(func=_run_rollout)
+
+
+def _run_rollout(args) -> int:
+    import envs
+
+    envs.check_name(args.env)
+    overrides = dict(args.overrides)
+    if args.controller in (None, "random"):
+        env, ctrl = envs.make(args.env, **overrides), None
+    else:
+        env, ctrl = envs.make_with_controller(args.env, args.controller, **overrides)
+
+    import jax
+
+    from rpl_jax.env import VecEnv
+    from rpl_jax.rollout import controller_policy, evaluate_episodes, random_policy
+
+    venv = VecEnv(env, args.num_envs)
+    policy, pstate = controller_policy(ctrl) if ctrl else random_policy(env.action_size)
+    summary = evaluate_episodes(venv, policy, pstate, args.episodes, jax.random.PRNGKey(args.seed))
+    summary.update(env=args.env, controller=args.controller or "random", seed=args.seed,
+                   device=str(jax.devices()[0].platform))
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        width = max(len(k) for k in summary)
+        for k, v in summary.items():
+            print(f"{k:<{width}}  {v:.4g}" if isinstance(v, float) else f"{k:<{width}}  {v}")
+    return 0
+
+
+def _add_envs(sub) -> None:
+    p = sub.add_parser("envs", help="list the registered tasks and their controllers")
+    p.set_defaults(func=_run_envs)
+
+
+def _run_envs(args) -> int:
+    import envs
+
+    for name in envs.names():
+        print(f"{name}: controllers {', '.join(envs.controller_names(name)) or '-'}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="rpl-jax", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_rollout(sub)
+    _add_envs(sub)
+    if importlib.util.find_spec("rpl_jax.train_cli") is not None:
+        from rpl_jax import train_cli
+
+        train_cli.add_train_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except ValueError as e:
+        print(f"rpl-jax {args.command}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

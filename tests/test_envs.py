@@ -1,0 +1,126 @@
+"""The env contract on every registered task: jit, shapes, rewards, determinism, auto-reset."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import envs
+from rpl_jax.env import VecEnv, flatten_obs
+
+N = 4
+HORIZON = 20  # short episodes so 100 steps cross several auto-resets
+STEPS = 100
+
+
+class Rollout:
+    """One compiled 100-step random-action rollout per task, shared by the tests below."""
+
+    def __init__(self, name):
+        self.env = envs.make(name)
+        self.venv = VecEnv(self.env, N, episode_length=HORIZON)
+
+        def run(key):
+            k0, k1 = jax.random.split(key)
+            s0 = self.venv.reset(k0)
+
+            def body(s, k):
+                a = jax.random.uniform(k, (N, self.env.action_size), minval=-1, maxval=1)
+                s2 = self.venv.step(s, a)
+                out = dict(obs=s2.obs, final_obs=s2.info["final_obs"], reward=s2.reward,
+                           done=s2.done, truncated=s2.truncated, t=s2.info["t"],
+                           end=s2.info["episode_end"], rng_before=s.info["rng"],
+                           success=s2.metrics["is_success"],
+                           qpos=s2.data.qpos, qvel=s2.data.qvel)
+                return s2, out
+
+            _, traj = jax.lax.scan(body, s0, jax.random.split(k1, STEPS))
+            return s0, traj
+
+        self.run = jax.jit(run)
+        self.s0, self.traj = jax.device_get(self.run(jax.random.PRNGKey(0)))
+
+
+_CACHE = {}
+
+
+@pytest.fixture(scope="session", params=envs.names())
+def rollout(request):
+    if request.param not in _CACHE:
+        _CACHE[request.param] = Rollout(request.param)
+    return _CACHE[request.param]
+
+
+def test_observation_shapes_match_spec(rollout):
+    spec = rollout.env.observation_spec()
+    assert set(rollout.s0.obs) == set(spec) == {"observation", "achieved_goal", "desired_goal"}
+    for key, shape in spec.items():
+        assert rollout.s0.obs[key].shape == (N,) + shape
+        assert rollout.traj["obs"][key].shape == (STEPS, N) + shape
+        assert rollout.traj["obs"][key].dtype == np.float32
+
+
+def test_no_nan_over_random_steps(rollout):
+    for leaf in jax.tree_util.tree_leaves(rollout.traj):
+        if np.issubdtype(np.asarray(leaf).dtype, np.floating):
+            assert np.all(np.isfinite(leaf))
+
+
+def test_stored_reward_equals_compute_reward(rollout):
+    fo = rollout.traj["final_obs"]
+    recomputed = rollout.env.compute_reward(fo["achieved_goal"], fo["desired_goal"])
+    np.testing.assert_array_equal(recomputed, rollout.traj["reward"])
+    success = rollout.env.is_success(fo["achieved_goal"], fo["desired_goal"])
+    np.testing.assert_array_equal(success, rollout.traj["success"])
+
+
+def test_batched_compute_reward_shape(rollout):
+    ag = rollout.traj["obs"]["achieved_goal"][0]
+    dg = rollout.traj["obs"]["desired_goal"][0]
+    assert rollout.env.compute_reward(ag, dg).shape == (N,)
+    assert rollout.env.compute_reward(ag[None], dg[None]).shape == (1, N)
+    dense = envs.make(type(rollout.env).__name__, reward_type="dense")
+    np.testing.assert_allclose(dense.compute_reward(ag, dg), -np.linalg.norm(ag - dg, axis=-1), rtol=1e-6)
+
+
+def test_same_key_gives_identical_rollout(rollout):
+    _, again = jax.device_get(rollout.run(jax.random.PRNGKey(0)))
+    for a, b in zip(jax.tree_util.tree_leaves(rollout.traj), jax.tree_util.tree_leaves(again)):
+        np.testing.assert_array_equal(a, b)
+    _, other = jax.device_get(rollout.run(jax.random.PRNGKey(1)))
+    assert not np.array_equal(other["obs"]["desired_goal"], rollout.traj["obs"]["desired_goal"])
+
+
+def test_time_limit_truncates_and_counts(rollout):
+    traj = rollout.traj
+    ends = traj["end"]
+    # No early termination in Fetch tasks: every episode ends by truncation at HORIZON.
+    assert np.all(traj["done"] == 0)
+    np.testing.assert_array_equal(ends, traj["truncated"])
+    expected = np.zeros((STEPS, N))
+    expected[HORIZON - 1 :: HORIZON] = 1
+    np.testing.assert_array_equal(ends, expected)
+    np.testing.assert_array_equal(traj["t"], np.where(ends > 0, 0, (np.arange(STEPS)[:, None] % HORIZON) + 1))
+
+
+def test_auto_reset_keeps_final_obs_and_starts_new_episode(rollout):
+    traj, env = rollout.traj, rollout.env
+    k = HORIZON - 1  # first boundary
+    # Off the boundary the next obs is the acted-on obs.
+    for key in traj["obs"]:
+        np.testing.assert_array_equal(traj["obs"][key][k - 1], traj["final_obs"][key][k - 1])
+    # On it, final_obs continues the old episode (same goal) and obs is a fresh reset.
+    np.testing.assert_array_equal(traj["final_obs"]["desired_goal"][k], traj["obs"]["desired_goal"][k - 1])
+    reset_keys = jax.vmap(lambda r: jax.random.split(r)[1])(traj["rng_before"][k])
+    fresh = jax.jit(jax.vmap(env.reset))(reset_keys)
+    for key in traj["obs"]:
+        np.testing.assert_array_equal(traj["obs"][key][k], np.asarray(fresh.obs[key]))
+    assert not np.allclose(traj["obs"]["desired_goal"][k], traj["final_obs"]["desired_goal"][k])
+    # The step after the boundary continues the new episode.
+    np.testing.assert_array_equal(traj["final_obs"]["desired_goal"][k + 1], traj["obs"]["desired_goal"][k])
+
+
+def test_flatten_obs_is_observation_then_goal(rollout):
+    flat = flatten_obs(rollout.s0.obs)
+    spec = rollout.env.observation_spec()
+    assert flat.shape == (N, spec["observation"][0] + spec["desired_goal"][0])
