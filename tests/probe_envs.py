@@ -114,7 +114,7 @@ class Truncated(Env):
 
 
 class PointGoal(Env):
-    """Goal-conditioned 2-D point: position += 0.2 * action; goal ~ U(-1, 1)^2; T = 10.
+    """Goal-conditioned 2-D point: position += 0.2 * action; goal ~ U(-0.6, 0.6)^2 (reachable); T = 10.
 
     Dense reward ``-d`` (or sparse ``-(d > 0.1)``), success ``d < 0.1``.
     """
@@ -139,7 +139,7 @@ class PointGoal(Env):
     def reset(self, key):
         k_p, k_g = jax.random.split(key)
         pos = jax.random.uniform(k_p, (2,), minval=-0.5, maxval=0.5)
-        goal = jax.random.uniform(k_g, (2,), minval=-1.0, maxval=1.0)
+        goal = jax.random.uniform(k_g, (2,), minval=-0.6, maxval=0.6)
         return _state(goal, self._obs(pos, goal), metrics={"is_success": self.is_success(pos, goal)})
 
     def step(self, state, action):

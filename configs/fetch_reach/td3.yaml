@@ -11,13 +11,14 @@ algo:
   batch_size: 256
   gamma: 0.98
   polyak: 0.95
-  target_update: cycle
+  target_update: step  # per-cycle averaging (A.1) is too slow for a 6-epoch run
+  action_l2: 0.05    # dense -d rewards make Q ~ 0.5, so A.1's 1.0 would swamp it
 train:
   num_envs: 8
   num_eval_envs: 16
-  epochs: 10
+  epochs: 6
   cycles_per_epoch: 5
-  updates_per_cycle: 20
+  updates_per_cycle: 40
   buffer_size: 100000
   her_strategy: future
   her_k: 4

@@ -1,0 +1,136 @@
+import glob
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from probe_envs import PointGoal
+from rpl_jax import config
+from rpl_jax.train import make_train
+
+SMALL = ["algo.hidden=32", "algo.depth=2", "algo.batch_size=64", "algo.target_update=step", "algo.action_l2=0.05",
+         "train.num_envs=8", "train.num_eval_envs=16", "train.cycles_per_epoch=4", "train.updates_per_cycle=40",
+         "train.buffer_size=4000"]
+
+
+@pytest.fixture(scope="module")
+def trainer():
+    return make_train(config.load(None, SMALL, check_env=False), PointGoal())
+
+
+def leaves_equal(a, b):
+    return all(jax.tree_util.tree_leaves(jax.tree_util.tree_map(lambda x, y: np.array_equal(x, y), a, b)))
+
+
+def test_epoch_is_traced_once_and_learns(trainer):
+    traces = []
+
+    def counted(ts):
+        traces.append(1)
+        return trainer.epoch_fn(ts)
+
+    counted_epoch = jax.jit(counted, donate_argnums=0)
+    ts = trainer.init(jax.random.key(0))
+    history = []
+    for _ in range(10):
+        ts, m = counted_epoch(ts)
+        history.append(jax.device_get(m))
+    assert len(traces) == 1
+    last = history[-1]
+    assert int(last["epoch"]) == 9 and float(last["env_steps"]) == 10 * 4 * 8 * 10
+    assert int(last["buffer_episodes"]) == min(10 * 4 * 8, trainer.setup.buffer.capacity)
+    assert all(np.isfinite(float(v)) for v in last.values())
+    assert float(last["eval_success"]) >= 0.8, [float(h["eval_success"]) for h in history]
+
+
+def test_library_epoch_compiles_once_and_donates(trainer):
+    ts = trainer.init(jax.random.key(0))
+    for _ in range(3):
+        old = ts
+        ts, _ = trainer.epoch(ts)
+    assert trainer.epoch._cache_size() == 1
+    assert old.buffer.data["action"].is_deleted()
+
+
+def test_stored_reward_is_compute_reward_on_the_original_goal(trainer):
+    ts, _ = trainer.epoch(trainer.init(jax.random.key(3)))
+    data, n = ts.buffer.data, int(ts.buffer.size)
+    recomputed = trainer.setup.env.compute_reward(data["next_obs"]["achieved_goal"][:n], data["obs"]["desired_goal"][:n])
+    np.testing.assert_allclose(data["reward"][:n], recomputed, rtol=1e-6)
+    # Truncation (not termination) ends every PointGoal episode: all steps bootstrap.
+    assert not np.any(np.asarray(data["terminated"][:n]))
+
+
+def test_vmapped_seeds_equal_single_runs(trainer):
+    ts = trainer.init_seeds([0, 1, 2])
+    for _ in range(2):
+        ts, m = trainer.epoch_seeds(ts)
+    critic_loss = np.asarray(m["critic_loss"])
+    assert len(set(critic_loss.tolist())) == 3  # three different runs
+    for seed in (0, 2):
+        alone = trainer.init(jax.random.key(seed))
+        for _ in range(2):
+            alone, m_alone = trainer.epoch(alone)
+        for k, v in m_alone.items():
+            np.testing.assert_allclose(m[k][seed], v, rtol=1e-4, atol=1e-5, err_msg=k)
+        jax.tree_util.tree_map(lambda a, b: np.testing.assert_allclose(a[seed], b, rtol=1e-3, atol=1e-4),
+                               ts.algo.actor, alone.algo.actor)
+
+
+def test_make_train_rejects_mismatched_task():
+    import probe_envs
+
+    cfg = config.load(None, SMALL, check_env=False)  # HER on by default
+    with pytest.raises(ValueError, match="needs a goal-conditioned task"):
+        make_train(cfg, probe_envs.ObsReward())
+    small_buffer = config.load(None, SMALL + ["train.buffer_size=70"], check_env=False)
+    with pytest.raises(ValueError, match="fewer than train.num_envs"):
+        make_train(small_buffer, PointGoal())
+
+
+def test_train_cli_writes_config_and_metrics(tmp_path, capsys):
+    import argparse
+
+    import yaml
+
+    from rpl_jax.train_cli import add_train_parser
+
+    cfg_path = tmp_path / "point.yaml"
+    cfg_path.write_text(yaml.safe_dump({"env": {"name": "FetchReach"}}))
+    parser = argparse.ArgumentParser()
+    add_train_parser(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["train", str(cfg_path), "--set", "algo.gama=0.9", "--out", str(tmp_path / "run")])
+    with pytest.raises(ValueError, match="did you mean 'gamma'"):
+        args.func(args)
+    assert not os.path.exists(tmp_path / "run")
+
+    import envs
+
+    envs.register("PointGoal", "probe_envs:PointGoal")
+    cfg_path.write_text(yaml.safe_dump({"env": {"name": "PointGoal"}, "train": {"epochs": 2}}))
+    tiny = [x for s in SMALL for x in ("--set", s)] + ["--set", "train.cycles_per_epoch=1"]
+    args = parser.parse_args(["train", str(cfg_path), *tiny, "--seeds", "2", "--out", str(tmp_path / "run")])
+    assert args.func(args) == 0
+    out = capsys.readouterr().out
+    assert "replay buffer: 400 episodes x T=10" in out and "env steps/s" in out and "epoch    1" in out
+    assert config.load(str(tmp_path / "run" / "config.yaml")).algo.hidden == 32
+    rows = (tmp_path / "run" / "metrics.csv").read_text().splitlines()
+    assert len(rows) == 1 + 2 * 2 and rows[0].startswith("seed,wall_s,")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", sorted(glob.glob("configs/fetch_reach/*.yaml")))
+def test_fetch_reach_dense_reaches_90_percent(path, tmp_path):
+    import envs
+
+    cfg = config.load(path)
+    env = envs.make(cfg.env.name, **cfg.env.overrides)
+    trainer = make_train(cfg, env)
+    ts = trainer.init(jax.random.key(cfg.train.seed))
+    best = 0.0
+    for _ in range(cfg.train.epochs):
+        ts, m = trainer.epoch(ts)
+        best = max(best, float(m["eval_success"]))
+    assert best >= 0.9
