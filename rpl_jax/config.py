@@ -25,6 +25,7 @@ import jax.numpy as jnp
 import yaml
 
 from rpl_jax.algos.common import HParams
+from rpl_jax.her import relabel_p
 from rpl_jax.validation import did_you_mean
 
 
@@ -314,8 +315,6 @@ def dump(cfg: Config) -> str:
 
 def hparams(cfg: Config, action_size: int) -> HParams:
     """The traced coefficients of ``cfg`` as float32 scalars."""
-    from rpl_jax.her import relabel_p
-
     a, t = cfg.algo, cfg.train
     values = {
         "gamma": a.gamma,

@@ -57,7 +57,7 @@ class TrainState:
 
 @dataclasses.dataclass(frozen=True)
 class Setup:
-    """Static part of a run (hashable by identity; closed over by the jitted functions)."""
+    """Static part of a run, closed over by the jitted functions (never traced)."""
 
     cfg: Config
     env: Env
