@@ -1,0 +1,80 @@
+"""Full-training throughput (collect + updates) against num_envs, one JSON row per size.
+
+  python benchmarks/train_throughput.py configs/fetch_reach/sac.yaml --num-envs 1024 4096 \
+      --set train.updates_per_cycle=50 --out sac.json
+
+Each row: env steps/s of whole jitted epochs (collection, buffer insert, HER sampling,
+gradient updates and the end-of-epoch evaluation), compile seconds, and the update-to-data
+ratio (gradient updates x batch size / env steps).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+
+import jax
+
+import envs
+from rpl_jax import config as config_lib
+from rpl_jax.train import make_train
+
+
+def measure(cfg, epochs: int) -> dict:
+    env, ctrl = envs.make_with_controller(cfg.env.name, cfg.env.controller, **cfg.env.overrides)
+    trainer = make_train(cfg, env, ctrl if cfg.algo.residual else None)
+    ts = trainer.init(jax.random.key(cfg.train.seed))
+    t0 = time.perf_counter()
+    ts, m = trainer.epoch(ts)
+    jax.block_until_ready(m)
+    compile_and_first = time.perf_counter() - t0
+    times = []
+    for _ in range(epochs):
+        t0 = time.perf_counter()
+        ts, m = trainer.epoch(ts)
+        jax.block_until_ready(m)
+        times.append(time.perf_counter() - t0)
+    best = min(times)
+    t = cfg.train
+    steps = trainer.setup.steps_per_epoch
+    updates = t.cycles_per_epoch * t.updates_per_cycle
+    return {
+        "algo": cfg.algo.name, "env": cfg.env.name, "residual": cfg.algo.residual,
+        "num_envs": t.num_envs, "env_steps_per_epoch": steps, "updates_per_epoch": updates,
+        "batch_size": cfg.algo.batch_size, "utd": updates * cfg.algo.batch_size / steps,
+        "epoch_seconds": best, "env_steps_per_second": steps / best,
+        "first_epoch_seconds_with_compile": compile_and_first,
+        "eval_success": float(m["eval_success"]),
+        "buffer_bytes": trainer.buffer_nbytes,
+    }
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("config")
+    p.add_argument("--num-envs", type=int, nargs="+", default=[1024, 4096, 16384])
+    p.add_argument("--epochs", type=int, default=2, help="timed epochs after the compiled one")
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
+    p.add_argument("--out", default=None)
+    args = p.parse_args()
+    rows = []
+    for n in args.num_envs:
+        cfg = config_lib.load(args.config, list(args.set) + [f"train.num_envs={n}"])
+        row = measure(cfg, args.epochs)
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    import mujoco
+
+    meta = {"device": str(jax.devices()[0].device_kind), "jax": jax.__version__,
+            "mujoco": mujoco.__version__, "python": platform.python_version(),
+            "config": args.config, "set": args.set}
+    print(json.dumps(meta))
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump({"meta": meta, "rows": rows}, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
