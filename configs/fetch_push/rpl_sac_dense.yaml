@@ -1,0 +1,34 @@
+# RPL: SAC residual over FetchPushImperfect with the dense reward -d (seed 002 A.2, section 6.1's
+# suggestion). The squashed Gaussian sample is the residual: action = clip(f(s) + tanh(u)).
+# A.2's temperature 0.2 would swamp dense rewards of ~0.1 per step: start at 0.01 and learn it.
+env:
+  name: FetchPush
+  controller: imperfect
+  overrides: {reward_type: dense}
+algo:
+  name: sac
+  hidden: 256
+  depth: 2
+  actor_lr: 3.0e-4
+  critic_lr: 3.0e-4
+  alpha_lr: 3.0e-4
+  batch_size: 2048
+  gamma: 0.98
+  polyak: 0.995
+  target_update: step
+  init_alpha: 0.01
+  learn_alpha: true
+  action_l2: 0.0
+  residual: true
+  burn_in: true
+  burn_in_beta: 0.005
+  burn_in_monitor: critic
+train:
+  num_envs: 2048
+  num_eval_envs: 512
+  epochs: 20
+  cycles_per_epoch: 4
+  updates_per_cycle: 100
+  buffer_size: 4000000
+  her_strategy: future
+  her_k: 4
