@@ -15,6 +15,8 @@ from rpl_jax.validation import unknown_name_error
 _TASKS: dict[str, str] = {
     "FetchReach": "envs.fetch.reach:FetchReach",
     "FetchPush": "envs.fetch.push:FetchPush",
+    "ScrewCap": "envs.screw.task:ScrewCap",
+    "ScrewCapTighten": "envs.screw.task:ScrewCapTighten",
 }
 
 # env name -> controller name -> "module:factory"; factory() returns a Controller.
@@ -23,6 +25,11 @@ _CONTROLLERS: dict[str, dict[str, str]] = {
     "FetchPush": {
         "imperfect": "envs.fetch.controllers:push_imperfect",
         "slippery": "envs.fetch.controllers:push_slippery",
+    },
+    "ScrewCap": {"constant": "envs.screw.controllers:unscrew_constant", "pd": "envs.screw.controllers:unscrew_pd"},
+    "ScrewCapTighten": {
+        "constant": "envs.screw.controllers:tighten_constant",
+        "pd": "envs.screw.controllers:tighten_pd",
     },
 }
 

@@ -1,0 +1,362 @@
+"""ScrewCap / ScrewCapTighten: turn a grasped bottle cap on a helical joint (seed 001).
+
+Physics (``assets/cap.xml``). The cap body carries a hinge and a slide about the same axis,
+coupled by the joint equality ``q_slide = pitch * q_hinge`` (polycoef ``0 pitch 0 0 0``,
+``solimp 0.9999 0.9999 0.001``); ``gravcomp`` cancels its weight (the seed ignores mass). The
+action is the axial torque ``tau_z = tau_max * a``, ``a`` in [-1, 1], applied by a motor on
+the hinge. The cap's inertia is the effective inertia of the grasped cap and hand about the
+axis, and a viscous hinge damping (thread lubricant, wrist compliance) bounds its speed, so
+the motion is close to the seed's quasi-static picture. Contacts are off.
+
+Friction (seed section 4.1). The hinge ``frictionloss`` (a Coulomb friction constraint; MJX
+supports it, and ``solimpfriction 0.999`` keeps creep below 0.01 rad/s at 90% of the limit)
+is set by the task before every physics substep:
+
+- sealed (``broken == 0``): the breakaway torque;
+- broken free, ``|omega| < stick_velocity``: the static friction torque;
+- broken free and turning: the (lower) dynamic friction torque.
+
+The seal breaks, for good, at the first control step whose ``|tau_z|`` exceeds the breakaway
+torque (either sign); the flag lives in ``EnvState.info["broken"]``.
+
+Axis. The ``bottle`` body's orientation (``body_quat``) sets the screw axis ``h``: the
+configured ``axis`` tilted by an angle drawn from ``axis_tilt_range`` about a uniformly random
+perpendicular direction. ``h`` is read back from the simulator (``xaxis`` of the hinge).
+
+MDP (seed section 4.2). Observation, 8 floats:
+``[h (3), p (3), omega (1), broken (1)]`` where ``p`` is the displacement of the contact
+point (a site on the cap's rim) from its initial position, in metres. ``[h, p]`` alone is not
+Markov: the cap has inertia (``omega``, rad/s, the hinge velocity) and the friction law has
+memory (``broken``). The per-episode physical parameters (pitch, frictions, inertia) are not
+observed: as usual under domain randomisation the task is partially observed in them, and
+Markov when their ranges are degenerate.
+Goal: ``achieved_goal = [direction * (p . h)]`` (progress along the turning direction, m),
+``desired_goal = [turns * 2 pi * pitch]`` (the rise of ``turns`` turns). Success when the
+progress reaches the goal (overshoot counts: the cap has come off / is on).
+Reward, named terms logged in ``metrics``:
+
+- ``reward_success = success_bonus * is_success``;
+- ``reward_progress = progress_share * success_bonus * clip(progress / goal, 0, 1)``;
+- ``reward_torque = -torque_penalty * |a|``.
+
+``compute_reward(achieved, desired)`` returns the goal terms only (``reward_type`` "shaped":
+success + progress; "sparse": ``-(progress < goal)``; "dense": ``-|goal - progress|``); the
+torque term is added in ``step``, so HER must relabel as ``r - c(ag', g) + c(ag', g_new)``.
+Episodes last 50 control steps of 0.04 s; no early termination unless
+``terminate_on_success``. Recommended discount (seed): ``GAMMA = 0.99``.
+
+Per-episode randomisation (reset key): pitch, breakaway torque, static and dynamic friction,
+inertia and axis tilt, uniform in their ranges, applied by replacing MJX model fields inside
+``step`` (values in ``EnvState.info["params"]``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.resources
+import math
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from envs.fetch.base import build_config
+from rpl_jax.env import Env, EnvState
+from rpl_jax.validation import check_range
+
+GAMMA = 0.99  # seed 001 section 4.2; the discount to use in this task's configs
+OBS_SIZE = 8
+
+
+@dataclasses.dataclass(frozen=True)
+class ScrewConfig:
+    """Task settings; every field can be overridden through ``envs.make(name, **overrides)``.
+
+    Attributes:
+      direction: +1 unscrews (the cap rises along h under positive torque), -1 screws it in.
+      turns: success after this many turns in ``direction``.
+      reward_type: "shaped" (seed 4.2), "sparse" (-(not reached)) or "dense" (-distance).
+      success_bonus: reward per step while successful ("shaped").
+      progress_share: progress reward at full progress, as a share of the success bonus.
+      torque_penalty: penalty per unit |a| (a = tau_z / tau_max), every reward type.
+      terminate_on_success: end the episode (done = 1) at success.
+      tau_max: torque at |a| = 1, N m.
+      episode_length: control steps per episode (truncation).
+      n_substeps: physics steps per control step.
+      timestep: physics step, s.
+      solver_iterations: MJX Newton iterations.
+      ls_iterations: MJX line-search iterations.
+      damping: viscous hinge damping, N m s / rad.
+      stick_velocity: below this |omega| (rad/s) a broken-free cap has static friction.
+      axis: nominal screw axis (normalised here).
+      axis_tilt_range: tilt of h from ``axis`` in rad, uniform per episode.
+      pitch_range: thread pitch in m / rad (lead per turn = 2 pi pitch), uniform per episode.
+      breakaway_torque_range: friction torque of the sealed cap, N m.
+      static_friction_range: friction torque of a broken-free cap at rest, N m.
+      dynamic_friction_range: friction torque of a turning cap, N m.
+      inertia_range: effective inertia about the axis, kg m^2.
+    """
+
+    direction: int = 1
+    turns: float = 1.0
+    reward_type: str = "shaped"
+    success_bonus: float = 1.0
+    progress_share: float = 0.2
+    torque_penalty: float = 0.05
+    terminate_on_success: bool = False
+    tau_max: float = 1.5
+    episode_length: int = 50
+    n_substeps: int = 20
+    timestep: float = 0.002
+    solver_iterations: int = 4
+    ls_iterations: int = 8
+    damping: float = 0.2
+    stick_velocity: float = 0.05
+    axis: tuple = (0.0, 0.0, 1.0)
+    axis_tilt_range: tuple = (0.0, 0.0)
+    pitch_range: tuple = (0.0005, 0.0008)
+    breakaway_torque_range: tuple = (0.6, 1.0)
+    static_friction_range: tuple = (0.15, 0.25)
+    dynamic_friction_range: tuple = (0.08, 0.12)
+    inertia_range: tuple = (0.0005, 0.002)
+
+    def validated(self) -> "ScrewConfig":
+        errors = []
+
+        def check(cond, msg):
+            if not cond:
+                errors.append(msg)
+
+        def number(v):
+            return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+        check(self.direction in (1, -1) and not isinstance(self.direction, bool),
+              f"direction must be 1 (unscrew) or -1 (screw in), got {self.direction!r}")
+        check(self.reward_type in ("shaped", "sparse", "dense"),
+              f"reward_type must be 'shaped', 'sparse' or 'dense', got {self.reward_type!r}")
+        check(isinstance(self.terminate_on_success, bool),
+              f"terminate_on_success must be true or false, got {self.terminate_on_success!r}")
+        for name in ("episode_length", "n_substeps", "solver_iterations", "ls_iterations"):
+            v = getattr(self, name)
+            check(isinstance(v, int) and not isinstance(v, bool) and v > 0,
+                  f"{name} must be a positive integer, got {v!r}")
+        for name in ("turns", "tau_max", "timestep", "stick_velocity"):
+            v = getattr(self, name)
+            check(number(v) and v > 0, f"{name} must be a positive finite number, got {v!r}")
+        for name in ("success_bonus", "progress_share", "torque_penalty", "damping"):
+            v = getattr(self, name)
+            check(number(v) and v >= 0, f"{name} must be a finite number >= 0, got {v!r}")
+        axis = tuple(self.axis) if isinstance(self.axis, (list, tuple)) else ()
+        check(len(axis) == 3 and all(number(x) for x in axis) and np.linalg.norm(axis) > 1e-6,
+              f"axis must be 3 finite numbers, not all zero, got {self.axis!r}")
+        ranges = {}
+        for name, low in (("axis_tilt_range", 0.0), ("pitch_range", 1e-6),
+                          ("breakaway_torque_range", 0.0), ("static_friction_range", 0.0),
+                          ("dynamic_friction_range", 0.0), ("inertia_range", 1e-6)):
+            try:
+                ranges[name] = check_range(name, getattr(self, name), low=low)
+            except ValueError as e:
+                errors.append(str(e))
+        if len(ranges) == 6:
+            tilt, brk = ranges["axis_tilt_range"], ranges["breakaway_torque_range"]
+            sta, dyn = ranges["static_friction_range"], ranges["dynamic_friction_range"]
+            check(tilt[1] <= math.pi / 2, f"axis_tilt_range must stay within [0, pi/2], got {tilt}")
+            check(dyn[1] <= sta[0], "dynamic_friction_range high must be <= static_friction_range low "
+                  f"(kinetic friction never exceeds static), got {dyn} and {sta}")
+            check(sta[1] <= brk[0], "static_friction_range high must be <= breakaway_torque_range low, "
+                  f"got {sta} and {brk}")
+            check(number(self.tau_max) and brk[1] < self.tau_max,
+                  f"tau_max must exceed breakaway_torque_range high {brk[1]}, got {self.tau_max!r}")
+        if errors:
+            raise ValueError("invalid task config: " + "; ".join(errors))
+        unit = np.asarray(axis, np.float64) / np.linalg.norm(axis)
+        return dataclasses.replace(self, axis=tuple(float(x) for x in unit), **ranges)
+
+
+def load_model(cfg: ScrewConfig) -> mujoco.MjModel:
+    xml = importlib.resources.files("envs.screw").joinpath("assets", "cap.xml").read_text()
+    model = mujoco.MjModel.from_xml_string(xml)
+    model.opt.timestep = cfg.timestep
+    model.opt.iterations = cfg.solver_iterations
+    model.opt.ls_iterations = cfg.ls_iterations
+    model.dof_damping[model.joint("cap_hinge").dofadr[0]] = cfg.damping
+    return model
+
+
+def quat_mul(a: jax.Array, b: jax.Array) -> jax.Array:
+    """Hamilton product of (w, x, y, z) quaternions, ``[4] x [4] -> [4]``."""
+    aw, av, bw, bv = a[0], a[1:], b[0], b[1:]
+    return jnp.concatenate([jnp.reshape(aw * bw - jnp.dot(av, bv), (1,)), aw * bv + bw * av + jnp.cross(av, bv)])
+
+
+class ScrewCap(Env):
+    """Unscrew the cap by ``turns`` turns (``direction`` +1); see the module docstring."""
+
+    action_size = 1
+    goal_conditioned = True
+    DEFAULTS: dict = {}
+
+    def __init__(self, **overrides):
+        cfg = build_config(ScrewConfig, self.DEFAULTS, overrides)
+        self.cfg = cfg
+        self.episode_length = cfg.episode_length
+        self.dt = cfg.n_substeps * cfg.timestep
+        self.mj_model = load_model(cfg)
+        self.mjx_model = mjx.put_model(self.mj_model)
+        m = self.mj_model
+        self._bottle = m.body("bottle").id
+        self._cap = m.body("cap").id
+        self._hinge = m.joint("cap_hinge").id
+        self._hinge_q = int(m.joint("cap_hinge").qposadr[0])
+        self._slide_q = int(m.joint("cap_slide").qposadr[0])
+        self._hinge_v = int(m.joint("cap_hinge").dofadr[0])
+        self._thread = m.equality("thread").id
+        self._site = m.site("contact").id
+        self._inertia_shape = m.body_inertia[self._cap] / m.body_inertia[self._cap, 2]
+        base = np.zeros(4)
+        mujoco.mju_quatZ2Vec(base, np.asarray(cfg.axis, np.float64))
+        self._base_quat = jnp.asarray(base, jnp.float32)
+        self._data0 = mjx.make_data(self.mjx_model)
+
+    # ---- randomisation -------------------------------------------------------------------
+    def _sample_params(self, key: jax.Array) -> dict:
+        c = self.cfg
+        kp, kb, ks, kd, ki, kt, ka = jax.random.split(key, 7)
+        u = lambda k, r: jax.random.uniform(k, (), jnp.float32, r[0], r[1])
+        tilt, azimuth = u(kt, c.axis_tilt_range), u(ka, (0.0, 2 * math.pi))
+        s = jnp.sin(0.5 * tilt)
+        tilt_quat = jnp.stack([jnp.cos(0.5 * tilt), s * jnp.cos(azimuth), s * jnp.sin(azimuth), 0.0 * s])
+        return {
+            "pitch": u(kp, c.pitch_range),
+            "breakaway": u(kb, c.breakaway_torque_range),
+            "static": u(ks, c.static_friction_range),
+            "dynamic": u(kd, c.dynamic_friction_range),
+            "inertia": u(ki, c.inertia_range),
+            "quat": quat_mul(self._base_quat, tilt_quat),
+        }
+
+    def model_for(self, params: dict) -> mjx.Model:
+        """The MJX model with this episode's pitch, inertia and axis (frictions: ``_friction``)."""
+        m, c = self.mjx_model, self.cfg
+        # Degenerate ranges stay Python constants, shared by all envs under vmap.
+        const = lambda r, v: r[0] if r[0] == r[1] else v
+        pitch = const(c.pitch_range, params["pitch"])
+        inertia = const(c.inertia_range, params["inertia"])
+        quat = self._base_quat if c.axis_tilt_range == (0.0, 0.0) else params["quat"]
+        return m.replace(
+            eq_data=m.eq_data.at[self._thread, 1].set(pitch),
+            body_inertia=m.body_inertia.at[self._cap].set(jnp.asarray(self._inertia_shape, jnp.float32) * inertia),
+            # What mj_setConst computes for this inertia: the constraint softness scales with it.
+            dof_invweight0=m.dof_invweight0.at[self._hinge_v].set(1.0 / inertia),
+            body_quat=m.body_quat.at[self._bottle].set(quat),
+        )
+
+    def _friction(self, params: dict, broken: jax.Array, omega: jax.Array) -> jax.Array:
+        """Hinge friction torque (N m) for the breakaway state and angular velocity."""
+        moving = jnp.where(jnp.abs(omega) < self.cfg.stick_velocity, params["static"], params["dynamic"])
+        return jnp.where(broken > 0, moving, params["breakaway"])
+
+    # ---- Env API -------------------------------------------------------------------------
+    def reset(self, key: jax.Array) -> EnvState:
+        params = self._sample_params(key)
+        data = mjx.forward(self.model_for(params), self._data0)
+        zero = jnp.zeros((), jnp.float32)
+        goal = jnp.reshape(self.cfg.turns * 2 * math.pi * params["pitch"], (1,)).astype(jnp.float32)
+        info = {
+            "goal": goal,
+            "params": params,
+            "contact0": data.site_xpos[self._site],
+            "broken": zero,
+            "abs_torque_sum": zero,
+            "steps": zero,
+        }
+        obs = self._obs(data, info)
+        metrics = self._metrics(obs, info, zero, zero)
+        return EnvState(data=data, obs=obs, reward=zero, done=zero, truncated=zero, metrics=metrics, info=info)
+
+    def step(self, state: EnvState, action: jax.Array) -> EnvState:
+        if jnp.shape(action) != (self.action_size,):
+            raise ValueError(f"action has shape {jnp.shape(action)}, expected ({self.action_size},)")
+        a = jnp.clip(action[0], -1.0, 1.0)
+        tau = self.cfg.tau_max * a
+        info, params = state.info, state.info["params"]
+        broken = jnp.maximum(info["broken"], (jnp.abs(tau) > params["breakaway"]).astype(jnp.float32))
+        model = self.model_for(params)
+        fl = model.dof_frictionloss
+
+        def substep(_, d):
+            friction = self._friction(params, broken, d.qvel[self._hinge_v])
+            return mjx.step(model.replace(dof_frictionloss=fl.at[self._hinge_v].set(friction)), d)
+
+        data = state.data.replace(ctrl=jnp.reshape(tau, (1,)).astype(jnp.float32))
+        data = jax.lax.fori_loop(0, self.cfg.n_substeps, substep, data)
+        info = dict(info, broken=broken, abs_torque_sum=info["abs_torque_sum"] + jnp.abs(tau),
+                    steps=info["steps"] + 1.0)
+        obs = self._obs(data, info)
+        reward_torque = -self.cfg.torque_penalty * jnp.abs(a)
+        reward = self.compute_reward(obs["achieved_goal"], obs["desired_goal"]) + reward_torque
+        metrics = self._metrics(obs, info, reward_torque, broken)
+        zero = jnp.zeros((), jnp.float32)
+        done = metrics["is_success"] if self.cfg.terminate_on_success else zero
+        return state.replace(data=data, obs=obs, reward=reward, done=done, truncated=zero, metrics=metrics, info=info)
+
+    def _obs(self, data: mjx.Data, info: dict) -> dict:
+        h = data.xaxis[self._hinge]
+        p = data.site_xpos[self._site] - info["contact0"]
+        omega = data.qvel[self._hinge_v]
+        observation = jnp.concatenate([h, p, jnp.stack([omega, info["broken"]])])
+        achieved = self.cfg.direction * jnp.dot(p, h)
+        return {
+            "observation": observation.astype(jnp.float32),
+            "achieved_goal": jnp.reshape(achieved, (1,)).astype(jnp.float32),
+            "desired_goal": info["goal"],
+        }
+
+    def _metrics(self, obs: dict, info: dict, reward_torque: jax.Array, broken: jax.Array) -> dict:
+        ag, dg = obs["achieved_goal"], obs["desired_goal"]
+        success, progress = self._goal_terms(ag, dg)
+        shaped = self.cfg.reward_type == "shaped"
+        return {
+            "is_success": success,
+            "distance": jnp.abs(dg[0] - ag[0]),
+            "progress": progress,
+            "broken_free": broken,
+            "reward_success": self.cfg.success_bonus * success if shaped else jnp.zeros_like(success),
+            "reward_progress": self._progress_reward(progress) if shaped else jnp.zeros_like(success),
+            "reward_torque": reward_torque,
+            # Running mean over the episode so far, N m: at the last step, the episode's mean.
+            "mean_abs_torque": info["abs_torque_sum"] / jnp.maximum(info["steps"], 1.0),
+        }
+
+    # ---- goal-conditioned reward ---------------------------------------------------------
+    def _goal_terms(self, achieved_goal: jax.Array, desired_goal: jax.Array) -> tuple:
+        """``(is_success, progress fraction in [0, 1])``, ``[..., 1] -> [...]`` each."""
+        ag, dg = achieved_goal[..., 0], desired_goal[..., 0]
+        reached = ag >= dg
+        frac = jnp.clip(ag / jnp.maximum(dg, 1e-9), 0.0, 1.0)
+        return reached.astype(jnp.float32), jnp.where(reached, 1.0, frac).astype(jnp.float32)
+
+    def _progress_reward(self, progress: jax.Array) -> jax.Array:
+        return (self.cfg.progress_share * self.cfg.success_bonus * progress).astype(jnp.float32)
+
+    def compute_reward(self, achieved_goal: jax.Array, desired_goal: jax.Array) -> jax.Array:
+        success, progress = self._goal_terms(achieved_goal, desired_goal)
+        if self.cfg.reward_type == "shaped":
+            return (self.cfg.success_bonus * success + self._progress_reward(progress)).astype(jnp.float32)
+        if self.cfg.reward_type == "sparse":
+            return success - 1.0
+        return -jnp.abs(desired_goal[..., 0] - achieved_goal[..., 0]).astype(jnp.float32)
+
+    def is_success(self, achieved_goal: jax.Array, desired_goal: jax.Array) -> jax.Array:
+        return self._goal_terms(achieved_goal, desired_goal)[0]
+
+    def observation_spec(self) -> dict[str, tuple[int, ...]]:
+        return {"observation": (OBS_SIZE,), "achieved_goal": (1,), "desired_goal": (1,)}
+
+
+class ScrewCapTighten(ScrewCap):
+    """Screw a loosely seated cap in by ``turns`` turns (``direction`` -1, a weak seal)."""
+
+    DEFAULTS = {"direction": -1, "breakaway_torque_range": (0.25, 0.35)}
