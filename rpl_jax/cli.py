@@ -95,6 +95,10 @@ def build_parser() -> argparse.ArgumentParser:
         from rpl_jax import train_cli
 
         train_cli.add_train_parser(sub)
+    if importlib.util.find_spec("rpl_jax.render_cli") is not None:
+        from rpl_jax import render_cli
+
+        render_cli.add_render_parser(sub)
     return parser
 
 

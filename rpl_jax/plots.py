@@ -1,0 +1,137 @@
+"""Training and evaluation plots (matplotlib, Agg canvas; PNG and SVG).
+
+- :func:`plot_curves`: any metric over training (return, critic loss, average Q: seed 001
+  figures 2-4), median over seeds with a +-1 standard-error band, one curve per run;
+- :func:`plot_success`: success rate against env steps (residual vs scratch, seed 002
+  figures 2-4), with each baseline controller's success as a constant dashed line;
+- :func:`plot_tracking_errors`: the pusher's translation and rotation error over an
+  episode, one line per approach (seed 000 figure 2b/2c).
+
+A curve is ``(x [E], y [E] or [S seeds, E])``. :func:`curves_from_csvs` builds curves from the
+``metrics.csv`` files that ``rpl-jax train`` writes (one row per seed and epoch).
+Figures are drawn on ``matplotlib.figure.Figure`` directly: no pyplot, no global backend.
+"""
+
+from __future__ import annotations
+
+import csv
+import pathlib
+from typing import Mapping, Sequence
+
+import numpy as np
+from matplotlib.figure import Figure
+
+Curve = tuple  # (x [E], y [E] or [S, E])
+
+
+def read_metrics(path: str | pathlib.Path) -> dict[str, np.ndarray]:
+    """Columns of a ``metrics.csv`` as float arrays (one entry per row)."""
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        raise ValueError(f"{path}: no metric rows")
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+
+
+def seed_curve(metrics: Mapping[str, np.ndarray], y: str, x: str = "env_steps") -> Curve:
+    """``(x [E], y [S, E])`` from ``read_metrics`` columns, grouping rows by ``seed``."""
+    for name in (x, y, "seed"):
+        if name not in metrics:
+            raise ValueError(f"no column {name!r}; columns: {', '.join(sorted(metrics))}")
+    seeds = np.unique(metrics["seed"])
+    xs, ys = [], []
+    for s in seeds:
+        rows = metrics["seed"] == s
+        order = np.argsort(metrics[x][rows], kind="stable")
+        xs.append(metrics[x][rows][order])
+        ys.append(metrics[y][rows][order])
+    epochs = min(len(v) for v in xs)  # a killed run may have written fewer rows for later seeds
+    xs, ys = np.stack([v[:epochs] for v in xs]), np.stack([v[:epochs] for v in ys])
+    if not np.allclose(xs, xs[0]):
+        raise ValueError(f"seeds disagree on {x!r}: cannot take a median across them")
+    return xs[0], ys
+
+
+def curves_from_csvs(paths: Mapping[str, str | pathlib.Path], y: str, x: str = "env_steps") -> dict[str, Curve]:
+    """``{label: metrics.csv}`` -> ``{label: (x, y [S, E])}`` for :func:`plot_curves`."""
+    return {label: seed_curve(read_metrics(p), y, x) for label, p in paths.items()}
+
+
+def median_stderr(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Median over seeds (axis 0) and the standard error of the mean (0 for one seed)."""
+    y = np.atleast_2d(np.asarray(y, np.float64))
+    n = y.shape[0]
+    err = np.std(y, axis=0, ddof=1) / np.sqrt(n) if n > 1 else np.zeros(y.shape[1])
+    return np.median(y, axis=0), err
+
+
+def save(fig: Figure, out: str | pathlib.Path, formats: Sequence[str] = ("png", "svg")) -> list[pathlib.Path]:
+    """Writes ``out`` (its suffix, if any, is replaced) once per format; returns the paths."""
+    out = pathlib.Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    paths = [out.with_suffix("." + fmt) for fmt in formats]
+    for p in paths:
+        fig.savefig(p, dpi=120, bbox_inches="tight")
+    return paths
+
+
+def _draw_curves(ax, curves: Mapping[str, Curve]) -> None:
+    for label, (x, y) in curves.items():
+        med, err = median_stderr(y)
+        x = np.asarray(x)
+        if len(x) != len(med):
+            raise ValueError(f"curve {label!r}: x has {len(x)} points, y has {len(med)}")
+        (line,) = ax.plot(x, med, label=label)
+        if np.any(err > 0):
+            ax.fill_between(x, med - err, med + err, color=line.get_color(), alpha=0.25, linewidth=0)
+
+
+def plot_curves(curves: Mapping[str, Curve], out: str | pathlib.Path, *, ylabel: str,
+                xlabel: str = "env steps", title: str | None = None,
+                constants: Mapping[str, float] | None = None, ylim: tuple | None = None,
+                logy: bool = False, formats: Sequence[str] = ("png", "svg")) -> list[pathlib.Path]:
+    """Median +- standard error over seeds of each curve; ``constants`` are dashed lines."""
+    fig = Figure(figsize=(6, 4))
+    ax = fig.add_subplot()
+    _draw_curves(ax, curves)
+    for label, value in (constants or {}).items():
+        ax.axhline(value, linestyle="--", linewidth=1.2, color="0.3" if len(constants) == 1 else None, label=label)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if logy:
+        ax.set_yscale("log")
+    if ylim is not None:
+        ax.set_ylim(*ylim)
+    if title:
+        ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+    return save(fig, out, formats)
+
+
+def plot_success(curves: Mapping[str, Curve], out: str | pathlib.Path, *,
+                 controllers: Mapping[str, float] | None = None, title: str | None = None,
+                 formats: Sequence[str] = ("png", "svg")) -> list[pathlib.Path]:
+    """Success rate vs env steps (e.g. ``{"RPL": ..., "scratch": ...}``), with each baseline
+    controller's success rate (``{"controller": 0.8}``) as a constant line."""
+    return plot_curves(curves, out, ylabel="success rate", title=title, constants=controllers,
+                       ylim=(-0.02, 1.02), formats=formats)
+
+
+def plot_tracking_errors(t: np.ndarray, errors: Mapping[str, tuple], out: str | pathlib.Path, *,
+                         translation_label: str = "translation error (%)",
+                         rotation_label: str = "rotation error (%)", xlabel: str = "time (s)",
+                         title: str | None = None, formats: Sequence[str] = ("png", "svg")) -> list[pathlib.Path]:
+    """Two panels over time: ``errors = {label: (translation, rotation)}``, each ``[T]`` or
+    ``[episodes, T]`` (median +- standard error over episodes)."""
+    fig = Figure(figsize=(10, 4))
+    axes = fig.subplots(1, 2)
+    for i, (ax, ylabel) in enumerate(zip(axes, (translation_label, rotation_label))):
+        _draw_curves(ax, {label: (t, pair[i]) for label, pair in errors.items()})
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+    if title:
+        fig.suptitle(title)
+    return save(fig, out, formats)

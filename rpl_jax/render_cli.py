@@ -1,0 +1,100 @@
+"""``rpl-jax render (--env NAME [--controller NAME] | --policy RUN_DIR) --out FILE.gif|.mp4``.
+
+Rolls episodes out in MJX, draws them with MuJoCo's offscreen renderer (EGL by default, see
+:mod:`rpl_jax.headless_gl`) and writes one clip: the episodes tiled in a grid (or one after
+another), the goal as a sphere, each tile's border green while its episode is successful.
+``--policy`` takes a run directory (its first exported seed) or one policy directory
+(:mod:`rpl_jax.export`); the task then comes from the policy.
+Arguments and the GL backend are checked before anything is compiled.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import pathlib
+
+from rpl_jax.cli import _override, _positive_int
+
+
+def add_render_parser(subparsers) -> argparse.ArgumentParser:
+    """Adds the ``render`` sub-command to an ``argparse`` sub-parser group."""
+    p = subparsers.add_parser("render", help="render episodes of a controller or policy to a GIF or MP4")
+    p.add_argument("--env", default=None, help="task name (see `rpl-jax envs`); with --policy, the policy's")
+    who = p.add_mutually_exclusive_group()
+    who.add_argument("--controller", default=None, help="baseline controller of the task; 'random' or none for random actions")
+    who.add_argument("--policy", default=None, metavar="RUN_DIR", help="trained run (first exported seed) or policy directory")
+    p.add_argument("--episodes", type=_positive_int, default=4)
+    p.add_argument("--num-envs", type=_positive_int, default=None, help="episodes simulated at once (default: all)")
+    p.add_argument("--steps", type=_positive_int, default=None, help="steps per episode (default: the task's horizon)")
+    p.add_argument("--out", required=True, help="output file, .gif or .mp4")
+    p.add_argument("--width", type=_positive_int, default=320, help="tile width in pixels")
+    p.add_argument("--height", type=_positive_int, default=240, help="tile height in pixels")
+    p.add_argument("--every", type=_positive_int, default=1, help="keep every k-th frame")
+    p.add_argument("--fps", type=float, default=None, help="frames per second (default: real time)")
+    p.add_argument("--layout", choices=("grid", "sequence"), default="grid")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--set", dest="overrides", type=_override, action="append", default=[],
+                   metavar="KEY=VALUE", help="task option override, e.g. --set friction_range=[0.5,1.0]")
+    p.set_defaults(func=run_render)
+    return p
+
+
+def run_render(args) -> int:
+    """Runs the ``render`` command; bad values raise one ``ValueError`` before compiling."""
+    from rpl_jax import headless_gl
+
+    headless_gl.select_backend()  # before anything imports mujoco (envs and render import it)
+    if args.policy is None and args.env is None:
+        raise ValueError("give --env NAME (with a --controller, or random actions) or --policy RUN_DIR")
+    if args.policy is not None and importlib.util.find_spec("rpl_jax.export") is None:
+        raise ValueError(f"--policy {args.policy}: policy export is not available (no rpl_jax.export)")
+    if args.fps is not None and not args.fps > 0:
+        raise ValueError(f"--fps must be > 0, got {args.fps}")
+    headless_gl.check_backend()
+    from rpl_jax import render
+
+    out = render.check_video_path(args.out)
+    env_name, env, policy, pstate = _policy(args)
+
+    import jax
+
+    steps = args.steps or env.episode_length
+    traj = render.record(env, policy, pstate, args.episodes, steps, jax.random.PRNGKey(args.seed), args.num_envs)
+    renderer = render.FrameRenderer(env.mj_model, render.camera_for(env_name, env.mj_model), args.width, args.height)
+    try:
+        clips = renderer.episodes(traj, args.every)
+    finally:
+        renderer.close()
+    frames = render.tile(clips, args.layout)
+    fps = args.fps or 1.0 / (env.dt * args.every)
+    render.write_video(frames, out, fps)
+    size = pathlib.Path(out).stat().st_size
+    print(f"{out}: {len(frames)} frames {frames.shape[2]}x{frames.shape[1]}, {args.episodes} episode(s), "
+          f"success at the last step {traj.success[:, -1].mean():.2f}, {size / 1024:.0f} KiB")
+    return 0
+
+
+def _policy(args) -> tuple:
+    """``(env_name, env, policy, pstate0)`` from ``--policy`` or ``--env`` / ``--controller``."""
+    import envs
+
+    overrides = dict(args.overrides)
+    if args.policy is not None:
+        from rpl_jax import export
+
+        path = export.find_policies(args.policy)[0]
+        env_name = export.read_meta(path)["env"]
+        if args.env not in (None, env_name):
+            raise ValueError(f"--env {args.env} does not match the policy's task {env_name} ({path})")
+        env, policy, pstate = export.load_policy(path, **overrides)
+        return env_name, env, policy, pstate
+
+    from rpl_jax.rollout import controller_policy, random_policy
+
+    envs.check_name(args.env)
+    if args.controller in (None, "random"):
+        env = envs.make(args.env, **overrides)
+        return (args.env, env, *random_policy(env.action_size))
+    env, ctrl = envs.make_with_controller(args.env, args.controller, **overrides)
+    return (args.env, env, *controller_policy(ctrl))
