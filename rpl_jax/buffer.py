@@ -6,6 +6,8 @@ scatter over the episode axis, wrapping around the ring); an episode's slot is r
 atomically, so a sampled episode is always complete and never half-overwritten.
 ``length[e]`` is the number of valid steps of slot ``e`` (0 = never written; shorter than T
 when the episode terminated early). Sampling draws only from written slots and valid steps.
+An inserted episode of length 0 (its physics diverged at the first step) is not stored, so
+every written slot has at least one valid step.
 
 The goal-conditioned collector (``rpl_jax.train``) stores, per step ``t``:
 ``obs`` (``observation``, ``achieved_goal``, ``desired_goal``), ``action``, ``reward``,
@@ -65,8 +67,9 @@ class EpisodeBuffer:
         return self.capacity * (self.episode_length * per_step + 4)
 
     def insert(self, state: BufferState, episodes: Any, lengths: jax.Array) -> BufferState:
-        """Writes ``insert_size`` episodes (leaves ``[insert_size, T, ...]``, ``lengths``
-        ``[insert_size]``) at ``pos``, wrapping around and overwriting the oldest slots."""
+        """Writes the ``insert_size`` episodes (leaves ``[insert_size, T, ...]``, ``lengths``
+        ``[insert_size]``) of non-zero length at ``pos`` in order, wrapping around and
+        overwriting the oldest slots; episodes of length 0 are dropped."""
         n, t = self.insert_size, self.episode_length
 
         def check(stored, new):
@@ -79,15 +82,19 @@ class EpisodeBuffer:
         jax.tree_util.tree_map(check, state.data, episodes)
         if tuple(lengths.shape) != (n,):
             raise ValueError(f"lengths has shape {lengths.shape}, expected {(n,)}")
-        idx = (state.pos + jnp.arange(n, dtype=jnp.int32)) % self.capacity
+        keep = lengths > 0
+        rank = jnp.cumsum(keep.astype(jnp.int32)) - 1
+        # Dropped episodes get distinct out-of-range slots, which mode="drop" ignores.
+        idx = jnp.where(keep, (state.pos + rank) % self.capacity, self.capacity + jnp.arange(n, dtype=jnp.int32))
+        kept = rank[-1] + 1
         data = jax.tree_util.tree_map(
-            lambda d, e: d.at[idx].set(e, unique_indices=True), state.data, episodes
+            lambda d, e: d.at[idx].set(e, unique_indices=True, mode="drop"), state.data, episodes
         )
         return BufferState(
             data=data,
-            length=state.length.at[idx].set(lengths.astype(jnp.int32), unique_indices=True),
-            pos=(state.pos + n) % self.capacity,
-            size=jnp.minimum(state.size + n, self.capacity),
+            length=state.length.at[idx].set(lengths.astype(jnp.int32), unique_indices=True, mode="drop"),
+            pos=(state.pos + kept) % self.capacity,
+            size=jnp.minimum(state.size + kept, self.capacity),
         )
 
     def sample_indices(self, state: BufferState, key: jax.Array, batch_size: int):

@@ -32,9 +32,11 @@ def _override(text: str) -> tuple:
 
 
 def _add_rollout(sub) -> None:
-    p = sub.add_parser("rollout", help="run a baseline controller (or random actions) and report success")
-    p.add_argument("--env", required=True, help="task name (see `rpl-jax envs`)")
+    p = sub.add_parser("rollout", help="run a baseline controller, random actions or a trained policy; report success")
+    p.add_argument("--env", default=None, help="task name (see `rpl-jax envs`); required unless --policy")
     p.add_argument("--controller", default=None, help="baseline controller of the task; 'random' for random actions")
+    p.add_argument("--policy", default=None, metavar="DIR",
+                   help="exported policy directory (RUN_DIR/policy/seed_<s>): its env, controller and residual")
     p.add_argument("--episodes", type=_positive_int, default=1000)
     p.add_argument("--num-envs", type=_positive_int, default=256)
     p.add_argument("--seed", type=int, default=0)
@@ -47,12 +49,26 @@ def _add_rollout(sub) -> None:
 def _run_rollout(args) -> int:
     import envs
 
-    envs.check_name(args.env)
     overrides = dict(args.overrides)
-    if args.controller in (None, "random"):
-        env, ctrl = envs.make(args.env, **overrides), None
+    if args.policy is not None:
+        from rpl_jax.export import load_policy, read_meta
+
+        if args.controller is not None:
+            raise ValueError("--policy brings its own controller: drop --controller")
+        meta = read_meta(args.policy)
+        if args.env is not None and args.env != meta["env"]:
+            raise ValueError(f"--env {args.env} differs from the policy's env {meta['env']}")
+        env_name, label = meta["env"], f"policy {args.policy}"
+        env, policy, pstate = load_policy(args.policy, **overrides)
     else:
-        env, ctrl = envs.make_with_controller(args.env, args.controller, **overrides)
+        if args.env is None:
+            raise ValueError("--env is required (or --policy DIR)")
+        envs.check_name(args.env)
+        if args.controller in (None, "random"):
+            env, ctrl = envs.make(args.env, **overrides), None
+        else:
+            env, ctrl = envs.make_with_controller(args.env, args.controller, **overrides)
+        env_name, label = args.env, args.controller or "random"
 
     import jax
 
@@ -60,10 +76,10 @@ def _run_rollout(args) -> int:
     from rpl_jax.rollout import controller_policy, evaluate_episodes, random_policy
 
     venv = VecEnv(env, args.num_envs)
-    policy, pstate = controller_policy(ctrl) if ctrl else random_policy(env.action_size)
+    if args.policy is None:
+        policy, pstate = controller_policy(ctrl) if ctrl else random_policy(env.action_size)
     summary = evaluate_episodes(venv, policy, pstate, args.episodes, jax.random.PRNGKey(args.seed))
-    summary.update(env=args.env, controller=args.controller or "random", seed=args.seed,
-                   device=str(jax.devices()[0].platform))
+    summary.update(env=env_name, controller=label, seed=args.seed, device=str(jax.devices()[0].platform))
     if args.json:
         print(json.dumps(summary))
     else:

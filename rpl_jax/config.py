@@ -16,17 +16,19 @@ the learning rates need not change; polyak is per target update (see ``target_up
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import math
 import types
 import typing
-from typing import Any, Iterable
+from typing import TYPE_CHECKING, Any, Callable, Iterable
 
-import jax.numpy as jnp
 import yaml
 
-from rpl_jax.algos.common import HParams
-from rpl_jax.her import relabel_p
 from rpl_jax.validation import did_you_mean
+
+if TYPE_CHECKING:  # jax is imported lazily: validating a config must not wait for it
+    from rpl_jax.algos.common import HParams
 
 
 @dataclasses.dataclass(frozen=True)
@@ -119,6 +121,9 @@ class TrainConfig:
     """HER: relabelled goals per real one; relabel probability 1 - 1/(1+k)."""
     seed: int = 0
     """Seed of the first run; run i of --seeds N uses seed + i."""
+    checkpoint_every: int = 10
+    """Epochs between full-state checkpoints in RUN_DIR/checkpoints (the last epoch is always
+    saved too); 0 disables checkpoints."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -142,7 +147,8 @@ _POSITIVE = ("algo.hidden", "algo.depth", "algo.batch_size", "algo.policy_delay"
              "algo.norm_clip", "algo.norm_eps", "train.num_envs", "train.num_eval_envs", "train.epochs",
              "train.cycles_per_epoch", "train.updates_per_cycle", "train.buffer_size")
 _NON_NEGATIVE = ("algo.actor_lr", "algo.critic_lr", "algo.alpha_lr", "algo.action_l2", "algo.noise_eps",
-                 "algo.policy_noise", "algo.noise_clip", "algo.init_alpha", "algo.burn_in_beta", "train.her_k")
+                 "algo.policy_noise", "algo.noise_clip", "algo.init_alpha", "algo.burn_in_beta", "train.her_k",
+                 "train.checkpoint_every")
 _UNIT = ("algo.gamma", "algo.polyak", "algo.random_eps")
 
 
@@ -244,9 +250,12 @@ def _env_errors(cfg: Config) -> list[str]:
     return []
 
 
-def from_dict(raw: Any, *, check_env: bool = True) -> Config:
+def from_dict(raw: Any, *, check_env: bool = True, check_task: Callable[[EnvConfig], str | None] | None = None) -> Config:
     """Validates a nested mapping into a :class:`Config`; raises ONE ``ValueError`` listing
-    every problem. ``check_env`` also checks env/controller names against ``envs``."""
+    every problem. ``check_env`` also checks env/controller names against ``envs``;
+    ``check_task(env_cfg) -> error or None`` (e.g. building the task with ``envs.make``, which
+    validates its options) runs when the env section is valid and has overrides, so that
+    task-option errors are reported with all the others."""
     errors: list[str] = []
     raw = {} if raw is None else raw
     if not isinstance(raw, dict):
@@ -258,8 +267,15 @@ def from_dict(raw: Any, *, check_env: bool = True) -> Config:
     cfg = Config(**sections)
     errors += _value_errors(cfg)
     env_typed = isinstance(cfg.env.name, str) and isinstance(cfg.env.controller, (str, type(None)))
+    env_ok = env_typed and isinstance(cfg.env.overrides, dict) and not any(e.startswith("env") for e in errors)
     if check_env and env_typed:
-        errors += _env_errors(cfg)
+        env_errors = _env_errors(cfg)
+        errors += env_errors
+        env_ok = env_ok and not env_errors
+    if check_task is not None and env_ok and cfg.env.overrides:
+        task_error = check_task(cfg.env)
+        if task_error:
+            errors.append(f"env.overrides: {task_error}")
     if errors:
         raise ValueError(f"{len(errors)} config error(s):\n  " + "\n  ".join(errors))
     return cfg
@@ -299,13 +315,25 @@ def to_nested(cfg: Config | dict) -> dict:
     return {k: to_nested(v) if isinstance(v, dict) else v for k, v in cfg.items()}
 
 
-def load(path: str | None, overrides: Iterable[str] = (), *, check_env: bool = True) -> Config:
-    """Reads a YAML file (or defaults when ``path`` is None), applies overrides, validates."""
-    raw = {}
-    if path is not None:
+def read_yaml(path: str) -> Any:
+    """A YAML file's content; a missing file or a YAML syntax error is a ``ValueError``."""
+    try:
         with open(path) as f:
-            raw = yaml.safe_load(f) or {}
-    return from_dict(apply_overrides(raw, overrides), check_env=check_env)
+            return yaml.safe_load(f)
+    except OSError as e:
+        raise ValueError(f"cannot read {path}: {e.strerror}") from None
+    except yaml.YAMLError as e:
+        raise ValueError(f"{path} is not valid YAML: {e}") from None
+
+
+def load(path: str | None, overrides: Iterable[str] = (), *, check_env: bool = True,
+         check_task: Callable[[EnvConfig], str | None] | None = None) -> Config:
+    """Reads a YAML file (or defaults when ``path`` is None), applies overrides, validates
+    (see :func:`from_dict`)."""
+    raw = {} if path is None else (read_yaml(path) or {})
+    if not isinstance(raw, dict):
+        raise ValueError(f"{path}: a config must be a mapping, got {type(raw).__name__}")
+    return from_dict(apply_overrides(raw, overrides), check_env=check_env, check_task=check_task)
 
 
 def dump(cfg: Config) -> str:
@@ -313,8 +341,41 @@ def dump(cfg: Config) -> str:
     return yaml.safe_dump(to_nested(cfg), sort_keys=False)
 
 
+# Config keys that only set traced coefficients (see :func:`hparams`): a sweep vmaps over them.
+TRACED_KEYS = ("algo.gamma", "algo.polyak", "algo.actor_lr", "algo.critic_lr", "algo.alpha_lr", "algo.action_l2",
+               "algo.random_eps", "algo.noise_eps", "algo.policy_noise", "algo.noise_clip", "algo.init_alpha",
+               "algo.target_entropy", "algo.burn_in_beta", "train.her_k", "algo.obs_clip", "algo.norm_clip")
+# Keys that change neither shapes nor coefficients: how long a run is and how often it is saved.
+RUN_KEYS = ("train.epochs", "train.checkpoint_every")
+
+
+def flat(cfg: Config) -> dict:
+    """``{"algo.hidden": 256, ..., "env.overrides": {...}}``: one entry per config field."""
+    return {f"{name}.{f.name}": getattr(getattr(cfg, name), f.name)
+            for name, cls in SECTIONS.items() for f in dataclasses.fields(cls)}
+
+
+def static_config(cfg: Config) -> dict:
+    """The fields that fix shapes and the compiled structure (everything but
+    :data:`TRACED_KEYS`, :data:`RUN_KEYS` and the seed): runs that agree on them share one
+    compiled, vmapped epoch."""
+    skip = set(TRACED_KEYS) | set(RUN_KEYS) | {"train.seed"}
+    return {k: v for k, v in flat(cfg).items() if k not in skip}
+
+
+def static_hash(cfg: Config) -> str:
+    """A short sha256 of :func:`static_config` (stored in checkpoints)."""
+    text = json.dumps(static_config(cfg), sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
 def hparams(cfg: Config, action_size: int) -> HParams:
     """The traced coefficients of ``cfg`` as float32 scalars."""
+    import jax.numpy as jnp
+
+    from rpl_jax.algos.common import HParams
+    from rpl_jax.her import relabel_p
+
     a, t = cfg.algo, cfg.train
     values = {
         "gamma": a.gamma,

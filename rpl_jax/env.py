@@ -16,6 +16,15 @@ Auto-reset convention (what the learner sees after ``VecEnv.step``):
   observation when the episode ended);
 - ``obs`` is the observation the policy acts on next: the new episode's first observation
   where the episode ended, else equal to ``info["final_obs"]``.
+
+Divergence: an env whose step leaves non-finite physics (``qpos`` / ``qvel`` of an
+``mjx.Data``, every float leaf of any other ``data``), observation or reward is reset like an
+ended episode (``info["episode_end"]`` = 1, neither ``done`` nor ``truncated``) and flagged
+with ``info["diverged"]`` = 1; that transition's reward and ``final_obs`` are the non-finite
+ones, so a learner must drop it (``rpl_jax.evaluate.rollout`` does).
+
+Tasks are vmapped with the axis name :data:`ENV_AXIS`: ``jax.lax.axis_index(ENV_AXIS)`` is an
+env's index in its batch (tests use it to inject faults into chosen envs).
 """
 
 from __future__ import annotations
@@ -28,7 +37,9 @@ import jax.numpy as jnp
 from flax import struct
 
 # Keys of ``EnvState.info`` owned by VecEnv; tasks must not use them.
-WRAPPER_INFO_KEYS = ("t", "rng", "final_obs", "episode_end")
+WRAPPER_INFO_KEYS = ("t", "rng", "final_obs", "episode_end", "diverged")
+# vmap axis name of the env batch (see the module docstring).
+ENV_AXIS = "env"
 
 
 @struct.dataclass
@@ -105,6 +116,19 @@ def _where_tree(mask: jax.Array, a: Any, b: Any) -> Any:
     return jax.tree_util.tree_map(sel, a, b)
 
 
+def finite_mask(state: EnvState) -> jax.Array:
+    """``[N]`` bool: the physics (``qpos`` and ``qvel`` when ``data`` has them, else every
+    float leaf of ``data``), observation and reward of each env of a batch are finite."""
+    data = state.data
+    physics = (data.qpos, data.qvel) if hasattr(data, "qpos") and hasattr(data, "qvel") else data
+    n = state.reward.shape[0]
+    ok = jnp.ones((n,), bool)
+    for x in jax.tree_util.tree_leaves((physics, state.obs, state.reward)):
+        if jnp.issubdtype(x.dtype, jnp.inexact):
+            ok = ok & jnp.all(jnp.isfinite(jnp.reshape(x, (n, -1))), axis=1)
+    return ok
+
+
 def _check_positive_int(name: str, value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
         raise ValueError(f"{name} must be a positive integer, got {value!r}")
@@ -118,7 +142,8 @@ class VecEnv:
     on axis 0. An episode ends when the task terminates (``done``) or after
     ``episode_length`` steps (``truncated``, unless it also terminated); finished envs are
     reset with fresh keys from their own stream, and ``info["final_obs"]`` keeps the finished
-    episode's final observation for the learner (see the module docstring).
+    episode's final observation for the learner; diverged envs are reset and flagged (see the
+    module docstring).
     """
 
     def __init__(self, env: Env, num_envs: int, episode_length: int | None = None):
@@ -145,7 +170,7 @@ class VecEnv:
         stream, first = jax.vmap(lambda k: tuple(jax.random.split(k)))(
             jax.random.split(key, self.num_envs)
         )
-        state = jax.vmap(self.env.reset)(first)
+        state = jax.vmap(self.env.reset, axis_name=ENV_AXIS)(first)
         clash = set(state.info) & set(WRAPPER_INFO_KEYS)
         if clash:
             raise ValueError(f"task info uses keys reserved for VecEnv: {sorted(clash)}")
@@ -154,24 +179,27 @@ class VecEnv:
         info["rng"] = stream
         info["final_obs"] = state.obs
         info["episode_end"] = jnp.zeros((self.num_envs,), jnp.float32)
+        info["diverged"] = jnp.zeros((self.num_envs,), jnp.float32)
         return state.replace(info=info)
 
     def step(self, state: EnvState, action: jax.Array) -> EnvState:
         self._check_action(action)
         wrapper = {k: state.info[k] for k in WRAPPER_INFO_KEYS}
         task_info = {k: v for k, v in state.info.items() if k not in WRAPPER_INFO_KEYS}
-        nxt = jax.vmap(self.env.step)(state.replace(info=task_info), action)
+        nxt = jax.vmap(self.env.step, axis_name=ENV_AXIS)(state.replace(info=task_info), action)
 
         t = wrapper["t"] + 1
         terminated = nxt.done > 0
-        end = terminated | (t >= self.episode_length)
-        truncated = jnp.where(end & ~terminated, 1.0, 0.0).astype(jnp.float32)
+        diverged = ~finite_mask(nxt)
+        time_limit = (t >= self.episode_length) & ~terminated & ~diverged
+        end = terminated | time_limit | diverged
+        truncated = time_limit.astype(jnp.float32)
 
         split = jax.vmap(lambda k: tuple(jax.random.split(k)))(wrapper["rng"])
         stream, reset_keys = split
 
         def do_reset(_):
-            fresh = jax.vmap(self.env.reset)(reset_keys)
+            fresh = jax.vmap(self.env.reset, axis_name=ENV_AXIS)(reset_keys)
             return _where_tree(end, (fresh.data, fresh.obs, fresh.info), (nxt.data, nxt.obs, nxt.info))
 
         def keep(_):
@@ -184,6 +212,7 @@ class VecEnv:
         info["rng"] = stream
         info["final_obs"] = nxt.obs
         info["episode_end"] = end.astype(jnp.float32)
+        info["diverged"] = diverged.astype(jnp.float32)
         return EnvState(
             data=data,
             obs=obs,

@@ -2,7 +2,9 @@
 
 A rollout resets every env, then scans ``T`` VecEnv steps, so each env contributes exactly
 one episode whose steps are aligned with the time axis. Steps after an early termination
-belong to an auto-reset episode and are masked out (``valid``).
+belong to an auto-reset episode and are masked out (``valid``). A step whose physics diverged
+(``info["diverged"]``, see :mod:`rpl_jax.env`) and every later step of its row are masked out
+too, and masked steps are zeroed, so no non-finite value reaches the buffer or the normaliser.
 """
 
 from __future__ import annotations
@@ -19,9 +21,11 @@ from rpl_jax.residual import init_cstate, reset_cstate
 def rollout(venv: VecEnv, policy: Callable, controller: Any, key: jax.Array, goal: bool) -> dict:
     """One episode per env with ``policy(obs, cstate, key) -> (action, residual, cstate)``.
 
-    Returns ``{"step": transitions, "valid", "is_success"}``, leaves ``[N, T, ...]`` where
-    ``step`` holds ``obs``, ``action`` (the residual), ``reward``, ``terminated``, ``next_obs``
-    (for goal tasks only ``observation`` and ``achieved_goal``: the goal is per episode).
+    Returns ``{"step": transitions, "valid", "is_success", "diverged"}``, leaves
+    ``[N, T, ...]`` where ``step`` holds ``obs``, ``action`` (the residual), ``reward``,
+    ``terminated``, ``next_obs`` (for goal tasks only ``observation`` and ``achieved_goal``: the
+    goal is per episode); ``step`` and ``is_success`` are zero where not ``valid``;
+    ``diverged`` flags every divergence reset (also in auto-reset tails).
     """
     k_reset, k_steps = jax.random.split(key)
     state = venv.reset(k_reset)
@@ -42,21 +46,29 @@ def rollout(venv: VecEnv, policy: Callable, controller: Any, key: jax.Array, goa
         }
         success = nxt.metrics.get("is_success", jnp.zeros_like(nxt.reward))
         cstate = reset_cstate(controller, cstate, nxt.info["episode_end"])
-        return (nxt, cstate), (out, success)
+        return (nxt, cstate), (out, success, nxt.info["diverged"])
 
     keys = jax.random.split(k_steps, venv.episode_length)
-    _, (steps, success) = jax.lax.scan(step, (state, cstate), keys)
-    steps, success = jax.tree_util.tree_map(lambda x: jnp.swapaxes(x, 0, 1), (steps, success))
-    # A step is valid while no earlier step of the row terminated.
+    _, scanned = jax.lax.scan(step, (state, cstate), keys)
+    steps, success, diverged = jax.tree_util.tree_map(lambda x: jnp.swapaxes(x, 0, 1), scanned)
+    # A step is valid while no earlier step of the row terminated and none up to it diverged.
     done_before = jnp.cumsum(steps["terminated"], axis=1) - steps["terminated"]
-    return {"step": steps, "valid": (done_before == 0).astype(jnp.float32), "is_success": success}
+    valid = (done_before == 0) & (jnp.cumsum(diverged, axis=1) == 0)
+
+    def masked(x):
+        return jnp.where(jnp.reshape(valid, valid.shape + (1,) * (x.ndim - 2)), x, jnp.zeros_like(x))
+
+    steps, success = jax.tree_util.tree_map(masked, (steps, success))
+    return {"step": steps, "valid": valid.astype(jnp.float32), "is_success": success, "diverged": diverged}
 
 
 def episode_stats(traj: dict) -> dict:
     """``success`` (is_success at the episode's last step, Fetch convention) and ``return``
     (undiscounted sum of valid rewards), each averaged over envs."""
     length = jnp.sum(traj["valid"], axis=1).astype(jnp.int32)
-    last = jnp.take_along_axis(traj["is_success"], (length - 1)[:, None], axis=1)[:, 0]
+    # An episode that diverged at its first step has no valid step: it counts as a failure.
+    last = jnp.take_along_axis(traj["is_success"], jnp.maximum(length - 1, 0)[:, None], axis=1)[:, 0]
+    last = jnp.where(length > 0, last, 0.0)
     ret = jnp.sum(traj["step"]["reward"] * traj["valid"], axis=1)
     return {"success": jnp.mean(last), "return": jnp.mean(ret), "length": length}
 

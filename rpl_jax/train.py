@@ -6,6 +6,11 @@ inserts it in the buffer, updates the normaliser, then runs ``updates_per_cycle`
 updates (an inner ``lax.scan``). The deterministic evaluation and the burn-in gate close the
 epoch. Nothing inside an epoch returns to the host; per-epoch scalar metrics do.
 
+NaN safety: diverged envs are reset by :class:`~rpl_jax.env.VecEnv` and their transitions
+masked out of the buffer (``nan_resets`` counts them); an update whose loss is not finite is
+skipped, leaving parameters and optimiser states unchanged (``skipped_updates`` counts them).
+Both are per-epoch sums; the other metrics are means.
+
 The functions below are module-level and pure in ``(setup, state, key)``; ``Setup`` holds
 everything static (shapes, loop counts, env, learner), ``TrainState.hp`` the traced
 coefficients.
@@ -186,7 +191,8 @@ def collect(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, d
         buffer=setup.buffer.insert(ts.buffer, traj["step"], stats["length"]),
         norm=update_norm(setup, ts.norm, ts.hp, traj),
     )
-    return ts, {"train_success": stats["success"], "train_return": stats["return"]}
+    metrics = {"train_success": stats["success"], "train_return": stats["return"]}
+    return ts, dict(metrics, nan_resets=jnp.sum(traj["diverged"]))
 
 
 def sample_batch(setup: Setup, ts: TrainState, key: jax.Array) -> Batch:
@@ -212,14 +218,21 @@ def sample_batch(setup: Setup, ts: TrainState, key: jax.Array) -> Batch:
     )
 
 
+# Per-epoch metrics summed over the epoch (the others are averaged).
+COUNTS = ("nan_resets", "skipped_updates")
+
+
 def update(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, dict]:
-    """One gradient step of the learner on a fresh batch."""
+    """One gradient step of the learner on a fresh batch; skipped (state unchanged,
+    ``skipped_updates`` = 1) when a loss or another update metric is not finite."""
     k_batch, k_update = jax.random.split(key)
     batch = sample_batch(setup, ts, k_batch)
     algo, metrics = setup.algo.update(ts.algo, batch, k_update, ts.hp, ts.burn_in.actor_on)
     if setup.cfg.algo.target_update == "step":
         algo = update_targets(algo, ts.hp.polyak)
-    return algo, metrics
+    ok = jnp.all(jnp.stack([jnp.isfinite(v) for v in metrics.values()]))
+    algo = jax.tree_util.tree_map(lambda new, old: jnp.where(ok, new, old), algo, ts.algo)
+    return algo, dict(metrics, skipped_updates=(~ok).astype(jnp.float32))
 
 
 def cycle(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, dict]:
@@ -234,8 +247,11 @@ def cycle(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, dic
     algo, update_metrics = jax.lax.scan(body, ts.algo, keys)
     if setup.cfg.algo.target_update == "cycle":
         algo = update_targets(algo, ts.hp.polyak)
-    metrics = {k: jnp.mean(v) for k, v in update_metrics.items()}
-    return ts.replace(algo=algo), {**collect_metrics, **metrics}
+    skipped = update_metrics.pop("skipped_updates")
+    done = jnp.maximum(jnp.sum(1.0 - skipped), 1.0)
+    # Means over the updates that were applied (a skipped update's metrics are not finite).
+    metrics = {k: jnp.sum(jnp.where(skipped > 0, 0.0, v)) / done for k, v in update_metrics.items()}
+    return ts.replace(algo=algo), {**collect_metrics, **metrics, "skipped_updates": jnp.sum(skipped)}
 
 
 def train_epoch(setup: Setup, ts: TrainState) -> tuple[TrainState, dict]:
@@ -244,7 +260,7 @@ def train_epoch(setup: Setup, ts: TrainState) -> tuple[TrainState, dict]:
     ts = ts.replace(key=key)
     keys = jax.random.split(k_cycles, setup.cfg.train.cycles_per_epoch)
     ts, cycle_metrics = jax.lax.scan(lambda s, k: cycle(setup, s, k), ts, keys)
-    metrics = {k: jnp.mean(v) for k, v in cycle_metrics.items()}
+    metrics = {k: jnp.sum(v) if k in COUNTS else jnp.mean(v) for k, v in cycle_metrics.items()}
     metrics.update(evaluate(setup.eval_venv, make_policy(setup, ts, True), setup.controller, k_eval, setup.goal))
     monitored = metrics[f"{setup.cfg.algo.burn_in_monitor}_loss"]
     burn_in = burn_in_step(ts.burn_in, monitored, ts.epoch, ts.hp.burn_in_beta)
@@ -268,6 +284,8 @@ class Trainer(NamedTuple):
       init_seeds: ``init_seeds(seeds [S] int, hp=None) -> TrainState`` with a leading seed
         axis; seed ``s`` equals ``init(jax.random.key(s))``.
       epoch_seeds: ``jit(vmap(epoch))`` over the seed axis, ``ts`` donated.
+      init_runs: ``init_runs(seeds [R] int, hp) -> TrainState`` where every ``hp`` leaf has
+        the leading run axis too (a sweep: one run per (seed, coefficients) pair).
       setup: the static :class:`Setup`.
       buffer_nbytes: replay storage bytes of ONE seed.
       epoch_fn: the pure, unjitted ``epoch`` (for custom transforms).
@@ -280,6 +298,7 @@ class Trainer(NamedTuple):
     setup: Setup
     buffer_nbytes: int
     epoch_fn: Callable
+    init_runs: Callable
 
 
 def make_train(cfg: Config, env: Env, controller: Controller | None = None) -> Trainer:
@@ -294,7 +313,11 @@ def make_train(cfg: Config, env: Env, controller: Controller | None = None) -> T
         return train_epoch(setup, ts)
 
     init_jit = jax.jit(init_fn)
-    seeds_jit = jax.jit(jax.vmap(lambda seed, hp: init_fn(jax.random.key(seed), hp), in_axes=(0, None)))
+    def seeded(seed, hp):
+        return init_fn(jax.random.key(seed), hp)
+
+    seeds_jit = jax.jit(jax.vmap(seeded, in_axes=(0, None)))
+    runs_jit = jax.jit(jax.vmap(seeded))
     return Trainer(
         init=lambda key, hp=None: init_jit(key, default_hp if hp is None else hp),
         epoch=jax.jit(epoch_fn, donate_argnums=0),
@@ -303,4 +326,5 @@ def make_train(cfg: Config, env: Env, controller: Controller | None = None) -> T
         setup=setup,
         buffer_nbytes=setup.buffer.nbytes(example_step(setup)),
         epoch_fn=epoch_fn,
+        init_runs=lambda seeds, hp: runs_jit(jnp.asarray(seeds, jnp.int32), hp),
     )

@@ -1,21 +1,30 @@
-"""``rpl-jax train CONFIG [--set k=v ...] [--seeds N] [--out DIR]``.
+"""``rpl-jax train | sweep | eval | plot``: training runs and what is done with them.
 
-Validates the config (all errors at once, before compiling), prints the replay memory, then
-runs one jitted, seed-vmapped call per epoch and prints one metrics line per epoch. The run
-directory gets ``config.yaml`` (resolved) and ``metrics.csv`` (one row per seed and epoch).
+- ``train CONFIG [--set k=v ...] [--seeds N] [--out DIR] [--resume DIR]``: one jitted,
+  seed-vmapped call per epoch; the run directory is described in :mod:`rpl_jax.runner`.
+  ``--resume DIR`` continues from DIR's last committed checkpoint (CONFIG defaults to
+  DIR/config.yaml) and fails, naming them, on config differences.
+- ``sweep SWEEP.yaml``: a grid over coefficients and seeds (:mod:`rpl_jax.sweep`).
+- ``eval RUN_DIR [--episodes N]``: the exported deterministic policies, without the
+  training state.
+- ``plot RUN_DIR ...``: success (or any metric) vs env steps, median and standard error over
+  seeds, PNG and SVG.
+
+Configs are validated before anything is compiled: every error at once, exit status 2.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
+import json
 import os
 import time
 
 from rpl_jax import config as config_lib
 
 # Metrics printed on the per-epoch line (mean over seeds), in this order.
-SHOWN = ("eval_success", "eval_return", "train_success", "critic_loss", "actor_loss", "q_mean", "actor_on")
+SHOWN = ("eval_success", "eval_return", "train_success", "critic_loss", "actor_loss", "q_mean", "actor_on",
+         "nan_resets", "skipped_updates")
 
 
 def _positive_int(text: str) -> int:
@@ -28,55 +37,201 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def make_task(env_cfg):
+    """``(env, controller)`` of an env config section (``envs.make`` validates the options)."""
+    import envs
+
+    return envs.make_with_controller(env_cfg.name, env_cfg.controller, **env_cfg.overrides)
+
+
+def load_checked(path: str | None, overrides):
+    """``(cfg, env, controller)``: the config validated with the task's own options (all
+    errors in one ``ValueError``), and the task built, nothing compiled."""
+    built = {}
+
+    def check_task(env_cfg):
+        try:
+            built["task"] = make_task(env_cfg)
+        except (ValueError, TypeError) as e:
+            return str(e)
+        return None
+
+    cfg = config_lib.load(path, overrides, check_task=check_task)
+    env, ctrl = built.get("task") or make_task(cfg.env)
+    return cfg, env, ctrl
+
+
+def epoch_line(steps_per_epoch: int) -> callable:
+    """The per-epoch printer: mean over runs of :data:`SHOWN`."""
+    import numpy as np
+
+    def line(epoch: int, metrics: dict, rate: float) -> None:
+        shown = "  ".join(f"{k} {float(np.mean(metrics[k])):.4g}" for k in SHOWN if k in metrics)
+        print(f"epoch {epoch:4d}  env_steps {(epoch + 1) * steps_per_epoch}  {shown}  ({rate:,.0f} env steps/s)",
+              flush=True)
+
+    return line
+
+
+def export_policies(run_dir: str, cfg, ts, seeds, epoch: int, part: slice | None = None) -> None:
+    """Writes ``run_dir/policy/seed_<s>/`` for each seed (``part`` of the run axis)."""
+    import jax
+
+    from rpl_jax.export import save_policy
+
+    part = part or slice(0, len(seeds))
+    actor, norm = jax.device_get((ts.algo.actor, ts.norm))
+    for i, seed in zip(range(part.start, part.stop), seeds):
+        pick = jax.tree_util.tree_map(lambda x: x[i], (actor, norm))
+        save_policy(os.path.join(run_dir, "policy", f"seed_{seed}"), cfg, *pick, seed=seed, epoch=epoch)
+
+
 def add_train_parser(subparsers) -> argparse.ArgumentParser:
-    """Adds the ``train`` sub-command to an ``argparse`` sub-parser group."""
+    """Adds ``train``, ``sweep``, ``eval`` and ``plot`` to an ``argparse`` sub-parser group."""
     p = subparsers.add_parser("train", help="train DDPG / TD3 / SAC (+HER, residual) from a YAML config")
-    p.add_argument("config", help="YAML experiment file, e.g. configs/fetch_reach/ddpg.yaml")
+    p.add_argument("config", nargs="?", default=None,
+                   help="YAML experiment file, e.g. configs/fetch_reach/ddpg.yaml (with --resume: DIR/config.yaml)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="dotted override, e.g. --set algo.actor_lr=3e-4 (repeatable)")
-    p.add_argument("--seeds", type=_positive_int, default=1, help="independent runs vmapped in one call")
+    p.add_argument("--seeds", type=_positive_int, default=None, help="independent runs vmapped in one call (default 1)")
     p.add_argument("--out", default=None, help="run directory (default runs/<config name>-<time>)")
+    p.add_argument("--resume", default=None, metavar="DIR", help="continue the run in DIR from its last checkpoint")
     p.set_defaults(func=run_train)
+
+    from rpl_jax import sweep
+
+    s = subparsers.add_parser("sweep", help="grid over traced coefficients and seeds, one vmapped call per group")
+    s.add_argument("sweep_file", help="sweep YAML (base config, grid, seeds); see rpl_jax/sweep.py")
+    s.add_argument("--out", default=None, help="sweep directory (default runs/<sweep name>-<time>)")
+    s.set_defaults(func=sweep.run_sweep)
+
+    e = subparsers.add_parser("eval", help="evaluate a run's exported deterministic policies")
+    e.add_argument("run_dir", help="run directory (or one policy directory)")
+    e.add_argument("--episodes", type=_positive_int, default=100)
+    e.add_argument("--num-envs", type=_positive_int, default=None, help="parallel envs (default: train.num_eval_envs)")
+    e.add_argument("--seed", type=int, default=0, help="evaluation PRNG seed")
+    e.set_defaults(func=run_eval)
+
+    q = subparsers.add_parser("plot", help="success vs env steps (median, standard error over seeds), PNG + SVG")
+    q.add_argument("run_dirs", nargs="+", help="run directories (one curve each)")
+    q.add_argument("--metric", default="eval_success", help="metrics.csv column (default eval_success)")
+    q.add_argument("--out", default=None, help="output path without suffix (default FIRST_RUN/plots/METRIC)")
+    q.set_defaults(func=run_plot)
     return p
 
 
 def run_train(args) -> int:
     """Runs the ``train`` command; config errors raise one ``ValueError`` before compiling."""
-    cfg = config_lib.load(args.config, args.overrides)
-    import envs
+    run_dir = args.resume or args.out
+    if args.resume:
+        if not os.path.isdir(args.resume):
+            raise ValueError(f"--resume {args.resume}: no such run directory")
+        if args.out and os.path.abspath(args.out) != os.path.abspath(args.resume):
+            raise ValueError("--out and --resume name different directories; --resume continues in place")
+    path = args.config or (os.path.join(args.resume, "config.yaml") if args.resume else None)
+    if path is None:
+        raise ValueError("a CONFIG file is required (or --resume DIR)")
+    cfg, env, ctrl = load_checked(path, args.overrides)
+    if run_dir is None:
+        stem = os.path.splitext(os.path.basename(path))[0]
+        run_dir = os.path.join("runs", f"{stem}-{time.strftime('%Y%m%d-%H%M%S')}")
+    import jax
+
+    from rpl_jax import runner
+    from rpl_jax.checkpoint import DIRNAME, Checkpointer, latest_meta
+    from rpl_jax.train import make_train
+
+    if args.resume and args.seeds is None:
+        seeds = latest_meta(run_dir)["seeds"]
+    else:
+        seeds = [cfg.train.seed + i for i in range(args.seeds or 1)]
+    n_seeds = len(seeds)
+    if not args.resume and os.path.isdir(os.path.join(run_dir, DIRNAME)):
+        raise ValueError(f"{run_dir} already holds checkpoints: continue it with --resume {run_dir}, or choose --out")
+    trainer = make_train(cfg, env, ctrl)
+    ckpt = Checkpointer(run_dir, cfg, seeds) if (cfg.train.checkpoint_every or args.resume) else None
+    try:
+        start = 0
+        if args.resume:
+            template = jax.eval_shape(lambda: trainer.init_seeds(seeds))
+            ts, start = ckpt.restore(template)
+            print(f"resumed {run_dir} at epoch {start}")
+        else:
+            ts = trainer.init_seeds(seeds)
+        runner.write_config(run_dir, cfg)
+        per_seed = trainer.buffer_nbytes
+        print(f"replay buffer: {trainer.setup.buffer.capacity} episodes x T={trainer.setup.buffer.episode_length}, "
+              f"{per_seed / 2**20:.1f} MiB per seed, {n_seeds * per_seed / 2**20:.1f} MiB for {n_seeds} seed(s)")
+        print(f"device: {jax.devices()[0].device_kind}; run dir: {run_dir}")
+        steps = trainer.setup.steps_per_epoch
+        log = runner.RunLog(run_dir, seeds, resume_epoch=start, steps_per_epoch=steps)
+        try:
+            ts, done, interrupted = runner.run_epochs(
+                trainer.epoch_seeds, ts, start=start, epochs=cfg.train.epochs, logs=[(log, slice(0, n_seeds))],
+                steps_per_epoch=steps, progress=runner.Progress(cfg.train.epochs),
+                checkpoint=ckpt.save if ckpt and cfg.train.checkpoint_every else None,
+                every=cfg.train.checkpoint_every, line=epoch_line(steps),
+            )
+        finally:
+            log.close()
+    finally:
+        if ckpt is not None:
+            ckpt.close()
+    if interrupted:
+        print(f"stopped after epoch {done - 1}; continue with: rpl-jax train --resume {run_dir}", flush=True)
+        return runner.INTERRUPTED
+    export_policies(run_dir, cfg, ts, seeds, done)
+    print(f"policy exported to {os.path.join(run_dir, 'policy')}")
+    return 0
+
+
+def run_eval(args) -> int:
+    """Evaluates every exported policy of a run; prints and writes ``eval.json``."""
+    from rpl_jax.export import find_policies, read_meta
+
+    paths = find_policies(args.run_dir)
     import jax
     import numpy as np
 
-    from rpl_jax.train import make_train
+    from rpl_jax.env import VecEnv
+    from rpl_jax.export import load_policy
+    from rpl_jax.rollout import evaluate_episodes
 
-    env, ctrl = envs.make_with_controller(cfg.env.name, cfg.env.controller, **cfg.env.overrides)
-    trainer = make_train(cfg, env, ctrl)
-    out = args.out or os.path.join("runs", f"{os.path.splitext(os.path.basename(args.config))[0]}-{time.strftime('%Y%m%d-%H%M%S')}")
-    os.makedirs(out, exist_ok=True)
-    with open(os.path.join(out, "config.yaml"), "w") as f:
-        f.write(config_lib.dump(cfg))
-    per_seed = trainer.buffer_nbytes
-    print(f"replay buffer: {trainer.setup.buffer.capacity} episodes x T={trainer.setup.buffer.episode_length}, "
-          f"{per_seed / 2**20:.1f} MiB per seed, {args.seeds * per_seed / 2**20:.1f} MiB for {args.seeds} seed(s)")
-    print(f"device: {jax.devices()[0].device_kind}; run dir: {out}")
+    results = []
+    for path in paths:
+        meta = read_meta(path)
+        env, policy, cstate0 = load_policy(path)
+        n = args.num_envs or meta["config"]["train"]["num_eval_envs"]
+        summary = evaluate_episodes(VecEnv(env, min(n, args.episodes)), policy, cstate0, args.episodes,
+                                    jax.random.key(args.seed))
+        summary.update(policy=path, seed=meta["seed"], env=meta["env"], controller=meta["controller"])
+        results.append(summary)
+        print(f"{path}: success {summary['success_rate']:.3f}  return {summary['return']:.4g}  "
+              f"({args.episodes} episodes)")
+    rates = [r["success_rate"] for r in results]
+    print(f"success over {len(rates)} polic{'y' if len(rates) == 1 else 'ies'}: median {np.median(rates):.3f}, "
+          f"mean {np.mean(rates):.3f}")
+    out = os.path.join(args.run_dir, "eval.json")
+    with open(out, "w") as f:
+        json.dump({"episodes": args.episodes, "seed": args.seed, "policies": results}, f, indent=1)
+    print(f"wrote {out}")
+    return 0
 
-    seeds = [cfg.train.seed + i for i in range(args.seeds)]
-    ts = trainer.init_seeds(seeds)
-    steps = args.seeds * trainer.setup.steps_per_epoch
-    with open(os.path.join(out, "metrics.csv"), "w", newline="") as f:
-        writer = None
-        for epoch in range(cfg.train.epochs):
-            start = time.perf_counter()
-            ts, metrics = trainer.epoch_seeds(ts)
-            metrics = jax.device_get(metrics)
-            elapsed = time.perf_counter() - start
-            if writer is None:
-                writer = csv.DictWriter(f, fieldnames=["seed", "wall_s", *sorted(metrics)])
-                writer.writeheader()
-            for i, seed in enumerate(seeds):
-                writer.writerow({"seed": seed, "wall_s": f"{elapsed:.3f}", **{k: float(v[i]) for k, v in metrics.items()}})
-            f.flush()
-            shown = "  ".join(f"{k} {float(np.mean(metrics[k])):.4g}" for k in SHOWN if k in metrics)
-            env_steps = (epoch + 1) * trainer.setup.steps_per_epoch
-            print(f"epoch {epoch:4d}  env_steps {env_steps}  {shown}  ({steps / elapsed:,.0f} env steps/s)", flush=True)
+
+def run_plot(args) -> int:
+    """Plots ``--metric`` of each run directory's ``metrics.csv`` (PNG and SVG)."""
+    for d in args.run_dirs:
+        if not os.path.isfile(os.path.join(d, "metrics.csv")):
+            raise ValueError(f"{d}: no metrics.csv (not a run directory)")
+    from rpl_jax import plots
+
+    labels = {os.path.basename(os.path.normpath(d)) or d: os.path.join(d, "metrics.csv") for d in args.run_dirs}
+    curves = plots.curves_from_csvs(labels, args.metric)
+    out = args.out or os.path.join(args.run_dirs[0], "plots", args.metric)
+    if args.metric.endswith("success"):
+        paths = plots.plot_success(curves, out)
+    else:
+        paths = plots.plot_curves(curves, out, ylabel=args.metric)
+    for p in paths:
+        print(f"wrote {p}")
     return 0

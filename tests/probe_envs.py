@@ -152,3 +152,33 @@ class PointGoal(Env):
             0.0,
             metrics={"is_success": self.is_success(pos, goal)},
         )
+
+
+class DivergingPoint(PointGoal):
+    """PointGoal whose physics diverges in the envs of batch index ``nan_envs``: their
+    position (in ``data`` and the observation) becomes NaN at step ``nan_step`` of every
+    episode (the env index is ``jax.lax.axis_index(ENV_AXIS)`` under VecEnv)."""
+
+    def __init__(self, nan_envs=(), nan_step: int = 3, **kwargs):
+        super().__init__(**kwargs)
+        self.nan_envs, self.nan_step = tuple(nan_envs), nan_step
+
+    def reset(self, key):
+        s = super().reset(key)
+        return s.replace(data={"goal": s.data, "pos": s.obs["observation"], "t": jnp.zeros((), jnp.int32)})
+
+    def step(self, state, action):
+        from rpl_jax.env import ENV_AXIS
+
+        t = state.data["t"] + 1
+        s = super().step(state.replace(data=state.data["goal"]), action)
+        index = jax.lax.axis_index(ENV_AXIS)
+        bad = (t == self.nan_step) & jnp.any(jnp.asarray([index == e for e in self.nan_envs] or [False]))
+        pos = jnp.where(bad, jnp.nan, s.obs["observation"])
+        goal = state.data["goal"]
+        return s.replace(
+            data={"goal": goal, "pos": pos, "t": t},
+            obs=self._obs(pos, goal),
+            reward=self.compute_reward(pos, goal),
+            metrics={"is_success": self.is_success(pos, goal)},
+        )

@@ -66,8 +66,32 @@ def test_bad_override_syntax():
 
 @pytest.mark.parametrize("path", sorted(glob.glob("configs/**/*.yaml", recursive=True)))
 def test_shipped_configs_load_and_round_trip(path):
+    import yaml
+
+    from rpl_jax import sweep
+
+    if "grid" in (yaml.safe_load(open(path)) or {}):  # a sweep file: every point validates
+        assert sweep.load_sweep(path).points
+        return
     cfg = config.load(path)
-    assert config.from_dict(__import__("yaml").safe_load(config.dump(cfg))) == cfg
+    assert config.from_dict(yaml.safe_load(config.dump(cfg))) == cfg
+
+
+def test_traced_keys_are_exactly_the_hparams_inputs():
+    import dataclasses
+
+    base = config.from_dict({"algo": {"name": "sac"}}, check_env=False)
+    ref = config.hparams(base, action_size=4)
+    for key in config.flat(base):
+        section, field = key.split(".")
+        value = getattr(getattr(base, section), field)
+        if not isinstance(value, float) or isinstance(value, bool):
+            continue
+        bumped = dataclasses.replace(base, **{section: dataclasses.replace(getattr(base, section), **{field: value * 0.5 + 0.01})})
+        leaves = zip(*(__import__("jax").tree_util.tree_leaves(h) for h in (config.hparams(bumped, 4), ref)))
+        changed = any(float(a) != float(b) for a, b in leaves)
+        assert changed == (key in config.TRACED_KEYS), key
+    assert "algo.hidden" in config.static_config(base) and "algo.actor_lr" not in config.static_config(base)
 
 
 def test_hparams_are_float32_scalars():

@@ -1,0 +1,220 @@
+"""Full training-state checkpoints with orbax: atomic, asynchronous, exact to resume.
+
+Layout: ``RUN_DIR/checkpoints/<epoch>/`` (one orbax step per save, ``epoch`` = epochs
+completed; the last :data:`KEEP` are kept) with two items:
+
+- ``state/``: the whole :class:`~rpl_jax.train.TrainState` of every seed as a nested mapping
+  of arrays named by their pytree path (``algo/actor/params/Dense_0/kernel``, ``buffer/data/obs/
+  observation``, ``key`` ...): parameters, target networks, optimiser states, SAC
+  temperature, normaliser, replay storage with its lengths and indices, burn-in gate,
+  traced coefficients, counters, and the PRNG keys as ``jax.random.key_data``.
+- ``meta/`` (JSON): the resolved config, :func:`rpl_jax.config.static_hash`, the seeds, the
+  epoch and every leaf's shape and dtype.
+
+Atomicity comes from orbax: a step is written to ``<epoch>.orbax-checkpoint-tmp-<time>/``
+and renamed into place once complete, so a kill at any moment leaves the last renamed step
+intact, and an unrenamed one is never listed nor restored. Saves are asynchronous: the arrays are copied to host memory first, so the
+next (donating) epoch can run while the files are written; :meth:`Checkpointer.close` waits.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import jax
+import numpy as np
+import orbax.checkpoint as ocp
+
+from rpl_jax import config as config_lib
+from rpl_jax.config import Config
+
+DIRNAME = "checkpoints"
+KEEP = 2
+FORMAT = 1
+# Config keys a resumed run may change (a longer run, other save intervals).
+RESUMABLE_KEYS = ("train.epochs", "train.checkpoint_every")
+
+
+def _path_names(path) -> tuple[str, ...]:
+    names = []
+    for entry in path:
+        for attr in ("name", "key", "idx"):
+            if hasattr(entry, attr):
+                names.append(str(getattr(entry, attr)))
+                break
+        else:
+            raise TypeError(f"unsupported pytree path entry {entry!r}")
+    return tuple(names)
+
+
+def _is_key(x: Any) -> bool:
+    return jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key)
+
+
+def leaves_by_path(tree: Any) -> dict[tuple[str, ...], Any]:
+    """``{("algo", "actor", ...): leaf}`` in pytree order."""
+    return {_path_names(p): x for p, x in jax.tree_util.tree_flatten_with_path(tree)[0]}
+
+
+def to_host(tree: Any) -> dict:
+    """A nested mapping of host (numpy) COPIES of every leaf; PRNG keys become key data.
+    Copies, because the training loop donates the device arrays to the next epoch."""
+    nested: dict = {}
+    for names, x in leaves_by_path(tree).items():
+        node = nested
+        for name in names[:-1]:
+            node = node.setdefault(name, {})
+        node[names[-1]] = np.array(jax.random.key_data(x) if _is_key(x) else x)
+    return nested
+
+
+def _describe(tree: Any) -> dict[str, list]:
+    return {"/".join(k): [list(v.shape), str(v.dtype)] for k, v in leaves_by_path(to_host_shapes(tree)).items()}
+
+
+def to_host_shapes(tree: Any) -> Any:
+    """Shapes and dtypes of :func:`to_host`'s leaves (keys as their key data)."""
+    return jax.tree_util.tree_map(
+        lambda x: jax.eval_shape(jax.random.key_data, x) if _is_key(x) else jax.ShapeDtypeStruct(x.shape, x.dtype),
+        tree,
+    )
+
+
+def from_host(nested: dict, template: Any) -> Any:
+    """Rebuilds a pytree shaped like ``template`` (arrays or ``ShapeDtypeStruct``) from
+    :func:`to_host`'s mapping; shapes and dtypes must match, naming the first leaves that don't."""
+    paths, treedef = jax.tree_util.tree_flatten_with_path(template)
+    leaves, problems = [], []
+    for path, t in paths:
+        names = _path_names(path)
+        node = nested
+        for name in names:
+            node = node.get(name) if isinstance(node, dict) else None
+        want = jax.eval_shape(jax.random.key_data, t) if _is_key(t) else t
+        label = "/".join(names)
+        if node is None:
+            problems.append(f"{label}: missing")
+            leaves.append(None)
+            continue
+        if tuple(node.shape) != tuple(want.shape) or node.dtype != want.dtype:
+            problems.append(f"{label}: {node.dtype}{list(node.shape)} saved, {want.dtype}{list(want.shape)} expected")
+        value = jax.numpy.asarray(node)
+        leaves.append(jax.random.wrap_key_data(value) if _is_key(t) else value)
+    if problems:
+        raise ValueError("checkpoint does not match this run's state:\n  " + "\n  ".join(problems[:10]))
+    return jax.tree_util.tree_unflatten(treedef, leaves)
+
+
+def config_differences(saved: dict, cfg: Config) -> list[str]:
+    """``"key: saved -> now"`` for every config key that differs, except :data:`RESUMABLE_KEYS`;
+    shape/structure keys are marked ``(static)``."""
+    saved_flat = config_lib.flat(config_lib.from_dict(saved, check_env=False))
+    static = set(config_lib.static_config(cfg))
+    out = []
+    for key, now in config_lib.flat(cfg).items():
+        if key not in RESUMABLE_KEYS and saved_flat[key] != now:
+            out.append(f"{key}: {saved_flat[key]!r} in the checkpoint, {now!r} now{' (static)' if key in static else ''}")
+    return out
+
+
+def latest_meta(run_dir: str) -> dict:
+    """The metadata of a run's newest committed checkpoint (read only)."""
+    directory = os.path.abspath(os.path.join(run_dir, DIRNAME))
+    if not os.path.isdir(directory):
+        raise ValueError(f"{run_dir}: no {DIRNAME}/ directory to resume from")
+    manager = ocp.CheckpointManager(directory, options=ocp.CheckpointManagerOptions(read_only=True))
+    try:
+        epoch = manager.latest_step()
+        if epoch is None:
+            raise ValueError(f"no committed checkpoint in {directory}")
+        return manager.restore(epoch, args=ocp.args.Composite(meta=ocp.args.JsonRestore())).meta
+    finally:
+        manager.close()
+
+
+def read_state(run_dir: str, epoch: int | None = None) -> tuple[dict, dict]:
+    """``(state, meta)`` of a committed checkpoint (the newest by default) as saved: a nested
+    mapping of numpy arrays (see :func:`to_host`) and the metadata (for inspection and tests)."""
+    directory = os.path.abspath(os.path.join(run_dir, DIRNAME))
+    manager = ocp.CheckpointManager(directory, options=ocp.CheckpointManagerOptions(read_only=True))
+    try:
+        epoch = manager.latest_step() if epoch is None else epoch
+        if epoch is None:
+            raise ValueError(f"no committed checkpoint in {directory}")
+        args = ocp.args.Composite(state=ocp.args.StandardRestore(), meta=ocp.args.JsonRestore())
+        restored = manager.restore(epoch, args=args)
+        return restored.state, restored.meta
+    finally:
+        manager.close()
+
+
+class Checkpointer:
+    """Saves and restores a run's training state under ``RUN_DIR/checkpoints``.
+
+    Args:
+      run_dir: the run directory.
+      cfg: the run's resolved config (stored with every save, checked on restore).
+      seeds: the run's seeds (leading axis of the state).
+    """
+
+    def __init__(self, run_dir: str, cfg: Config, seeds: list[int]):
+        self.directory = os.path.abspath(os.path.join(run_dir, DIRNAME))
+        self.cfg = cfg
+        self.seeds = [int(s) for s in seeds]
+        options = ocp.CheckpointManagerOptions(
+            preservation_policy=ocp.checkpoint_managers.LatestN(n=KEEP),
+            create=True,
+            cleanup_tmp_directories=True,
+            enable_async_checkpointing=True,
+        )
+        self.manager = ocp.CheckpointManager(self.directory, options=options)
+
+    def latest_epoch(self) -> int | None:
+        """The epoch of the newest committed checkpoint, or None."""
+        return self.manager.latest_step()
+
+    def save(self, epoch: int, ts: Any) -> None:
+        """Starts an asynchronous save of ``ts`` after ``epoch`` epochs (host copy first)."""
+        meta = {
+            "format": FORMAT,
+            "epoch": int(epoch),
+            "seeds": self.seeds,
+            "static_hash": config_lib.static_hash(self.cfg),
+            "config": config_lib.to_nested(self.cfg),
+            "leaves": _describe(ts),
+        }
+        args = ocp.args.Composite(state=ocp.args.StandardSave(to_host(ts)), meta=ocp.args.JsonSave(meta))
+        self.manager.save(int(epoch), args=args, force=True)
+
+    def read_meta(self, epoch: int) -> dict:
+        return self.manager.restore(epoch, args=ocp.args.Composite(meta=ocp.args.JsonRestore())).meta
+
+    def check(self, meta: dict) -> None:
+        """Raises a ``ValueError`` naming every difference between this run and a checkpoint."""
+        problems = []
+        if meta.get("format") != FORMAT:
+            problems.append(f"checkpoint format {meta.get('format')!r}, this version reads {FORMAT}")
+        if meta.get("seeds") != self.seeds:
+            problems.append(f"seeds: {meta.get('seeds')} in the checkpoint, {self.seeds} now (--seeds / train.seed)")
+        if meta.get("static_hash") != config_lib.static_hash(self.cfg):
+            problems.append("static config hash differs (shapes or compiled structure changed)")
+        problems += config_differences(meta["config"], self.cfg)
+        if problems:
+            raise ValueError(f"cannot resume from {self.directory}: the run differs from the checkpoint:\n  "
+                             + "\n  ".join(problems))
+
+    def restore(self, template: Any) -> tuple[Any, int]:
+        """``(state, epoch)`` of the newest committed checkpoint, checked against this run
+        (:meth:`check`) and shaped like ``template`` (e.g. ``jax.eval_shape`` of the init)."""
+        epoch = self.latest_epoch()
+        if epoch is None:
+            raise ValueError(f"no committed checkpoint in {self.directory}")
+        self.check(self.read_meta(epoch))
+        saved = self.manager.restore(epoch, args=ocp.args.Composite(state=ocp.args.StandardRestore()))
+        return from_host(saved.state, template), epoch
+
+    def close(self) -> None:
+        """Waits for pending saves, then releases the manager."""
+        self.manager.wait_until_finished()
+        self.manager.close()

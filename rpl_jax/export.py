@@ -1,0 +1,111 @@
+"""A trained policy on its own: controller name, residual actor, normaliser and the config
+that rebuilds them, without the training state.
+
+Layout of a policy directory (``rpl-jax train`` writes ``RUN_DIR/policy/seed_<s>/``):
+``policy.yaml`` (format, env, controller, seed, epoch and the resolved config) and
+``params.npz`` (the actor parameters and normaliser statistics, named by pytree path).
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+from typing import Any, Callable
+
+import numpy as np
+import yaml
+
+from rpl_jax import config as config_lib
+from rpl_jax.config import Config
+
+POLICY_FILE = "policy.yaml"
+PARAMS_FILE = "params.npz"
+FORMAT = 1
+
+
+def save_policy(path: str, cfg: Config, actor: Any, norm: Any, *, seed: int | None = None,
+                epoch: int | None = None) -> str:
+    """Writes one seed's policy (``actor`` params and ``norm`` statistics, no leading seed
+    axis) to the directory ``path``; returns ``path``."""
+    from rpl_jax.checkpoint import leaves_by_path
+
+    os.makedirs(path, exist_ok=True)
+    arrays = {"/".join(k): np.asarray(v) for k, v in leaves_by_path({"actor": actor, "norm": norm}).items()}
+    np.savez(os.path.join(path, PARAMS_FILE), **arrays)
+    meta = {"format": FORMAT, "env": cfg.env.name, "controller": cfg.env.controller, "seed": seed, "epoch": epoch,
+            "config": config_lib.to_nested(cfg)}
+    with open(os.path.join(path, POLICY_FILE), "w") as f:
+        yaml.safe_dump(meta, f, sort_keys=False)
+    return path
+
+
+def find_policies(path: str) -> list[str]:
+    """The policy directories at ``path``: itself, or a run directory's ``policy/seed_*``."""
+    if os.path.isfile(os.path.join(path, POLICY_FILE)):
+        return [path]
+    found = sorted(glob.glob(os.path.join(path, "policy", "seed_*", POLICY_FILE)),
+                   key=lambda p: int(os.path.basename(os.path.dirname(p))[len("seed_"):]))
+    if not found:
+        raise ValueError(f"{path}: no exported policy (neither {POLICY_FILE} nor policy/seed_*/{POLICY_FILE})")
+    return [os.path.dirname(p) for p in found]
+
+
+def read_meta(path: str) -> dict:
+    meta = config_lib.read_yaml(os.path.join(path, POLICY_FILE))
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise ValueError(f"{path}: not a policy of format {FORMAT}")
+    return meta
+
+
+def load_policy(path: str, **env_overrides: Any) -> tuple[Any, Callable, Any]:
+    """Rebuilds an exported policy.
+
+    Args:
+      path: a policy directory (see :func:`save_policy`).
+      env_overrides: task options applied over the training config's (e.g. another friction
+        range, to test robustness).
+
+    Returns:
+      ``(env, policy_fn, cstate0)`` with ``policy_fn(obs, cstate, key) -> (action, cstate)``
+      for ONE env (the :mod:`rpl_jax.rollout` convention; deterministic residual on top of
+      the controller) and ``cstate0`` the controller's initial state.
+    """
+    import envs
+    import jax
+    import jax.numpy as jnp
+
+    from rpl_jax.algos import AlgoState
+    from rpl_jax.checkpoint import from_host
+    from rpl_jax.train import init_norm, make_setup, policy_input
+
+    meta = read_meta(path)
+    cfg = config_lib.from_dict(meta["config"])
+    overrides = {**cfg.env.overrides, **env_overrides}
+    env, ctrl = envs.make_with_controller(cfg.env.name, cfg.env.controller, **overrides)
+    setup = make_setup(cfg, env, ctrl)
+    hp = config_lib.hparams(cfg, env.action_size)
+    template = {
+        "actor": jax.eval_shape(lambda k: setup.algo.init(k, setup.x_dim, hp), jax.random.key(0)).actor,
+        "norm": init_norm(setup),
+    }
+    with np.load(os.path.join(path, PARAMS_FILE)) as f:
+        nested: dict = {}
+        for name in f.files:
+            node = nested
+            *parents, leaf = name.split("/")
+            for p in parents:
+                node = node.setdefault(p, {})
+            node[leaf] = f[name]
+    params = from_host(nested, template)
+    state = AlgoState(actor=params["actor"], critic=(), target_actor=(), target_critic=(), actor_opt=(),
+                      critic_opt=(), log_alpha=(), alpha_opt=(), step=jnp.zeros((), jnp.int32))
+
+    def policy_fn(obs, cstate, key):
+        batched = jax.tree_util.tree_map(lambda x: x[None], obs)
+        residual = setup.algo.act(state, policy_input(setup, params["norm"], hp, batched), key, hp, True)[0]
+        if ctrl is None:
+            return jnp.clip(residual, -1.0, 1.0), cstate
+        base, cstate = ctrl.step(obs, cstate, key)
+        return jnp.clip(base + residual, -1.0, 1.0), cstate
+
+    return env, policy_fn, (ctrl.init_state() if ctrl else ())

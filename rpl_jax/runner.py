@@ -1,0 +1,191 @@
+"""The host side of training: the epoch loop, run-directory logs, progress, checkpoints.
+
+A run directory holds ``config.yaml`` (resolved), ``metrics.csv`` (one row per epoch per
+seed), ``tb/seed_<s>/`` (TensorBoard events, when ``tensorboardX`` is installed),
+``checkpoints/`` (:mod:`rpl_jax.checkpoint`), ``policy/seed_<s>/`` (:mod:`rpl_jax.export`)
+and plots (``rpl-jax plot``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import logging
+import math
+import os
+import signal
+import sys
+import time
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from rpl_jax import config as config_lib
+from rpl_jax.config import Config
+
+METRICS_FILE = "metrics.csv"
+CONFIG_FILE = "config.yaml"
+# Exit status after SIGTERM / SIGINT (a final checkpoint was written): 128 + SIGTERM.
+INTERRUPTED = 128 + signal.SIGTERM
+
+
+def _summary_writer():
+    try:
+        from tensorboardX import SummaryWriter
+    except ImportError:
+        return None
+    # The first epoch's burn_in_delta is NaN by design (no previous loss): no warning per value.
+    logging.getLogger("tensorboardX.x2num").setLevel(logging.ERROR)
+    return SummaryWriter
+
+
+class RunLog:
+    """``metrics.csv`` and TensorBoard events of one run directory whose seeds are ``seeds``.
+
+    With ``resume_epoch`` the CSV keeps only the rows of earlier epochs (later ones were
+    written after the checkpoint and are run again) and TensorBoard discards the later
+    events (``purge_step``).
+    """
+
+    def __init__(self, run_dir: str, seeds: Sequence[int], resume_epoch: int = 0, steps_per_epoch: int = 0):
+        self.run_dir, self.seeds = run_dir, list(seeds)
+        os.makedirs(run_dir, exist_ok=True)
+        path = os.path.join(run_dir, METRICS_FILE)
+        kept: list[dict] = []
+        if resume_epoch and os.path.exists(path):
+            with open(path, newline="") as f:
+                kept = [r for r in csv.DictReader(f) if float(r["epoch"]) < resume_epoch]
+        self._file = open(path, "w", newline="")
+        self._writer = None
+        if kept:
+            self._start(list(kept[0]))
+            self._writer.writerows(kept)
+            self._file.flush()
+        writer_cls = _summary_writer()
+        self._tb = []
+        if writer_cls is not None:
+            purge = resume_epoch * steps_per_epoch if resume_epoch else None
+            self._tb = [writer_cls(os.path.join(run_dir, "tb", f"seed_{s}"), purge_step=purge) for s in self.seeds]
+
+    def _start(self, fields: list[str]) -> None:
+        self._writer = csv.DictWriter(self._file, fieldnames=fields)
+        self._writer.writeheader()
+
+    def write(self, metrics: dict[str, np.ndarray], wall_s: float) -> None:
+        """One epoch: ``metrics`` leaves ``[len(seeds)]``."""
+        if self._writer is None:
+            self._start(["seed", "wall_s", *sorted(metrics)])
+        for i, seed in enumerate(self.seeds):
+            self._writer.writerow({"seed": seed, "wall_s": f"{wall_s:.3f}", **{k: float(v[i]) for k, v in metrics.items()}})
+        self._file.flush()
+        for i, tb in enumerate(self._tb):
+            step = int(metrics["env_steps"][i])
+            for k, v in metrics.items():
+                tb.add_scalar(k, float(v[i]), step)
+            tb.flush()
+
+    def close(self) -> None:
+        self._file.close()
+        for tb in self._tb:
+            tb.close()
+
+
+class Progress:
+    """A one-line progress bar redrawn with a carriage return (only on a terminal)."""
+
+    def __init__(self, total_epochs: int, stream=None, width: int = 24):
+        self.total, self.width = total_epochs, width
+        self.stream = sys.stderr if stream is None else stream
+        self.enabled = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._start = time.perf_counter()
+
+    def update(self, epochs_done: int, env_steps: float, steps_per_s: float, success: float) -> None:
+        if not self.enabled:
+            return
+        frac = epochs_done / max(self.total, 1)
+        bar = "#" * int(frac * self.width)
+        elapsed = time.perf_counter() - self._start
+        eta = elapsed / max(frac, 1e-9) - elapsed if epochs_done else math.nan
+        eta_text = f"{eta:,.0f}s" if math.isfinite(eta) else "?"
+        self.stream.write(f"\r[{bar:<{self.width}}] epoch {epochs_done}/{self.total}  env steps {env_steps:,.0f}  "
+                          f"{steps_per_s:,.0f} steps/s  success {success:.3f}  eta {eta_text}\033[K")
+        self.stream.flush()
+
+    def clear(self) -> None:
+        if self.enabled:
+            self.stream.write("\r\033[K")
+            self.stream.flush()
+
+
+@contextlib.contextmanager
+def stop_requests():
+    """Yields a list that becomes non-empty when SIGTERM or SIGINT arrives (handlers restored
+    on exit): the loop finishes its epoch, checkpoints and stops."""
+    requests: list[int] = []
+    previous = {}
+
+    def handler(signum, frame):
+        requests.append(signum)
+
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        previous[sig] = signal.signal(sig, handler)
+    try:
+        yield requests
+    finally:
+        for sig, h in previous.items():
+            signal.signal(sig, h)
+
+
+def write_config(run_dir: str, cfg: Config) -> None:
+    os.makedirs(run_dir, exist_ok=True)
+    with open(os.path.join(run_dir, CONFIG_FILE), "w") as f:
+        f.write(config_lib.dump(cfg))
+
+
+def run_epochs(
+    epoch_fn: Callable,
+    ts: Any,
+    *,
+    start: int,
+    epochs: int,
+    logs: Sequence[tuple[RunLog, slice]],
+    steps_per_epoch: int,
+    progress: Progress,
+    checkpoint: Callable[[int, Any], None] | None = None,
+    every: int = 0,
+    line: Callable[[int, dict, float], None] | None = None,
+) -> tuple[Any, int, bool]:
+    """Runs epochs ``start .. epochs - 1`` of the vmapped ``epoch_fn``.
+
+    Each log receives its slice of the run axis; ``checkpoint(epochs_done, ts)`` runs every
+    ``every`` epochs and after the last one (and after the current epoch on SIGTERM/SIGINT);
+    ``line(epoch, metrics, steps_per_s)`` prints a per-epoch line.
+
+    Returns ``(ts, epochs_done, interrupted)``.
+    """
+    import jax
+
+    done, saved = start, start
+    runs = sum(s.stop - s.start for _, s in logs)
+    with stop_requests() as stop:
+        while done < epochs and not stop:
+            t0 = time.perf_counter()
+            ts, metrics = epoch_fn(ts)
+            metrics = jax.device_get(metrics)
+            elapsed = time.perf_counter() - t0
+            done += 1
+            for log, part in logs:
+                log.write({k: np.asarray(v)[part] for k, v in metrics.items()}, elapsed)
+            rate = runs * steps_per_epoch / elapsed
+            if line is not None:
+                progress.clear()
+                line(done - 1, metrics, rate)
+            progress.update(done, done * steps_per_epoch, rate, float(np.mean(metrics["eval_success"])))
+            if checkpoint is not None and every and done % every == 0:
+                checkpoint(done, ts)
+                saved = done
+        progress.clear()
+        interrupted = bool(stop)
+        if checkpoint is not None and every and saved != done:
+            checkpoint(done, ts)
+    return ts, done, interrupted

@@ -1,0 +1,195 @@
+"""``rpl-jax sweep SWEEP.yaml``: a grid of configs x seeds, one vmapped call per group.
+
+A sweep file::
+
+    base: ddpg.yaml            # config file, relative to the sweep file
+    set: {train.epochs: 4}     # optional dotted overrides of the base
+    seeds: 2                   # seeds per grid point: train.seed, train.seed + 1, ...
+    grid:                      # dotted key -> values; every combination is a point
+      algo.actor_lr: [1.0e-3, 3.0e-4]
+      algo.hidden: [64, 128]
+
+Points that differ only in traced coefficients (:data:`rpl_jax.config.TRACED_KEYS`, the
+``HParams``) and seeds form a group: its runs (points x seeds) are initialised and trained
+by ONE jitted, vmapped call per epoch. Keys that change shapes or the compiled structure
+(``algo.hidden``, ``train.num_envs``, ``algo.name`` ...) split the grid into groups, run one
+after another. Every point gets its own run directory ``OUT/<point name>/`` (the layout of
+:mod:`rpl_jax.runner`, seeds as rows), and ``OUT/summary.csv`` has each run's last epoch.
+Sweeps write no checkpoints.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import itertools
+import json
+import os
+import shutil
+import time
+from typing import Any
+
+import numpy as np
+
+from rpl_jax import config as config_lib
+from rpl_jax import runner
+from rpl_jax.config import Config
+from rpl_jax.validation import did_you_mean
+
+FIELDS = ("base", "set", "seeds", "grid")
+
+
+@dataclasses.dataclass(frozen=True)
+class Point:
+    """One grid point: its directory name, grid values and resolved config."""
+
+    name: str
+    values: dict
+    cfg: Config
+
+
+@dataclasses.dataclass(frozen=True)
+class Sweep:
+    points: list
+    seeds: int
+
+    def groups(self) -> list[list[Point]]:
+        """Points sharing :func:`rpl_jax.config.static_config` and the run keys, in grid order."""
+        groups: dict[str, list[Point]] = {}
+        for p in self.points:
+            key = {**config_lib.static_config(p.cfg), **{k: config_lib.flat(p.cfg)[k] for k in config_lib.RUN_KEYS}}
+            groups.setdefault(json.dumps(key, sort_keys=True, default=repr), []).append(p)
+        return list(groups.values())
+
+
+def _point_name(values: dict) -> str:
+    if not values:
+        return "base"
+    short = [k.split(".")[-1] for k in values]
+    parts = []
+    for (key, value), s in zip(values.items(), short):
+        label = s if short.count(s) == 1 else key
+        parts.append(f"{label}={value}".replace(" ", "").replace("/", "_"))
+    return ",".join(parts)
+
+
+def load_sweep(path: str) -> Sweep:
+    """Reads and validates a sweep file and every point's config; one ``ValueError`` lists
+    every problem (the task options of each point are not built here)."""
+    raw = config_lib.read_yaml(path)
+    if not isinstance(raw, dict):
+        raise ValueError(f"{path}: a sweep must be a mapping with keys {', '.join(FIELDS)}")
+    errors = [f"{k}: unknown sweep key{did_you_mean(k, FIELDS)}; valid: {', '.join(FIELDS)}" for k in raw if k not in FIELDS]
+    base = raw.get("base")
+    base_raw: Any = {}
+    if base is not None and not isinstance(base, str):
+        errors.append(f"base: expected a config path, got {base!r}")
+    elif base is not None:
+        try:
+            base_raw = config_lib.read_yaml(os.path.join(os.path.dirname(path), base)) or {}
+        except ValueError as e:
+            errors.append(f"base: {e}")
+    overrides = raw.get("set") or {}
+    if not isinstance(overrides, dict):
+        errors.append(f"set: expected a mapping of dotted keys to values, got {overrides!r}")
+        overrides = {}
+    seeds = raw.get("seeds", 1)
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds <= 0:
+        errors.append(f"seeds: must be a positive integer, got {seeds!r}")
+    grid = raw.get("grid") or {}
+    if not isinstance(grid, dict) or not all(isinstance(v, list) and v for v in grid.values()):
+        errors.append(f"grid: expected a mapping of dotted keys to non-empty lists, got {grid!r}")
+        grid = {}
+    points, seen = [], set()
+    for combo in itertools.product(*grid.values()):
+        values = dict(zip(grid, combo))
+        name = _point_name(values)
+        items = [f"{k}={json.dumps(v)}" for k, v in {**overrides, **values}.items()]
+        try:
+            points.append(Point(name, values, config_lib.from_dict(config_lib.apply_overrides(base_raw, items))))
+        except ValueError as e:
+            for line in str(e).splitlines()[1:]:
+                msg = line.strip()
+                if msg not in seen:
+                    seen.add(msg)
+                    errors.append(f"{name}: {msg}")
+    if errors:
+        raise ValueError(f"{len(errors)} sweep error(s) in {path}:\n  " + "\n  ".join(errors))
+    return Sweep(points=points, seeds=seeds)
+
+
+def run_sweep(args) -> int:
+    """Runs the ``sweep`` command (see the module docstring)."""
+    sweep = load_sweep(args.sweep_file)
+    from rpl_jax.train_cli import make_task
+
+    groups = sweep.groups()
+    # Every group's task is built (and its options validated) before anything compiles.
+    built, errors = [], []
+    for group in groups:
+        try:
+            built.append(make_task(group[0].cfg.env))
+        except (ValueError, TypeError) as e:
+            errors.append(f"{group[0].name}: env.overrides: {e}")
+    if errors:
+        raise ValueError(f"{len(errors)} sweep error(s) in {args.sweep_file}:\n  " + "\n  ".join(errors))
+
+    import jax
+
+    from rpl_jax.train import make_train
+    from rpl_jax.train_cli import epoch_line, export_policies
+
+    out = args.out or os.path.join(
+        "runs", f"{os.path.splitext(os.path.basename(args.sweep_file))[0]}-{time.strftime('%Y%m%d-%H%M%S')}")
+    os.makedirs(out, exist_ok=True)
+    shutil.copyfile(args.sweep_file, os.path.join(out, "sweep.yaml"))
+    summary = []
+    for gi, (group, (env, ctrl)) in enumerate(zip(groups, built)):
+        cfg = group[0].cfg
+        trainer = make_train(cfg, env, ctrl)
+        seeds = [p.cfg.train.seed + i for p in group for i in range(sweep.seeds)]
+        hps = [config_lib.hparams(p.cfg, env.action_size) for p in group for _ in range(sweep.seeds)]
+        hp = jax.tree_util.tree_map(lambda *x: jax.numpy.stack(x), *hps)
+        print(f"group {gi + 1}/{len(groups)}: {len(group)} point(s) x {sweep.seeds} seed(s) = {len(seeds)} runs "
+              f"in one call: {', '.join(p.name for p in group)}", flush=True)
+        logs = []
+        for pi, p in enumerate(group):
+            run_dir = os.path.join(out, p.name)
+            runner.write_config(run_dir, p.cfg)
+            part = slice(pi * sweep.seeds, (pi + 1) * sweep.seeds)
+            logs.append((runner.RunLog(run_dir, seeds[part]), part))
+        steps = trainer.setup.steps_per_epoch
+        try:
+            ts, done, interrupted = runner.run_epochs(
+                trainer.epoch_seeds, trainer.init_runs(seeds, hp), start=0, epochs=cfg.train.epochs, logs=logs,
+                steps_per_epoch=steps, progress=runner.Progress(cfg.train.epochs), line=epoch_line(steps))
+        finally:
+            for log, _ in logs:
+                log.close()
+        if interrupted:
+            print(f"stopped in group {gi + 1} after epoch {done - 1} (sweeps are not checkpointed)")
+            return runner.INTERRUPTED
+        for (log, part), p in zip(logs, group):
+            export_policies(log.run_dir, p.cfg, ts, seeds[part], done, part)
+            summary += [{"run": p.name, "seed": seed, **p.values} for seed in seeds[part]]
+    _write_summary(out, summary, [p.name for p in sweep.points])
+    print(f"sweep done: {len(sweep.points)} point(s) in {len(groups)} group(s); see {out}/summary.csv")
+    return 0
+
+
+def _write_summary(out: str, rows: list[dict], names: list[str]) -> None:
+    """``summary.csv``: each run's grid values and the last epoch's metrics."""
+    from rpl_jax.plots import read_metrics
+
+    for row in rows:
+        m = read_metrics(os.path.join(out, row["run"], runner.METRICS_FILE))
+        mine = np.flatnonzero(m["seed"] == row["seed"])
+        last = mine[np.argmax(m["epoch"][mine])]
+        row.update({k: float(v[last]) for k, v in m.items() if k not in ("seed", "wall_s")})
+    rows.sort(key=lambda r: (names.index(r["run"]), r["seed"]))
+    fields = list(dict.fromkeys(k for r in rows for k in r))
+    with open(os.path.join(out, "summary.csv"), "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(rows)
+

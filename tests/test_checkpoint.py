@@ -1,0 +1,157 @@
+"""Checkpoints: a run killed mid-way and resumed equals the uninterrupted run bit for bit."""
+
+import csv
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from rpl_jax import checkpoint, config
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+TINY = {
+    "env": {"name": "PointGoal"},
+    "algo": {"hidden": 16, "depth": 1, "batch_size": 32, "target_update": "step", "action_l2": 0.05},
+    "train": {"num_envs": 4, "num_eval_envs": 4, "epochs": 10, "cycles_per_epoch": 2, "updates_per_cycle": 5,
+              "buffer_size": 200, "checkpoint_every": 1},
+}
+
+
+def launch(tmp, *args):
+    """``rpl-jax`` in a subprocess with the probe tasks; compilations shared through a cache."""
+    env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONPATH=os.path.dirname(HERE),
+               JAX_COMPILATION_CACHE_DIR=str(tmp / "jax-cache"), JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
+               JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0")
+    return subprocess.Popen([sys.executable, os.path.join(HERE, "probe_cli.py"), *map(str, args)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def finish(proc, timeout=240):
+    out, _ = proc.communicate(timeout=timeout)
+    return proc.returncode, out
+
+
+def rows(run_dir):
+    """metrics.csv rows without the wall-clock column."""
+    with open(run_dir / "metrics.csv", newline="") as f:
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
+
+
+def flat_leaves(nested, prefix=""):
+    out = {}
+    for k, v in nested.items():
+        if isinstance(v, dict):
+            out.update(flat_leaves(v, f"{prefix}{k}/"))
+        else:
+            out[prefix + k] = np.asarray(v)
+    return out
+
+
+def wait_for_checkpoint(run_dir, proc, timeout=240):
+    start = time.time()
+    ckpt = run_dir / "checkpoints"
+    while time.time() - start < timeout:
+        if ckpt.is_dir() and any(d.isdigit() for d in os.listdir(ckpt)):  # renamed, i.e. committed
+            return
+        assert proc.poll() is None, proc.communicate()[0]
+        time.sleep(0.01)
+    raise AssertionError("no checkpoint appeared")
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """An uninterrupted run, and one SIGKILLed after its first checkpoint then resumed."""
+    tmp = tmp_path_factory.mktemp("ckpt")
+    cfg_path = tmp / "tiny.yaml"
+    cfg_path.write_text(yaml.safe_dump(TINY))
+    full, killed = tmp / "full", tmp / "killed"
+    rc, out = finish(launch(tmp, "train", cfg_path, "--seeds", 2, "--out", full))
+    assert rc == 0, out
+    proc = launch(tmp, "train", cfg_path, "--seeds", 2, "--out", killed)
+    wait_for_checkpoint(killed, proc)
+    proc.send_signal(signal.SIGKILL)
+    rc_kill, _ = finish(proc)
+    epochs_before = len(rows(killed)) // 2
+    rc, resume_out = finish(launch(tmp, "train", "--resume", killed))
+    return {"tmp": tmp, "cfg": cfg_path, "full": full, "killed": killed, "rc_kill": rc_kill,
+            "epochs_before": epochs_before, "rc_resume": rc, "resume_out": resume_out}
+
+
+def test_killed_then_resumed_run_equals_uninterrupted_bit_for_bit(runs):
+    assert runs["rc_kill"] == -signal.SIGKILL
+    assert runs["epochs_before"] < TINY["train"]["epochs"]  # killed mid-run, not after it
+    assert runs["rc_resume"] == 0, runs["resume_out"]
+    assert "resumed" in runs["resume_out"]
+    full, resumed = rows(runs["full"]), rows(runs["killed"])
+    assert len(full) == 2 * TINY["train"]["epochs"]
+    assert resumed == full  # every metric of every seed and epoch, as exact decimal floats
+    state_full, meta_full = checkpoint.read_state(runs["full"])
+    state_resumed, meta_resumed = checkpoint.read_state(runs["killed"])
+    assert meta_full["epoch"] == meta_resumed["epoch"] == TINY["train"]["epochs"]
+    a, b = flat_leaves(state_full), flat_leaves(state_resumed)
+    assert a.keys() == b.keys()
+    for k in a:  # parameters, targets, optimiser states, buffer, normaliser, keys, counters
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    for name in ("algo/actor/params", "algo/target_critic/params", "algo/critic_opt", "buffer/data/obs",
+                 "buffer/length", "buffer/pos", "norm/goal/m2", "burn_in/actor_on", "key", "hp/actor_lr", "epoch"):
+        assert any(k.startswith(name) for k in a), name
+    pa = np.load(runs["full"] / "policy" / "seed_1" / "params.npz")
+    pb = np.load(runs["killed"] / "policy" / "seed_1" / "params.npz")
+    assert pa.files == pb.files and all(np.array_equal(pa[k], pb[k]) for k in pa.files)
+
+
+def test_uncommitted_checkpoint_is_never_trusted(runs, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(runs["full"], run)
+    last = checkpoint.latest_meta(run)["epoch"]
+    # A complete-looking step that was never renamed into place (a save killed before commit).
+    shutil.copytree(run / "checkpoints" / str(last), run / "checkpoints" / f"{last + 5}.orbax-checkpoint-tmp-123")
+    assert checkpoint.latest_meta(run)["epoch"] == last
+    cfg = config.load(str(runs["cfg"]), check_env=False)
+    ckpt = checkpoint.Checkpointer(str(run), cfg, [0, 1])
+    try:
+        assert ckpt.latest_epoch() == last
+    finally:
+        ckpt.close()
+
+
+def test_resume_with_incompatible_config_names_the_differences(runs, tmp_path, capsys):
+    import probe_cli  # noqa: F401  (registers the probe tasks)
+    from rpl_jax.cli import main
+
+    run = tmp_path / "run"
+    shutil.copytree(runs["full"], run)
+    rc = main(["train", "--resume", str(run), "--set", "algo.hidden=32", "--set", "algo.actor_lr=0.01",
+               "--set", "train.epochs=12"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert "algo.hidden: 16 in the checkpoint, 32 now (static)" in err, err
+    assert "algo.actor_lr: 0.001 in the checkpoint, 0.01 now" in err
+    assert "static config hash differs" in err and "epochs" not in err  # a longer run is allowed
+    rc = main(["train", "--resume", str(run), "--seeds", "3"])
+    assert rc == 2 and "seeds: [0, 1] in the checkpoint, [0, 1, 2] now" in capsys.readouterr().err
+    rc = main(["train", str(runs["cfg"]), "--out", str(run)])
+    assert rc == 2 and "already holds checkpoints" in capsys.readouterr().err
+
+
+def test_sigterm_writes_a_final_checkpoint(runs):
+    tmp = runs["tmp"]
+    run = tmp / "term"
+    proc = launch(tmp, "train", runs["cfg"], "--out", run, "--set", "train.checkpoint_every=1000",
+                  "--set", "train.epochs=400")
+    start = time.time()
+    while not (run / "metrics.csv").exists() or len(rows(run)) < 1:
+        assert proc.poll() is None and time.time() - start < 240
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGTERM)
+    rc, out = finish(proc)
+    assert rc == 128 + signal.SIGTERM, out
+    assert "continue with: rpl-jax train --resume" in out
+    meta = checkpoint.latest_meta(run)
+    assert 1 <= meta["epoch"] < 400 and meta["epoch"] == len(rows(run))

@@ -1,0 +1,193 @@
+"""``rpl-jax train | sweep | eval | plot`` and ``rollout --policy`` on the probe task."""
+
+import csv
+import io
+import os
+import struct
+import subprocess
+import sys
+import time
+
+import jax
+import numpy as np
+import pytest
+import yaml
+
+import probe_cli  # noqa: F401  (registers the probe tasks)
+from rpl_jax import config, export, runner
+from rpl_jax.cli import main
+
+TINY = {
+    "env": {"name": "PointGoal"},
+    "algo": {"hidden": 16, "depth": 1, "batch_size": 32, "target_update": "step", "action_l2": 0.05},
+    "train": {"num_envs": 4, "num_eval_envs": 4, "epochs": 2, "cycles_per_epoch": 2, "updates_per_cycle": 5,
+              "buffer_size": 200, "checkpoint_every": 1},
+}
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("cli")
+    path = tmp / "tiny.yaml"
+    path.write_text(yaml.safe_dump(TINY))
+    out = tmp / "run"
+    assert main(["train", str(path), "--seeds", "2", "--out", str(out)]) == 0
+    return out
+
+
+def test_invalid_config_fails_fast_with_every_error(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("env: {name: FetchReach}\n"
+                   "algo: {actor_lrr: 1.0e-3, gamma: high, batch_size: 512, critic_lr: .nan}\n"
+                   "train: {num_envs: 0, buffer_size: 256, checkpoint_every: -1}\n")
+    env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONPATH=os.path.dirname(os.path.dirname(__file__)))
+    start = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "rpl_jax", "train", str(bad)], env=env, capture_output=True, text=True)
+    elapsed = time.perf_counter() - start
+    assert proc.returncode == 2
+    for part in ("6 config error(s)", "algo.actor_lrr: unknown key (did you mean 'actor_lr'?)", "algo.gamma: expected float",
+                 "train.num_envs: must be > 0", "algo.batch_size: 512 is larger than the buffer",
+                 "algo.critic_lr: must be finite", "train.checkpoint_every: must be >= 0"):
+        assert part in proc.stderr, proc.stderr
+    assert elapsed < 2.0, f"validation took {elapsed:.2f} s"
+
+
+def test_task_option_errors_come_with_the_config_errors(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump({"env": {"name": "FetchPush", "overrides": {"friction_range": [-0.5, 1.0]}},
+                                   "train": {"num_envs": 0}}))
+    assert main(["train", str(bad), "--out", str(tmp_path / "never")]) == 2
+    err = capsys.readouterr().err
+    assert "2 config error(s)" in err and "train.num_envs: must be > 0" in err
+    assert "env.overrides: invalid task config: friction_range must be >= 0.0" in err
+    assert not (tmp_path / "never").exists()
+
+
+def test_run_directory_layout(run):
+    assert config.load(str(run / "config.yaml"), check_env=False).algo.hidden == 16
+    with open(run / "metrics.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["seed"], float(r["epoch"])) for r in rows] == [("0", 0), ("1", 0), ("0", 1), ("1", 1)]
+    assert {"nan_resets", "skipped_updates", "eval_success", "env_steps"} <= set(rows[0])
+    assert sorted(os.listdir(run / "checkpoints")) == ["1", "2"]
+    assert sorted(os.listdir(run / "policy")) == ["seed_0", "seed_1"]
+    events = [f for f in os.listdir(run / "tb" / "seed_1") if f.startswith("events.out.tfevents")]
+    scalars = read_scalars(run / "tb" / "seed_1" / events[0])
+    success = [float(r["eval_success"]) for r in rows if r["seed"] == "1"]
+    assert [v for _, v in scalars["eval_success"]] == pytest.approx(success)
+    assert [s for s, _ in scalars["eval_success"]] == [80, 160]
+
+
+def read_scalars(path):
+    """``{tag: [(step, value)]}`` from a TensorBoard event file (TFRecord framing)."""
+    from tensorboardX.proto import event_pb2
+
+    out = {}
+    data = open(path, "rb").read()
+    pos = 0
+    while pos < len(data):
+        (n,) = struct.unpack("<Q", data[pos:pos + 8])
+        event = event_pb2.Event.FromString(data[pos + 12:pos + 12 + n])
+        pos += 12 + n + 4
+        for v in event.summary.value:
+            out.setdefault(v.tag, []).append((event.step, v.simple_value))
+    return out
+
+
+def test_exported_policy_acts_like_the_trained_one(run):
+    from rpl_jax import checkpoint
+    from rpl_jax.train import make_policy, make_train
+
+    cfg = config.load(str(run / "config.yaml"))
+    env, policy_fn, cstate0 = export.load_policy(str(run / "policy" / "seed_1"))
+    trainer = make_train(cfg, env)
+    template = jax.eval_shape(lambda: trainer.init_seeds([0, 1]))
+    ckpt = checkpoint.Checkpointer(str(run), cfg, [0, 1])
+    try:
+        ts, epoch = ckpt.restore(template)
+    finally:
+        ckpt.close()
+    assert epoch == 2
+    seed1 = jax.tree_util.tree_map(lambda x: x[1], ts)
+    obs = trainer.setup.venv.reset(jax.random.key(5)).obs
+    want, _, _ = make_policy(trainer.setup, seed1, True)(obs, (), jax.random.key(0))
+    got = jax.vmap(lambda o: policy_fn(o, cstate0, jax.random.key(0))[0])(obs)
+    np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-7)
+
+
+def test_eval_rollout_policy_and_plot(run, capsys):
+    assert main(["eval", str(run), "--episodes", "8"]) == 0
+    out = capsys.readouterr().out
+    assert "seed_0: success" in out and "seed_1: success" in out
+    report = yaml.safe_load((run / "eval.json").read_text())
+    assert [p["seed"] for p in report["policies"]] == [0, 1] and report["episodes"] == 8
+    assert main(["rollout", "--policy", str(run / "policy" / "seed_0"), "--episodes", "8", "--num-envs", "4",
+                 "--json"]) == 0
+    summary = yaml.safe_load(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["env"] == "PointGoal" and summary["episodes"] == 8 and 0 <= summary["success_rate"] <= 1
+    assert main(["rollout", "--policy", str(run / "policy" / "seed_0"), "--controller", "p"]) == 2
+    assert main(["plot", str(run)]) == 0
+    assert (run / "plots" / "eval_success.png").stat().st_size > 0
+    assert (run / "plots" / "eval_success.svg").read_text().lstrip().startswith("<?xml")
+    assert main(["plot", str(run / "policy")]) == 2
+
+
+def test_sweep_groups_split_on_static_settings(tmp_path):
+    from rpl_jax import sweep
+
+    (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(TINY))
+    path = tmp_path / "sweep.yaml"
+    path.write_text(yaml.safe_dump({"base": "tiny.yaml", "grid": {
+        "algo.actor_lr": [0.001, 0.01], "algo.hidden": [8, 16], "train.her_k": [2.0, 4.0], "algo.name": ["td3"]}},
+        sort_keys=False))
+    groups = sweep.load_sweep(str(path)).groups()
+    assert [[p.name for p in g] for g in groups] == [
+        [f"actor_lr={lr},hidden={h},her_k={k},name=td3" for lr in (0.001, 0.01) for k in (2.0, 4.0)] for h in (8, 16)]
+
+
+def test_sweep_runs_a_group_in_one_vmapped_call(tmp_path, capsys):
+    (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(TINY))
+    sweep_file = tmp_path / "sweep.yaml"
+    sweep_file.write_text(yaml.safe_dump({"base": "tiny.yaml", "seeds": 2, "set": {"train.epochs": 1},
+                                          "grid": {"algo.actor_lr": [0.001, 0.01]}}))
+    out = tmp_path / "sweep"
+    assert main(["sweep", str(sweep_file), "--out", str(out)]) == 0
+    assert "group 1/1: 2 point(s) x 2 seed(s) = 4 runs in one call" in capsys.readouterr().out
+    with open(out / "summary.csv", newline="") as f:
+        summary = list(csv.DictReader(f))
+    assert [(r["run"], r["seed"]) for r in summary] == [
+        (f"actor_lr={lr}", s) for lr in ("0.001", "0.01") for s in ("0", "1")]
+    loss = {(r["run"], r["seed"]): float(r["actor_loss"]) for r in summary}
+    assert loss[("actor_lr=0.001", "0")] != loss[("actor_lr=0.01", "0")]  # each run has its own coefficients
+    run = out / "actor_lr=0.01"
+    assert config.load(str(run / "config.yaml"), check_env=False).algo.actor_lr == 0.01
+    assert sorted(os.listdir(run / "policy")) == ["seed_0", "seed_1"]
+    with open(run / "metrics.csv", newline="") as f:
+        assert [(r["seed"], float(r["epoch"])) for r in csv.DictReader(f)] == [("0", 0), ("1", 0)]
+
+
+def test_sweep_errors_are_all_reported(tmp_path, capsys):
+    (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(TINY))
+    sweep_file = tmp_path / "sweep.yaml"
+    sweep_file.write_text(yaml.safe_dump({"base": "tiny.yaml", "seed": 2,
+                                          "grid": {"algo.hiden": [8], "train.num_envs": [0, 4]}}))
+    assert main(["sweep", str(sweep_file)]) == 2
+    err = capsys.readouterr().err
+    assert "seed: unknown sweep key (did you mean 'seeds'?)" in err
+    assert "algo.hiden: unknown key (did you mean 'hidden'?)" in err and "train.num_envs: must be > 0" in err
+
+
+def test_progress_bar_redraws_one_line():
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    stream = Tty()
+    bar = runner.Progress(10, stream=stream)
+    bar.update(5, 4000, 1234.0, 0.5)
+    text = stream.getvalue()
+    assert text.startswith("\r[") and "epoch 5/10" in text and "1,234 steps/s" in text and "success 0.500" in text
+    assert "\n" not in text
+    quiet = io.StringIO()
+    runner.Progress(10, stream=quiet).update(5, 4000, 1.0, 0.5)
+    assert quiet.getvalue() == ""

@@ -1,0 +1,82 @@
+"""NaN safety: diverged envs are reset, counted and kept out of the buffer; non-finite
+losses skip the update."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from probe_envs import DivergingPoint
+from rpl_jax import config, train
+
+N, BAD, STEP = 8, (1, 3), 6  # T = 10: each bad env diverges once per rollout, at its 6th step
+SMALL = ["algo.hidden=16", "algo.depth=1", "algo.batch_size=32", "algo.target_update=step", f"train.num_envs={N}",
+         "train.num_eval_envs=4", "train.cycles_per_epoch=2", "train.updates_per_cycle=3", "train.buffer_size=400"]
+
+
+def collected(nan_envs, nan_step=STEP):
+    setup = train.make_setup(config.load(None, SMALL, check_env=False), DivergingPoint(nan_envs, nan_step))
+    ts = jax.jit(lambda k: train.init_train_state(setup, k, config.hparams(setup.cfg, 2)))(jax.random.key(0))
+    ts, metrics = jax.jit(lambda s, k: train.collect(setup, s, k))(ts, jax.random.key(1))
+    return setup, ts, jax.device_get(metrics)
+
+
+@pytest.fixture(scope="module")
+def clean():
+    return collected(())
+
+
+@pytest.fixture(scope="module")
+def faulty():
+    return collected(BAD)
+
+
+def test_diverged_envs_are_reset_counted_and_not_stored(clean, faulty):
+    _, ts, metrics = faulty
+    assert int(metrics["nan_resets"]) == len(BAD)
+    assert int(clean[2]["nan_resets"]) == 0
+    data = jax.device_get(ts.buffer.data)
+    assert all(np.all(np.isfinite(x)) for x in jax.tree_util.tree_leaves(data))
+    assert all(np.all(np.isfinite(x)) for x in jax.tree_util.tree_leaves(jax.device_get(ts.norm)))
+    length = np.asarray(ts.buffer.length)[:N]
+    np.testing.assert_array_equal(length, [STEP - 1 if i in BAD else 10 for i in range(N)])
+    good = [i for i in range(N) if i not in BAD]
+    clean_data = jax.device_get(clean[1].buffer.data)
+    for a, b in zip(jax.tree_util.tree_leaves(data), jax.tree_util.tree_leaves(clean_data)):
+        np.testing.assert_array_equal(a[good], b[good])  # the other envs are unaffected
+        np.testing.assert_array_equal(a[list(BAD), : STEP - 1], b[list(BAD), : STEP - 1])  # steps before it too
+
+
+def test_episode_diverging_at_its_first_step_is_dropped():
+    _, ts, metrics = collected(BAD, nan_step=1)
+    assert int(metrics["nan_resets"]) == 10 * len(BAD)  # every reset episode diverges at once again
+    assert int(ts.buffer.size) == N - len(BAD) and int(ts.buffer.pos) == N - len(BAD)
+    assert np.all(np.asarray(ts.buffer.length)[: N - len(BAD)] == 10)
+
+
+def test_non_finite_loss_skips_the_update(faulty):
+    setup, ts, _ = faulty
+    step = jax.jit(lambda s, k: train.update(setup, s, k))
+    algo, m = step(ts, jax.random.key(2))
+    assert float(m["skipped_updates"]) == 0
+    moved = [not np.array_equal(a, b) for a, b in zip(jax.tree_util.tree_leaves(algo.critic),
+                                                      jax.tree_util.tree_leaves(ts.algo.critic))]
+    assert all(moved)
+    obs = ts.buffer.data["obs"]
+    poisoned = ts.replace(buffer=ts.buffer.replace(data=dict(ts.buffer.data, obs=dict(
+        obs, observation=jnp.full_like(obs["observation"], jnp.nan)))))
+    algo, m = step(poisoned, jax.random.key(2))
+    assert float(m["skipped_updates"]) == 1 and not np.isfinite(float(m["critic_loss"]))
+    for a, b in zip(jax.tree_util.tree_leaves(algo), jax.tree_util.tree_leaves(ts.algo)):
+        np.testing.assert_array_equal(a, b)  # params, targets, optimiser states, step counter
+
+
+def test_epoch_metrics_count_resets_and_skips():
+    cfg = config.load(None, SMALL, check_env=False)
+    trainer = train.make_train(cfg, DivergingPoint(BAD, STEP))
+    ts, m = trainer.epoch(trainer.init(jax.random.key(0)))
+    m = jax.device_get(m)
+    assert float(m["nan_resets"]) == len(BAD) * cfg.train.cycles_per_epoch
+    assert float(m["skipped_updates"]) == 0
+    assert all(np.isfinite(float(v)) for k, v in m.items() if k != "burn_in_delta")
+    assert all(np.all(np.isfinite(x)) for x in jax.tree_util.tree_leaves(jax.device_get(ts.algo)))
