@@ -12,7 +12,7 @@ algo:
   actor_lr: 3.0e-4
   critic_lr: 3.0e-4
   alpha_lr: 3.0e-4
-  batch_size: 2048
+  batch_size: 1024
   gamma: 0.98
   polyak: 0.995
   target_update: step
@@ -24,11 +24,11 @@ algo:
   burn_in_beta: 0.005
   burn_in_monitor: critic
 train:
-  num_envs: 2048
-  num_eval_envs: 512
-  epochs: 20
-  cycles_per_epoch: 4
-  updates_per_cycle: 100
+  num_envs: 1024
+  num_eval_envs: 256
+  epochs: 12
+  cycles_per_epoch: 2
+  updates_per_cycle: 400
   buffer_size: 4000000
   her_strategy: future
   her_k: 4

@@ -1,0 +1,44 @@
+env:
+  name: FetchPush
+  controller: null
+  overrides: {}
+algo:
+  name: ddpg
+  hidden: 256
+  depth: 3
+  actor_lr: 0.001
+  critic_lr: 0.001
+  alpha_lr: 0.0003
+  gamma: 0.98
+  polyak: 0.95
+  target_update: cycle
+  batch_size: 1024
+  action_l2: 1.0
+  random_eps: 0.3
+  noise_eps: 0.2
+  policy_noise: 0.2
+  noise_clip: 0.5
+  policy_delay: 2
+  init_alpha: 0.2
+  learn_alpha: true
+  target_entropy: null
+  log_std_min: -20.0
+  log_std_max: 2.0
+  obs_clip: 200.0
+  norm_clip: 5.0
+  norm_eps: 0.01
+  residual: false
+  burn_in: false
+  burn_in_beta: 0.005
+  burn_in_monitor: critic
+train:
+  num_envs: 1024
+  num_eval_envs: 256
+  epochs: 12
+  cycles_per_epoch: 2
+  updates_per_cycle: 400
+  buffer_size: 4000000
+  her_strategy: future
+  her_k: 4.0
+  seed: 0
+  checkpoint_every: 10
