@@ -17,6 +17,8 @@ _TASKS: dict[str, str] = {
     "FetchPush": "envs.fetch.push:FetchPush",
     "ScrewCap": "envs.screw.task:ScrewCap",
     "ScrewCapTighten": "envs.screw.task:ScrewCapTighten",
+    "PusherPolicy1": "envs.pusher.task:PusherPolicy1",
+    "PusherPolicy2": "envs.pusher.task:PusherPolicy2",
 }
 
 # env name -> controller name -> "module:factory"; factory() returns a Controller.
@@ -31,6 +33,8 @@ _CONTROLLERS: dict[str, dict[str, str]] = {
         "constant": "envs.screw.controllers:tighten_constant",
         "pd": "envs.screw.controllers:tighten_pd",
     },
+    "PusherPolicy1": {"baseline": "envs.pusher.controllers:pusher_baseline"},
+    "PusherPolicy2": {"baseline": "envs.pusher.controllers:pusher_baseline"},
 }
 
 

@@ -1,0 +1,1 @@
+"""Planar three-link arm pushing a box along a designed trajectory (seed 000)."""
