@@ -113,8 +113,9 @@ def test_auto_reset_keeps_final_obs_and_starts_new_episode(rollout):
     np.testing.assert_array_equal(traj["final_obs"]["desired_goal"][k], traj["obs"]["desired_goal"][k - 1])
     reset_keys = jax.vmap(lambda r: jax.random.split(r)[1])(traj["rng_before"][k])
     fresh = jax.jit(jax.vmap(env.reset))(reset_keys)
+    # Separately compiled resets may differ in the last bits (e.g. an IK solve): 1e-6.
     for key in traj["obs"]:
-        np.testing.assert_array_equal(traj["obs"][key][k], np.asarray(fresh.obs[key]))
+        np.testing.assert_allclose(traj["obs"][key][k], np.asarray(fresh.obs[key]), rtol=1e-6, atol=1e-6)
     assert not np.allclose(traj["obs"]["desired_goal"][k], traj["final_obs"]["desired_goal"][k])
     # The step after the boundary continues the new episode.
     np.testing.assert_array_equal(traj["final_obs"]["desired_goal"][k + 1], traj["obs"]["desired_goal"][k])
