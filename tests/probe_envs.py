@@ -116,25 +116,26 @@ class Truncated(Env):
 class PointGoal(Env):
     """Goal-conditioned 2-D point: position += 0.2 * action; goal ~ U(-0.6, 0.6)^2 (reachable); T = 10.
 
-    Dense reward ``-d`` (or sparse ``-(d > 0.1)``), success ``d < 0.1``.
+    Dense reward ``-d`` (or sparse ``-(d > threshold)``), success ``d < threshold`` (0.1).
     """
 
     action_size = 2
     goal_conditioned = True
 
-    def __init__(self, reward_type: str = "dense", episode_length: int = 10):
+    def __init__(self, reward_type: str = "dense", episode_length: int = 10, threshold: float = 0.1):
         self.reward_type = reward_type
         self.episode_length = episode_length
+        self.threshold = threshold
 
     def _obs(self, pos, goal):
         return {"observation": pos, "achieved_goal": pos, "desired_goal": goal}
 
     def compute_reward(self, achieved_goal, desired_goal):
         d = jnp.linalg.norm(achieved_goal - desired_goal, axis=-1)
-        return -d if self.reward_type == "dense" else -(d > 0.1).astype(jnp.float32)
+        return -d if self.reward_type == "dense" else -(d > self.threshold).astype(jnp.float32)
 
     def is_success(self, achieved_goal, desired_goal):
-        return (jnp.linalg.norm(achieved_goal - desired_goal, axis=-1) < 0.1).astype(jnp.float32)
+        return (jnp.linalg.norm(achieved_goal - desired_goal, axis=-1) < self.threshold).astype(jnp.float32)
 
     def reset(self, key):
         k_p, k_g = jax.random.split(key)
