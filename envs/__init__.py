@@ -15,6 +15,8 @@ from rpl_jax.validation import unknown_name_error
 _TASKS: dict[str, str] = {
     "FetchReach": "envs.fetch.reach:FetchReach",
     "FetchPush": "envs.fetch.push:FetchPush",
+    "FetchSlide": "envs.fetch.slide:FetchSlide",
+    "FetchPickAndPlace": "envs.fetch.pick_and_place:FetchPickAndPlace",
     "ScrewCap": "envs.screw.task:ScrewCap",
     "ScrewCapTighten": "envs.screw.task:ScrewCapTighten",
     "PusherPolicy1": "envs.pusher.task:PusherPolicy1",
@@ -27,6 +29,14 @@ _CONTROLLERS: dict[str, dict[str, str]] = {
     "FetchPush": {
         "imperfect": "envs.fetch.controllers:push_imperfect",
         "slippery": "envs.fetch.controllers:push_slippery",
+    },
+    "FetchSlide": {
+        "slap": "envs.fetch.controllers_slide_pick:slide_slap",
+        "friction": "envs.fetch.controllers_slide_pick:slide_friction",
+    },
+    "FetchPickAndPlace": {
+        "perfect": "envs.fetch.controllers_slide_pick:pick_perfect",
+        "sticky": "envs.fetch.controllers_slide_pick:pick_sticky",
     },
     "ScrewCap": {"constant": "envs.screw.controllers:unscrew_constant", "pd": "envs.screw.controllers:unscrew_pd"},
     "ScrewCapTighten": {

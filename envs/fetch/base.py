@@ -13,8 +13,10 @@ opening in [0, 0.05] m per finger (-1 closed, +1 open); with ``block_gripper`` t
 stay closed and ``grip`` is ignored.
 
 Per-episode randomisation (driven by the reset key): table-object friction, object mass and
-object half-size, each uniform in its configured range, applied by replacing those fields of
-the MJX model inside ``step`` (the values live in ``EnvState.info["params"]``).
+object size, each uniform in its configured range, applied by replacing those fields of
+the MJX model inside ``step`` (the values live in ``EnvState.info["params"]``). The size is the
+object geom's first size entry (a box's half-size, a cylinder's radius); the geom, its
+bounding radius and its rest height above the table scale uniformly with it.
 """
 
 from __future__ import annotations
@@ -37,6 +39,8 @@ TABLE_Z = 0.4
 DISPLACEMENT = 0.05  # m per unit action
 FINGER_MAX = 0.05
 GRIP_Z_MIN = TABLE_Z + 0.012  # fingertips stay 2 mm above the table top
+# geom type -> index of its half-height in geom_size (the object's rest height per size).
+_HALF_HEIGHT_INDEX = {int(mujoco.mjtGeom.mjGEOM_BOX): 2, int(mujoco.mjtGeom.mjGEOM_CYLINDER): 1}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,7 +63,8 @@ class FetchConfig:
       target_in_the_air: half the goals are lifted by U(0, 0.45) m.
       friction_range: table-object sliding friction, uniform per episode.
       mass_range: object mass in kg, uniform per episode.
-      size_range: object half-size in m (a cube), uniform per episode.
+      size_range: object size in m, uniform per episode: the object geom's ``size[0]`` (a
+        cube's half-size, a cylinder's radius); the geom scales uniformly from its XML size.
     """
 
     reward_type: str = "sparse"
@@ -183,8 +188,16 @@ class FetchBase(Env):
             self._obj_qadr = int(m.joint("object").qposadr[0])
             self._obj_vadr = int(m.joint("object").dofadr[0])
             self._table_pair = m.pair("object_table").id
+            size0 = m.geom_size[self._obj_geom]
+            # Per unit of size[0]: the geom's size vector, bounding radius and rest height.
+            self._geom_size_per_size = jnp.asarray(size0 / size0[0], jnp.float32)
+            self._rbound_per_size = float(m.geom_rbound[self._obj_geom] / size0[0])
+            gtype = int(m.geom_type[self._obj_geom])
+            if gtype not in _HALF_HEIGHT_INDEX:
+                raise ValueError(f"{self.ASSET}: object geom must be a box or a cylinder, got type {gtype}")
+            self._rest_per_size = float(size0[_HALF_HEIGHT_INDEX[gtype]] / size0[0])
             self._inertia_per_mass_size2 = jnp.asarray(
-                m.body_inertia[self._obj_body] / (m.body_mass[self._obj_body] * m.geom_size[self._obj_geom, 0] ** 2),
+                m.body_inertia[self._obj_body] / (m.body_mass[self._obj_body] * size0[0] ** 2),
                 jnp.float32,
             )
         self._data0 = mjx.make_data(self.mjx_model)
@@ -215,11 +228,15 @@ class FetchBase(Env):
         b, g, p = self._obj_body, self._obj_geom, self._table_pair
         return m.replace(
             pair_friction=m.pair_friction.at[p, 0].set(fric).at[p, 1].set(fric),
-            geom_size=m.geom_size.at[g].set(jnp.full((3,), size, jnp.float32)),
-            geom_rbound=m.geom_rbound.at[g].set(size * math.sqrt(3.0)),
+            geom_size=m.geom_size.at[g].set(self._geom_size_per_size * size),
+            geom_rbound=m.geom_rbound.at[g].set(self._rbound_per_size * size),
             body_mass=m.body_mass.at[b].set(mass),
             body_inertia=m.body_inertia.at[b].set(self._inertia_per_mass_size2 * mass * size**2),
         )
+
+    def object_rest_z(self, params: dict) -> jax.Array:
+        """Height of the object's centre when it rests upright on the table (scalar)."""
+        return TABLE_Z + self._rest_per_size * params["size"]
 
     # ---- Env API -------------------------------------------------------------------------
     def reset(self, key: jax.Array) -> EnvState:
@@ -231,7 +248,7 @@ class FetchBase(Env):
         ctrl = self._data0.ctrl.at[:3].set(grip - self._grip_home)
         if self.HAS_OBJECT:
             obj_xy = self._sample_object_xy(ko, grip[:2])
-            obj_pos = jnp.concatenate([obj_xy, jnp.array([TABLE_Z]) + params["size"]])
+            obj_pos = jnp.concatenate([obj_xy, jnp.reshape(self.object_rest_z(params), (1,))])
             qpos = qpos.at[self._obj_qadr:self._obj_qadr + 3].set(obj_pos)
             qpos = qpos.at[self._obj_qadr + 3:self._obj_qadr + 7].set(jnp.array([1.0, 0.0, 0.0, 0.0]))
         if not self.cfg.block_gripper:
@@ -306,7 +323,7 @@ class FetchBase(Env):
         goal = goal + jnp.asarray(self.cfg.target_offset, jnp.float32)
         if not self.HAS_OBJECT:
             return goal
-        z = TABLE_Z + params["size"]
+        z = self.object_rest_z(params)
         if self.cfg.target_in_the_air:
             lift = jnp.where(jax.random.uniform(k2) < 0.5, jax.random.uniform(k3, (), jnp.float32, 0.0, 0.45), 0.0)
             z = z + lift

@@ -1,0 +1,248 @@
+"""Baseline controllers of FetchSlide (Slap, Friction) and FetchPickAndPlace (Perfect, Sticky).
+
+Seed 002 sections 5.1, 5.2 and appendices B.1, B.2. Same style as ``controllers.py``: one
+code path per controller, phases blended by products of ``gate``s (hard steps by default,
+sigmoids when built ``differentiable``). Observation indices (one env, Fetch layout):
+``grip = o[0:3]``, ``object = o[3:6]``, finger joint positions ``o[9:11]``.
+
+The slide controllers are stateful: the appendix plans the strike from the puck's INITIAL
+position and times it from the start of the acceleration, and once the puck moves neither is
+in the observation. Their state (per env, reset with the episode) is
+``{"puck0": [3], "latched", "armed", "t", "released"}``: the puck position latched on the first
+call, whether the gripper has reached its start point, the number of control steps since,
+and whether the puck has been struck/released. The state is carried, not differentiated;
+gradients flow through the current step's gates.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from envs.fetch.controllers import _to_action
+from rpl_jax.controller import Controller, gate
+
+CONTROL_DT = 0.04  # s between actions (20 substeps of 2 ms)
+GRAVITY = 9.81
+STRIKE_Z_MIN = 0.412  # the env's lowest grip height (fingertips 2 mm above the table)
+
+
+def _norm(x: jax.Array) -> jax.Array:
+    """Euclidean norm with a finite gradient at 0."""
+    return jnp.sqrt(jnp.sum(x**2) + 1e-12)
+
+
+def _z(x) -> jax.Array:
+    return jnp.reshape(x, (1,))
+
+
+# ---- FetchSlide ------------------------------------------------------------------------------
+# The gripper servo reaches each step's target within ~15 ms and stops, so it moves in 40 ms
+# pulses whose peak speed is about twice the step's mean, and a struck puck leaves near the
+# peak: measured here (64 episodes, ratio 1.0) the puck left at a median 1.8x the commanded
+# mean speed. The seed's impulse model (v_puck = v_ee, ratio 1) is kept for the gripper's
+# actual speed by commanding the mean speed v / impact_ratio.
+IMPACT_RATIO = 1.8
+
+
+def slide_init_state() -> dict:
+    zero = jnp.zeros((), jnp.float32)
+    return {"puck0": jnp.zeros((3,), jnp.float32), "latched": zero, "armed": zero, "t": zero, "released": zero}
+
+
+def _slide_plan(obs, cstate):
+    """Latches the initial puck position; returns ``(grip [3], puck [3], puck0 [3], u [2], d)``
+    with ``u`` the unit direction from the initial puck position to the goal and ``d`` its
+    distance (both in the table plane)."""
+    o, goal = obs["observation"], obs["desired_goal"]
+    grip, puck = o[0:3], o[3:6]
+    puck0 = cstate["latched"] * cstate["puck0"] + (1.0 - cstate["latched"]) * puck
+    to_goal = goal[:2] - puck0[:2]
+    d = _norm(to_goal)
+    return grip, puck, puck0, to_goal / d, d
+
+
+def _strike_z(puck0, params):
+    """Gripper height while striking: the fingers' contact centred on the puck's centre, so
+    the push does not tip the puck (the env keeps the gripper >= 0.412 m)."""
+    return jnp.maximum(puck0[2] + params["strike_height"], STRIKE_Z_MIN)
+
+
+def _approach(grip, puck0, start_xy, params, g):
+    """Displacement [3] to ``start_xy`` at the striking height without sweeping through the
+    puck (rise, travel high, descend, as the push controller), and the gate "at the start"."""
+    high_z = puck0[2] + params["approach_height"]
+    low_z = _strike_z(puck0, params)
+    d_start = _norm(grip[:2] - start_xy)
+    w_near = g(params["align_tol"] - d_start)
+    w_high = g(grip[2] - (high_z - 0.01))
+    k = params["move_gain"]
+    descend = k * (jnp.concatenate([start_xy, _z(low_z)]) - grip)
+    travel = k * (jnp.concatenate([start_xy, _z(high_z)]) - grip)
+    rise = k * (jnp.concatenate([grip[:2], _z(high_z)]) - grip)
+    delta = w_near * descend + (1 - w_near) * (w_high * travel + (1 - w_high) * rise)
+    at_start = w_near * g(params["align_tol"] - jnp.abs(grip[2] - low_z))
+    return delta, at_start
+
+
+def _latch(old, new):
+    """Soft OR of two gates in [0, 1] (a hard latch when both are 0/1)."""
+    return 1.0 - (1.0 - old) * (1.0 - new)
+
+
+def _slide_state(puck0, armed, t, released):
+    one = jnp.ones((), jnp.float32)
+    return {"puck0": puck0, "latched": one, "armed": armed, "t": t, "released": released}
+
+
+SLAP_PARAMS = {
+    "mu": 0.1,               # estimate of the puck-table friction coefficient
+    "disp": 0.05,            # m of constant acceleration before contact (appendix B.1)
+    "impact_ratio": IMPACT_RATIO,  # puck launch speed / commanded gripper speed (seed: 1)
+    "contact_offset": 0.035,  # m from the grip site to the puck centre at contact (r_puck + r_finger)
+    "strike_height": -0.008,  # m, grip height relative to the puck centre while striking
+    "approach_height": 0.05,  # m above the puck while travelling to the start point
+    "align_tol": 0.01,       # m: close enough to the start point to begin the strike
+    "move_gain": 1.0,        # displacement per step as a share of the error to a waypoint
+}
+
+
+def slide_slap_fn(obs, params, differentiable, cstate, key):
+    """FetchSlideSlap (seed 002 section 5.1.1, appendix B.1).
+
+    The puck must leave at ``v = sqrt(2 mu g d)`` to stop after sliding ``d``; the gripper
+    waits ``disp`` behind the contact point on the goal line and accelerates at
+    ``a = v^2 / (2 disp)`` (capped at ``v``), commanding per step the trapezoid-rule
+    displacement ``(v_{t-1} + v_t) / 2 * dt``. Contact is declared, as in the appendix, once
+    the gripper is closer to the goal than the puck initially was; from then on it stands still.
+    Returns ``(action [4], cstate)``.
+    """
+    del key
+    g = lambda x: gate(x, differentiable)
+    grip, _, puck0, u, d = _slide_plan(obs, cstate)
+    goal = obs["desired_goal"]
+    v = jnp.sqrt(2.0 * params["mu"] * GRAVITY * d) / params["impact_ratio"]
+    accel = v**2 / (2.0 * params["disp"])
+    start = puck0[:2] - (params["disp"] + params["contact_offset"]) * u
+
+    approach, at_start = _approach(grip, puck0, start, params, g)
+    armed = _latch(cstate["armed"], at_start)
+    passed = g(_norm(goal[:2] - puck0[:2]) - _norm(goal[:2] - grip[:2]))
+    hit = _latch(cstate["released"], armed * passed)
+    t = cstate["t"] + armed
+    v_prev = jnp.minimum(accel * jnp.maximum(t - 1.0, 0.0) * CONTROL_DT, v)
+    v_now = jnp.minimum(accel * t * CONTROL_DT, v)
+    step = 0.5 * (v_prev + v_now) * CONTROL_DT
+    strike = jnp.concatenate([step * u, _z(params["move_gain"] * (_strike_z(puck0, params) - grip[2]))])
+    delta = (1.0 - hit) * (armed * strike + (1.0 - armed) * approach)
+    return _to_action(delta, -1.0), _slide_state(puck0, armed, t, hit)
+
+
+FRICTION_PARAMS = {
+    "mu": 0.1,               # estimate of the puck-table friction coefficient
+    "push_fraction": 0.2,    # d1 / d: share of the distance pushed with the gripper (appendix: 1/5)
+    "impact_ratio": IMPACT_RATIO,  # puck speed / commanded gripper speed while pushed (seed: 1)
+    "contact_offset": 0.037,  # m from the grip site to the puck centre at the start (2 mm gap)
+    "strike_height": -0.008,
+    "approach_height": 0.05,
+    "align_tol": 0.01,
+    "move_gain": 1.0,
+}
+
+
+def slide_friction_fn(obs, params, differentiable, cstate, key):
+    """FetchSlideFriction (seed 002 section 5.1.2, appendix B.2).
+
+    The gripper starts against the puck on the goal line and pushes it with constant
+    acceleration ``s'' = d2 mu g / d1`` (``d1 = push_fraction * d``, ``d2 = d - d1``),
+    commanding ``ds = s'' t dt`` per step (``t`` the time since the push began), until the
+    puck has travelled ``d1`` along the line; then it stands still and lets the puck slide
+    the remaining ``d2``. Returns ``(action [4], cstate)``.
+    """
+    del key
+    g = lambda x: gate(x, differentiable)
+    grip, puck, puck0, u, d = _slide_plan(obs, cstate)
+    d1 = params["push_fraction"] * d
+    accel = (d - d1) * params["mu"] * GRAVITY / d1 / params["impact_ratio"]
+    start = puck0[:2] - params["contact_offset"] * u
+
+    released = _latch(cstate["released"], g(jnp.dot(puck[:2] - puck0[:2], u) - d1))
+    approach, at_start = _approach(grip, puck0, start, params, g)
+    armed = _latch(cstate["armed"], at_start)
+    t = cstate["t"] + armed
+    step = accel * t * CONTROL_DT * CONTROL_DT
+    push = jnp.concatenate([step * u, _z(params["move_gain"] * (_strike_z(puck0, params) - grip[2]))])
+    delta = (1.0 - released) * (armed * push + (1.0 - armed) * approach)
+    return _to_action(delta, -1.0), _slide_state(puck0, armed, t, released)
+
+
+def slide_slap() -> Controller:
+    return Controller("slap", slide_slap_fn, dict(SLAP_PARAMS), stateful=True, init_state_fn=slide_init_state)
+
+
+def slide_friction() -> Controller:
+    return Controller("friction", slide_friction_fn, dict(FRICTION_PARAMS), stateful=True,
+                      init_state_fn=slide_init_state)
+
+
+# ---- FetchPickAndPlace -----------------------------------------------------------------------
+PICK_PARAMS = {
+    "move_gain": 1.0,        # P gain toward the object / the goal (share of the error per step)
+    "hover_height": 0.05,    # m above the object's centre before descending
+    "xy_tol": 0.01,          # m: aligned over the object to descend
+    "z_tol": 0.01,           # m: low enough to close the fingers
+    "held_dist": 0.02,       # m: object this close to the grip site ...
+    "held_width": 0.07,      # m: ... with the fingers closer than this counts as held
+    "repeat_prob": 0.5,      # Sticky only: probability of repeating the previous action
+}
+
+
+def pick_perfect_fn(obs, params, differentiable):
+    """FetchPickAndPlacePerfect (seed 002 section 5.2.1).
+
+    Phases from the observation (the grasp is not checked beyond "fingers closed around the
+    object"): approach above the object with the fingers open (P control); descend onto it;
+    close the fingers for one step once within ``z_tol``; then carry, moving the gripper by
+    ``move_gain * (goal - object)``, fingers closed.
+    """
+    o, goal = obs["observation"], obs["desired_goal"]
+    grip, obj, fingers = o[0:3], o[3:6], o[9:11]
+    g = lambda x: gate(x, differentiable)
+    rel = obj - grip
+    held = g(params["held_dist"] - _norm(rel)) * g(params["held_width"] - jnp.sum(fingers))
+    above = g(params["xy_tol"] - _norm(rel[:2]))
+    low = g(params["z_tol"] - jnp.abs(rel[2]))
+    w_carry = held
+    w_close = (1 - held) * above * low
+    w_descend = (1 - held) * above * (1 - low)
+    w_approach = (1 - held) * (1 - above)
+
+    k = params["move_gain"]
+    hover = obj + jnp.array([0.0, 0.0, 1.0]) * params["hover_height"]
+    delta = w_carry * k * (goal - obj) + w_descend * k * rel + w_approach * k * (hover - grip)
+    grip_cmd = (w_descend + w_approach) - (w_carry + w_close)
+    return _to_action(delta, grip_cmd)
+
+
+def pick_sticky_init_state() -> dict:
+    return {"prev": jnp.zeros((4,), jnp.float32), "has_prev": jnp.zeros((), jnp.float32)}
+
+
+def pick_sticky_fn(obs, params, differentiable, cstate, key):
+    """FetchPickAndPlaceSticky (section 5.2.2): Perfect, but with probability ``repeat_prob``
+    (drawn from ``key``) the previous step's action is taken again. State
+    ``{"prev": [4], "has_prev"}``; the first step of an episode is always fresh."""
+    fresh = pick_perfect_fn(obs, params, differentiable)
+    repeat = (jax.random.uniform(key) < params["repeat_prob"]) & (cstate["has_prev"] > 0)
+    action = jnp.where(repeat, cstate["prev"], fresh)
+    return action, {"prev": action, "has_prev": jnp.ones((), jnp.float32)}
+
+
+def pick_perfect() -> Controller:
+    params = {k: v for k, v in PICK_PARAMS.items() if k != "repeat_prob"}
+    return Controller("perfect", pick_perfect_fn, params)
+
+
+def pick_sticky() -> Controller:
+    return Controller("sticky", pick_sticky_fn, dict(PICK_PARAMS), stateful=True,
+                      init_state_fn=pick_sticky_init_state)
