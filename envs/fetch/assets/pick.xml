@@ -6,7 +6,9 @@
      the finger servos have kp 30000 (750 N each at the same squeeze); their mass is raised to
      0.2 kg so that the servo (omega ~ 390 rad/s) stays stable at the 2 ms step, with damping
      near critical; the finger-box pairs get condim 4 (torsional friction, as Fetch's
-     fingers), so the box neither slides nor spins out of the grasp. -->
+     fingers), so the box does not spin out of the grasp, and solref 0.01 (default 0.02):
+     the held box then creeps down ~0.6 cm/s instead of ~1.3 cm/s (a stiffer 0.004 makes
+     the 4-iteration solver eject the box). -->
 <mujoco model="fetch_pick_and_place">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" iterations="4" ls_iterations="8" cone="pyramidal" integrator="Euler"/>
