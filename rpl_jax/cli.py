@@ -115,6 +115,10 @@ def build_parser() -> argparse.ArgumentParser:
         from rpl_jax import render_cli
 
         render_cli.add_render_parser(sub)
+    if importlib.util.find_spec("rpl_jax.tune_cli") is not None:
+        from rpl_jax import tune_cli
+
+        tune_cli.add_tune_parser(sub)
     return parser
 
 

@@ -39,6 +39,9 @@ class EnvConfig:
     """Baseline controller name (``envs.controller_names(name)``); required iff residual."""
     overrides: dict = dataclasses.field(default_factory=dict)
     """Task config overrides passed to ``envs.make``, e.g. ``{reward_type: dense}``."""
+    controller_params: dict = dataclasses.field(default_factory=dict)
+    """Overrides of the controller's tunable parameters, e.g. ``{push_gain: 0.8}``; names
+    and ranges are the controller's ``ranges`` (checked before compilation)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -99,6 +102,11 @@ class AlgoConfig:
     """Burn-in ends after the first epoch whose |loss(e) - loss(e-1)| < beta."""
     burn_in_monitor: str = "critic"
     """Loss monitored by burn-in: 'critic' (seed 002) or 'actor' (RPL's code, C.1)."""
+    train_controller: bool = False
+    """Residual mode: also learn the controller's tunable parameters through the actor loss
+    (rpl_jax.controller_learning); needs a stateless controller with ranges."""
+    controller_lr: float = 1e-3
+    """Adam learning rate of the controller parameters when train_controller (traced)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -148,7 +156,7 @@ _POSITIVE = ("algo.hidden", "algo.depth", "algo.batch_size", "algo.policy_delay"
              "train.cycles_per_epoch", "train.updates_per_cycle", "train.buffer_size")
 _NON_NEGATIVE = ("algo.actor_lr", "algo.critic_lr", "algo.alpha_lr", "algo.action_l2", "algo.noise_eps",
                  "algo.policy_noise", "algo.noise_clip", "algo.init_alpha", "algo.burn_in_beta", "train.her_k",
-                 "train.checkpoint_every")
+                 "train.checkpoint_every", "algo.controller_lr")
 _UNIT = ("algo.gamma", "algo.polyak", "algo.random_eps")
 
 
@@ -234,6 +242,10 @@ def _value_errors(cfg: Config) -> list[str]:
         errors.append("algo.residual: true needs env.controller (the base policy)")
     if a.residual is False and cfg.env.controller is not None:
         errors.append(f"env.controller: {cfg.env.controller!r} is set but algo.residual is false")
+    if a.train_controller is True and a.residual is not True:
+        errors.append("algo.train_controller: true needs algo.residual: true (and env.controller)")
+    if cfg.env.controller_params and cfg.env.controller is None:
+        errors.append("env.controller_params: set but env.controller is null")
     return errors
 
 
@@ -247,7 +259,16 @@ def _env_errors(cfg: Config) -> list[str]:
     if cfg.env.controller is not None and cfg.env.controller not in ctrls:
         return [f"env.controller: unknown controller {cfg.env.controller!r} for {cfg.env.name}"
                 f"{did_you_mean(cfg.env.controller, ctrls)}; valid: {', '.join(ctrls) or '(none)'}"]
-    return []
+    if cfg.env.controller is None or not (cfg.env.controller_params or cfg.algo.train_controller is True):
+        return []
+    from rpl_jax.controller_params import param_errors  # imports jax: only when needed
+
+    ctrl = envs.make_controller(cfg.env.name, cfg.env.controller)
+    errors = [f"env.controller_params: {e}" for e in param_errors(ctrl, cfg.env.controller_params)]
+    if cfg.algo.train_controller is True and (ctrl.stateful or not ctrl.ranges):
+        errors.append(f"algo.train_controller: controller {ctrl.name!r} must be stateless with tunable "
+                      f"parameters (stateful: {ctrl.stateful}, ranges: {sorted(ctrl.ranges)})")
+    return errors
 
 
 def from_dict(raw: Any, *, check_env: bool = True, check_task: Callable[[EnvConfig], str | None] | None = None) -> Config:
@@ -344,7 +365,8 @@ def dump(cfg: Config) -> str:
 # Config keys that only set traced coefficients (see :func:`hparams`): a sweep vmaps over them.
 TRACED_KEYS = ("algo.gamma", "algo.polyak", "algo.actor_lr", "algo.critic_lr", "algo.alpha_lr", "algo.action_l2",
                "algo.random_eps", "algo.noise_eps", "algo.policy_noise", "algo.noise_clip", "algo.init_alpha",
-               "algo.target_entropy", "algo.burn_in_beta", "train.her_k", "algo.obs_clip", "algo.norm_clip")
+               "algo.target_entropy", "algo.burn_in_beta", "train.her_k", "algo.obs_clip", "algo.norm_clip",
+               "algo.controller_lr")
 # Keys that change neither shapes nor coefficients: how long a run is and how often it is saved.
 RUN_KEYS = ("train.epochs", "train.checkpoint_every")
 
@@ -394,5 +416,6 @@ def hparams(cfg: Config, action_size: int) -> HParams:
         "her_p": 0.0 if t.her_strategy == "none" else relabel_p(t.her_k),
         "obs_clip": a.obs_clip,
         "norm_clip": a.norm_clip,
+        "controller_lr": a.controller_lr,
     }
     return HParams(**{k: jnp.asarray(v, jnp.float32) for k, v in values.items()})

@@ -1,7 +1,8 @@
 """Baseline controllers: pure ``jnp`` functions ``f(obs, params) -> action`` (seed 002 eq. 7).
 
-A :class:`Controller` bundles the function with its default parameters (a pytree, so later
-work can learn them), the env overrides that define its setting (FetchPushSlippery is the
+A :class:`Controller` bundles the function with its default parameters (a pytree), the
+ranges of its tunable scalar parameters (:mod:`rpl_jax.controller_params` validates,
+projects and learns them), the env overrides that define its setting (FetchPushSlippery is the
 push controller on a 0.1-friction table), and an optional per-env state for controllers
 with memory (``init_state`` / ``step``). Stateless controllers have the empty state ``()``.
 """
@@ -24,6 +25,9 @@ class Controller:
       fn: ``fn(obs, params, differentiable) -> action`` for stateless controllers, or
         ``fn(obs, params, differentiable, cstate, key) -> (action, cstate)`` if ``stateful``.
       params: default parameter pytree (gains, thresholds...).
+      ranges: ``{name: (low, high)}`` of the tunable top-level scalar entries of ``params``
+        (user overrides, joint training and gradient tuning act on these only; the others,
+        e.g. link lengths or a sign, stay fixed).
       env_overrides: task config overrides that define the controller's setting.
       stateful: whether ``fn`` carries state.
       init_state_fn: ``() -> cstate`` for stateful controllers.
@@ -33,6 +37,7 @@ class Controller:
     name: str
     fn: Callable[..., Any]
     params: Any
+    ranges: dict = dataclasses.field(default_factory=dict)
     env_overrides: dict = dataclasses.field(default_factory=dict)
     stateful: bool = False
     init_state_fn: Callable[[], Any] | None = None

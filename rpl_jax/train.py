@@ -25,12 +25,13 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from rpl_jax import her
+from rpl_jax import controller_learning, her
 from rpl_jax.algos import Algo, AlgoState, Batch, HParams, make_algo
 from rpl_jax.algos.common import update_targets
 from rpl_jax.buffer import BufferState, EpisodeBuffer, make_episode_buffer
 from rpl_jax.config import Config, hparams
 from rpl_jax.controller import Controller
+from rpl_jax.controller_params import with_params
 from rpl_jax.env import Env, VecEnv
 from rpl_jax.evaluate import episode_stats, evaluate, rollout
 from rpl_jax.normalizer import RunningStats, init_stats, normalize, update_stats
@@ -98,8 +99,12 @@ def make_setup(cfg: Config, env: Env, controller: Controller | None = None) -> S
             f"train.buffer_size={t.buffer_size} holds {capacity} episodes of T={T}, fewer than "
             f"train.num_envs={t.num_envs} (one insert)"
         )
+    if a.train_controller and (controller is None or controller.stateful or not controller.ranges):
+        errors.append("algo.train_controller needs a stateless controller with tunable parameters (ranges)")
     if errors:
         raise ValueError(f"{len(errors)} config error(s):\n  " + "\n  ".join(errors))
+    if controller is not None and cfg.env.controller_params:
+        controller = with_params(controller, cfg.env.controller_params)
     obs_shapes = jax.eval_shape(env.reset, jax.random.key(0)).obs
     x_dim = (obs_shapes["observation"].shape[-1] + obs_shapes["desired_goal"].shape[-1]) if goal else obs_shapes.shape[-1]
     return Setup(
@@ -167,13 +172,16 @@ def make_policy(setup: Setup, ts: TrainState, deterministic: bool) -> Callable:
     def residual(obs, key):
         return setup.algo.act(ts.algo, policy_input(setup, ts.norm, ts.hp, obs), key, ts.hp, deterministic)
 
-    return compose(setup.controller, residual)
+    return compose(controller_learning.bound_controller(setup.controller, ts.algo), residual)
 
 
 def init_train_state(setup: Setup, key: jax.Array, hp: HParams) -> TrainState:
     k_algo, k_run = jax.random.split(key)
+    algo = setup.algo.init(k_algo, setup.x_dim, hp)
+    if setup.cfg.algo.train_controller:
+        algo = algo.replace(controller=controller_learning.init(setup.controller))
     return TrainState(
-        algo=setup.algo.init(k_algo, setup.x_dim, hp),
+        algo=algo,
         norm=init_norm(setup),
         buffer=setup.buffer.init(example_step(setup)),
         burn_in=init_burn_in(setup.cfg.algo.burn_in),
@@ -195,8 +203,8 @@ def collect(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, d
     return ts, dict(metrics, nan_resets=jnp.sum(traj["diverged"]))
 
 
-def sample_batch(setup: Setup, ts: TrainState, key: jax.Array) -> Batch:
-    """A (HER-relabelled, for goal tasks) update batch with normalised inputs."""
+def sample_transitions(setup: Setup, ts: TrainState, key: jax.Array) -> dict:
+    """``batch_size`` raw stored steps (leaves ``[B, ...]``), HER-relabelled for goal tasks."""
     n = setup.cfg.algo.batch_size
     strategy = setup.cfg.train.her_strategy
     if setup.goal and strategy != "none":
@@ -205,6 +213,11 @@ def sample_batch(setup: Setup, ts: TrainState, key: jax.Array) -> Batch:
         )
     else:
         tr = setup.buffer.sample(ts.buffer, key, n)
+    return tr
+
+
+def to_batch(setup: Setup, ts: TrainState, tr: dict) -> Batch:
+    """The learner's update :class:`Batch` of raw transitions ``tr`` (normalised inputs)."""
     if setup.goal:
         next_obs = dict(tr["next_obs"], desired_goal=tr["obs"]["desired_goal"])
     else:
@@ -226,8 +239,14 @@ def update(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, dic
     """One gradient step of the learner on a fresh batch; skipped (state unchanged,
     ``skipped_updates`` = 1) when a loss or another update metric is not finite."""
     k_batch, k_update = jax.random.split(key)
-    batch = sample_batch(setup, ts, k_batch)
+    tr = sample_transitions(setup, ts, k_batch)
+    batch = to_batch(setup, ts, tr)
     algo, metrics = setup.algo.update(ts.algo, batch, k_update, ts.hp, ts.burn_in.actor_on)
+    if setup.cfg.algo.train_controller:
+        algo, c_metrics = controller_learning.update(
+            setup.controller, setup.algo, algo, batch.x, tr["obs"], ts.hp, ts.burn_in.actor_on
+        )
+        metrics = dict(metrics, **c_metrics)
     if setup.cfg.algo.target_update == "step":
         algo = update_targets(algo, ts.hp.polyak)
     ok = jnp.all(jnp.stack([jnp.isfinite(v) for v in metrics.values()]))

@@ -22,6 +22,7 @@ def _to_action(delta_xyz, grip_cmd):
 
 # ---- FetchReach ----------------------------------------------------------------------------
 REACH_PARAMS = {"gain": 1.0}
+REACH_RANGES = {"gain": (0.05, 2.0)}
 
 
 def reach_p_fn(obs, params, differentiable):
@@ -32,7 +33,7 @@ def reach_p_fn(obs, params, differentiable):
 
 
 def reach_p() -> Controller:
-    return Controller("p", reach_p_fn, dict(REACH_PARAMS))
+    return Controller("p", reach_p_fn, dict(REACH_PARAMS), dict(REACH_RANGES))
 
 
 # ---- FetchPush -----------------------------------------------------------------------------
@@ -43,6 +44,14 @@ PUSH_PARAMS = {
     "align_tol": 0.01,       # m: close enough to the stand-off point to descend
     "lateral_tol": 0.012,    # m: off the push line by less than this to push
     "move_gain": 1.0,        # displacement per step as a share of the error to a waypoint
+}
+PUSH_RANGES = {
+    "push_gain": (0.05, 2.0),
+    "standoff": (0.02, 0.1),
+    "approach_height": (0.02, 0.15),
+    "align_tol": (0.002, 0.05),
+    "lateral_tol": (0.002, 0.05),
+    "move_gain": (0.1, 2.0),
 }
 
 
@@ -86,9 +95,10 @@ def push_imperfect_fn(obs, params, differentiable):
 
 
 def push_imperfect() -> Controller:
-    return Controller("imperfect", push_imperfect_fn, dict(PUSH_PARAMS))
+    return Controller("imperfect", push_imperfect_fn, dict(PUSH_PARAMS), dict(PUSH_RANGES))
 
 
 def push_slippery() -> Controller:
     """FetchPushSlippery (section 5.3.2): the same controller on a 0.1-friction table."""
-    return Controller("slippery", push_imperfect_fn, dict(PUSH_PARAMS), env_overrides={"friction_range": (0.1, 0.1)})
+    return Controller("slippery", push_imperfect_fn, dict(PUSH_PARAMS), dict(PUSH_RANGES),
+                      env_overrides={"friction_range": (0.1, 0.1)})

@@ -36,6 +36,16 @@ BASELINE_PARAMS = {
     "dr": 0.3,      # N m s/rad
     "force_ff": 1.0,  # share of the designed force fed forward
 }
+# The gains, the feed-forward share and the design's friction estimate; geometry, limits and
+# the nominal trajectory stay fixed.
+BASELINE_RANGES = {
+    "kp": (50.0, 2000.0),
+    "kd": (0.0, 200.0),
+    "kr": (0.0, 50.0),
+    "dr": (0.0, 5.0),
+    "force_ff": (0.0, 2.0),
+    "friction": (0.05, 1.0),
+}
 
 
 def box_spec(params) -> trajectory.BoxSpec:
@@ -71,4 +81,4 @@ def baseline_fn(obs, params, differentiable):
 
 
 def pusher_baseline() -> Controller:
-    return Controller("baseline", baseline_fn, dict(BASELINE_PARAMS))
+    return Controller("baseline", baseline_fn, dict(BASELINE_PARAMS), dict(BASELINE_RANGES))

@@ -17,6 +17,8 @@ CONSTANT_PARAMS = {
     "torque": 0.7,      # |a|: 1.05 N m at tau_max 1.5, above the default breakaway range
     "direction": 1.0,
 }
+# ``direction`` selects the task (a sign), so it is not tunable.
+CONSTANT_RANGES = {"torque": (0.0, 1.0)}
 
 PD_PARAMS = {
     "breakaway": 0.8,   # |a| while the cap is sealed (1.2 N m)
@@ -25,6 +27,7 @@ PD_PARAMS = {
     "margin": 0.1,      # aim this fraction of the goal past it, so success is reached, not approached
     "direction": 1.0,
 }
+PD_RANGES = {"breakaway": (0.0, 1.0), "kp": (0.0, 20.0), "kd": (0.0, 0.5), "margin": (0.0, 0.5)}
 
 
 def saturate(x: jax.Array, differentiable: bool, sharpness: float = 50.0) -> jax.Array:
@@ -58,16 +61,16 @@ def pd_fn(obs, params, differentiable):
 
 
 def unscrew_constant() -> Controller:
-    return Controller("constant", constant_fn, dict(CONSTANT_PARAMS))
+    return Controller("constant", constant_fn, dict(CONSTANT_PARAMS), dict(CONSTANT_RANGES))
 
 
 def unscrew_pd() -> Controller:
-    return Controller("pd", pd_fn, dict(PD_PARAMS))
+    return Controller("pd", pd_fn, dict(PD_PARAMS), dict(PD_RANGES))
 
 
 def tighten_constant() -> Controller:
-    return Controller("constant", constant_fn, dict(CONSTANT_PARAMS, direction=-1.0))
+    return Controller("constant", constant_fn, dict(CONSTANT_PARAMS, direction=-1.0), dict(CONSTANT_RANGES))
 
 
 def tighten_pd() -> Controller:
-    return Controller("pd", pd_fn, dict(PD_PARAMS, direction=-1.0))
+    return Controller("pd", pd_fn, dict(PD_PARAMS, direction=-1.0), dict(PD_RANGES))

@@ -37,6 +37,7 @@ class HParams:
     her_p: jax.Array
     obs_clip: jax.Array
     norm_clip: jax.Array
+    controller_lr: jax.Array
 
 
 @struct.dataclass
@@ -54,7 +55,8 @@ class Batch:
 @struct.dataclass
 class AlgoState:
     """Parameters, targets and optimiser states. Unused slots (SAC's target actor,
-    DDPG/TD3's temperature) hold ``()``."""
+    DDPG/TD3's temperature, ``controller`` unless joint training) hold ``()``; ``controller``
+    is a :class:`rpl_jax.controller_learning.ControllerState` when ``algo.train_controller``."""
 
     actor: Any
     critic: Any
@@ -65,6 +67,7 @@ class AlgoState:
     log_alpha: Any
     alpha_opt: Any
     step: jax.Array
+    controller: Any = ()
 
 
 class Algo(NamedTuple):

@@ -1,0 +1,67 @@
+"""Tunable controller parameters ``phi``: validation, projection and binding.
+
+A controller's tunable parameters are the top-level scalar entries of ``Controller.params``
+named in ``Controller.ranges`` (``{name: (low, high)}``). ``phi`` is always the dict
+``{name: float32 scalar}`` over exactly those names; the other entries of ``params`` stay
+fixed. User overrides (``env.controller_params``) are checked by :func:`param_errors` (unknown
+names with a did-you-mean, non-numbers, values outside their range: every problem at once)
+before anything is traced; learned values are kept in range by :func:`project`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Mapping
+
+import jax.numpy as jnp
+
+from rpl_jax.controller import Controller
+from rpl_jax.validation import did_you_mean
+
+
+def param_errors(controller: Controller, values: Mapping[str, Any]) -> list[str]:
+    """Every problem of ``values`` (``{name: number}``) as overrides of ``controller``."""
+    ranges = controller.ranges
+    tunable = ", ".join(sorted(ranges)) or "(none)"
+    errors = []
+    for name, value in values.items():
+        if name not in ranges:
+            errors.append(f"unknown parameter {name!r} of controller {controller.name!r}"
+                          f"{did_you_mean(name, ranges)}; tunable: {tunable}")
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            errors.append(f"{name}: expected a finite number, got {value!r}")
+            continue
+        low, high = ranges[name]
+        if not low <= value <= high:
+            errors.append(f"{name}: {value!r} is outside its range [{low}, {high}]")
+    return errors
+
+
+def check_params(controller: Controller, values: Mapping[str, Any]) -> dict[str, float]:
+    """``values`` as floats; ONE ``ValueError`` listing every problem otherwise."""
+    errors = param_errors(controller, values)
+    if errors:
+        raise ValueError(f"{len(errors)} controller parameter error(s):\n  " + "\n  ".join(errors))
+    return {k: float(v) for k, v in values.items()}
+
+
+def with_params(controller: Controller, values: Mapping[str, Any]) -> Controller:
+    """A copy of ``controller`` whose default params take the validated ``values``."""
+    return dataclasses.replace(controller, params={**controller.params, **check_params(controller, values)})
+
+
+def initial_phi(controller: Controller) -> dict[str, jnp.ndarray]:
+    """``phi`` at the controller's defaults: ``{name: float32 []}`` over ``controller.ranges``."""
+    return {k: jnp.asarray(controller.params[k], jnp.float32) for k in sorted(controller.ranges)}
+
+
+def project(phi: Mapping[str, Any], ranges: Mapping[str, tuple]) -> dict:
+    """``phi`` clipped into its ranges (leaves keep their shapes: scalars or a leading batch)."""
+    return {k: jnp.clip(v, ranges[k][0], ranges[k][1]) for k, v in phi.items()}
+
+
+def bind(controller: Controller, phi: Mapping[str, Any]) -> Controller:
+    """``controller`` acting with ``phi`` (possibly traced) in place of its defaults."""
+    return dataclasses.replace(controller, params={**controller.params, **phi})

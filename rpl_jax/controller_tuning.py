@@ -1,0 +1,117 @@
+"""Gradient tuning of a controller's parameters ``phi`` through the simulator (no learner).
+
+The task loss of ``phi`` is the final goal distance ``||achieved_goal - desired_goal||`` after
+``steps`` control steps of the ``differentiable=True`` controller alone (sigmoid gates),
+averaged over randomised episodes (one reset key each, ``vmap``). Its gradient is the
+analytic policy gradient through the physics. It is computed in FORWARD mode (``jacfwd``:
+one tangent per parameter): MJX's constraint solver is a ``lax.while_loop`` when
+``opt.iterations > 1``, which reverse mode cannot differentiate, and controllers have few
+parameters. :func:`finite_difference` gives the central-difference estimate on the same
+episodes for comparison. :func:`tune` runs projected Adam on ``phi``.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from rpl_jax.controller import Controller
+from rpl_jax.controller_params import bind, initial_phi, project
+from rpl_jax.env import Env
+
+
+def episode_loss_fn(env: Env, controller: Controller, steps: int) -> Callable[[dict, jax.Array], jax.Array]:
+    """``loss(phi, key) -> []``: final goal distance of ONE episode reset from ``key``."""
+    ctrl = controller.with_differentiable(True)
+
+    def loss(phi: dict, key: jax.Array) -> jax.Array:
+        k_reset, k_ctrl = jax.random.split(key)
+        policy = bind(ctrl, phi)
+
+        def step(carry, k):
+            state, cstate = carry
+            action, cstate = policy.step(state.obs, cstate, k)
+            return (env.step(state, action), cstate), None
+
+        carry = (env.reset(k_reset), ctrl.init_state())
+        (state, _), _ = jax.lax.scan(step, carry, jax.random.split(k_ctrl, steps))
+        obs = state.obs
+        return jnp.sqrt(jnp.sum(jnp.square(obs["achieved_goal"] - obs["desired_goal"])) + 1e-12)
+
+    return loss
+
+
+def batch_loss_fn(env: Env, controller: Controller, steps: int) -> Callable[[dict, jax.Array], jax.Array]:
+    """``loss(phi, keys [E]) -> []``: the mean of :func:`episode_loss_fn` over episodes."""
+    one = episode_loss_fn(env, controller, steps)
+    return lambda phi, keys: jnp.mean(jax.vmap(one, in_axes=(None, 0))(phi, keys))
+
+
+def value_and_grad_fn(env: Env, controller: Controller, steps: int, names=None) -> Callable:
+    """Jitted ``(phi, keys [E]) -> (loss [], grads {name: []})`` in forward mode over
+    ``names`` only (default: every tunable parameter; one tangent each); the other entries of
+    ``phi`` get a zero gradient, so Adam leaves them where they are."""
+    loss = batch_loss_fn(env, controller, steps)
+    names = sorted(controller.ranges) if names is None else sorted(names)
+
+    def both(sub, rest, keys):
+        value = loss({**rest, **sub}, keys)
+        return value, value
+
+    def value_and_grad(phi, keys):
+        sub = {k: phi[k] for k in names}
+        rest = {k: v for k, v in phi.items() if k not in sub}
+        grads, value = jax.jacfwd(both, has_aux=True)(sub, rest, keys)
+        return value, {**{k: jnp.zeros_like(v) for k, v in rest.items()}, **grads}
+
+    return jax.jit(value_and_grad)
+
+
+def finite_difference(loss: Callable, phi: dict, keys: jax.Array, rel_step: float, ranges: dict,
+                      names) -> dict[str, float]:
+    """Central differences of ``loss(phi, keys) -> []`` (jitted; e.g. the value of
+    :func:`value_and_grad_fn`, so nothing new compiles) for each of ``names``, step
+    ``rel_step * (high - low)``, on the SAME episodes. ``{name: float}``."""
+    out = {}
+    for name in names:
+        h = rel_step * (ranges[name][1] - ranges[name][0])
+        plus = float(loss({**phi, name: phi[name] + h}, keys))
+        minus = float(loss({**phi, name: phi[name] - h}, keys))
+        out[name] = (plus - minus) / (2.0 * h)
+    return out
+
+
+def compare(analytic: dict, numeric: dict) -> dict:
+    """Per parameter ``{analytic, finite_difference, rel_error}`` and the vector cosine."""
+    names = sorted(analytic)
+    a = np.array([float(analytic[k]) for k in names])
+    f = np.array([float(numeric[k]) for k in names])
+    per = {k: {"analytic": float(x), "finite_difference": float(y),
+               "rel_error": float(abs(x - y) / max(abs(y), 1e-12))} for k, x, y in zip(names, a, f)}
+    denom = np.linalg.norm(a) * np.linalg.norm(f)
+    cosine = float(a @ f / denom) if denom > 0 else float("nan")
+    return {"per_parameter": per, "cosine": cosine}
+
+
+def tune(grad_fn: Callable, controller: Controller, *, episodes: int, iters: int, lr: float, key: jax.Array,
+         log: Callable[[int, float, dict], None] | None = None) -> tuple[dict, list[float]]:
+    """Projected Adam on ``phi`` from the controller's defaults with ``grad_fn`` (a
+    :func:`value_and_grad_fn` of this controller); fresh episodes every iteration. Returns
+    ``(phi {name: float}, [loss of each iteration's phi, before its step])``."""
+    opt = optax.adam(lr)
+    phi = initial_phi(controller)
+    opt_state = opt.init(phi)
+    history = []
+    for i in range(iters):
+        value, grads = grad_fn(phi, jax.random.split(jax.random.fold_in(key, i), episodes))
+        updates, opt_state = opt.update(grads, opt_state, phi)
+        phi = project(optax.apply_updates(phi, updates), controller.ranges)
+        history.append(float(value))
+        if log is not None:
+            log(i, float(value), {k: float(v) for k, v in phi.items()})
+    return {k: float(v) for k, v in phi.items()}, history
+

@@ -1,0 +1,79 @@
+"""``rpl-jax tune``: gradient tuning of a controller's parameters through the simulator.
+
+    rpl-jax tune --env FetchPush --controller imperfect --episodes 16 --steps 50 --iters 20 \\
+        --lr 0.01 [--params push_gain,standoff] [--out params.yaml]
+
+Prints one JSON line per iteration (loss before the step, parameters after it) and a final
+JSON summary; ``--out`` writes the tuned ``{name: value}`` as YAML, ready for
+``env.controller_params`` of a training config. See :mod:`rpl_jax.controller_tuning`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive integer (> 0), got {value}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {value}")
+    return value
+
+
+def add_tune_parser(subparsers) -> argparse.ArgumentParser:
+    """Adds ``tune`` to an ``argparse`` sub-parser group."""
+    p = subparsers.add_parser("tune", help="tune a controller's parameters by gradients through the simulator")
+    p.add_argument("--env", required=True, help="task name (see `rpl-jax envs`)")
+    p.add_argument("--controller", required=True, help="baseline controller of the task")
+    p.add_argument("--episodes", type=_positive_int, default=16, help="randomised episodes per gradient")
+    p.add_argument("--steps", type=_positive_int, default=50, help="control steps per episode")
+    p.add_argument("--iters", type=_positive_int, default=20, help="Adam iterations")
+    p.add_argument("--lr", type=_positive_float, default=0.01, help="Adam learning rate")
+    p.add_argument("--params", default=None, help="comma-separated parameters to tune (default: all tunable)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default=None, help="write the tuned parameters as YAML")
+    p.set_defaults(func=run_tune)
+    return p
+
+
+def run_tune(args) -> int:
+    import envs
+    from rpl_jax.controller_params import check_params
+
+    env, ctrl = envs.make_with_controller(args.env, args.controller)
+    names = sorted(ctrl.ranges) if args.params is None else [n.strip() for n in args.params.split(",")]
+    check_params(ctrl, {n: ctrl.params.get(n) for n in names})  # unknown names, with a did-you-mean
+
+    import jax
+    import yaml
+
+    from rpl_jax.controller_tuning import tune, value_and_grad_fn
+
+    grad_fn = value_and_grad_fn(env, ctrl, args.steps, names)
+
+    def log(i, loss, phi):
+        print(json.dumps({"iter": i, "loss": loss, **{k: phi[k] for k in names}}), flush=True)
+
+    phi, history = tune(grad_fn, ctrl, episodes=args.episodes, iters=args.iters, lr=args.lr,
+                        key=jax.random.key(args.seed), log=log)
+    tuned = {k: phi[k] for k in names}
+    print(json.dumps({"env": args.env, "controller": args.controller, "first_loss": history[0],
+                      "last_loss": history[-1], "params": tuned, "device": jax.devices()[0].platform}))
+    if args.out:
+        with open(args.out, "w") as f:
+            yaml.safe_dump(tuned, f, sort_keys=True)
+    return 0

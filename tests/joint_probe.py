@@ -1,0 +1,58 @@
+"""Residual training of a toy P-controller on PointGoal, and a bitwise fingerprint of a run.
+
+Uses only APIs that predate controller parameter learning, so the classic-path reference in
+``classic_rpl_reference.json`` was produced by the code before it (commit e7d035e):
+
+    git archive e7d035e | tar -x -C /tmp/rpl_old
+    cd /tmp/rpl_old && JAX_PLATFORMS=cpu PYTHONPATH=.:/work/main/tests python -c \\
+        "import json, joint_probe; print(json.dumps(joint_probe.fingerprint(joint_probe.run())))"
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from probe_envs import PointGoal
+from rpl_jax import config
+from rpl_jax.controller import Controller
+from rpl_jax.train import make_train
+
+SMALL = ["algo.hidden=32", "algo.depth=2", "algo.batch_size=64", "algo.action_l2=0.05", "algo.residual=true", "env.controller=toy",
+         "train.num_envs=8", "train.num_eval_envs=8", "train.cycles_per_epoch=2", "train.updates_per_cycle=10",
+         "train.buffer_size=2000"]
+GAIN = 0.2  # under-gained on purpose: a larger gain reaches the goal sooner
+
+
+def toy_fn(obs, params, differentiable):
+    """PointGoal moves by 0.2 * action: ``a = clip(gain * (goal - pos) / 0.2)``, ``[2]``."""
+    del differentiable
+    return jnp.clip(params["gain"] * (obs["desired_goal"] - obs["observation"]) / 0.2, -1.0, 1.0)
+
+
+def toy_controller(**kwargs) -> Controller:
+    return Controller("toy", toy_fn, {"gain": GAIN}, **kwargs)
+
+
+def run(overrides=(), controller: Controller | None = None, epochs: int = 2, seed: int = 0):
+    """``(final TrainState, [per-epoch metrics])`` of DDPG + HER on PointGoal with a controller."""
+    cfg = config.load(None, SMALL + list(overrides), check_env=False)
+    trainer = make_train(cfg, PointGoal(), toy_controller() if controller is None else controller)
+    ts = trainer.init(jax.random.key(seed))
+    history = []
+    for _ in range(epochs):
+        ts, m = trainer.epoch(ts)
+        history.append({k: float(v) for k, v in jax.device_get(m).items()})
+    return ts, history
+
+
+def fingerprint(result) -> dict:
+    """sha256 of the learner's params (actor, critic, targets) and the metrics, exactly."""
+    ts, history = result
+    digest = hashlib.sha256()
+    for leaf in jax.tree_util.tree_leaves((ts.algo.actor, ts.algo.critic, ts.algo.target_actor, ts.algo.target_critic)):
+        digest.update(np.asarray(leaf).tobytes())
+    return {"params_sha256": digest.hexdigest(), "metrics": history}

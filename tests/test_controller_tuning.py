@@ -1,0 +1,156 @@
+"""Controller parameters: ranges and validation, gradients, joint training, simulator tuning."""
+
+import dataclasses
+import json
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import envs
+import joint_probe
+from envs.pusher import spec as pusher_spec
+from envs.pusher.controllers import baseline_torque
+from rpl_jax import cli, config
+from rpl_jax.controller_params import check_params, initial_phi, project, with_params
+from rpl_jax.controller_tuning import compare, finite_difference, tune, value_and_grad_fn
+
+ALL = [(e, c) for e in envs.names() for c in envs.controller_names(e)]
+
+
+def _f32(*values):
+    return jnp.asarray(values, jnp.float32)
+
+
+# One obs per task family, inside each controller's smooth operating region (no saturation).
+OBS = {
+    "FetchReach": {"observation": jnp.concatenate([_f32(1.30, 0.70, 0.50), jnp.zeros(7)]),
+                   "achieved_goal": _f32(1.30, 0.70, 0.50), "desired_goal": _f32(1.32, 0.71, 0.51)},
+    # Gripper behind the object on the push line, low: the push phase.
+    "FetchPush": {"observation": jnp.concatenate([_f32(1.25, 0.75, 0.425, 1.30, 0.75, 0.425), jnp.zeros(19)]),
+                  "achieved_goal": _f32(1.30, 0.75, 0.425), "desired_goal": _f32(1.36, 0.76, 0.425)},
+    "ScrewCap": {"observation": _f32(0, 0, 0, 0, 0, 0, 2.0, 1.0), "achieved_goal": _f32(0.0095),
+                 "desired_goal": _f32(0.01)},
+    "PusherPolicy1": {"observation": jnp.zeros(pusher_spec.OBS_SIZE).at[pusher_spec.Q].set(_f32(0.6, -1.2, 0.5))
+                      .at[pusher_spec.PHASE].set(0.3), "achieved_goal": _f32(-0.1, 0.5, 0.0),
+                      "desired_goal": _f32(0.1, 0.6, 0.3)},
+}
+SMOOTH = [("FetchReach", "p", "FetchReach"), ("FetchPush", "imperfect", "FetchPush"),
+          ("ScrewCap", "pd", "ScrewCap"), ("ScrewCapTighten", "pd", "ScrewCap"),
+          ("ScrewCap", "constant", "ScrewCap"), ("PusherPolicy1", "baseline", "PusherPolicy1")]
+
+
+@pytest.mark.parametrize("env_name,name", ALL)
+def test_ranges_name_scalar_params_and_contain_the_defaults(env_name, name):
+    ctrl = envs.make_controller(env_name, name)
+    for k, (low, high) in ctrl.ranges.items():
+        assert jnp.ndim(ctrl.params[k]) == 0 and low < high, k
+        assert low <= float(ctrl.params[k]) <= high, (k, ctrl.params[k], (low, high))
+    assert check_params(ctrl, {k: float(ctrl.params[k]) for k in ctrl.ranges}) == {
+        k: float(ctrl.params[k]) for k in ctrl.ranges}
+
+
+def test_params_validation_lists_every_problem():
+    ctrl = envs.make_controller("FetchPush", "imperfect")
+    with pytest.raises(ValueError) as e:
+        check_params(ctrl, {"push_gian": 1.0, "standoff": 0.5, "move_gain": "fast", "align_tol": 0.01})
+    text = str(e.value)
+    assert text.startswith("3 controller parameter error(s)")
+    assert "'push_gian'" in text and "did you mean 'push_gain'" in text
+    assert "standoff: 0.5 is outside its range [0.02, 0.1]" in text and "move_gain: expected a finite number" in text
+    tuned = with_params(ctrl, {"push_gain": 0.8})
+    assert tuned.params["push_gain"] == 0.8 and ctrl.params["push_gain"] == 0.5
+    clipped = project({"push_gain": jnp.float32(5.0), "standoff": jnp.float32(0.0)}, ctrl.ranges)
+    assert float(clipped["push_gain"]) == 2.0 and float(clipped["standoff"]) == pytest.approx(0.02)
+
+
+def test_config_checks_controller_params_before_compiling():
+    raw = {"env": {"name": "FetchPush", "controller": "imperfect", "controller_params": {"push_gian": 1.0,
+                                                                                         "standoff": 1.0}},
+           "algo": {"residual": True, "controller_lr": -1.0}}
+    with pytest.raises(ValueError) as e:
+        config.from_dict(raw)
+    text = str(e.value)
+    assert text.startswith("3 config error(s)") and "algo.controller_lr: must be >= 0" in text
+    assert "env.controller_params: unknown parameter 'push_gian'" in text and "env.controller_params: standoff" in text
+    with pytest.raises(ValueError, match="algo.train_controller: true needs algo.residual"):
+        config.from_dict({"algo": {"train_controller": True}})
+    cfg = config.from_dict({"env": {"name": "FetchPush", "controller": "imperfect",
+                                    "controller_params": {"push_gain": 0.8}}, "algo": {"residual": True}})
+    assert cfg.env.controller_params == {"push_gain": 0.8}
+
+
+@pytest.mark.parametrize("env_name,name,obs_key", SMOOTH)
+def test_controller_gradients_are_finite_and_match_finite_differences(env_name, name, obs_key):
+    ctrl = envs.make_controller(env_name, name).with_differentiable(True)
+    if env_name == "PusherPolicy1":  # the pre-saturation torque: this arbitrary pose saturates the action
+        ctrl = dataclasses.replace(ctrl, fn=baseline_torque)
+    obs = OBS[obs_key]
+    weights = jax.random.normal(jax.random.key(1), jnp.shape(ctrl(obs)))
+
+    def objective(phi):
+        return jnp.sum(weights * ctrl(obs, {**ctrl.params, **phi}))
+
+    with jax.enable_x64(True):  # float64 central differences
+        phi = {k: jnp.asarray(float(v), jnp.float64) for k, v in initial_phi(ctrl).items()}
+        grads = jax.grad(objective)(phi)
+        assert all(np.isfinite(float(g)) for g in grads.values())
+        fd = finite_difference(jax.jit(lambda p, _: objective(p)), phi, None, 1e-5, ctrl.ranges, sorted(phi))
+    assert any(abs(float(g)) > 1e-6 for g in grads.values())  # some parameter acts here
+    for k in phi:
+        np.testing.assert_allclose(float(grads[k]), fd[k], rtol=1e-3, atol=1e-6, err_msg=k)
+
+
+def test_joint_training_off_equals_the_classic_path_bit_for_bit():
+    ts, history = joint_probe.run()
+    assert ts.algo.controller == ()
+    with open(os.path.join(os.path.dirname(__file__), "classic_rpl_reference.json")) as f:
+        reference = json.load(f)
+    assert json.dumps(joint_probe.fingerprint((ts, history))) == json.dumps(reference)
+
+
+def test_joint_training_moves_the_controller_and_keeps_it_in_range():
+    low, high = 0.1, 0.35
+    ctrl = joint_probe.toy_controller(ranges={"gain": (low, high)})
+    ts, history = joint_probe.run(["algo.train_controller=true", "algo.controller_lr=0.01"], controller=ctrl,
+                                  epochs=4)
+    gain = float(ts.algo.controller.phi["gain"])
+    assert joint_probe.GAIN + 0.05 < gain <= high
+    assert all(np.isfinite(m["controller_loss"]) for m in history)
+    with pytest.raises(ValueError, match="needs a stateless controller with tunable"):
+        joint_probe.run(["algo.train_controller=true"])  # the toy controller without ranges
+
+
+@pytest.fixture(scope="module")
+def reach():
+    env, ctrl = envs.make_with_controller("FetchReach", "p")
+    ctrl = with_params(ctrl, {"gain": 0.2})
+    return ctrl, value_and_grad_fn(env, ctrl, steps=6)
+
+
+def test_reach_simulator_gradient_matches_finite_differences(reach):
+    ctrl, grad_fn = reach
+    keys = jax.random.split(jax.random.key(0), 4)
+    phi = initial_phi(ctrl)
+    value, grads = grad_fn(phi, keys)
+    fd = finite_difference(lambda p, k: grad_fn(p, k)[0], phi, keys, 0.01, ctrl.ranges, ["gain"])
+    result = compare(grads, fd)
+    assert float(grads["gain"]) < 0  # a larger gain gets closer in 6 steps
+    assert result["per_parameter"]["gain"]["rel_error"] < 0.02, result
+
+
+def test_tuning_lowers_the_reach_loss(reach):
+    ctrl, grad_fn = reach
+    phi, history = tune(grad_fn, ctrl, episodes=4, iters=4, lr=0.1, key=jax.random.key(1))
+    assert ctrl.ranges["gain"][0] <= phi["gain"] <= ctrl.ranges["gain"][1] and phi["gain"] > 0.4
+    keys = jax.random.split(jax.random.key(7), 4)
+    before = float(grad_fn(initial_phi(ctrl), keys)[0])
+    after = float(grad_fn({"gain": jnp.float32(phi["gain"])}, keys)[0])
+    assert after < 0.8 * before, (before, after, history)
+
+
+def test_tune_cli_rejects_unknown_parameters(capsys):
+    assert cli.main(["tune", "--env", "FetchReach", "--controller", "p", "--params", "gian"]) == 2
+    assert "did you mean 'gain'" in capsys.readouterr().err
