@@ -7,6 +7,9 @@ the episode horizon and auto-reset live in :class:`VecEnv`, never inside a task.
 Goal-conditioned tasks return ``obs = {"observation", "achieved_goal", "desired_goal"}`` and
 provide a pure, broadcasting ``compute_reward(achieved_goal, desired_goal)`` and
 ``is_success(achieved_goal, desired_goal)``: HER recomputes rewards with it on relabelled goals.
+A task whose reward also has goal-free terms (an action penalty) reports their sum as
+``metrics["goal_free_reward"]``: the stored reward is then
+``compute_reward(achieved_goal, desired_goal) + goal_free_reward``, and HER keeps that part.
 
 Auto-reset convention (what the learner sees after ``VecEnv.step``):
 

@@ -76,6 +76,10 @@ def sample(
     hindsight = state.data["next_obs"]["achieved_goal"][ep, j]
     goal = jnp.where(mask[:, None], hindsight, batch["obs"]["desired_goal"])
     obs = dict(batch["obs"], desired_goal=goal)
-    reward = compute_reward(batch["next_obs"]["achieved_goal"], goal).astype(batch["reward"].dtype)
+    # The stored reward may hold goal-free terms (an action penalty: ``goal_free_reward`` of
+    # the env contract); swap only the goal-dependent part. Exact where there are none.
+    next_ag = batch["next_obs"]["achieved_goal"]
+    goal_free = batch["reward"] - compute_reward(next_ag, batch["obs"]["desired_goal"])
+    reward = (goal_free + compute_reward(next_ag, goal)).astype(batch["reward"].dtype)
     batch = dict(batch, obs=obs, reward=reward)
     return batch, {"ep": ep, "t": t, "goal_t": j + 1, "relabelled": mask}

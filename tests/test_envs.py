@@ -31,6 +31,7 @@ class Rollout:
                            done=s2.done, truncated=s2.truncated, t=s2.info["t"],
                            end=s2.info["episode_end"], rng_before=s.info["rng"],
                            success=s2.metrics["is_success"],
+                           goal_free=s2.metrics.get("goal_free_reward", jnp.zeros_like(s2.reward)),
                            qpos=s2.data.qpos, qvel=s2.data.qvel)
                 return s2, out
 
@@ -69,7 +70,11 @@ def test_no_nan_over_random_steps(rollout):
 def test_stored_reward_equals_compute_reward(rollout):
     fo = rollout.traj["final_obs"]
     recomputed = rollout.env.compute_reward(fo["achieved_goal"], fo["desired_goal"])
-    np.testing.assert_array_equal(recomputed, rollout.traj["reward"])
+    goal_free = rollout.traj["goal_free"]
+    if np.all(goal_free == 0):
+        np.testing.assert_array_equal(recomputed, rollout.traj["reward"])
+    else:  # goal-free terms (env contract): reward = compute_reward + goal_free_reward
+        np.testing.assert_allclose(recomputed + goal_free, rollout.traj["reward"], rtol=1e-6, atol=1e-6)
     success = rollout.env.is_success(fo["achieved_goal"], fo["desired_goal"])
     np.testing.assert_array_equal(success, rollout.traj["success"])
 

@@ -24,13 +24,16 @@ def filled():
     buf = make_episode_buffer(5, T, 2)
     rng = np.random.default_rng(0)
     step = {"obs": {"observation": jnp.zeros((3,)), "achieved_goal": jnp.zeros((G,)), "desired_goal": jnp.zeros((G,))},
-            "action": jnp.zeros((1,)), "reward": jnp.zeros(()), "terminated": jnp.zeros(()),
+            "action": jnp.zeros((1,)), "reward": jnp.zeros(()), "terminated": jnp.zeros(()), "goal_free": jnp.zeros(()),
             "next_obs": {"observation": jnp.zeros((3,)), "achieved_goal": jnp.zeros((G,))}}
     state = buf.init(step)
     for lengths in ([T, 3], [T, 1], [4, T]):
         eps = jax.tree_util.tree_map(lambda x: jnp.asarray(rng.standard_normal((2, T) + x.shape), jnp.float32), step)
         goal = jnp.asarray(rng.standard_normal((2, 1, G)), jnp.float32)
         eps["obs"]["desired_goal"] = jnp.broadcast_to(goal, (2, T, G))
+        # Stored reward = goal reward + a goal-free term (the env contract); HER keeps the latter.
+        eps["goal_free"] = jnp.asarray(rng.standard_normal((2, T)), jnp.float32)
+        eps["reward"] = compute_reward(eps["next_obs"]["achieved_goal"], eps["obs"]["desired_goal"]) + eps["goal_free"]
         state = buf.insert(state, eps, jnp.asarray(lengths))
     return buf, state
 
@@ -66,7 +69,7 @@ def test_her_matches_numpy_reference(filled, strategy):
         e, s = ep[i], t[i]
         g = data["next_obs"]["achieved_goal"][e, goal_t[i] - 1] if relabelled[i] else data["obs"]["desired_goal"][e, s]
         ref_goal[i] = g
-        ref_reward[i] = np_reward(data["next_obs"]["achieved_goal"][e, s], g)
+        ref_reward[i] = np_reward(data["next_obs"]["achieved_goal"][e, s], g) + data["goal_free"][e, s]
     np.testing.assert_array_equal(batch["obs"]["desired_goal"], ref_goal)
     np.testing.assert_allclose(batch["reward"], ref_reward, rtol=1e-6, atol=1e-6)
     np.testing.assert_array_equal(batch["next_obs"]["achieved_goal"], data["next_obs"]["achieved_goal"][ep, t])

@@ -326,6 +326,7 @@ class ScrewCap(Env):
             "reward_success": self.cfg.success_bonus * success if shaped else jnp.zeros_like(success),
             "reward_progress": self._progress_reward(progress) if shaped else jnp.zeros_like(success),
             "reward_torque": reward_torque,
+            "goal_free_reward": reward_torque,  # HER keeps it when relabelling (env contract)
             # Running mean over the episode so far, N m: at the last step, the episode's mean.
             "mean_abs_torque": info["abs_torque_sum"] / jnp.maximum(info["steps"], 1.0),
         }
