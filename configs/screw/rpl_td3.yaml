@@ -1,0 +1,31 @@
+# Screw cap (seed 001): TD3 residual over the axial-torque PD law, shaped reward (success
+# bonus + progress - torque penalty), gamma 0.99 as the seed. Randomised pitch, friction,
+# breakaway torque and inertia per episode (task defaults). HER is off: the shaped reward's
+# progress term is goal-dependent but the seed learns without relabelling.
+env:
+  name: ScrewCap
+  controller: pd
+  overrides: {reward_type: shaped}
+algo:
+  name: td3
+  hidden: 256
+  depth: 2
+  actor_lr: 1.0e-3
+  critic_lr: 1.0e-3
+  batch_size: 1024
+  gamma: 0.99
+  polyak: 0.995
+  target_update: step
+  action_l2: 0.0
+  residual: true
+  burn_in: true
+  burn_in_beta: 0.005
+  burn_in_monitor: critic
+train:
+  num_envs: 1024
+  num_eval_envs: 256
+  epochs: 12
+  cycles_per_epoch: 2
+  updates_per_cycle: 400
+  buffer_size: 4000000
+  her_strategy: none
