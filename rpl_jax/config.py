@@ -347,6 +347,11 @@ def read_yaml(path: str) -> Any:
         raise ValueError(f"{path} is not valid YAML: {e}") from None
 
 
+# Optional top-level block of a config file: ``SECTION.KEY: value`` overrides applied when
+# JAX runs on an accelerator (GPU/TPU), so one file is sized for a CPU and for a GPU.
+ACCELERATOR = "accelerator"
+
+
 def load(path: str | None, overrides: Iterable[str] = (), *, check_env: bool = True,
          check_task: Callable[[EnvConfig], str | None] | None = None) -> Config:
     """Reads a YAML file (or defaults when ``path`` is None), applies overrides, validates
@@ -354,7 +359,21 @@ def load(path: str | None, overrides: Iterable[str] = (), *, check_env: bool = T
     raw = {} if path is None else (read_yaml(path) or {})
     if not isinstance(raw, dict):
         raise ValueError(f"{path}: a config must be a mapping, got {type(raw).__name__}")
-    return from_dict(apply_overrides(raw, overrides), check_env=check_env, check_task=check_task)
+    raw = dict(raw)
+    accel = raw.pop(ACCELERATOR, None)
+    overrides = list(overrides)
+    if accel is None:
+        return from_dict(apply_overrides(raw, overrides), check_env=check_env, check_task=check_task)
+    if not isinstance(accel, dict) or not all(isinstance(k, str) for k in accel):
+        raise ValueError(f"{ACCELERATOR}: expected a mapping of SECTION.KEY: value, got {accel!r}")
+    accel_overrides = [f"{k}={yaml.safe_dump(v, default_flow_style=True).strip().removesuffix('...').strip()}"
+                       for k, v in accel.items()]
+    # Both variants are validated wherever the file is loaded; the user's --set wins in both.
+    on_accel = from_dict(apply_overrides(raw, accel_overrides + overrides), check_env=check_env, check_task=check_task)
+    on_cpu = from_dict(apply_overrides(raw, overrides), check_env=check_env, check_task=check_task)
+    import jax
+
+    return on_cpu if jax.default_backend() == "cpu" else on_accel
 
 
 def dump(cfg: Config) -> str:

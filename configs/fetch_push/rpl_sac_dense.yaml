@@ -12,7 +12,7 @@ algo:
   actor_lr: 3.0e-4
   critic_lr: 3.0e-4
   alpha_lr: 3.0e-4
-  batch_size: 1024
+  batch_size: 256
   gamma: 0.98
   polyak: 0.995
   target_update: step
@@ -24,11 +24,20 @@ algo:
   burn_in_beta: 0.005
   burn_in_monitor: critic
 train:
-  num_envs: 1024
-  num_eval_envs: 256
-  epochs: 12
-  cycles_per_epoch: 2
-  updates_per_cycle: 400
-  buffer_size: 4000000
+  num_envs: 16
+  num_eval_envs: 64
+  epochs: 5
+  cycles_per_epoch: 5
+  updates_per_cycle: 40
+  buffer_size: 200000
   her_strategy: future
   her_k: 4
+# Applied when JAX runs on a GPU (rpl_jax.config.ACCELERATOR); --set still wins.
+accelerator:
+  train.num_envs: 1024
+  train.num_eval_envs: 256
+  train.epochs: 12
+  train.cycles_per_epoch: 2
+  train.updates_per_cycle: 400
+  train.buffer_size: 4000000
+  algo.batch_size: 1024
