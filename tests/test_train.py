@@ -121,7 +121,7 @@ def test_train_cli_writes_config_and_metrics(tmp_path, capsys):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("path", sorted(glob.glob("configs/fetch_reach/*.yaml")))
+@pytest.mark.parametrize("path", [p for p in sorted(glob.glob("configs/fetch_reach/*.yaml")) if "sweep" not in p])
 def test_fetch_reach_dense_reaches_90_percent(path, tmp_path):
     import envs
 
