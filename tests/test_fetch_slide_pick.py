@@ -46,7 +46,7 @@ def perfect_run():
 
 
 def test_slap_success_in_band(slap_run):
-    # Measured 0.22 over 1024 episodes (benchmarks/RESULTS_slide_pick.md): imperfect, not broken.
+    # Measured 0.22 over 1024 episodes (benchmarks/RESULTS.md): imperfect, not broken.
     _, _, success = slap_run
     assert 0.05 <= float(np.mean(success)) <= 0.6
 
