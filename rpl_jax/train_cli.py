@@ -19,6 +19,7 @@ import argparse
 import json
 import os
 import time
+from typing import Callable
 
 from rpl_jax import config as config_lib
 
@@ -61,7 +62,7 @@ def load_checked(path: str | None, overrides):
     return cfg, env, ctrl
 
 
-def epoch_line(steps_per_epoch: int) -> callable:
+def epoch_line(steps_per_epoch: int) -> Callable[[int, dict, float], None]:
     """The per-epoch printer: mean over runs of :data:`SHOWN`."""
     import numpy as np
 

@@ -122,9 +122,10 @@ def test_uncommitted_checkpoint_is_never_trusted(runs, tmp_path):
 
 
 def test_resume_with_incompatible_config_names_the_differences(runs, tmp_path, capsys):
-    import probe_cli  # noqa: F401  (registers the probe tasks)
+    import probe_cli
     from rpl_jax.cli import main
 
+    probe_cli.register()
     run = tmp_path / "run"
     shutil.copytree(runs["full"], run)
     rc = main(["train", "--resume", str(run), "--set", "algo.hidden=32", "--set", "algo.actor_lr=0.01",

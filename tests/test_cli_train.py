@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
-import probe_cli  # noqa: F401  (registers the probe tasks)
+import probe_cli
 from rpl_jax import config, export, runner
 from rpl_jax.cli import main
 
@@ -25,8 +25,13 @@ TINY = {
 }
 
 
+@pytest.fixture(scope="module", autouse=True)
+def probe_tasks():
+    probe_cli.register()
+
+
 @pytest.fixture(scope="module")
-def run(tmp_path_factory):
+def run(tmp_path_factory, probe_tasks):
     tmp = tmp_path_factory.mktemp("cli")
     path = tmp / "tiny.yaml"
     path.write_text(yaml.safe_dump(TINY))
