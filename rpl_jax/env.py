@@ -7,8 +7,9 @@ the episode horizon and auto-reset live in :class:`VecEnv`, never inside a task.
 Goal-conditioned tasks return ``obs = {"observation", "achieved_goal", "desired_goal"}`` and
 provide a pure, broadcasting ``compute_reward(achieved_goal, desired_goal)`` and
 ``is_success(achieved_goal, desired_goal)``: HER recomputes rewards with it on relabelled goals.
-A task whose reward also has goal-free terms (an action penalty) reports their sum as
-``metrics["goal_free_reward"]``: the stored reward is then
+A task whose reward also has goal-free terms (an action penalty) sets
+``goal_free_reward = True`` and reports their sum as ``metrics["goal_free_reward"]``: the
+stored reward is then
 ``compute_reward(achieved_goal, desired_goal) + goal_free_reward``, and HER keeps that part.
 
 Auto-reset convention (what the learner sees after ``VecEnv.step``):
@@ -82,6 +83,8 @@ class Env(abc.ABC):
     action_size: int
     episode_length: int
     goal_conditioned: bool = True
+    # True when the reward has goal-free terms reported as metrics["goal_free_reward"].
+    goal_free_reward: bool = False
     dt: float = 0.04
 
     @abc.abstractmethod

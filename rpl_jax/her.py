@@ -62,12 +62,15 @@ def sample(
     strategy: str,
     p: jax.Array | float,
     compute_reward: Callable[[jax.Array, jax.Array], jax.Array],
+    goal_free: bool = False,
 ) -> tuple[Any, dict]:
     """A relabelled batch (leaves ``[batch_size, ...]``) and ``{"ep", "t", "goal_t",
     "relabelled"}`` (the indices drawn, for tests and diagnostics).
 
     The batch's ``obs["desired_goal"]`` and ``reward`` are replaced; the goal is constant
-    within an episode, so it is the next step's desired goal as well.
+    within an episode, so it is the next step's desired goal as well. With ``goal_free``
+    (static; ``Env.goal_free_reward``) the stored reward's goal-free terms are kept: reward =
+    stored - compute_reward(original goal) + compute_reward(new goal).
     """
     k_idx, k_her = jax.random.split(key)
     ep, t = buffer.sample_indices(state, k_idx, batch_size)
@@ -76,10 +79,10 @@ def sample(
     hindsight = state.data["next_obs"]["achieved_goal"][ep, j]
     goal = jnp.where(mask[:, None], hindsight, batch["obs"]["desired_goal"])
     obs = dict(batch["obs"], desired_goal=goal)
-    # The stored reward may hold goal-free terms (an action penalty: ``goal_free_reward`` of
-    # the env contract); swap only the goal-dependent part. Exact where there are none.
     next_ag = batch["next_obs"]["achieved_goal"]
-    goal_free = batch["reward"] - compute_reward(next_ag, batch["obs"]["desired_goal"])
-    reward = (goal_free + compute_reward(next_ag, goal)).astype(batch["reward"].dtype)
+    reward = compute_reward(next_ag, goal)
+    if goal_free:  # static: the stored reward holds goal-free terms (env.goal_free_reward); keep them
+        reward = batch["reward"] - compute_reward(next_ag, batch["obs"]["desired_goal"]) + reward
+    reward = reward.astype(batch["reward"].dtype)
     batch = dict(batch, obs=obs, reward=reward)
     return batch, {"ep": ep, "t": t, "goal_t": j + 1, "relabelled": mask}

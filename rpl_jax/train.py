@@ -209,7 +209,8 @@ def sample_transitions(setup: Setup, ts: TrainState, key: jax.Array) -> dict:
     strategy = setup.cfg.train.her_strategy
     if setup.goal and strategy != "none":
         tr, _ = her.sample(
-            setup.buffer, ts.buffer, key, n, strategy=strategy, p=ts.hp.her_p, compute_reward=setup.env.compute_reward
+            setup.buffer, ts.buffer, key, n, strategy=strategy, p=ts.hp.her_p, compute_reward=setup.env.compute_reward,
+            goal_free=setup.env.unwrapped.goal_free_reward,
         )
     else:
         tr = setup.buffer.sample(ts.buffer, key, n)

@@ -43,7 +43,7 @@ def test_her_matches_numpy_reference(filled, strategy):
     buf, state = filled
     k = 4
     sample = jax.jit(lambda s, key: her.sample(buf, s, key, N_SAMPLES, strategy=strategy, p=her.relabel_p(k),
-                                               compute_reward=compute_reward))
+                                               compute_reward=compute_reward, goal_free=True))
     batch, idx = sample(state, jax.random.key(1))
     batch, idx = jax.tree_util.tree_map(np.asarray, (batch, idx))
     data = jax.tree_util.tree_map(np.asarray, state.data)
@@ -90,3 +90,11 @@ def test_future_offsets_are_uniform(filled):
 def test_unknown_strategy():
     with pytest.raises(ValueError, match="did you mean|valid"):
         her.goal_indices(jax.random.key(0), jnp.zeros(3, jnp.int32), jnp.ones(3, jnp.int32), "futur", 0.8)
+
+
+def test_without_goal_free_terms_rewards_are_exactly_recomputed(filled):
+    buf, state = filled
+    batch, _ = jax.jit(lambda s, key: her.sample(buf, s, key, 4096, strategy="future", p=0.8,
+                                                 compute_reward=compute_reward))(state, jax.random.key(2))
+    expected = compute_reward(batch["next_obs"]["achieved_goal"], batch["obs"]["desired_goal"])
+    np.testing.assert_array_equal(np.asarray(batch["reward"]), np.asarray(expected))

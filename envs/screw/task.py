@@ -196,6 +196,7 @@ class ScrewCap(Env):
 
     action_size = 1
     goal_conditioned = True
+    goal_free_reward = True  # the torque penalty (env contract)
     DEFAULTS: dict = {}
 
     def __init__(self, **overrides):
