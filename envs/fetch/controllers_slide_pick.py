@@ -107,6 +107,13 @@ SLAP_PARAMS = {
 }
 
 
+# Validated ranges of the tunable parameters (rpl_jax.controller_params).
+_SLIDE_COMMON_RANGES = {"mu": (0.01, 1.0), "impact_ratio": (0.5, 3.0), "contact_offset": (0.02, 0.06),
+                        "strike_height": (-0.02, 0.02), "approach_height": (0.02, 0.15),
+                        "align_tol": (0.002, 0.05), "move_gain": (0.1, 2.0)}
+SLAP_RANGES = {**_SLIDE_COMMON_RANGES, "disp": (0.01, 0.15)}
+
+
 def slide_slap_fn(obs, params, differentiable, cstate, key):
     """FetchSlideSlap (seed 002 section 5.1.1, appendix B.1).
 
@@ -150,6 +157,9 @@ FRICTION_PARAMS = {
 }
 
 
+FRICTION_RANGES = {**_SLIDE_COMMON_RANGES, "push_fraction": (0.05, 0.8)}
+
+
 def slide_friction_fn(obs, params, differentiable, cstate, key):
     """FetchSlideFriction (seed 002 section 5.1.2, appendix B.2).
 
@@ -177,11 +187,12 @@ def slide_friction_fn(obs, params, differentiable, cstate, key):
 
 
 def slide_slap() -> Controller:
-    return Controller("slap", slide_slap_fn, dict(SLAP_PARAMS), stateful=True, init_state_fn=slide_init_state)
+    return Controller("slap", slide_slap_fn, dict(SLAP_PARAMS), dict(SLAP_RANGES), stateful=True,
+                      init_state_fn=slide_init_state)
 
 
 def slide_friction() -> Controller:
-    return Controller("friction", slide_friction_fn, dict(FRICTION_PARAMS), stateful=True,
+    return Controller("friction", slide_friction_fn, dict(FRICTION_PARAMS), dict(FRICTION_RANGES), stateful=True,
                       init_state_fn=slide_init_state)
 
 
@@ -195,6 +206,11 @@ PICK_PARAMS = {
     "held_width": 0.07,      # m: ... with the fingers closer than this counts as held
     "repeat_prob": 0.5,      # Sticky only: probability of repeating the previous action
 }
+
+
+PICK_RANGES = {"move_gain": (0.1, 2.0), "hover_height": (0.01, 0.15), "xy_tol": (0.002, 0.05),
+               "z_tol": (0.002, 0.05), "held_dist": (0.005, 0.05), "held_width": (0.02, 0.1),
+               "repeat_prob": (0.0, 1.0)}
 
 
 def pick_perfect_fn(obs, params, differentiable):
@@ -240,9 +256,9 @@ def pick_sticky_fn(obs, params, differentiable, cstate, key):
 
 def pick_perfect() -> Controller:
     params = {k: v for k, v in PICK_PARAMS.items() if k != "repeat_prob"}
-    return Controller("perfect", pick_perfect_fn, params)
+    return Controller("perfect", pick_perfect_fn, params, {k: PICK_RANGES[k] for k in params})
 
 
 def pick_sticky() -> Controller:
-    return Controller("sticky", pick_sticky_fn, dict(PICK_PARAMS), stateful=True,
+    return Controller("sticky", pick_sticky_fn, dict(PICK_PARAMS), dict(PICK_RANGES), stateful=True,
                       init_state_fn=pick_sticky_init_state)
