@@ -24,6 +24,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from rpl_jax.validation import check_positive_int
+
 
 
 @struct.dataclass
@@ -118,11 +120,6 @@ class EpisodeBuffer:
         return self.gather(state, *self.sample_indices(state, key, batch_size))
 
 
-def _check_positive_int(name: str, value: Any) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
-
-
 def make_episode_buffer(capacity_episodes: int, episode_length: int, insert_size: int) -> EpisodeBuffer:
     """Validates the sizes and returns the buffer's pure functions.
 
@@ -131,9 +128,9 @@ def make_episode_buffer(capacity_episodes: int, episode_length: int, insert_size
       episode_length: T, steps stored per slot.
       insert_size: episodes written per :meth:`EpisodeBuffer.insert` (= num_envs).
     """
-    _check_positive_int("capacity_episodes", capacity_episodes)
-    _check_positive_int("episode_length", episode_length)
-    _check_positive_int("insert_size", insert_size)
+    check_positive_int("capacity_episodes", capacity_episodes)
+    check_positive_int("episode_length", episode_length)
+    check_positive_int("insert_size", insert_size)
     if insert_size > capacity_episodes:
         raise ValueError(
             f"insert_size ({insert_size} episodes per insert) exceeds capacity_episodes "

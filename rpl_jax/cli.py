@@ -11,15 +11,7 @@ import importlib.util
 import json
 import sys
 
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive integer (> 0), got {value}")
-    return value
+from rpl_jax.validation import positive_int_arg
 
 
 def _override(text: str) -> tuple:
@@ -37,8 +29,8 @@ def _add_rollout(sub) -> None:
     p.add_argument("--controller", default=None, help="baseline controller of the task; 'random' for random actions")
     p.add_argument("--policy", default=None, metavar="DIR",
                    help="exported policy directory (RUN_DIR/policy/seed_<s>): its env, controller and residual")
-    p.add_argument("--episodes", type=_positive_int, default=1000)
-    p.add_argument("--num-envs", type=_positive_int, default=256)
+    p.add_argument("--episodes", type=positive_int_arg, default=1000)
+    p.add_argument("--num-envs", type=positive_int_arg, default=256)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--set", dest="overrides", type=_override, action="append", default=[],
                    metavar="KEY=VALUE", help="task option override, e.g. --set friction_range=[0.5,1.0]")

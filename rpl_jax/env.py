@@ -40,6 +40,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from rpl_jax.validation import check_positive_int
+
 # Keys of ``EnvState.info`` owned by VecEnv; tasks must not use them.
 WRAPPER_INFO_KEYS = ("t", "rng", "final_obs", "episode_end", "diverged")
 # vmap axis name of the env batch (see the module docstring).
@@ -135,12 +137,6 @@ def finite_mask(state: EnvState) -> jax.Array:
     return ok
 
 
-def _check_positive_int(name: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    return value
-
-
 class VecEnv:
     """Vectorises a single-instance :class:`Env` over ``num_envs`` with a fixed horizon.
 
@@ -154,8 +150,8 @@ class VecEnv:
 
     def __init__(self, env: Env, num_envs: int, episode_length: int | None = None):
         self.env = env
-        self.num_envs = _check_positive_int("num_envs", num_envs)
-        self.episode_length = _check_positive_int(
+        self.num_envs = check_positive_int("num_envs", num_envs)
+        self.episode_length = check_positive_int(
             "episode_length", env.episode_length if episode_length is None else episode_length
         )
         self.action_size = env.action_size

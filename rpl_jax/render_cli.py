@@ -14,7 +14,8 @@ import argparse
 import importlib.util
 import pathlib
 
-from rpl_jax.cli import _override, _positive_int
+from rpl_jax.cli import _override
+from rpl_jax.validation import positive_int_arg
 
 
 def add_render_parser(subparsers) -> argparse.ArgumentParser:
@@ -24,13 +25,13 @@ def add_render_parser(subparsers) -> argparse.ArgumentParser:
     who = p.add_mutually_exclusive_group()
     who.add_argument("--controller", default=None, help="baseline controller of the task; 'random' or none for random actions")
     who.add_argument("--policy", default=None, metavar="RUN_DIR", help="trained run (first exported seed) or policy directory")
-    p.add_argument("--episodes", type=_positive_int, default=4)
-    p.add_argument("--num-envs", type=_positive_int, default=None, help="episodes simulated at once (default: all)")
-    p.add_argument("--steps", type=_positive_int, default=None, help="steps per episode (default: the task's horizon)")
+    p.add_argument("--episodes", type=positive_int_arg, default=4)
+    p.add_argument("--num-envs", type=positive_int_arg, default=None, help="episodes simulated at once (default: all)")
+    p.add_argument("--steps", type=positive_int_arg, default=None, help="steps per episode (default: the task's horizon)")
     p.add_argument("--out", required=True, help="output file, .gif or .mp4")
-    p.add_argument("--width", type=_positive_int, default=320, help="tile width in pixels")
-    p.add_argument("--height", type=_positive_int, default=240, help="tile height in pixels")
-    p.add_argument("--every", type=_positive_int, default=1, help="keep every k-th frame")
+    p.add_argument("--width", type=positive_int_arg, default=320, help="tile width in pixels")
+    p.add_argument("--height", type=positive_int_arg, default=240, help="tile height in pixels")
+    p.add_argument("--every", type=positive_int_arg, default=1, help="keep every k-th frame")
     p.add_argument("--fps", type=float, default=None, help="frames per second (default: real time)")
     p.add_argument("--layout", choices=("grid", "sequence"), default="grid")
     p.add_argument("--seed", type=int, default=0)

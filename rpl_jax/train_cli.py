@@ -22,20 +22,11 @@ import time
 from typing import Callable
 
 from rpl_jax import config as config_lib
+from rpl_jax.validation import positive_int_arg
 
 # Metrics printed on the per-epoch line (mean over seeds), in this order.
 SHOWN = ("eval_success", "eval_return", "train_success", "critic_loss", "actor_loss", "q_mean", "actor_on",
          "nan_resets", "skipped_updates")
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive integer (> 0), got {value}")
-    return value
 
 
 def make_task(env_cfg):
@@ -94,7 +85,7 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
                    help="YAML experiment file, e.g. configs/fetch_reach/ddpg.yaml (with --resume: DIR/config.yaml)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="dotted override, e.g. --set algo.actor_lr=3e-4 (repeatable)")
-    p.add_argument("--seeds", type=_positive_int, default=None, help="independent runs vmapped in one call (default 1)")
+    p.add_argument("--seeds", type=positive_int_arg, default=None, help="independent runs vmapped in one call (default 1)")
     p.add_argument("--out", default=None, help="run directory (default runs/<config name>-<time>)")
     p.add_argument("--resume", default=None, metavar="DIR", help="continue the run in DIR from its last checkpoint")
     p.set_defaults(func=run_train)
@@ -108,8 +99,8 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
 
     e = subparsers.add_parser("eval", help="evaluate a run's exported deterministic policies")
     e.add_argument("run_dir", help="run directory (or one policy directory)")
-    e.add_argument("--episodes", type=_positive_int, default=100)
-    e.add_argument("--num-envs", type=_positive_int, default=None, help="parallel envs (default: train.num_eval_envs)")
+    e.add_argument("--episodes", type=positive_int_arg, default=100)
+    e.add_argument("--num-envs", type=positive_int_arg, default=None, help="parallel envs (default: train.num_eval_envs)")
     e.add_argument("--seed", type=int, default=0, help="evaluation PRNG seed")
     e.set_defaults(func=run_eval)
 

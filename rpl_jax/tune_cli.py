@@ -13,25 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive integer (> 0), got {value}")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {value}")
-    return value
+from rpl_jax.validation import positive_int_arg, positive_float_arg
 
 
 def add_tune_parser(subparsers) -> argparse.ArgumentParser:
@@ -39,10 +21,10 @@ def add_tune_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("tune", help="tune a controller's parameters by gradients through the simulator")
     p.add_argument("--env", required=True, help="task name (see `rpl-jax envs`)")
     p.add_argument("--controller", required=True, help="baseline controller of the task")
-    p.add_argument("--episodes", type=_positive_int, default=16, help="randomised episodes per gradient")
-    p.add_argument("--steps", type=_positive_int, default=50, help="control steps per episode")
-    p.add_argument("--iters", type=_positive_int, default=20, help="Adam iterations")
-    p.add_argument("--lr", type=_positive_float, default=0.01, help="Adam learning rate")
+    p.add_argument("--episodes", type=positive_int_arg, default=16, help="randomised episodes per gradient")
+    p.add_argument("--steps", type=positive_int_arg, default=50, help="control steps per episode")
+    p.add_argument("--iters", type=positive_int_arg, default=20, help="Adam iterations")
+    p.add_argument("--lr", type=positive_float_arg, default=0.01, help="Adam learning rate")
     p.add_argument("--params", default=None, help="comma-separated parameters to tune (default: all tunable)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None, help="write the tuned parameters as YAML")

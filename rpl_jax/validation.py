@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import difflib
 import math
 from typing import Any, Iterable
@@ -33,3 +34,32 @@ def check_range(name: str, value: Any, *, low: float = 0.0, allow_equal: bool = 
     if hi < lo or (not allow_equal and hi == lo):
         raise ValueError(f"{name} must have low <= high, got {value!r}")
     return (lo, hi)
+
+
+def check_positive_int(name: str, value: Any) -> int:
+    """``value`` if it is an int > 0 (bools refused), else a ValueError naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return value
+
+
+def positive_int_arg(text: str) -> int:
+    """argparse ``type=`` for integers > 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive integer (> 0), got {value}")
+    return value
+
+
+def positive_float_arg(text: str) -> float:
+    """argparse ``type=`` for numbers > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {value}")
+    return value
