@@ -151,6 +151,6 @@ def test_bad_input_fails_clearly_before_compiling(call, match):
 
 def test_wrong_action_shape_is_rejected_at_trace_time():
     venv = VecEnv(envs.make("FetchReach"), 2)
-    state = venv.reset(jax.random.PRNGKey(0))
+    state = jax.eval_shape(venv.reset, jax.random.PRNGKey(0))  # abstract: nothing is compiled or run
     with pytest.raises(ValueError, match=r"action has shape \(2, 3\), expected \(2, 4\)"):
-        venv.step(state, jnp.zeros((2, 3)))
+        jax.eval_shape(venv.step, state, jnp.zeros((2, 3)))
