@@ -22,7 +22,6 @@ bounding radius and its rest height above the table scale uniformly with it.
 from __future__ import annotations
 
 import dataclasses
-import importlib.resources
 import math
 from typing import Any
 
@@ -31,6 +30,7 @@ import jax.numpy as jnp
 import mujoco
 from mujoco import mjx
 
+from rpl_jax import mjcf
 from rpl_jax.env import Env, EnvState
 from rpl_jax.validation import check_range, did_you_mean
 
@@ -134,12 +134,8 @@ def build_config(cls: type, defaults: dict, overrides: dict) -> Any:
 
 
 def load_model(asset: str, cfg: FetchConfig) -> mujoco.MjModel:
-    xml = importlib.resources.files("envs.fetch").joinpath("assets", asset).read_text()
-    model = mujoco.MjModel.from_xml_string(xml)
-    model.opt.timestep = cfg.timestep
-    model.opt.iterations = cfg.solver_iterations
-    model.opt.ls_iterations = cfg.ls_iterations
-    return model
+    return mjcf.load_model("envs.fetch", asset, timestep=cfg.timestep, solver_iterations=cfg.solver_iterations,
+                           ls_iterations=cfg.ls_iterations)
 
 
 def quat_to_euler(q: jax.Array) -> jax.Array:

@@ -64,7 +64,6 @@ replacing MJX model fields.
 from __future__ import annotations
 
 import dataclasses
-import importlib.resources
 import math
 
 import jax
@@ -76,6 +75,7 @@ from mujoco.mjx._src import support  # contact_force: no public MJX equivalent y
 
 from envs.fetch.base import build_config
 from envs.pusher import controllers, kinematics, spec, trajectory
+from rpl_jax import mjcf
 from rpl_jax.env import Env, EnvState
 from rpl_jax.validation import check_range
 
@@ -159,12 +159,8 @@ class PusherConfig:
 
 
 def _load_model(cfg: PusherConfig) -> mujoco.MjModel:
-    xml = importlib.resources.files("envs.pusher").joinpath("assets", "pusher.xml").read_text()
-    model = mujoco.MjModel.from_xml_string(xml)
-    model.opt.timestep = cfg.timestep
-    model.opt.iterations = cfg.solver_iterations
-    model.opt.ls_iterations = cfg.ls_iterations
-    return model
+    return mjcf.load_model("envs.pusher", "pusher.xml", timestep=cfg.timestep,
+                           solver_iterations=cfg.solver_iterations, ls_iterations=cfg.ls_iterations)
 
 
 def _check_spec(m: mujoco.MjModel) -> None:

@@ -53,7 +53,6 @@ inertia and axis tilt, uniform in their ranges, applied by replacing MJX model f
 from __future__ import annotations
 
 import dataclasses
-import importlib.resources
 import math
 
 import jax
@@ -63,6 +62,7 @@ import numpy as np
 from mujoco import mjx
 
 from envs.fetch.base import build_config
+from rpl_jax import mjcf
 from rpl_jax.env import Env, EnvState
 from rpl_jax.validation import check_range
 
@@ -176,11 +176,8 @@ class ScrewConfig:
 
 
 def load_model(cfg: ScrewConfig) -> mujoco.MjModel:
-    xml = importlib.resources.files("envs.screw").joinpath("assets", "cap.xml").read_text()
-    model = mujoco.MjModel.from_xml_string(xml)
-    model.opt.timestep = cfg.timestep
-    model.opt.iterations = cfg.solver_iterations
-    model.opt.ls_iterations = cfg.ls_iterations
+    model = mjcf.load_model("envs.screw", "cap.xml", timestep=cfg.timestep,
+                            solver_iterations=cfg.solver_iterations, ls_iterations=cfg.ls_iterations)
     model.dof_damping[model.joint("cap_hinge").dofadr[0]] = cfg.damping
     return model
 
