@@ -100,6 +100,9 @@ class AlgoConfig:
     """Freeze the actor until the monitored loss settles (seed 002 section 4.2)."""
     burn_in_beta: float = 0.005
     """Burn-in ends after the first epoch whose |loss(e) - loss(e-1)| < beta."""
+    burn_in_min_epochs: int = 0
+    """Burn-in lasts at least this many epochs, whatever the loss does (traced); 0 = the seed's
+    rule alone. A critic loss can settle by chance long before Q has propagated."""
     burn_in_monitor: str = "critic"
     """Loss monitored by burn-in: 'critic' (seed 002) or 'actor' (RPL's code, C.1)."""
     train_controller: bool = False
@@ -107,6 +110,15 @@ class AlgoConfig:
     (rpl_jax.controller_learning); needs a stateless controller with ranges."""
     controller_lr: float = 1e-3
     """Adam learning rate of the controller parameters when train_controller (traced)."""
+    actor_warmup: float = 0.0
+    """Updates over which the actor's (and a learned controller's) learning rate ramps up
+    linearly from 0 once the actor starts (after burn-in); 0 = full rate at once (traced).
+    Seed 002 section 6 suspects the post-burn-in dip comes from the rate jumping 0 -> 1e-3."""
+    target_min: float | None = None
+    """Lower clip of the critic's TD target; null = none (traced). Sparse -1/0 rewards bound
+    Q to [-1/(1-gamma), 0] (HER baselines' clip_return)."""
+    target_max: float | None = None
+    """Upper clip of the critic's TD target; null = none (traced)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -156,7 +168,8 @@ _POSITIVE = ("algo.hidden", "algo.depth", "algo.batch_size", "algo.policy_delay"
              "train.cycles_per_epoch", "train.updates_per_cycle", "train.buffer_size")
 _NON_NEGATIVE = ("algo.actor_lr", "algo.critic_lr", "algo.alpha_lr", "algo.action_l2", "algo.noise_eps",
                  "algo.policy_noise", "algo.noise_clip", "algo.init_alpha", "algo.burn_in_beta", "train.her_k",
-                 "train.checkpoint_every", "algo.controller_lr")
+                 "train.checkpoint_every", "algo.controller_lr", "algo.actor_warmup",
+                 "algo.burn_in_min_epochs")
 _UNIT = ("algo.gamma", "algo.polyak", "algo.random_eps")
 
 
@@ -236,6 +249,8 @@ def _value_errors(cfg: Config) -> list[str]:
         errors.append(f"algo.batch_size: {a.batch_size} is larger than the buffer (train.buffer_size={t.buffer_size})")
     if isinstance(a.log_std_min, float) and isinstance(a.log_std_max, float) and a.log_std_min >= a.log_std_max:
         errors.append(f"algo.log_std_min: must be < algo.log_std_max, got {a.log_std_min} >= {a.log_std_max}")
+    if isinstance(a.target_min, float) and isinstance(a.target_max, float) and a.target_min >= a.target_max:
+        errors.append(f"algo.target_min: must be < algo.target_max, got {a.target_min} >= {a.target_max}")
     if a.name == "sac" and a.learn_alpha is True and isinstance(a.init_alpha, float) and a.init_alpha <= 0:
         errors.append("algo.init_alpha: must be > 0 when algo.learn_alpha is true")
     if a.residual is True and cfg.env.controller is None:
@@ -359,6 +374,13 @@ def load(path: str | None, overrides: Iterable[str] = (), *, check_env: bool = T
     raw = {} if path is None else (read_yaml(path) or {})
     if not isinstance(raw, dict):
         raise ValueError(f"{path}: a config must be a mapping, got {type(raw).__name__}")
+    return resolve(raw, overrides, check_env=check_env, check_task=check_task)
+
+
+def resolve(raw: dict, overrides: Iterable[str] = (), *, check_env: bool = True,
+            check_task: Callable[[EnvConfig], str | None] | None = None) -> Config:
+    """The :class:`Config` of a config file's content ``raw``: the ``accelerator:`` block
+    applied when JAX runs on an accelerator, then ``overrides`` (``KEY=VALUE``, they win)."""
     raw = dict(raw)
     accel = raw.pop(ACCELERATOR, None)
     overrides = list(overrides)
@@ -385,7 +407,8 @@ def dump(cfg: Config) -> str:
 TRACED_KEYS = ("algo.gamma", "algo.polyak", "algo.actor_lr", "algo.critic_lr", "algo.alpha_lr", "algo.action_l2",
                "algo.random_eps", "algo.noise_eps", "algo.policy_noise", "algo.noise_clip", "algo.init_alpha",
                "algo.target_entropy", "algo.burn_in_beta", "train.her_k", "algo.obs_clip", "algo.norm_clip",
-               "algo.controller_lr")
+               "algo.controller_lr", "algo.actor_warmup", "algo.target_min", "algo.target_max",
+               "algo.burn_in_min_epochs")
 # Keys that change neither shapes nor coefficients: how long a run is and how often it is saved.
 RUN_KEYS = ("train.epochs", "train.checkpoint_every")
 
@@ -432,9 +455,13 @@ def hparams(cfg: Config, action_size: int) -> HParams:
         "init_alpha": a.init_alpha,
         "target_entropy": -float(action_size) if a.target_entropy is None else a.target_entropy,
         "burn_in_beta": a.burn_in_beta,
+        "burn_in_min_epochs": a.burn_in_min_epochs,
         "her_p": 0.0 if t.her_strategy == "none" else relabel_p(t.her_k),
         "obs_clip": a.obs_clip,
         "norm_clip": a.norm_clip,
         "controller_lr": a.controller_lr,
+        "actor_warmup": a.actor_warmup,
+        "target_min": -math.inf if a.target_min is None else a.target_min,
+        "target_max": math.inf if a.target_max is None else a.target_max,
     }
     return HParams(**{k: jnp.asarray(v, jnp.float32) for k, v in values.items()})

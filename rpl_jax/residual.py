@@ -85,11 +85,13 @@ def init_burn_in(enabled: bool) -> BurnIn:
     )
 
 
-def burn_in_step(state: BurnIn, loss: jax.Array, epoch: jax.Array, beta: jax.Array) -> BurnIn:
+def burn_in_step(state: BurnIn, loss: jax.Array, epoch: jax.Array, beta: jax.Array,
+                 min_epochs: jax.Array = 0) -> BurnIn:
     """After epoch ``epoch`` with monitored loss ``loss``: open the gate (from epoch + 1) once
-    ``|loss - prev_loss| < beta`` (seed 002 section 4.2); it never closes again. The first
-    epoch has no previous loss (NaN) and so never opens it."""
-    settled = jnp.abs(loss - state.prev_loss) < beta
+    ``|loss - prev_loss| < beta`` (seed 002 section 4.2) and at least ``min_epochs`` epochs
+    of burn-in are done; it never closes again. The first epoch has no previous loss (NaN)
+    and so never opens it."""
+    settled = (jnp.abs(loss - state.prev_loss) < beta) & (epoch + 1 >= min_epochs)
     opens = ~state.actor_on & settled
     return BurnIn(
         actor_on=state.actor_on | settled,

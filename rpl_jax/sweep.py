@@ -89,6 +89,9 @@ def load_sweep(path: str) -> Sweep:
             base_raw = config_lib.read_yaml(os.path.join(os.path.dirname(path), base)) or {}
         except ValueError as e:
             errors.append(f"base: {e}")
+        if not isinstance(base_raw, dict):
+            errors.append(f"base: {base} must hold a mapping, got {type(base_raw).__name__}")
+            base_raw = {}
     overrides = raw.get("set") or {}
     if not isinstance(overrides, dict):
         errors.append(f"set: expected a mapping of dotted keys to values, got {overrides!r}")
@@ -106,7 +109,7 @@ def load_sweep(path: str) -> Sweep:
         name = _point_name(values)
         items = [f"{k}={json.dumps(v)}" for k, v in {**overrides, **values}.items()]
         try:
-            points.append(Point(name, values, config_lib.from_dict(config_lib.apply_overrides(base_raw, items))))
+            points.append(Point(name, values, config_lib.resolve(base_raw, items)))
         except ValueError as e:
             for line in str(e).splitlines()[1:]:
                 msg = line.strip()

@@ -27,7 +27,7 @@ from flax import struct
 
 from rpl_jax import controller_learning, her
 from rpl_jax.algos import Algo, AlgoState, Batch, HParams, make_algo
-from rpl_jax.algos.common import update_targets
+from rpl_jax.algos.common import update_targets, warmup_scale
 from rpl_jax.buffer import BufferState, EpisodeBuffer, make_episode_buffer
 from rpl_jax.config import Config, hparams
 from rpl_jax.controller import Controller
@@ -232,6 +232,16 @@ def to_batch(setup: Setup, ts: TrainState, tr: dict) -> Batch:
     )
 
 
+def actor_lr_ramp(setup: Setup, ts: TrainState) -> HParams:
+    """``ts.hp`` with the actor's and controller's learning rates scaled by the warm-up ramp
+    (``algo.actor_warmup``). Updates since the actor started are counted from the learner's
+    step counter and the start epoch (a skipped non-finite update shifts the ramp by one)."""
+    t = setup.cfg.train
+    since = ts.algo.step - jnp.maximum(ts.burn_in.start_epoch, 0) * (t.cycles_per_epoch * t.updates_per_cycle)
+    scale = warmup_scale(since, ts.hp.actor_warmup)
+    return ts.hp.replace(actor_lr=ts.hp.actor_lr * scale, controller_lr=ts.hp.controller_lr * scale)
+
+
 # Per-epoch metrics summed over the epoch (the others are averaged).
 COUNTS = ("nan_resets", "skipped_updates")
 
@@ -242,10 +252,11 @@ def update(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, dic
     k_batch, k_update = jax.random.split(key)
     tr = sample_transitions(setup, ts, k_batch)
     batch = to_batch(setup, ts, tr)
-    algo, metrics = setup.algo.update(ts.algo, batch, k_update, ts.hp, ts.burn_in.actor_on)
+    hp = actor_lr_ramp(setup, ts)
+    algo, metrics = setup.algo.update(ts.algo, batch, k_update, hp, ts.burn_in.actor_on)
     if setup.cfg.algo.train_controller:
         algo, c_metrics = controller_learning.update(
-            setup.controller, setup.algo, algo, batch.x, tr["obs"], ts.hp, ts.burn_in.actor_on
+            setup.controller, setup.algo, algo, batch.x, tr["obs"], hp, ts.burn_in.actor_on
         )
         metrics = dict(metrics, **c_metrics)
     if setup.cfg.algo.target_update == "step":
@@ -283,7 +294,7 @@ def train_epoch(setup: Setup, ts: TrainState) -> tuple[TrainState, dict]:
     metrics = {k: jnp.sum(v) if k in COUNTS else jnp.mean(v) for k, v in cycle_metrics.items()}
     metrics.update(evaluate(setup.eval_venv, make_policy(setup, ts, True), setup.controller, k_eval, setup.goal))
     monitored = metrics[f"{setup.cfg.algo.burn_in_monitor}_loss"]
-    burn_in = burn_in_step(ts.burn_in, monitored, ts.epoch, ts.hp.burn_in_beta)
+    burn_in = burn_in_step(ts.burn_in, monitored, ts.epoch, ts.hp.burn_in_beta, ts.hp.burn_in_min_epochs)
     metrics.update(
         epoch=ts.epoch,
         env_steps=(ts.epoch + 1).astype(jnp.float32) * setup.steps_per_epoch,

@@ -51,3 +51,18 @@ def test_q_matches_analytic_value(algo, probe):
         x = policy_input(trainer.setup, ts.norm, ts.hp, obs)
         a = trainer.setup.algo.act(ts.algo, x, jax.random.key(1), ts.hp, True)
         np.testing.assert_allclose(a, obs, atol=0.15)
+
+
+def test_td_target_clip_bounds_and_identity_when_unset():
+    from rpl_jax.algos.common import Batch, td_target
+
+    batch = Batch(x=jnp.zeros((3, 1)), action=jnp.zeros((3, 1)), reward=jnp.array([-1.0, 0.0, -1.0]),
+                  terminated=jnp.array([0.0, 0.0, 1.0]), next_x=jnp.zeros((3, 1)))
+    next_q = jnp.array([-80.0, 3.0, -80.0])
+    free = config.hparams(config.load(None, ["algo.gamma=0.98"], check_env=False), 1)
+    np.testing.assert_array_equal(td_target(batch, next_q, free), batch.reward + 0.98 * jnp.array([1.0, 1.0, 0.0]) * next_q)
+    clipped = config.hparams(config.load(None, ["algo.gamma=0.98", "algo.target_min=-50", "algo.target_max=0"],
+                                         check_env=False), 1)
+    np.testing.assert_allclose(td_target(batch, next_q, clipped), [-50.0, 0.0, -1.0])
+    with pytest.raises(ValueError, match=r"algo.target_min: must be < algo.target_max, got 0.0 >= -50.0"):
+        config.load(None, ["algo.target_min=0", "algo.target_max=-50"], check_env=False)

@@ -8,7 +8,8 @@ from rpl_jax import config
 from rpl_jax.controller import Controller
 from rpl_jax.normalizer import update_stats
 from rpl_jax.residual import burn_in_step, init_burn_in, init_cstate, reset_cstate
-from rpl_jax.train import init_train_state, make_policy, make_setup, make_train
+from rpl_jax.algos.common import warmup_scale
+from rpl_jax.train import actor_lr_ramp, init_train_state, make_policy, make_setup, make_train
 
 
 def toy_fn(obs, params, differentiable):
@@ -57,6 +58,12 @@ def test_burn_in_gate_opens_only_when_the_loss_settles():
     state = burn_in_step(state, jnp.float32(5.0), jnp.int32(3), beta)  # never closes, start kept
     assert bool(state.actor_on) and int(state.start_epoch) == 3
     assert not bool(init_burn_in(True).actor_on) and bool(init_burn_in(False).actor_on)
+    # A minimum burn-in length holds the gate shut although the loss has settled.
+    state = init_burn_in(True)
+    for epoch, loss in enumerate([1.0, 1.001, 1.002, 1.003]):
+        state = burn_in_step(state, jnp.float32(loss), jnp.int32(epoch), beta, jnp.float32(3))
+        assert bool(state.actor_on) == (epoch >= 2), epoch
+    assert int(state.start_epoch) == 3
 
 
 def test_burn_in_freezes_the_actor_inside_the_jitted_epoch():
@@ -79,6 +86,39 @@ def test_burn_in_freezes_the_actor_inside_the_jitted_epoch():
     assert int(ts.burn_in.start_epoch) == 2
     changed = jax.tree_util.tree_map(lambda a, b: np.array_equal(a, np.asarray(b)), actor0, ts.algo.actor)
     assert not all(jax.tree_util.tree_leaves(changed))
+
+
+def test_warmup_scale_ramps_linearly_and_is_exactly_one_when_off():
+    n = jnp.arange(0, 30)
+    assert np.array_equal(np.asarray(warmup_scale(n, jnp.float32(0.0))), np.ones(30, np.float32))
+    ramp = np.asarray(warmup_scale(n, jnp.float32(10.0)))
+    np.testing.assert_allclose(ramp[:10], (np.arange(10) + 1) / 10.0, rtol=1e-6)
+    assert np.all(ramp[10:] == 1.0)
+
+
+def _actor_change_after_start(warmup):
+    """Largest |change| of the actor's parameters over the first epoch after burn-in."""
+    cfg = residual_cfg("ddpg", **{"algo.burn_in": "true", "algo.burn_in_beta": 1e9, "algo.actor_warmup": warmup})
+    trainer = make_train(cfg, PointGoal(), TOY)
+    ts = trainer.init(jax.random.key(0))
+    for _ in range(2):
+        ts, _ = trainer.epoch(ts)
+    assert int(ts.burn_in.start_epoch) == 2 and int(ts.algo.step) == 20
+    scale = float(actor_lr_ramp(trainer.setup, ts).actor_lr / ts.hp.actor_lr)
+    before = jax.tree_util.tree_map(np.asarray, ts.algo.actor)
+    ts, _ = trainer.epoch(ts)
+    diffs = jax.tree_util.tree_map(lambda a, b: np.max(np.abs(a - np.asarray(b))), before, ts.algo.actor)
+    return scale, max(jax.tree_util.tree_leaves(diffs))
+
+
+def test_actor_warmup_ramps_the_actor_learning_rate_after_burn_in():
+    scale_off, moved_off = _actor_change_after_start(0.0)
+    scale_on, moved_on = _actor_change_after_start(1000.0)
+    assert scale_off == 1.0
+    np.testing.assert_allclose(scale_on, 1.0 / 1000.0, rtol=1e-6)  # the first actor update
+    # 10 actor updates with rates (1..10) / 1000 of the full one: Adam's normalised steps
+    # move the actor by ~0.55% of the unramped distance (allow up to 2%).
+    assert moved_off > 0 and moved_on < 0.02 * moved_off
 
 
 def test_controller_state_resets_at_episode_ends():

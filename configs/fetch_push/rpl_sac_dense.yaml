@@ -1,6 +1,7 @@
 # RPL: SAC residual over FetchPushImperfect with the dense reward -d (seed 002 A.2, section 6.1's
 # suggestion). The squashed Gaussian sample is the residual: action = clip(f(s) + tanh(u)).
 # A.2's temperature 0.2 would swamp dense rewards of ~0.1 per step: start at 0.01 and learn it.
+# GPU sizes (`accelerator:`) as in rpl_ddpg_her.yaml.
 env:
   name: FetchPush
   controller: imperfect
@@ -23,6 +24,8 @@ algo:
   burn_in: true
   burn_in_beta: 0.005
   burn_in_monitor: critic
+  burn_in_min_epochs: 3  # the critic loss can settle by chance before Q has propagated
+  actor_warmup: 1000  # learning-rate ramp after burn-in (see rpl_ddpg_her.yaml)
 train:
   num_envs: 16
   num_eval_envs: 64
@@ -34,10 +37,11 @@ train:
   her_k: 4
 # Applied when JAX runs on a GPU (rpl_jax.config.ACCELERATOR); --set still wins.
 accelerator:
-  train.num_envs: 1024
+  train.num_envs: 512
   train.num_eval_envs: 256
-  train.epochs: 12
-  train.cycles_per_epoch: 2
-  train.updates_per_cycle: 400
-  train.buffer_size: 4000000
+  train.epochs: 25
+  train.cycles_per_epoch: 4
+  train.updates_per_cycle: 500
+  train.buffer_size: 2600000
   algo.batch_size: 1024
+  algo.actor_warmup: 2000

@@ -1,10 +1,16 @@
 # RPL: DDPG + HER residual over FetchSlide controller 'slap' (seed 002 sections 5.1-5.2, 6.1, 6.3; A.1).
-# On a GPU (the `accelerator:` block at the end): 1024 envs x 50 steps = 51,200 new transitions per cycle. A.1's
-# 2 workers x 50 updates x batch 256 per cycle become 400 updates x batch 1024 per cycle;
-# learning rates, gamma and HER k stay as in A.1; targets are averaged every update with
-# polyak 0.995 (A.1: 0.95 once per 40 updates, i.e. ~0.9987 per update, but we run 400
-# updates per cycle and only tens of cycles: the first GPU run with per-cycle averaging
-# did not learn). The top level is sized for a CPU (minutes); `accelerator:` applies on a GPU.
+# On a GPU (the `accelerator:` block at the end): 512 envs x 50 steps = 25,600 new transitions
+# and 500 updates of batch 1,024 per cycle, so each transition is replayed ~20 times (A.1 with
+# HER baselines' 2 episodes per cycle: 100 transitions and 50 updates of 256 per worker, ~128).
+# Learning rates, gamma and HER k stay as in A.1. Targets are averaged every update with
+# polyak 0.995: A.1 averages 0.95 once per cycle, which with few, long cycles froze the
+# targets in our first GPU run. TD targets are clipped to [-1/(1-gamma), 0] = [-50, 0], the
+# range of a sparse -1/0 return (HER baselines' clip_return). Residual runs ramp the actor's
+# learning rate up over its first actor_warmup updates after burn-in (seed 002 section 6
+# suspects the post-burn-in dip comes from the rate jumping from 0 to 1e-3), and burn-in
+# lasts at least burn_in_min_epochs (on the CPU our critic loss settled by chance after two
+# epochs, with Q still far from its value, and the actor then wrecked the controller).
+# The top level is sized for a CPU (minutes); `accelerator:` applies on a GPU.
 env:
   name: FetchSlide
   controller: slap
@@ -18,6 +24,9 @@ algo:
   gamma: 0.98
   polyak: 0.995
   target_update: step  # A.1 averages once per cycle; with few, long cycles that freezes the targets
+  target_min: -50.0  # -1 / (1 - gamma)
+  target_max: 0.0
+  actor_warmup: 1000
   action_l2: 1.0
   random_eps: 0.3
   noise_eps: 0.2
@@ -25,6 +34,7 @@ algo:
   burn_in: true
   burn_in_beta: 0.005
   burn_in_monitor: critic
+  burn_in_min_epochs: 3  # the critic loss can settle by chance before Q has propagated
 train:
   num_envs: 16
   num_eval_envs: 64
@@ -36,10 +46,11 @@ train:
   her_k: 4
 # Applied when JAX runs on a GPU (rpl_jax.config.ACCELERATOR); --set still wins.
 accelerator:
-  train.num_envs: 1024
+  train.num_envs: 512
   train.num_eval_envs: 256
-  train.epochs: 12
-  train.cycles_per_epoch: 2
-  train.updates_per_cycle: 400
-  train.buffer_size: 4000000
+  train.epochs: 25
+  train.cycles_per_epoch: 4
+  train.updates_per_cycle: 500
+  train.buffer_size: 2600000
   algo.batch_size: 1024
+  algo.actor_warmup: 2000

@@ -34,10 +34,14 @@ class HParams:
     init_alpha: jax.Array
     target_entropy: jax.Array
     burn_in_beta: jax.Array
+    burn_in_min_epochs: jax.Array
     her_p: jax.Array
     obs_clip: jax.Array
     norm_clip: jax.Array
     controller_lr: jax.Array
+    actor_warmup: jax.Array
+    target_min: jax.Array
+    target_max: jax.Array
 
 
 @struct.dataclass
@@ -133,6 +137,15 @@ def explore(key: jax.Array, action: jax.Array, hp: HParams) -> jax.Array:
 
 
 def td_target(batch: Batch, next_value: jax.Array, hp: HParams) -> jax.Array:
-    """``r + gamma * (1 - terminated) * next_value``: truncated steps bootstrap (their
-    ``next_x`` is the final observation), terminated ones do not."""
-    return batch.reward + hp.gamma * (1.0 - batch.terminated) * next_value
+    """``clip(r + gamma * (1 - terminated) * next_value, target_min, target_max)``: truncated
+    steps bootstrap (their ``next_x`` is the final observation), terminated ones do not. The
+    clip bounds default to -inf / inf (an exact identity)."""
+    target = batch.reward + hp.gamma * (1.0 - batch.terminated) * next_value
+    return jnp.clip(target, hp.target_min, hp.target_max)
+
+
+def warmup_scale(updates_since_start: jax.Array, warmup: jax.Array) -> jax.Array:
+    """Linear learning-rate ramp ``min(1, (n + 1) / warmup)`` over the first ``warmup``
+    updates of the actor; exactly 1.0 when ``warmup`` is 0."""
+    ramp = jnp.clip((updates_since_start.astype(jnp.float32) + 1.0) / jnp.maximum(warmup, 1.0), 0.0, 1.0)
+    return jnp.where(warmup > 0, ramp, 1.0)

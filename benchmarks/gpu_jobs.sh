@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# Runs several jobs at once on one GPU, each with its own share of GPU memory and its own log.
+#
+#   bash benchmarks/gpu_jobs.sh JOBFILE [SECONDS]
+#
+# JOBFILE: one job per line, "NAME COMMAND ..." (blank lines and # comments skipped). Every
+# job runs under `timeout SECONDS` (default 540), with XLA_PYTHON_CLIENT_MEM_FRACTION set to
+# 0.9 / number of jobs; its stdout+stderr go to ${OUT:-runs}/NAME.log. "{OUT}" in a command
+# is replaced by the output folder, so run directories can live under the device's $OUT.
+# Wall-clock figures of jobs that shared the GPU are not single-job figures: RESULTS.md says
+# which jobs ran together.
+set -u
+jobfile=$1
+limit=${2:-540}
+out=${OUT:-runs}
+mkdir -p "$out"
+mapfile -t lines < <(grep -v -e '^[[:space:]]*#' -e '^[[:space:]]*$' "$jobfile")
+n=${#lines[@]}
+[ "$n" -gt 0 ] || { echo "no jobs in $jobfile" >&2; exit 2; }
+frac=$(python3 -c "print(round(0.9 / $n, 3))")
+echo "$n job(s), memory fraction $frac each, limit ${limit}s"
+pids=()
+names=()
+for line in "${lines[@]}"; do
+  name=${line%% *}
+  cmd=${line#* }
+  cmd=${cmd//\{OUT\}/$out}
+  echo "[$(date +%T)] start $name: $cmd"
+  XLA_PYTHON_CLIENT_MEM_FRACTION=$frac timeout "$limit" bash -c "$cmd" > "$out/$name.log" 2>&1 &
+  pids+=($!)
+  names+=("$name")
+done
+status=0
+for i in "${!pids[@]}"; do
+  wait "${pids[$i]}"
+  rc=$?
+  echo "[$(date +%T)] done ${names[$i]} rc=$rc"
+  tail -n 3 "$out/${names[$i]}.log"
+  [ "$rc" -eq 0 ] || status=1
+done
+exit $status
