@@ -22,3 +22,12 @@ train:
   updates_per_cycle: 50
   buffer_size: 1000000  # all 2000 episodes
   her_strategy: none
+# Applied when JAX runs on a GPU (rpl_jax.config.ACCELERATOR); --set still wins. 128 envs per
+# seed collect 128 episodes of 500 steps per cycle: the seed's 2,000 episodes after 8 cycles.
+accelerator:
+  train.num_envs: 128
+  train.epochs: 12
+  train.cycles_per_epoch: 2
+  train.updates_per_cycle: 1000
+  train.buffer_size: 3200000
+  algo.batch_size: 1024

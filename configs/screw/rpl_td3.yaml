@@ -21,6 +21,7 @@ algo:
   burn_in: true
   burn_in_beta: 0.005
   burn_in_monitor: critic
+  burn_in_min_epochs: 3  # the critic loss can settle by chance before Q has propagated
 train:
   num_envs: 16
   num_eval_envs: 64
@@ -31,10 +32,11 @@ train:
   her_strategy: none
 # Applied when JAX runs on a GPU (rpl_jax.config.ACCELERATOR); --set still wins.
 accelerator:
-  train.num_envs: 1024
+  train.num_envs: 512
   train.num_eval_envs: 256
-  train.epochs: 12
-  train.cycles_per_epoch: 2
-  train.updates_per_cycle: 400
-  train.buffer_size: 4000000
+  train.epochs: 20
+  train.cycles_per_epoch: 4
+  train.updates_per_cycle: 500
+  train.buffer_size: 2600000
   algo.batch_size: 1024
+  algo.actor_warmup: 2000

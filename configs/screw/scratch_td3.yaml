@@ -28,10 +28,10 @@ train:
   her_strategy: none
 # Applied when JAX runs on a GPU (rpl_jax.config.ACCELERATOR); --set still wins.
 accelerator:
-  train.num_envs: 1024
+  train.num_envs: 512
   train.num_eval_envs: 256
-  train.epochs: 12
-  train.cycles_per_epoch: 2
-  train.updates_per_cycle: 400
-  train.buffer_size: 4000000
+  train.epochs: 20
+  train.cycles_per_epoch: 4
+  train.updates_per_cycle: 500
+  train.buffer_size: 2600000
   algo.batch_size: 1024
