@@ -29,5 +29,5 @@ accelerator:
   train.epochs: 12
   train.cycles_per_epoch: 2
   train.updates_per_cycle: 1000
-  train.buffer_size: 3200000
+  train.buffer_size: 1600000
   algo.batch_size: 1024
