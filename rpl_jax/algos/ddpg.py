@@ -64,33 +64,45 @@ def actor_loss_fn(actor: DeterministicActor, critic: Critic):
     return loss
 
 
-def make_ddpg(hidden, action_size: int, zero_last: bool) -> Algo:
+def make_deterministic(name: str, hidden, action_size: int, zero_last: bool, num_critics: int,
+                       smoothing: bool, policy_delay: int) -> Algo:
+    """The DDPG family: a deterministic tanh actor, ``num_critics`` critics whose minimum forms
+    the target, optional target policy smoothing, and actor updates every ``policy_delay``
+    critic updates (gated with ``lax.cond``). DDPG is (1, False, 1), TD3 (2, True, delay)."""
     actor = DeterministicActor(hidden, action_size, zero_last)
-    critic = Critic(hidden, num_critics=1)
+    critic = Critic(hidden, num_critics=num_critics)
     actor_loss = actor_loss_fn(actor, critic)
 
-    def critic_loss(critic_params, state: AlgoState, batch: Batch, hp: HParams):
+    def critic_loss(critic_params, state: AlgoState, batch: Batch, key: jax.Array, hp: HParams):
         next_a = actor.apply(state.target_actor, batch.next_x)
-        next_q = critic.apply(state.target_critic, batch.next_x, next_a)[0]
+        if smoothing:
+            noise = jnp.clip(hp.policy_noise * jax.random.normal(key, next_a.shape), -hp.noise_clip, hp.noise_clip)
+            next_a = jnp.clip(next_a + noise, -1.0, 1.0)
+        next_q = jnp.min(critic.apply(state.target_critic, batch.next_x, next_a), axis=0)
         target = jax.lax.stop_gradient(td_target(batch, next_q, hp))
-        q = critic.apply(critic_params, batch.x, batch.action)[0]
-        return jnp.mean(jnp.square(q - target)), q
+        q = critic.apply(critic_params, batch.x, batch.action)
+        return jnp.mean(jnp.square(q - target[None])), q
 
     def update(state: AlgoState, batch: Batch, key: jax.Array, hp: HParams, actor_on: jax.Array):
-        del key
-        (c_loss, q), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(state.critic, state, batch, hp)
+        (c_loss, q), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(state.critic, state, batch, key, hp)
         critic_params, critic_opt = adam_step(state.critic, state.critic_opt, c_grads, hp.critic_lr)
         a_loss, a_grads = jax.value_and_grad(actor_loss)(state.actor, critic_params, batch, hp)
-        actor_params, actor_opt = gated_adam_step(actor_on, state.actor, state.actor_opt, a_grads, hp.actor_lr)
+        on = actor_on if policy_delay == 1 else actor_on & (state.step % policy_delay == 0)
+        actor_params, actor_opt = gated_adam_step(on, state.actor, state.actor_opt, a_grads, hp.actor_lr)
         state = state.replace(
             actor=actor_params, critic=critic_params, actor_opt=actor_opt, critic_opt=critic_opt, step=state.step + 1
         )
         return state, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q)}
 
     return Algo(
-        name="ddpg",
+        name=name,
         init=init_deterministic(actor, critic, action_size),
         act=deterministic_act(actor),
         update=update,
         q=lambda state, x, a: critic.apply(state.critic, x, a),
     )
+
+
+def make_ddpg(hidden, action_size: int, zero_last: bool) -> Algo:
+    """DDPG (HER baselines flavour): one critic, no smoothing, the actor updated every step."""
+    return make_deterministic("ddpg", hidden, action_size, zero_last, 1, False, 1)
