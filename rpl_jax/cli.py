@@ -34,8 +34,25 @@ def _add_rollout(sub) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--set", dest="overrides", type=_override, action="append", default=[],
                    metavar="KEY=VALUE", help="task option override, e.g. --set friction_range=[0.5,1.0]")
+    p.add_argument("--params", default=None, metavar="YAML",
+                   help="controller parameter overrides: a file written by `rpl-jax tune --out` or an inline "
+                        "mapping such as '{push_gain: 0.3}'")
     p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     p.set_defaults(func=_run_rollout)
+
+
+def _controller_params(text: str) -> dict:
+    """``--params``: a YAML file's mapping, or an inline YAML mapping."""
+    import os
+
+    import yaml
+
+    from rpl_jax.config import read_yaml
+
+    values = read_yaml(text) if os.path.isfile(text) else yaml.safe_load(text)
+    if not isinstance(values, dict):
+        raise ValueError(f"--params: expected a mapping of parameter names to numbers (or a YAML file of one), got {text!r}")
+    return values
 
 
 def _run_rollout(args) -> int:
@@ -45,8 +62,8 @@ def _run_rollout(args) -> int:
     if args.policy is not None:
         from rpl_jax.export import load_policy, read_meta
 
-        if args.controller is not None:
-            raise ValueError("--policy brings its own controller: drop --controller")
+        if args.controller is not None or args.params is not None:
+            raise ValueError("--policy brings its own controller: drop --controller and --params")
         meta = read_meta(args.policy)
         if args.env is not None and args.env != meta["env"]:
             raise ValueError(f"--env {args.env} differs from the policy's env {meta['env']}")
@@ -57,9 +74,15 @@ def _run_rollout(args) -> int:
             raise ValueError("--env is required (or --policy DIR)")
         envs.check_name(args.env)
         if args.controller in (None, "random"):
+            if args.params is not None:
+                raise ValueError("--params sets a controller's parameters: give --controller too")
             env, ctrl = envs.make(args.env, **overrides), None
         else:
             env, ctrl = envs.make_with_controller(args.env, args.controller, **overrides)
+            if args.params is not None:
+                from rpl_jax.controller_params import with_params
+
+                ctrl = with_params(ctrl, _controller_params(args.params))
         env_name, label = args.env, args.controller or "random"
 
     import jax

@@ -154,3 +154,22 @@ def test_tuning_lowers_the_reach_loss(reach):
 def test_tune_cli_rejects_unknown_parameters(capsys):
     assert cli.main(["tune", "--env", "FetchReach", "--controller", "p", "--params", "gian"]) == 2
     assert "did you mean 'gain'" in capsys.readouterr().err
+
+
+def test_rollout_params_override_the_controller(tmp_path, capsys):
+    # A p-controller at gain 0.05 closes 5% of the distance per step instead of all of it: it
+    # spends many more steps outside the goal and ends farther from it. The same value from a
+    # file (as `tune --out` writes it) gives the same episodes.
+    base = ["rollout", "--env", "FetchReach", "--controller", "p", "--episodes", "16", "--num-envs", "16", "--json"]
+    assert cli.main(base) == 0
+    default = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert cli.main(base + ["--params", "{gain: 0.05}"]) == 0
+    slow = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert slow["return"] < default["return"] - 10 and slow["final_distance"] > 10 * default["final_distance"], (
+        slow, default)
+    path = tmp_path / "tuned.yaml"
+    path.write_text("gain: 0.05\n")
+    assert cli.main(base + ["--params", str(path)]) == 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["final_distance"] == slow["final_distance"]
+    assert cli.main(base + ["--params", "{gain: 7.0}"]) == 2
+    assert "gain: 7.0 is outside its range [0.05, 2.0]" in capsys.readouterr().err
