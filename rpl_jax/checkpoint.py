@@ -28,12 +28,14 @@ import orbax.checkpoint as ocp
 
 from rpl_jax import config as config_lib
 from rpl_jax.config import Config
+from rpl_jax.sharding import host_array
 
 DIRNAME = "checkpoints"
 KEEP = 2
 FORMAT = 1
-# Config keys a resumed run may change (a longer run, other save intervals).
-RESUMABLE_KEYS = ("train.epochs", "train.checkpoint_every")
+# Config keys a resumed run may change (a longer run, other save intervals, other devices: the
+# replay shard count they lead to is checked on its own, see Checkpointer.check).
+RESUMABLE_KEYS = ("train.epochs", "train.checkpoint_every") + config_lib.PLACEMENT_KEYS
 
 
 def _path_names(path) -> tuple[str, ...]:
@@ -59,13 +61,14 @@ def leaves_by_path(tree: Any) -> dict[tuple[str, ...], Any]:
 
 def to_host(tree: Any) -> dict:
     """A nested mapping of host (numpy) COPIES of every leaf; PRNG keys become key data.
-    Copies, because the training loop donates the device arrays to the next epoch."""
+    Copies, because the training loop donates the device arrays to the next epoch. Arrays
+    spread over several hosts are gathered (:func:`rpl_jax.sharding.host_array`)."""
     nested: dict = {}
     for names, x in leaves_by_path(tree).items():
         node = nested
         for name in names[:-1]:
             node = node.setdefault(name, {})
-        node[names[-1]] = np.array(jax.random.key_data(x) if _is_key(x) else x)
+        node[names[-1]] = np.array(host_array(jax.random.key_data(x) if _is_key(x) else x))
     return nested
 
 
@@ -156,12 +159,15 @@ class Checkpointer:
       run_dir: the run directory.
       cfg: the run's resolved config (stored with every save, checked on restore).
       seeds: the run's seeds (leading axis of the state).
+      replay_shards: the run's replay shard count (``Setup.placement.shards``), which
+        shapes the replay storage; a checkpoint restores on any devices with the same count.
     """
 
-    def __init__(self, run_dir: str, cfg: Config, seeds: list[int]):
+    def __init__(self, run_dir: str, cfg: Config, seeds: list[int], replay_shards: int = 1):
         self.directory = os.path.abspath(os.path.join(run_dir, DIRNAME))
         self.cfg = cfg
         self.seeds = [int(s) for s in seeds]
+        self.replay_shards = int(replay_shards)
         options = ocp.CheckpointManagerOptions(
             preservation_policy=ocp.checkpoint_managers.LatestN(n=KEEP),
             create=True,
@@ -180,6 +186,7 @@ class Checkpointer:
             "format": FORMAT,
             "epoch": int(epoch),
             "seeds": self.seeds,
+            "replay_shards": self.replay_shards,
             "static_hash": config_lib.static_hash(self.cfg),
             "config": config_lib.to_nested(self.cfg),
             "leaves": _describe(ts),
@@ -197,6 +204,10 @@ class Checkpointer:
             problems.append(f"checkpoint format {meta.get('format')!r}, this version reads {FORMAT}")
         if meta.get("seeds") != self.seeds:
             problems.append(f"seeds: {meta.get('seeds')} in the checkpoint, {self.seeds} now (--seeds / train.seed)")
+        saved_shards = meta.get("replay_shards", 1)  # checkpoints from before sharding: one ring
+        if saved_shards != self.replay_shards:
+            problems.append(f"replay shards: {saved_shards} in the checkpoint, {self.replay_shards} now; set "
+                            f"train.replay_shards={saved_shards} (and train.devices to a divisor of it)")
         if meta.get("static_hash") != config_lib.static_hash(self.cfg):
             problems.append("static config hash differs (shapes or compiled structure changed)")
         problems += config_differences(meta["config"], self.cfg)

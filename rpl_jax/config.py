@@ -144,6 +144,14 @@ class TrainConfig:
     checkpoint_every: int = 10
     """Epochs between full-state checkpoints in RUN_DIR/checkpoints (the last epoch is always
     saved too); 0 disables checkpoints."""
+    devices: int | str = 1
+    """Devices the run is data-parallel over (rpl_jax.sharding): 1, N (the first N of
+    jax.devices(), every host's after jax.distributed.initialize) or 'all'. num_envs,
+    num_eval_envs and algo.batch_size must be divisible by it."""
+    replay_shards: int | None = None
+    """Independent replay rings, each fed by its own block of num_envs / shards envs and giving
+    batch_size / shards transitions of every batch; null = one per device. A multiple of
+    train.devices; fix it to get the same results on every device count that divides it."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -175,12 +183,24 @@ _UNIT = ("algo.gamma", "algo.polyak", "algo.random_eps")
 
 def _coerce(key: str, value: Any, hint: Any, errors: list[str]) -> Any:
     """Checks ``value`` against a field's type hint; ints are accepted for floats, and
-    strings such as '3e-4' (which YAML 1.1 reads as text) for floats."""
-    optional = typing.get_origin(hint) in (typing.Union, types.UnionType)
-    if optional:
-        if value is None:
+    strings such as '3e-4' (which YAML 1.1 reads as text) for floats. A union such as
+    ``int | str`` takes the first member that accepts the value."""
+    optional = False
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        members = [h for h in typing.get_args(hint) if h is not type(None)]
+        optional = len(members) < len(typing.get_args(hint))
+        if optional and value is None:
             return None
-        hint = next(h for h in typing.get_args(hint) if h is not type(None))
+        if len(members) > 1:
+            for member in members:
+                trial: list[str] = []
+                out = _coerce(key, value, member, trial)
+                if not trial:
+                    return out
+            names = " or ".join(m.__name__ for m in members)
+            errors.append(f"{key}: expected {names}{' or null' if optional else ''}, got {type(value).__name__} {value!r}")
+            return value
+        hint = members[0]
     if hint is float:
         if isinstance(value, str):
             try:
@@ -261,6 +281,44 @@ def _value_errors(cfg: Config) -> list[str]:
         errors.append("algo.train_controller: true needs algo.residual: true (and env.controller)")
     if cfg.env.controller_params and cfg.env.controller is None:
         errors.append("env.controller_params: set but env.controller is null")
+    return errors + _placement_errors(cfg)
+
+
+def _placement_errors(cfg: Config) -> list[str]:
+    """``train.devices`` / ``train.replay_shards`` values, and the divisibility checks that need
+    no device count (``devices: all`` is checked by :mod:`rpl_jax.sharding` once it is known)."""
+    t = cfg.train
+    devices, shards = t.devices, t.replay_shards
+    errors = []
+    if isinstance(devices, str) and devices != "all" or isinstance(devices, int) and devices <= 0:
+        errors.append(f"train.devices: must be a positive integer or 'all', got {devices!r}")
+        devices = None
+    if isinstance(shards, int) and shards <= 0:
+        errors.append(f"train.replay_shards: must be a positive integer or null, got {shards!r}")
+        shards = None
+    if isinstance(devices, int) and isinstance(shards, int):
+        errors += divisibility_errors(cfg, devices, shards)
+    elif isinstance(devices, int):
+        errors += divisibility_errors(cfg, devices, devices)
+    elif isinstance(shards, int):
+        errors += divisibility_errors(cfg, 1, shards)
+    return errors
+
+
+def divisibility_errors(cfg: Config, devices: int, shards: int) -> list[str]:
+    """What a data-parallel layout of ``devices`` devices and ``shards`` replay shards needs:
+    the env and batch sizes split evenly over both (``rpl_jax.sharding``)."""
+    t, errors = cfg.train, []
+    if shards % devices:
+        errors.append(f"train.replay_shards: {shards} is not divisible by the device count {devices}")
+    for key, value in (("train.num_envs", t.num_envs), ("train.num_eval_envs", t.num_eval_envs),
+                       ("algo.batch_size", cfg.algo.batch_size)):
+        if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
+            continue
+        if value % devices:
+            errors.append(f"{key}: {value} is not divisible by the device count {devices} (train.devices)")
+        elif key != "train.num_eval_envs" and value % shards:
+            errors.append(f"{key}: {value} is not divisible by the replay shard count {shards} (train.replay_shards)")
     return errors
 
 
@@ -411,6 +469,10 @@ TRACED_KEYS = ("algo.gamma", "algo.polyak", "algo.actor_lr", "algo.critic_lr", "
                "algo.burn_in_min_epochs")
 # Keys that change neither shapes nor coefficients: how long a run is and how often it is saved.
 RUN_KEYS = ("train.epochs", "train.checkpoint_every")
+# Keys that say how a run is spread over devices. What they change in the state (the replay
+# shard count) is checked from the resolved layout (rpl_jax.checkpoint), not the static hash,
+# so a run with pinned replay_shards resumes on another device count.
+PLACEMENT_KEYS = ("train.devices", "train.replay_shards")
 
 
 def flat(cfg: Config) -> dict:
@@ -421,9 +483,9 @@ def flat(cfg: Config) -> dict:
 
 def static_config(cfg: Config) -> dict:
     """The fields that fix shapes and the compiled structure (everything but
-    :data:`TRACED_KEYS`, :data:`RUN_KEYS` and the seed): runs that agree on them share one
-    compiled, vmapped epoch."""
-    skip = set(TRACED_KEYS) | set(RUN_KEYS) | {"train.seed"}
+    :data:`TRACED_KEYS`, :data:`RUN_KEYS`, :data:`PLACEMENT_KEYS` and the seed): runs that
+    agree on them (and on the placement) share one compiled, vmapped epoch."""
+    skip = set(TRACED_KEYS) | set(RUN_KEYS) | set(PLACEMENT_KEYS) | {"train.seed"}
     return {k: v for k, v in flat(cfg).items() if k not in skip}
 
 

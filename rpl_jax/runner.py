@@ -163,7 +163,7 @@ def run_epochs(
 
     Returns ``(ts, epochs_done, interrupted)``.
     """
-    import jax
+    from rpl_jax.sharding import fetch
 
     done, saved = start, start
     runs = sum(s.stop - s.start for _, s in logs)
@@ -171,7 +171,7 @@ def run_epochs(
         while done < epochs and not stop:
             t0 = time.perf_counter()
             ts, metrics = epoch_fn(ts)
-            metrics = jax.device_get(metrics)
+            metrics = fetch(metrics)
             elapsed = time.perf_counter() - t0
             done += 1
             for log, part in logs:

@@ -57,7 +57,8 @@ class Sweep:
         """Points sharing :func:`rpl_jax.config.static_config` and the run keys, in grid order."""
         groups: dict[str, list[Point]] = {}
         for p in self.points:
-            key = {**config_lib.static_config(p.cfg), **{k: config_lib.flat(p.cfg)[k] for k in config_lib.RUN_KEYS}}
+            run_keys = config_lib.RUN_KEYS + config_lib.PLACEMENT_KEYS
+            key = {**config_lib.static_config(p.cfg), **{k: config_lib.flat(p.cfg)[k] for k in run_keys}}
             groups.setdefault(json.dumps(key, sort_keys=True, default=repr), []).append(p)
         return list(groups.values())
 

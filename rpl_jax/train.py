@@ -12,8 +12,12 @@ skipped, leaving parameters and optimiser states unchanged (``skipped_updates`` 
 Both are per-epoch sums; the other metrics are means.
 
 The functions below are module-level and pure in ``(setup, state, key)``; ``Setup`` holds
-everything static (shapes, loop counts, env, learner), ``TrainState.hp`` the traced
-coefficients.
+everything static (shapes, loop counts, env, learner, device layout), ``TrainState.hp`` the
+traced coefficients.
+
+Several devices (``train.devices``): the same functions, placed and constrained by
+``Setup.placement`` (:mod:`rpl_jax.sharding`); the replay is then
+:mod:`rpl_jax.sharded_buffer`'s.
 """
 
 from __future__ import annotations
@@ -25,10 +29,10 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from rpl_jax import controller_learning, her
+from rpl_jax import controller_learning, her, sharding
 from rpl_jax.algos import Algo, AlgoState, Batch, HParams, make_algo
 from rpl_jax.algos.common import update_targets, warmup_scale
-from rpl_jax.buffer import BufferState, EpisodeBuffer, make_episode_buffer
+from rpl_jax.buffer import BufferState, EpisodeBuffer
 from rpl_jax.config import Config, hparams
 from rpl_jax.controller import Controller
 from rpl_jax.controller_params import with_params
@@ -36,6 +40,8 @@ from rpl_jax.env import Env, VecEnv
 from rpl_jax.evaluate import episode_stats, evaluate, rollout
 from rpl_jax.normalizer import RunningStats, init_stats, normalize, update_stats
 from rpl_jax.residual import BurnIn, burn_in_step, compose, init_burn_in
+from rpl_jax.sharded_buffer import ShardedBuffer, draw_batch, make_sharded_buffer
+from rpl_jax.sharding import Placement
 
 
 @struct.dataclass
@@ -71,10 +77,11 @@ class Setup:
     venv: VecEnv
     eval_venv: VecEnv
     algo: Algo
-    buffer: EpisodeBuffer
+    buffer: EpisodeBuffer | ShardedBuffer
     goal: bool
     obs_shapes: Any
     x_dim: int
+    placement: Placement
 
     @property
     def steps_per_epoch(self) -> int:
@@ -101,23 +108,31 @@ def make_setup(cfg: Config, env: Env, controller: Controller | None = None) -> S
         )
     if a.train_controller and (controller is None or controller.stateful or not controller.ranges):
         errors.append("algo.train_controller needs a stateless controller with tunable parameters (ranges)")
+    devices = sharding.device_count(t.devices)
+    shards = t.replay_shards or devices
+    errors += sharding.layout_errors(cfg, devices, shards)
+    if not errors and shards > 1 and capacity // shards < t.num_envs // shards:
+        errors.append(f"train.buffer_size={t.buffer_size} holds {capacity // shards} episodes of T={T} per replay "
+                      f"shard, fewer than the {t.num_envs // shards} envs feeding each of the {shards} shards")
     if errors:
         raise ValueError(f"{len(errors)} config error(s):\n  " + "\n  ".join(errors))
     if controller is not None and cfg.env.controller_params:
         controller = with_params(controller, cfg.env.controller_params)
     obs_shapes = jax.eval_shape(env.reset, jax.random.key(0)).obs
     x_dim = (obs_shapes["observation"].shape[-1] + obs_shapes["desired_goal"].shape[-1]) if goal else obs_shapes.shape[-1]
+    placement = sharding.make_placement(devices, shards)
     return Setup(
         cfg=cfg,
         env=env,
         controller=controller,
-        venv=VecEnv(env, t.num_envs),
-        eval_venv=VecEnv(env, t.num_eval_envs),
+        venv=placement.vec_env(env, t.num_envs),
+        eval_venv=placement.vec_env(env, t.num_eval_envs),
         algo=make_algo(a, env.action_size),
-        buffer=make_episode_buffer(capacity, T, t.num_envs),
+        buffer=make_sharded_buffer(capacity, T, t.num_envs, shards),
         goal=goal,
         obs_shapes=obs_shapes,
         x_dim=int(x_dim),
+        placement=placement,
     )
 
 
@@ -159,10 +174,13 @@ def update_norm(setup: Setup, norm: dict, hp: HParams, traj: dict) -> dict:
     step, valid = traj["step"], traj["valid"]
     if not setup.goal:
         return {"obs": update_stats(norm["obs"], clip(step["obs"]), valid)}
-    goals = jnp.concatenate([step["obs"]["desired_goal"], step["next_obs"]["achieved_goal"]], axis=0)
+    # On several devices the goals are joined along time, where joining along the split env
+    # axis would gather them on every device; one device keeps the historical (bitwise) order.
+    axis = 0 if setup.placement.mesh is None else 1
+    goals = jnp.concatenate([step["obs"]["desired_goal"], step["next_obs"]["achieved_goal"]], axis=axis)
     return {
         "observation": update_stats(norm["observation"], clip(step["obs"]["observation"]), valid),
-        "goal": update_stats(norm["goal"], clip(goals), jnp.concatenate([valid, valid], axis=0)),
+        "goal": update_stats(norm["goal"], clip(goals), jnp.concatenate([valid, valid], axis=axis)),
     }
 
 
@@ -196,7 +214,7 @@ def collect(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, d
     traj = rollout(setup.venv, make_policy(setup, ts, False), setup.controller, key, setup.goal)
     stats = episode_stats(traj)
     ts = ts.replace(
-        buffer=setup.buffer.insert(ts.buffer, traj["step"], stats["length"]),
+        buffer=setup.placement.constrain(setup.buffer.insert(ts.buffer, traj["step"], stats["length"])),
         norm=update_norm(setup, ts.norm, ts.hp, traj),
     )
     metrics = {"train_success": stats["success"], "train_return": stats["return"]}
@@ -204,17 +222,18 @@ def collect(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, d
 
 
 def sample_transitions(setup: Setup, ts: TrainState, key: jax.Array) -> dict:
-    """``batch_size`` raw stored steps (leaves ``[B, ...]``), HER-relabelled for goal tasks."""
-    n = setup.cfg.algo.batch_size
+    """``batch_size`` raw stored steps (leaves ``[B, ...]``), HER-relabelled for goal tasks
+    (each replay shard gives its share, see :mod:`rpl_jax.sharded_buffer`)."""
     strategy = setup.cfg.train.her_strategy
-    if setup.goal and strategy != "none":
-        tr, _ = her.sample(
-            setup.buffer, ts.buffer, key, n, strategy=strategy, p=ts.hp.her_p, compute_reward=setup.env.compute_reward,
-            goal_free=setup.env.unwrapped.goal_free_reward,
-        )
-    else:
-        tr = setup.buffer.sample(ts.buffer, key, n)
-    return tr
+
+    def draw(ring: EpisodeBuffer, state: BufferState, k: jax.Array, n: int) -> dict:
+        if setup.goal and strategy != "none":
+            return her.sample(ring, state, k, n, strategy=strategy, p=ts.hp.her_p,
+                              compute_reward=setup.env.compute_reward,
+                              goal_free=setup.env.unwrapped.goal_free_reward)[0]
+        return ring.sample(state, k, n)
+
+    return setup.placement.constrain(draw_batch(setup.buffer, ts.buffer, key, setup.cfg.algo.batch_size, draw))
 
 
 def to_batch(setup: Setup, ts: TrainState, tr: dict) -> Batch:
@@ -301,7 +320,7 @@ def train_epoch(setup: Setup, ts: TrainState) -> tuple[TrainState, dict]:
         actor_on=ts.burn_in.actor_on.astype(jnp.float32),
         actor_start_epoch=burn_in.start_epoch,
         burn_in_delta=jnp.abs(monitored - ts.burn_in.prev_loss),
-        buffer_episodes=ts.buffer.size,
+        buffer_episodes=jnp.sum(ts.buffer.size),
     )
     return ts.replace(burn_in=burn_in, epoch=ts.epoch + 1), metrics
 
@@ -320,6 +339,9 @@ class Trainer(NamedTuple):
       setup: the static :class:`Setup`.
       buffer_nbytes: replay storage bytes of ONE seed.
       epoch_fn: the pure, unjitted ``epoch`` (for custom transforms).
+      place: ``place(ts, runs=True) -> ts`` on the run's devices, laid out as the jitted
+        functions want it (e.g. a state restored from a checkpoint); ``runs``: whether ``ts``
+        has the leading seed / run axis. The identity on one device.
     """
 
     init: Callable
@@ -330,6 +352,28 @@ class Trainer(NamedTuple):
     buffer_nbytes: int
     epoch_fn: Callable
     init_runs: Callable
+    place: Callable
+
+
+def state_shardings(setup: Setup, runs: bool) -> Any:
+    """A :class:`TrainState`-shaped prefix of shardings: replay storage split along its shard
+    axis (after the run axis when ``runs``), everything else replicated; None on one device."""
+    p = setup.placement
+    if p.mesh is None:
+        return None
+    rep = p.replicated()
+    return TrainState(algo=rep, norm=rep, buffer=p.split(runs), burn_in=rep, hp=rep, key=rep, epoch=rep)
+
+
+def _jit(setup: Setup, fn: Callable, runs: bool, *, takes_state: bool) -> Callable:
+    """``jax.jit(fn)`` with the state laid out by :func:`state_shardings` (metrics replicated);
+    a state argument is donated."""
+    if setup.placement.mesh is None:
+        return jax.jit(fn, donate_argnums=0) if takes_state else jax.jit(fn)
+    state = state_shardings(setup, runs)
+    if not takes_state:
+        return jax.jit(fn, out_shardings=state)
+    return jax.jit(fn, in_shardings=(state,), out_shardings=(state, setup.placement.replicated()), donate_argnums=0)
 
 
 def make_train(cfg: Config, env: Env, controller: Controller | None = None) -> Trainer:
@@ -343,19 +387,24 @@ def make_train(cfg: Config, env: Env, controller: Controller | None = None) -> T
     def epoch_fn(ts):
         return train_epoch(setup, ts)
 
-    init_jit = jax.jit(init_fn)
     def seeded(seed, hp):
         return init_fn(jax.random.key(seed), hp)
 
-    seeds_jit = jax.jit(jax.vmap(seeded, in_axes=(0, None)))
-    runs_jit = jax.jit(jax.vmap(seeded))
+    def place(ts, runs=True):
+        shardings = state_shardings(setup, runs)
+        return ts if shardings is None else sharding.put(ts, shardings)
+
+    init_jit = _jit(setup, init_fn, False, takes_state=False)
+    seeds_jit = _jit(setup, jax.vmap(seeded, in_axes=(0, None)), True, takes_state=False)
+    runs_jit = _jit(setup, jax.vmap(seeded), True, takes_state=False)
     return Trainer(
         init=lambda key, hp=None: init_jit(key, default_hp if hp is None else hp),
-        epoch=jax.jit(epoch_fn, donate_argnums=0),
+        epoch=_jit(setup, epoch_fn, False, takes_state=True),
         init_seeds=lambda seeds, hp=None: seeds_jit(jnp.asarray(seeds, jnp.int32), default_hp if hp is None else hp),
-        epoch_seeds=jax.jit(jax.vmap(epoch_fn), donate_argnums=0),
+        epoch_seeds=_jit(setup, jax.vmap(epoch_fn), True, takes_state=True),
         setup=setup,
         buffer_nbytes=setup.buffer.nbytes(example_step(setup)),
         epoch_fn=epoch_fn,
         init_runs=lambda seeds, hp: runs_jit(jnp.asarray(seeds, jnp.int32), hp),
+        place=place,
     )

@@ -1,9 +1,12 @@
 """``rpl-jax train | sweep | eval | plot``: training runs and what is done with them.
 
-- ``train CONFIG [--set k=v ...] [--seeds N] [--out DIR] [--resume DIR]``: one jitted,
-  seed-vmapped call per epoch; the run directory is described in :mod:`rpl_jax.runner`.
-  ``--resume DIR`` continues from DIR's last committed checkpoint (CONFIG defaults to
-  DIR/config.yaml) and fails, naming them, on config differences.
+- ``train CONFIG [--set k=v ...] [--seeds N] [--out DIR] [--resume DIR] [--devices N|all]
+  [--distributed]``: one jitted, seed-vmapped call per epoch; the run directory is described
+  in :mod:`rpl_jax.runner`. ``--resume DIR`` continues from DIR's last committed checkpoint
+  (CONFIG defaults to DIR/config.yaml) and fails, naming them, on config differences.
+  ``--devices`` sets ``train.devices`` (:mod:`rpl_jax.sharding`); ``--distributed`` joins a
+  multi-host run first (``jax.distributed.initialize``); only process 0 writes the run
+  directory's logs, config and policies (all processes write the checkpoints).
 - ``sweep SWEEP.yaml``: a grid over coefficients and seeds (:mod:`rpl_jax.sweep`).
 - ``eval RUN_DIR [--episodes N]``: the exported deterministic policies, without the
   training state.
@@ -72,7 +75,9 @@ def export_policies(run_dir: str, cfg, ts, seeds, epoch: int, part: slice | None
     from rpl_jax.export import save_policy
 
     part = part or slice(0, len(seeds))
-    actor, norm = jax.device_get((ts.algo.actor, ts.norm))
+    from rpl_jax.sharding import fetch
+
+    actor, norm = fetch((ts.algo.actor, ts.norm))
     for i, seed in zip(range(part.start, part.stop), seeds):
         pick = jax.tree_util.tree_map(lambda x: x[i], (actor, norm))
         save_policy(os.path.join(run_dir, "policy", f"seed_{seed}"), cfg, *pick, seed=seed, epoch=epoch)
@@ -88,6 +93,14 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=positive_int_arg, default=None, help="independent runs vmapped in one call (default 1)")
     p.add_argument("--out", default=None, help="run directory (default runs/<config name>-<time>)")
     p.add_argument("--resume", default=None, metavar="DIR", help="continue the run in DIR from its last checkpoint")
+    p.add_argument("--devices", default=None, metavar="N|all",
+                   help="data-parallel over N devices or all of them (sets train.devices; default 1)")
+    d = p.add_argument_group("several hosts (one process per host; see the README)")
+    d.add_argument("--distributed", action="store_true",
+                   help="call jax.distributed.initialize first (arguments detected on Slurm / Open MPI, or given below)")
+    d.add_argument("--coordinator", default=None, metavar="HOST:PORT", help="process 0's address")
+    d.add_argument("--num-processes", type=positive_int_arg, default=None, help="processes (hosts) in the run")
+    d.add_argument("--process-id", type=int, default=None, help="this process's index, 0 .. num-processes - 1")
     p.set_defaults(func=run_train)
 
     from rpl_jax import sweep
@@ -114,6 +127,10 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
 
 def run_train(args) -> int:
     """Runs the ``train`` command; config errors raise one ``ValueError`` before compiling."""
+    if getattr(args, "distributed", False):  # before anything initialises a JAX backend
+        import jax
+
+        jax.distributed.initialize(args.coordinator, args.num_processes, args.process_id)
     run_dir = args.resume or args.out
     if args.resume:
         if not os.path.isdir(args.resume):
@@ -123,7 +140,8 @@ def run_train(args) -> int:
     path = args.config or (os.path.join(args.resume, "config.yaml") if args.resume else None)
     if path is None:
         raise ValueError("a CONFIG file is required (or --resume DIR)")
-    cfg, env, ctrl = load_checked(path, args.overrides)
+    devices = getattr(args, "devices", None)
+    cfg, env, ctrl = load_checked(path, list(args.overrides) + ([f"train.devices={devices}"] if devices else []))
     if run_dir is None:
         stem = os.path.splitext(os.path.basename(path))[0]
         run_dir = os.path.join("runs", f"{stem}-{time.strftime('%Y%m%d-%H%M%S')}")
@@ -141,39 +159,47 @@ def run_train(args) -> int:
     if not args.resume and os.path.isdir(os.path.join(run_dir, DIRNAME)):
         raise ValueError(f"{run_dir} already holds checkpoints: continue it with --resume {run_dir}, or choose --out")
     trainer = make_train(cfg, env, ctrl)
-    ckpt = Checkpointer(run_dir, cfg, seeds) if (cfg.train.checkpoint_every or args.resume) else None
+    placement = trainer.setup.placement
+    primary = jax.process_index() == 0
+    ckpt = (Checkpointer(run_dir, cfg, seeds, replay_shards=placement.shards)
+            if (cfg.train.checkpoint_every or args.resume) else None)
     try:
         start = 0
         if args.resume:
             template = jax.eval_shape(lambda: trainer.init_seeds(seeds))
             ts, start = ckpt.restore(template)
+            ts = trainer.place(ts)
             print(f"resumed {run_dir} at epoch {start}")
         else:
             ts = trainer.init_seeds(seeds)
-        runner.write_config(run_dir, cfg)
+        if primary:
+            runner.write_config(run_dir, cfg)
         per_seed = trainer.buffer_nbytes
         print(f"replay buffer: {trainer.setup.buffer.capacity} episodes x T={trainer.setup.buffer.episode_length}, "
               f"{per_seed / 2**20:.1f} MiB per seed, {n_seeds * per_seed / 2**20:.1f} MiB for {n_seeds} seed(s)")
-        print(f"device: {jax.devices()[0].device_kind}; run dir: {run_dir}")
+        print(f"devices: {placement.describe()}; run dir: {run_dir}")
         steps = trainer.setup.steps_per_epoch
-        log = runner.RunLog(run_dir, seeds, resume_epoch=start, steps_per_epoch=steps)
+        log = runner.RunLog(run_dir, seeds, resume_epoch=start, steps_per_epoch=steps) if primary else None
         try:
             ts, done, interrupted = runner.run_epochs(
-                trainer.epoch_seeds, ts, start=start, epochs=cfg.train.epochs, logs=[(log, slice(0, n_seeds))],
+                trainer.epoch_seeds, ts, start=start, epochs=cfg.train.epochs,
+                logs=[(log, slice(0, n_seeds))] if log else [],
                 steps_per_epoch=steps, progress=runner.Progress(cfg.train.epochs),
                 checkpoint=ckpt.save if ckpt and cfg.train.checkpoint_every else None,
-                every=cfg.train.checkpoint_every, line=epoch_line(steps),
+                every=cfg.train.checkpoint_every, line=epoch_line(steps) if primary else None,
             )
         finally:
-            log.close()
+            if log:
+                log.close()
     finally:
         if ckpt is not None:
             ckpt.close()
     if interrupted:
         print(f"stopped after epoch {done - 1}; continue with: rpl-jax train --resume {run_dir}", flush=True)
         return runner.INTERRUPTED
-    export_policies(run_dir, cfg, ts, seeds, done)
-    print(f"policy exported to {os.path.join(run_dir, 'policy')}")
+    if primary:
+        export_policies(run_dir, cfg, ts, seeds, done)
+        print(f"policy exported to {os.path.join(run_dir, 'policy')}")
     return 0
 
 
