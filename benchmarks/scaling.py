@@ -17,14 +17,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 
 import jax
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from train_throughput import measure  # noqa: E402
+from train_throughput import measure, write_rows  # noqa: E402
 
 from rpl_jax import config as config_lib  # noqa: E402
 
@@ -66,16 +65,8 @@ def main() -> None:
         row["efficiency"] = row["env_steps_per_second"] / (n * rows[0]["env_steps_per_second"]) if rows else 1.0
         rows.append(row)
         print(json.dumps(row), flush=True)
-    import mujoco
-
-    meta = {"device": str(jax.devices()[0].device_kind), "device_count": jax.device_count(),
-            "process_count": jax.process_count(), "jax": jax.__version__, "mujoco": mujoco.__version__,
-            "python": platform.python_version(), "config": args.config, "set": args.set,
-            "scaling": "strong" if args.strong else "weak"}
-    print(json.dumps(meta))
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump({"meta": meta, "rows": rows}, f, indent=1)
+    write_rows(args, rows, device_count=jax.device_count(), process_count=jax.process_count(),
+               scaling="strong" if args.strong else "weak")
 
 
 if __name__ == "__main__":

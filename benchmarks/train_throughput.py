@@ -65,11 +65,17 @@ def main() -> None:
         row = measure(cfg, args.epochs)
         rows.append(row)
         print(json.dumps(row), flush=True)
+    write_rows(args, rows)
+
+
+def write_rows(args, rows: list[dict], **extra) -> None:
+    """Prints the run's metadata (device, versions, config, ``extra``) and writes
+    ``{"meta", "rows"}`` to ``args.out`` when given."""
     import mujoco
 
     meta = {"device": str(jax.devices()[0].device_kind), "jax": jax.__version__,
             "mujoco": mujoco.__version__, "python": platform.python_version(),
-            "config": args.config, "set": args.set}
+            "config": args.config, "set": args.set, **extra}
     print(json.dumps(meta))
     if args.out:
         with open(args.out, "w") as f:
