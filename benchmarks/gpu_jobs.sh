@@ -5,14 +5,15 @@
 #
 # JOBFILE: one job per line, "NAME COMMAND ..." (blank lines and # comments skipped). Every
 # job runs under `timeout SECONDS` (default 540), with XLA_PYTHON_CLIENT_MEM_FRACTION set to
-# 0.9 / number of jobs; its stdout+stderr go to ${OUT:-runs}/NAME.log. "{OUT}" in a command
-# is replaced by the output folder, so run directories can live under the device's $OUT.
+# 0.9 / number of jobs; its stdout+stderr go to ${RUNS:-/tmp/runs}/NAME.log. "{RUNS}" in a
+# command is replaced by that folder. The device returns at most 8 files per call, so pack the
+# results afterwards: `bash benchmarks/collect_runs.sh` (one tarball in $OUT).
 # Wall-clock figures of jobs that shared the GPU are not single-job figures: RESULTS.md says
 # which jobs ran together.
 set -u
 jobfile=$1
 limit=${2:-540}
-out=${OUT:-runs}
+out=${RUNS:-/tmp/runs}
 mkdir -p "$out"
 mapfile -t lines < <(grep -v -e '^[[:space:]]*#' -e '^[[:space:]]*$' "$jobfile")
 n=${#lines[@]}
@@ -24,7 +25,7 @@ names=()
 for line in "${lines[@]}"; do
   name=${line%% *}
   cmd=${line#* }
-  cmd=${cmd//\{OUT\}/$out}
+  cmd=${cmd//\{RUNS\}/$out}
   echo "[$(date +%T)] start $name: $cmd"
   XLA_PYTHON_CLIENT_MEM_FRACTION=$frac timeout "$limit" bash -c "$cmd" > "$out/$name.log" 2>&1 &
   pids+=($!)
