@@ -15,11 +15,13 @@ Figures are drawn on ``matplotlib.figure.Figure`` directly: no pyplot, no global
 from __future__ import annotations
 
 import csv
+import os
 import pathlib
 from typing import Mapping, Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import EngFormatter
 
 Curve = tuple  # (x [E], y [E] or [S, E])
 
@@ -86,6 +88,17 @@ def _draw_curves(ax, curves: Mapping[str, Curve]) -> None:
             ax.fill_between(x, med - err, med + err, color=line.get_color(), alpha=0.25, linewidth=0)
 
 
+def run_labels(run_dirs: Sequence[str]) -> list[str]:
+    """One legend label per run directory: the shortest trailing path that tells them apart
+    (``a/run`` and ``b/run`` become ``a/run`` and ``b/run``, not ``run`` twice)."""
+    parts = [pathlib.PurePath(os.path.normpath(os.path.abspath(d))).parts for d in run_dirs]
+    for depth in range(1, max(len(p) for p in parts) + 1):
+        labels = ["/".join(p[-depth:]) for p in parts]
+        if len(set(labels)) == len(labels):
+            return labels
+    return [str(d) for d in run_dirs]  # the same directory twice: keep what was given
+
+
 def plot_curves(curves: Mapping[str, Curve], out: str | pathlib.Path, *, ylabel: str,
                 xlabel: str = "env steps", title: str | None = None,
                 constants: Mapping[str, float] | None = None, ylim: tuple | None = None,
@@ -98,6 +111,7 @@ def plot_curves(curves: Mapping[str, Curve], out: str | pathlib.Path, *, ylabel:
         ax.axhline(value, linestyle="--", linewidth=1.2, color="0.3" if len(constants) == 1 else None, label=label)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
+    ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 400k, 1.2M: long step counts stay legible
     if logy:
         ax.set_yscale("log")
     if ylim is not None:

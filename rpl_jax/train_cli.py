@@ -243,7 +243,7 @@ def run_plot(args) -> int:
             raise ValueError(f"{d}: no metrics.csv (not a run directory)")
     from rpl_jax import plots
 
-    labels = {os.path.basename(os.path.normpath(d)) or d: os.path.join(d, "metrics.csv") for d in args.run_dirs}
+    labels = {label: os.path.join(d, "metrics.csv") for label, d in zip(plots.run_labels(args.run_dirs), args.run_dirs)}
     curves = plots.curves_from_csvs(labels, args.metric)
     out = args.out or os.path.join(args.run_dirs[0], "plots", args.metric)
     if args.metric.endswith("success"):

@@ -195,3 +195,11 @@ def test_seed_curve_names_missing_column(tmp_path):
     _write_metrics(tmp_path / "m.csv", seeds=[0], epochs=2)
     with pytest.raises(ValueError, match="no column 'eval_return'"):
         plots.seed_curve(plots.read_metrics(tmp_path / "m.csv"), "eval_return")
+
+
+def test_run_labels_tell_same_named_run_directories_apart(tmp_path):
+    # Two run directories both called "run" must not collapse into one legend entry (and one curve).
+    a, b = tmp_path / "push_rpl" / "run", tmp_path / "push_scratch" / "run"
+    assert plots.run_labels([str(a), str(b)]) == ["push_rpl/run", "push_scratch/run"]
+    assert plots.run_labels([str(a), str(tmp_path / "other")]) == ["run", "other"]
+    assert plots.run_labels([str(a) + "/", str(a)]) == [str(a) + "/", str(a)]  # the same dir twice
