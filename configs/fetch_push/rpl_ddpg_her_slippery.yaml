@@ -6,11 +6,11 @@
 # Learning rates, gamma and HER k stay as in A.1. Targets are averaged every update with
 # polyak 0.995: A.1 averages 0.95 once per cycle, which with few, long cycles froze the
 # targets in our first GPU run. TD targets are clipped to [-1/(1-gamma), 0] = [-50, 0], the
-# range of a sparse -1/0 return (HER baselines' clip_return). Residual runs ramp the actor's
-# learning rate up over its first actor_warmup updates after burn-in (seed 002 section 6
-# suspects the post-burn-in dip comes from the rate jumping from 0 to 1e-3), and burn-in
-# lasts at least burn_in_min_epochs (on the CPU our critic loss settled by chance after two
+# range of a sparse -1/0 return (HER baselines' clip_return). Burn-in lasts at least
+# burn_in_min_epochs (in the CPU quick start our critic loss settled by chance after two
 # epochs, with Q still far from its value, and the actor then wrecked the controller).
+# algo.actor_warmup (a learning-rate ramp after burn-in, seed 002 section 6's hypothesis for
+# the dip) is off: it did not soften the dip in two CPU comparisons (benchmarks/RESULTS.md).
 # The top level is sized for a CPU (minutes); `accelerator:` applies on a GPU.
 env:
   name: FetchPush
@@ -27,7 +27,6 @@ algo:
   target_update: step  # A.1 averages once per cycle; with few, long cycles that freezes the targets
   target_min: -50.0  # -1 / (1 - gamma)
   target_max: 0.0
-  actor_warmup: 1000
   action_l2: 1.0
   random_eps: 0.3
   noise_eps: 0.2
@@ -54,4 +53,3 @@ accelerator:
   train.updates_per_cycle: 500
   train.buffer_size: 2600000
   algo.batch_size: 1024
-  algo.actor_warmup: 2000

@@ -25,7 +25,6 @@ algo:
   burn_in_beta: 0.005
   burn_in_monitor: critic
   burn_in_min_epochs: 3  # the critic loss can settle by chance before Q has propagated
-  actor_warmup: 1000  # learning-rate ramp after burn-in (see rpl_ddpg_her.yaml)
 train:
   num_envs: 16
   num_eval_envs: 64
@@ -44,4 +43,3 @@ accelerator:
   train.updates_per_cycle: 500
   train.buffer_size: 2600000
   algo.batch_size: 1024
-  algo.actor_warmup: 2000

@@ -5,9 +5,7 @@
 # Learning rates, gamma and HER k stay as in A.1. Targets are averaged every update with
 # polyak 0.995: A.1 averages 0.95 once per cycle, which with few, long cycles froze the
 # targets in our first GPU run. TD targets are clipped to [-1/(1-gamma), 0] = [-50, 0], the
-# range of a sparse -1/0 return (HER baselines' clip_return). Residual runs ramp the actor's
-# learning rate up over its first actor_warmup updates after burn-in (seed 002 section 6
-# suspects the post-burn-in dip comes from the rate jumping from 0 to 1e-3).
+# range of a sparse -1/0 return (HER baselines' clip_return).
 # The top level is sized for a CPU (minutes); `accelerator:` applies on a GPU.
 env:
   name: FetchPush

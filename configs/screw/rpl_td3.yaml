@@ -39,4 +39,3 @@ accelerator:
   train.updates_per_cycle: 500
   train.buffer_size: 2600000
   algo.batch_size: 1024
-  algo.actor_warmup: 2000
