@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import probe_envs
+from rpl_jax.testing import probe_envs
 from rpl_jax import config
 from rpl_jax.train import make_train, policy_input
 

@@ -28,7 +28,7 @@ def launch(tmp, *args):
     env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONPATH=os.path.dirname(HERE),
                JAX_COMPILATION_CACHE_DIR=str(tmp / "jax-cache"), JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
                JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0")
-    return subprocess.Popen([sys.executable, os.path.join(HERE, "probe_cli.py"), *map(str, args)], env=env,
+    return subprocess.Popen([sys.executable, "-m", "rpl_jax.testing.probe_cli", *map(str, args)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
@@ -122,7 +122,7 @@ def test_uncommitted_checkpoint_is_never_trusted(runs, tmp_path):
 
 
 def test_resume_with_incompatible_config_names_the_differences(runs, tmp_path, capsys):
-    import probe_cli
+    from rpl_jax.testing import probe_cli
     from rpl_jax.cli import main
 
     probe_cli.register()

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
-import probe_cli
+from rpl_jax.testing import probe_cli
 from rpl_jax import config, export, runner
 from rpl_jax.cli import main
 

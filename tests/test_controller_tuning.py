@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import envs
-import joint_probe
+from rpl_jax.testing import joint_probe
 from envs.pusher import spec as pusher_spec
 from envs.pusher.controllers import baseline_torque
 from rpl_jax import cli, config

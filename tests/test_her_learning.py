@@ -3,7 +3,7 @@
 import jax
 import pytest
 
-from probe_envs import PointGoal
+from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax import config
 from rpl_jax.train import make_train
 

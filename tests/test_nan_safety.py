@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from probe_envs import DivergingPoint
+from rpl_jax.testing.probe_envs import DivergingPoint
 from rpl_jax import config, train
 
 N, BAD, STEP = 8, (1, 3), 6  # T = 10: each bad env diverges once per rollout, at its 6th step

@@ -3,7 +3,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from probe_envs import PointGoal
+from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax import config
 from rpl_jax.controller import Controller
 from rpl_jax.normalizer import update_stats

@@ -1,7 +1,7 @@
 """Data-parallel training (rpl_jax.sharding, rpl_jax.sharded_buffer).
 
 Four CPU devices need ``XLA_FLAGS=--xla_force_host_platform_device_count=4`` before JAX
-starts, so those checks run tests/sharding_probe.py in a subprocess and read its JSON. The
+starts, so those checks run rpl_jax/testing/sharding_probe.py in a subprocess and read its JSON. The
 layout rules and the sharded replay run here, on one device.
 
 Tolerance of 4 devices against 1 (same config, 4 replay shards, 2 epochs x 4 cycles x 20
@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from probe_envs import PointGoal
+from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax import checkpoint, config, her
 from rpl_jax.sharded_buffer import ShardedBuffer, make_sharded_buffer
 from rpl_jax.train import make_train
@@ -37,7 +37,7 @@ EXACT = ("actor_on", "actor_start_epoch", "buffer_episodes", "env_steps", "epoch
 def probe():
     env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONPATH=os.path.dirname(HERE),
                XLA_FLAGS="--xla_force_host_platform_device_count=4")
-    done = subprocess.run([sys.executable, os.path.join(HERE, "sharding_probe.py")], env=env, capture_output=True,
+    done = subprocess.run([sys.executable, "-m", "rpl_jax.testing.sharding_probe"], env=env, capture_output=True,
                           text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     return json.loads(done.stdout.strip().splitlines()[-1])
@@ -179,7 +179,7 @@ def launch_hosts(tmp, *args):
     env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONPATH=os.path.dirname(HERE),
                XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_CPU_COLLECTIVES_IMPLEMENTATION="gloo",
                JAX_COMPILATION_CACHE_DIR=str(tmp / "jax-cache"), JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0")
-    procs = [subprocess.Popen([sys.executable, os.path.join(HERE, "probe_cli.py"), "train", *map(str, args),
+    procs = [subprocess.Popen([sys.executable, "-m", "rpl_jax.testing.probe_cli", "train", *map(str, args),
                                "--devices", "all", "--distributed", "--coordinator", f"localhost:{port}",
                                "--num-processes", "2", "--process-id", str(i)],
                               env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True) for i in range(2)]

@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from probe_envs import PointGoal
+from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax import config
 from rpl_jax.train import make_train
 
@@ -80,7 +80,7 @@ def test_vmapped_seeds_equal_single_runs(trainer):
 
 
 def test_make_train_rejects_mismatched_task():
-    import probe_envs
+    from rpl_jax.testing import probe_envs
 
     cfg = config.load(None, SMALL, check_env=False)  # HER on by default
     with pytest.raises(ValueError, match="needs a goal-conditioned task"):
@@ -108,7 +108,7 @@ def test_train_cli_writes_config_and_metrics(tmp_path, capsys):
 
     import envs
 
-    envs.register("PointGoal", "probe_envs:PointGoal")
+    envs.register("PointGoal", "rpl_jax.testing.probe_envs:PointGoal")
     cfg_path.write_text(yaml.safe_dump({"env": {"name": "PointGoal"}, "train": {"epochs": 2}}))
     tiny = [x for s in SMALL for x in ("--set", s)] + ["--set", "train.cycles_per_epoch=1"]
     args = parser.parse_args(["train", str(cfg_path), *tiny, "--seeds", "2", "--out", str(tmp_path / "run")])

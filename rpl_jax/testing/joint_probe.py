@@ -1,11 +1,15 @@
 """Residual training of a toy P-controller on PointGoal, and a bitwise fingerprint of a run.
 
 Uses only APIs that predate controller parameter learning, so the classic-path reference in
-``classic_rpl_reference.json`` was produced by the code before it (commit e7d035e):
+``tests/classic_rpl_reference.json`` was produced by the code before it (commit e7d035e),
+running this module (then ``tests/joint_probe.py``) against that commit's package:
 
     git archive e7d035e | tar -x -C /tmp/rpl_old
-    cd /tmp/rpl_old && JAX_PLATFORMS=cpu PYTHONPATH=.:/work/main/tests python -c \\
+    cd /tmp/rpl_old && JAX_PLATFORMS=cpu PYTHONPATH=.:tests python -c \\
         "import json, joint_probe; print(json.dumps(joint_probe.fingerprint(joint_probe.run())))"
+
+(with this file copied to /tmp/rpl_old/tests/joint_probe.py and its probe_envs import pointed
+at that tree's tests/probe_envs.py).
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from probe_envs import PointGoal
+from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax import config
 from rpl_jax.controller import Controller
 from rpl_jax.train import make_train

@@ -1,21 +1,18 @@
-"""``python tests/probe_cli.py ARGS``: the ``rpl-jax`` CLI with the probe tasks registered
+"""``python -m rpl_jax.testing.probe_cli ARGS``: the ``rpl-jax`` CLI with the probe tasks registered
 (for subprocess tests: PointGoal trains in seconds on a CPU).
 
 Tests call :func:`register` from a fixture, not at import: registering while pytest collects
 would add the probe tasks to the per-task parametrisations of other test modules.
 """
 
-import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-import envs  # noqa: E402
+import envs
 
 
 def register() -> None:
-    envs.register("PointGoal", "probe_envs:PointGoal")
-    envs.register("DivergingPoint", "probe_envs:DivergingPoint")
+    envs.register("PointGoal", "rpl_jax.testing.probe_envs:PointGoal")
+    envs.register("DivergingPoint", "rpl_jax.testing.probe_envs:DivergingPoint")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""``python tests/sharding_probe.py``: PointGoal trained on 1 and on 4 devices, as one JSON line.
+"""``python -m rpl_jax.testing.sharding_probe``: PointGoal trained on 1 and on 4 devices, as one JSON line.
 
 Run it with ``XLA_FLAGS=--xla_force_host_platform_device_count=4`` (four CPU devices; the flag
 only acts before JAX starts, hence a script: tests/test_sharding.py runs it in a subprocess).
@@ -11,18 +11,14 @@ checkpoint round trip (4 devices -> host -> 4 devices, and -> 1 device) and the 
 from __future__ import annotations
 
 import json
-import os
 import re
-import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import jax
+import numpy as np
 
-import jax  # noqa: E402
-import numpy as np  # noqa: E402
-
-from probe_envs import PointGoal  # noqa: E402
-from rpl_jax import checkpoint, config  # noqa: E402
-from rpl_jax.train import make_train  # noqa: E402
+from rpl_jax.testing.probe_envs import PointGoal
+from rpl_jax import checkpoint, config
+from rpl_jax.train import make_train
 
 SMALL = ["algo.hidden=32", "algo.depth=2", "algo.batch_size=64", "algo.target_update=step", "algo.action_l2=0.05",
          "train.num_envs=8", "train.num_eval_envs=16", "train.cycles_per_epoch=4", "train.updates_per_cycle=20",
