@@ -3,13 +3,20 @@ that rebuilds them, without the training state.
 
 Layout of a policy directory (``rpl-jax train`` writes ``RUN_DIR/policy/seed_<s>/``):
 ``policy.yaml`` (format, env, controller, seed, epoch and the resolved config) and
-``params.npz`` (the actor parameters and normaliser statistics, named by pytree path).
+``params.npz`` (the actor parameters and normaliser statistics, named by pytree path, and
+with joint training the learned controller parameters ``controller/<name>``).
+
+The controller acts with the config's parameters (its defaults, overridden by
+``env.controller_params``), or with the learned ones where ``params.npz`` has them. An export
+of a joint-training run written before these were saved lacks them: it loads with the config's
+(the values training started from), with a warning.
 """
 
 from __future__ import annotations
 
 import glob
 import os
+import warnings
 from typing import Any, Callable
 
 import numpy as np
@@ -23,14 +30,18 @@ PARAMS_FILE = "params.npz"
 FORMAT = 1
 
 
-def save_policy(path: str, cfg: Config, actor: Any, norm: Any, *, seed: int | None = None,
-                epoch: int | None = None) -> str:
-    """Writes one seed's policy (``actor`` params and ``norm`` statistics, no leading seed
+def save_policy(path: str, cfg: Config, actor: Any, norm: Any, *, controller: dict | None = None,
+                seed: int | None = None, epoch: int | None = None) -> str:
+    """Writes one seed's policy (``actor`` params, ``norm`` statistics and, with joint
+    training, the learned controller parameters ``controller`` = ``phi``; no leading seed
     axis) to the directory ``path``; returns ``path``."""
     from rpl_jax.checkpoint import leaves_by_path
 
     os.makedirs(path, exist_ok=True)
-    arrays = {"/".join(k): np.asarray(v) for k, v in leaves_by_path({"actor": actor, "norm": norm}).items()}
+    tree = {"actor": actor, "norm": norm}
+    if controller is not None:
+        tree["controller"] = controller
+    arrays = {"/".join(k): np.asarray(v) for k, v in leaves_by_path(tree).items()}
     np.savez(os.path.join(path, PARAMS_FILE), **arrays)
     meta = {"format": FORMAT, "env": cfg.env.name, "controller": cfg.env.controller, "seed": seed, "epoch": epoch,
             "config": config_lib.to_nested(cfg)}
@@ -68,7 +79,8 @@ def load_policy(path: str, **env_overrides: Any) -> tuple[Any, Callable, Any]:
     Returns:
       ``(env, policy_fn, cstate0)`` with ``policy_fn(obs, cstate, key) -> (action, cstate)``
       for ONE env (the :mod:`rpl_jax.rollout` convention; deterministic residual on top of
-      the controller) and ``cstate0`` the controller's initial state.
+      the controller, with the parameters it was trained with: see the module docstring)
+      and ``cstate0`` the controller's initial state.
     """
     import envs
     import jax
@@ -76,6 +88,7 @@ def load_policy(path: str, **env_overrides: Any) -> tuple[Any, Callable, Any]:
 
     from rpl_jax.algos import AlgoState
     from rpl_jax.checkpoint import from_host
+    from rpl_jax.controller_params import bind, initial_phi
     from rpl_jax.train import init_norm, make_setup, policy_input
 
     meta = read_meta(path)
@@ -83,6 +96,7 @@ def load_policy(path: str, **env_overrides: Any) -> tuple[Any, Callable, Any]:
     overrides = {**cfg.env.overrides, **env_overrides}
     env, ctrl = envs.make_with_controller(cfg.env.name, cfg.env.controller, **overrides)
     setup = make_setup(cfg, env, ctrl)
+    ctrl = setup.controller  # with env.controller_params
     hp = config_lib.hparams(cfg, env.action_size)
     template = {
         "actor": jax.eval_shape(lambda k: setup.algo.init(k, setup.x_dim, hp), jax.random.key(0)).actor,
@@ -96,7 +110,14 @@ def load_policy(path: str, **env_overrides: Any) -> tuple[Any, Callable, Any]:
             for p in parents:
                 node = node.setdefault(p, {})
             node[leaf] = f[name]
+    if "controller" in nested:
+        template["controller"] = initial_phi(ctrl)
+    elif cfg.algo.train_controller:
+        warnings.warn(f"{path}: no learned controller parameters saved (an older export); the controller acts "
+                      "with the config's, the values training started from", stacklevel=2)
     params = from_host(nested, template)
+    if "controller" in params:
+        ctrl = bind(ctrl, params["controller"])
     state = AlgoState(actor=params["actor"], critic=(), target_actor=(), target_critic=(), actor_opt=(),
                       critic_opt=(), log_alpha=(), alpha_opt=(), step=jnp.zeros((), jnp.int32))
 

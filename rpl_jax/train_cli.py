@@ -77,10 +77,12 @@ def export_policies(run_dir: str, cfg, ts, seeds, epoch: int, part: slice | None
     part = part or slice(0, len(seeds))
     from rpl_jax.sharding import fetch
 
-    actor, norm = fetch((ts.algo.actor, ts.norm))
+    phi = ts.algo.controller.phi if cfg.algo.train_controller else None  # learned controller parameters
+    actor, norm, phi = fetch((ts.algo.actor, ts.norm, phi))
     for i, seed in zip(range(part.start, part.stop), seeds):
-        pick = jax.tree_util.tree_map(lambda x: x[i], (actor, norm))
-        save_policy(os.path.join(run_dir, "policy", f"seed_{seed}"), cfg, *pick, seed=seed, epoch=epoch)
+        actor_i, norm_i, phi_i = jax.tree_util.tree_map(lambda x: x[i], (actor, norm, phi))
+        save_policy(os.path.join(run_dir, "policy", f"seed_{seed}"), cfg, actor_i, norm_i, controller=phi_i,
+                    seed=seed, epoch=epoch)
 
 
 def add_train_parser(subparsers) -> argparse.ArgumentParser:

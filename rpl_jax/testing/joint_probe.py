@@ -41,6 +41,11 @@ def toy_controller(**kwargs) -> Controller:
     return Controller("toy", toy_fn, {"gain": GAIN}, **kwargs)
 
 
+def tunable_toy_controller() -> Controller:
+    """The toy controller with ``gain`` tunable in [0.05, 1.0] (a registry factory)."""
+    return toy_controller(ranges={"gain": (0.05, 1.0)})
+
+
 def run(overrides=(), controller: Controller | None = None, epochs: int = 2, seed: int = 0):
     """``(final TrainState, [per-epoch metrics])`` of DDPG + HER on PointGoal with a controller."""
     cfg = config.load(None, SMALL + list(overrides), check_env=False)

@@ -1,0 +1,64 @@
+"""Exported policies carry their controller's parameters: config overrides and learned values."""
+
+import os
+
+import jax
+import numpy as np
+import pytest
+
+import envs
+from rpl_jax import config, export
+from rpl_jax.controller_params import initial_phi
+from rpl_jax.testing import joint_probe
+from rpl_jax.train import make_policy, make_train
+from rpl_jax.train_cli import export_policies
+
+
+@pytest.fixture(scope="module", autouse=True)
+def toy_task():
+    # PointGoal with the toy controller, gain tunable (load_policy rebuilds both by name).
+    envs.register("PointGoal", "rpl_jax.testing.probe_envs:PointGoal",
+                  {"toy": "rpl_jax.testing.joint_probe:tunable_toy_controller"})
+
+
+def trained(overrides, epochs=1):
+    cfg = config.load(None, joint_probe.SMALL + ["env.name=PointGoal"] + overrides, check_env=False)
+    env, ctrl = envs.make_with_controller("PointGoal", "toy")
+    trainer = make_train(cfg, env, ctrl)
+    ts = trainer.init(jax.random.key(0))
+    for _ in range(epochs):
+        ts, _ = trainer.epoch(ts)
+    return cfg, trainer.setup, ts
+
+
+def assert_acts_like(path, setup, ts):
+    _, policy_fn, cstate0 = export.load_policy(path)
+    obs = setup.eval_venv.reset(jax.random.key(5)).obs
+    want, _, _ = make_policy(setup, ts, True)(obs, (), jax.random.key(0))
+    got = jax.vmap(lambda o: policy_fn(o, cstate0, jax.random.key(0))[0])(obs)
+    np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-7)
+
+
+def test_exported_policy_acts_with_the_configured_controller_params(tmp_path):
+    cfg, setup, ts = trained(["env.controller_params.gain=0.6"])
+    assert setup.controller.params["gain"] == 0.6 != joint_probe.GAIN
+    export.save_policy(str(tmp_path), cfg, ts.algo.actor, ts.norm, seed=0, epoch=1)
+    assert_acts_like(str(tmp_path), setup, ts)
+
+
+def test_exported_policy_acts_with_the_learned_controller_params(tmp_path):
+    cfg, setup, ts = trained(["algo.train_controller=true", "algo.controller_lr=0.01"])
+    assert abs(float(ts.algo.controller.phi["gain"]) - joint_probe.GAIN) > 1e-3
+    export_policies(str(tmp_path), cfg, jax.tree_util.tree_map(lambda x: x[None], ts), [3], 1)
+    path = str(tmp_path / "policy" / "seed_3")
+    assert_acts_like(path, setup, ts)
+
+    # An export without the learned values (older format) loads with the config's starting values.
+    params = os.path.join(path, export.PARAMS_FILE)
+    with np.load(params) as f:
+        assert "controller/gain" in f.files
+        kept = {k: f[k] for k in f.files if not k.startswith("controller/")}
+    np.savez(params, **kept)
+    start = ts.replace(algo=ts.algo.replace(controller=ts.algo.controller.replace(phi=initial_phi(setup.controller))))
+    with pytest.warns(UserWarning, match="no learned controller parameters"):
+        assert_acts_like(path, setup, start)
