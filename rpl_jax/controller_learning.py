@@ -14,10 +14,10 @@ whose VALUE is ``r`` (the critic is queried where the actor acts) and whose deri
 ``phi`` is ``dclip(f + r)/dphi`` (zero where the action saturates). ``r`` is the deterministic
 residual (SAC: ``tanh(mean)``) of the actor after this step's update; the action L2 penalty
 acts on ``r`` alone and has no ``phi`` term. ``phi`` takes an Adam step with its own traced
-learning rate ``hp.controller_lr`` whenever the actor trains (after burn-in), then is
-projected into the controller's ranges. Transitions collected under an older ``phi`` are
-treated as off-policy data for the current controller (the controller is part of the env,
-slowly changing at a small learning rate). Only stateless controllers are supported (the
+learning rate ``hp.controller_lr`` whenever the actor does (after burn-in; TD3: every
+``policy_delay`` updates), then is projected into the controller's ranges. Transitions
+collected under an older ``phi`` are treated as off-policy data for the current controller
+(the controller is part of the env, slowly changing at a small learning rate). Only stateless controllers are supported (the
 update batch has no controller state). With ``train_controller`` off nothing here runs:
 ``AlgoState.controller`` is ``()`` and training is the classic path.
 """

@@ -31,7 +31,7 @@ from flax import struct
 
 from rpl_jax import controller_learning, her, sharding
 from rpl_jax.algos import Algo, AlgoState, Batch, HParams, make_algo
-from rpl_jax.algos.common import update_targets, warmup_scale
+from rpl_jax.algos.common import actor_gate, update_targets, warmup_scale
 from rpl_jax.buffer import BufferState, EpisodeBuffer
 from rpl_jax.config import Config, hparams
 from rpl_jax.controller import Controller
@@ -274,9 +274,8 @@ def update(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, dic
     hp = actor_lr_ramp(setup, ts)
     algo, metrics = setup.algo.update(ts.algo, batch, k_update, hp, ts.burn_in.actor_on)
     if setup.cfg.algo.train_controller:
-        algo, c_metrics = controller_learning.update(
-            setup.controller, setup.algo, algo, batch.x, tr["obs"], hp, ts.burn_in.actor_on
-        )
+        on = actor_gate(ts.burn_in.actor_on, ts.algo.step, setup.algo.policy_delay)  # with the actor (TD3's delay)
+        algo, c_metrics = controller_learning.update(setup.controller, setup.algo, algo, batch.x, tr["obs"], hp, on)
         metrics = dict(metrics, **c_metrics)
     if setup.cfg.algo.target_update == "step":
         algo = update_targets(algo, ts.hp.polyak)

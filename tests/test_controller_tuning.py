@@ -123,6 +123,26 @@ def test_joint_training_moves_the_controller_and_keeps_it_in_range():
         joint_probe.run(["algo.train_controller=true"])  # the toy controller without ranges
 
 
+def test_td3_moves_the_controller_only_with_the_delayed_actor():
+    from rpl_jax.testing.probe_envs import PointGoal
+    from rpl_jax.train import collect, make_train, update
+
+    cfg = config.load(None, joint_probe.SMALL + ["algo.name=td3", "algo.policy_delay=2", "algo.train_controller=true",
+                                                 "algo.controller_lr=0.01"], check_env=False)
+    trainer = make_train(cfg, PointGoal(), joint_probe.tunable_toy_controller())
+    setup = trainer.setup
+    ts = jax.jit(lambda ts, k: collect(setup, ts, k)[0])(trainer.init(jax.random.key(0)), jax.random.key(2))
+    step = jax.jit(lambda ts, k: update(setup, ts, k)[0])
+    changed = lambda a, b: any(bool(jnp.any(x != y)) for x, y in zip(jax.tree_util.tree_leaves(a),  # noqa: E731
+                                                                       jax.tree_util.tree_leaves(b)))
+    moved = []
+    for k in jax.random.split(jax.random.key(1), 4):
+        algo = step(ts, k)
+        moved.append((changed(algo.actor, ts.algo.actor), changed(algo.controller.phi, ts.algo.controller.phi)))
+        ts = ts.replace(algo=algo)
+    assert moved == [(True, True), (False, False), (True, True), (False, False)]
+
+
 @pytest.fixture(scope="module")
 def reach():
     env, ctrl = envs.make_with_controller("FetchReach", "p")

@@ -83,8 +83,10 @@ class Algo(NamedTuple):
       act: ``(state, x [B, x_dim], key, hp, deterministic: bool (static)) -> action [B, A]``
         in [-1, 1]; exploration included when not deterministic.
       update: ``(state, Batch, key, hp, actor_on: bool scalar) -> (state, metrics)``; one
-        gradient step; the actor (and SAC's temperature) only moves where ``actor_on``.
+        gradient step; the actor (and SAC's temperature) only moves where
+        ``actor_gate(actor_on, state.step, policy_delay)``.
       q: ``(state, x, a) -> [num_critics, B]`` online Q-values.
+      policy_delay: the actor moves every ``policy_delay`` updates (TD3; 1 otherwise).
     """
 
     name: str
@@ -92,6 +94,13 @@ class Algo(NamedTuple):
     act: Callable[..., jax.Array]
     update: Callable[..., tuple[AlgoState, dict]]
     q: Callable[..., jax.Array]
+    policy_delay: int = 1
+
+
+def actor_gate(actor_on: jax.Array, step: jax.Array, policy_delay: int) -> jax.Array:
+    """Whether the actor moves at the update of learner step ``step`` (before its increment):
+    ``actor_on``, and with a delay only every ``policy_delay``-th step."""
+    return actor_on if policy_delay == 1 else actor_on & (step % policy_delay == 0)
 
 
 ADAM = optax.scale_by_adam()

@@ -11,6 +11,7 @@ from rpl_jax.algos.common import (
     AlgoState,
     Batch,
     HParams,
+    actor_gate,
     adam_step,
     explore,
     gated_adam_step,
@@ -87,7 +88,7 @@ def make_deterministic(name: str, hidden, action_size: int, zero_last: bool, num
         (c_loss, q), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(state.critic, state, batch, key, hp)
         critic_params, critic_opt = adam_step(state.critic, state.critic_opt, c_grads, hp.critic_lr)
         a_loss, a_grads = jax.value_and_grad(actor_loss)(state.actor, critic_params, batch, hp)
-        on = actor_on if policy_delay == 1 else actor_on & (state.step % policy_delay == 0)
+        on = actor_gate(actor_on, state.step, policy_delay)
         actor_params, actor_opt = gated_adam_step(on, state.actor, state.actor_opt, a_grads, hp.actor_lr)
         state = state.replace(
             actor=actor_params, critic=critic_params, actor_opt=actor_opt, critic_opt=critic_opt, step=state.step + 1
@@ -100,6 +101,7 @@ def make_deterministic(name: str, hidden, action_size: int, zero_last: bool, num
         act=deterministic_act(actor),
         update=update,
         q=lambda state, x, a: critic.apply(state.critic, x, a),
+        policy_delay=policy_delay,
     )
 
 
