@@ -139,6 +139,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from rpl_jax import xla_cache
+
+    xla_cache.enable()
     try:
         return int(args.func(args) or 0)
     except ValueError as e:

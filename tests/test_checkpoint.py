@@ -24,10 +24,11 @@ TINY = {
 
 
 def launch(tmp, *args):
-    """``rpl-jax`` in a subprocess with the probe tasks; compilations shared through a cache."""
-    env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONPATH=os.path.dirname(HERE),
-               JAX_COMPILATION_CACHE_DIR=str(tmp / "jax-cache"), JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
-               JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0")
+    """``rpl-jax`` in a subprocess with the probe tasks; compilations shared through the CLI's
+    own persistent cache (``RPL_JAX_XLA_CACHE``, see :mod:`rpl_jax.xla_cache`)."""
+    env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
+    env.update(JAX_PLATFORMS="cpu", PYTHONPATH=os.path.dirname(HERE), RPL_JAX_XLA_CACHE=str(tmp / "jax-cache"),
+               JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0", JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0")
     return subprocess.Popen([sys.executable, "-m", "rpl_jax.testing.probe_cli", *map(str, args)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
@@ -73,6 +74,8 @@ def runs(tmp_path_factory):
     full, killed = tmp / "full", tmp / "killed"
     rc, out = finish(launch(tmp, "train", cfg_path, "--seeds", 2, "--out", full))
     assert rc == 0, out
+    # The CLI turned its persistent cache on by itself (no JAX_COMPILATION_CACHE_DIR given).
+    assert (tmp / "jax-cache").is_dir() and os.listdir(tmp / "jax-cache"), "rpl-jax train wrote no XLA cache"
     proc = launch(tmp, "train", cfg_path, "--seeds", 2, "--out", killed)
     wait_for_checkpoint(killed, proc)
     proc.send_signal(signal.SIGKILL)

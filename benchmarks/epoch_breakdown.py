@@ -1,0 +1,115 @@
+"""Where an epoch's time goes: compile and run time of each phase, seeds vmapped as in training.
+
+  python benchmarks/epoch_breakdown.py configs/fetch_push/rpl_ddpg_her.yaml --seeds 5 --out b.json
+
+Phases, each jitted on its own over the seed axis (the pieces of ``rpl_jax.train.train_epoch``):
+``collect`` (one exploring episode per env, buffer insert, normaliser update), ``updates``
+(one cycle's ``updates_per_cycle`` gradient updates, a ``lax.scan``), ``evaluate`` (the
+deterministic episodes on the eval envs) and the whole ``epoch``. Per phase: compile
+seconds (lower + compile, no execution) and the best of ``--repeats`` timed calls. The
+per-epoch estimate is ``cycles x (collect + updates) + evaluate``; its gap to the measured
+epoch is what the fused epoch saves or loses. ``--trace DIR`` also writes a JAX profiler
+trace of two whole epochs (open with TensorBoard's profile plugin or Perfetto).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import jax
+import jax.numpy as jnp
+
+import envs
+from rpl_jax import config as config_lib
+from rpl_jax.evaluate import evaluate
+from rpl_jax.train import collect, make_policy, make_train, update
+
+try:  # run as a script (benchmarks/ on sys.path) or as a module
+    from train_throughput import write_rows
+except ImportError:  # pragma: no cover
+    from benchmarks.train_throughput import write_rows
+
+
+def timed(fn, *args, repeats: int) -> tuple[float, float, object]:
+    """(compile s, best run s, last output) of ``jax.jit(fn)(*args)``; no donation, so the
+    same inputs can be replayed."""
+    t0 = time.perf_counter()
+    compiled = jax.jit(fn).lower(*args).compile()
+    compile_s = time.perf_counter() - t0
+    best, out = float("inf"), None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = compiled(*args)
+        jax.block_until_ready(out)
+        best = min(best, time.perf_counter() - t0)
+    return compile_s, best, out
+
+
+def phases(cfg, n_seeds: int, repeats: int, trace: str | None) -> dict:
+    env, ctrl = envs.make_with_controller(cfg.env.name, cfg.env.controller, **cfg.env.overrides)
+    trainer = make_train(cfg, env, ctrl if cfg.algo.residual else None)
+    setup = trainer.setup
+    ts = trainer.init_seeds(list(range(n_seeds)))
+    keys = jax.vmap(jax.random.key)(jnp.arange(n_seeds))
+
+    def collect_fn(ts, k):
+        return jax.vmap(lambda s, kk: collect(setup, s, kk))(ts, k)
+
+    def updates_fn(ts, k):
+        def one(s, kk):
+            ks = jax.random.split(kk, cfg.train.updates_per_cycle)
+            return jax.lax.scan(lambda a, x: update(setup, s.replace(algo=a), x), s.algo, ks)
+
+        return jax.vmap(one)(ts, k)
+
+    def eval_fn(ts, k):
+        return jax.vmap(lambda s, kk: evaluate(setup.eval_venv, make_policy(setup, s, True), setup.controller,
+                                               kk, setup.goal))(ts, k)
+
+    row = {"num_envs": cfg.train.num_envs, "num_eval_envs": cfg.train.num_eval_envs, "seeds": n_seeds,
+           "cycles_per_epoch": cfg.train.cycles_per_epoch, "updates_per_cycle": cfg.train.updates_per_cycle,
+           "batch_size": cfg.algo.batch_size, "env_steps_per_epoch_per_seed": setup.steps_per_epoch}
+    c, r, (ts_filled, _) = timed(collect_fn, ts, keys, repeats=repeats)
+    row.update(collect_compile_s=c, collect_s=r)
+    ts = ts_filled  # a buffer with one episode per env, so the updates sample real data
+    c, r, _ = timed(updates_fn, ts, keys, repeats=repeats)
+    row.update(updates_compile_s=c, updates_s=r, per_update_us=1e6 * r / cfg.train.updates_per_cycle)
+    c, r, _ = timed(eval_fn, ts, keys, repeats=repeats)
+    row.update(evaluate_compile_s=c, evaluate_s=r)
+    c, r, _ = timed(jax.vmap(trainer.epoch_fn), ts, repeats=repeats)
+    row.update(epoch_compile_s=c, epoch_s=r)
+    row["epoch_estimate_s"] = cfg.train.cycles_per_epoch * (row["collect_s"] + row["updates_s"]) + row["evaluate_s"]
+    est = row["epoch_estimate_s"]
+    row["share"] = {"collect": cfg.train.cycles_per_epoch * row["collect_s"] / est,
+                    "updates": cfg.train.cycles_per_epoch * row["updates_s"] / est,
+                    "evaluate": row["evaluate_s"] / est}
+    if trace:
+        epoch = jax.jit(jax.vmap(trainer.epoch_fn))
+        jax.block_until_ready(epoch(ts))
+        with jax.profiler.trace(trace):
+            for _ in range(2):
+                ts, m = epoch(ts)
+            jax.block_until_ready(m)
+        row["trace"] = trace
+    return row
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("config")
+    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
+    p.add_argument("--trace", default=None, help="folder for a JAX profiler trace of two epochs")
+    p.add_argument("--out", default=None)
+    args = p.parse_args()
+    cfg = config_lib.load(args.config, list(args.set))
+    row = phases(cfg, args.seeds, args.repeats, args.trace)
+    print(json.dumps(row), flush=True)
+    write_rows(args, [row], seeds=args.seeds)
+
+
+if __name__ == "__main__":
+    main()
