@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import envs
 from rpl_jax import config as config_lib
 from rpl_jax.evaluate import evaluate
-from rpl_jax.train import collect, make_policy, make_train, update
+from rpl_jax.train import collect, make_policy, make_train, train_epoch, update
 
 try:  # run as a script (benchmarks/ on sys.path) or as a module
     from train_throughput import write_rows
@@ -78,7 +78,10 @@ def phases(cfg, n_seeds: int, repeats: int, trace: str | None) -> dict:
     row.update(updates_compile_s=c, updates_s=r, per_update_us=1e6 * r / cfg.train.updates_per_cycle)
     c, r, _ = timed(eval_fn, ts, keys, repeats=repeats)
     row.update(evaluate_compile_s=c, evaluate_s=r)
-    c, r, _ = timed(jax.vmap(trainer.epoch_fn), ts, repeats=repeats)
+    def epoch_fn(ts):  # as trainer.epoch_seeds, without the donation (the inputs are replayed)
+        return jax.vmap(lambda s: train_epoch(setup, s, ts.epoch[0]))(ts)
+
+    c, r, _ = timed(epoch_fn, ts, repeats=repeats)
     row.update(epoch_compile_s=c, epoch_s=r)
     row["epoch_estimate_s"] = cfg.train.cycles_per_epoch * (row["collect_s"] + row["updates_s"]) + row["evaluate_s"]
     est = row["epoch_estimate_s"]
@@ -86,7 +89,7 @@ def phases(cfg, n_seeds: int, repeats: int, trace: str | None) -> dict:
                     "updates": cfg.train.cycles_per_epoch * row["updates_s"] / est,
                     "evaluate": row["evaluate_s"] / est}
     if trace:
-        epoch = jax.jit(jax.vmap(trainer.epoch_fn))
+        epoch = jax.jit(epoch_fn)
         jax.block_until_ready(epoch(ts))
         with jax.profiler.trace(trace):
             for _ in range(2):

@@ -376,7 +376,9 @@ def time_to_rows(path: str, thresholds: list[float]) -> list[dict]:
                     "seeds": len(hits), "threshold": thr, "reached": reached,
                     "env_steps": _median([h[0] for h in hits]), "wall_s": _median([h[1] for h in hits]),
                     "wall_s_excl_compile": _median([h[2] for h in hits]),
-                    "best": max(r["eval_success"] for rows in seeds.values() for r in rows)})
+                    # NaN where train.eval_every skipped the evaluation
+                    "best": max((r["eval_success"] for rows in seeds.values() for r in rows
+                                 if not math.isnan(r["eval_success"])), default=math.nan)})
     return out
 
 

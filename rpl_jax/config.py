@@ -126,7 +126,11 @@ class TrainConfig:
     num_envs: int = 2
     """Training envs stepped in parallel; each cycle collects one full episode per env."""
     num_eval_envs: int = 50
-    """Deterministic evaluation episodes at the end of every epoch (A.1: 50)."""
+    """Deterministic evaluation episodes at the end of every evaluated epoch (A.1: 50)."""
+    eval_every: int = 1
+    """Evaluate after every this many epochs and after the last one; the other epochs log
+    eval_success / eval_return as NaN and skip the evaluation's env steps (a ``lax.cond``).
+    Training does not depend on it: the same seeds give the same parameters whatever it is."""
     epochs: int = 50
     """Epochs (one jitted call each)."""
     cycles_per_epoch: int = 40
@@ -173,6 +177,7 @@ CHOICES = {
 }
 _POSITIVE = ("algo.hidden", "algo.depth", "algo.batch_size", "algo.policy_delay", "algo.obs_clip",
              "algo.norm_clip", "algo.norm_eps", "train.num_envs", "train.num_eval_envs", "train.epochs",
+             "train.eval_every",
              "train.cycles_per_epoch", "train.updates_per_cycle", "train.buffer_size")
 _NON_NEGATIVE = ("algo.actor_lr", "algo.critic_lr", "algo.alpha_lr", "algo.action_l2", "algo.noise_eps",
                  "algo.policy_noise", "algo.noise_clip", "algo.init_alpha", "algo.burn_in_beta", "train.her_k",
@@ -467,8 +472,9 @@ TRACED_KEYS = ("algo.gamma", "algo.polyak", "algo.actor_lr", "algo.critic_lr", "
                "algo.target_entropy", "algo.burn_in_beta", "train.her_k", "algo.obs_clip", "algo.norm_clip",
                "algo.controller_lr", "algo.actor_warmup", "algo.target_min", "algo.target_max",
                "algo.burn_in_min_epochs")
-# Keys that change neither shapes nor coefficients: how long a run is and how often it is saved.
-RUN_KEYS = ("train.epochs", "train.checkpoint_every")
+# Keys that change neither shapes, coefficients nor the training itself: how long a run is and
+# how often it is saved and evaluated.
+RUN_KEYS = ("train.epochs", "train.checkpoint_every", "train.eval_every")
 # Keys that say how a run is spread over devices. What they change in the state (the replay
 # shard count) is checked from the resolved layout (rpl_jax.checkpoint), not the static hash,
 # so a run with pinned replay_shards resumes on another device count.

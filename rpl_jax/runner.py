@@ -167,6 +167,7 @@ def run_epochs(
 
     done, saved = start, start
     runs = sum(s.stop - s.start for _, s in logs)
+    shown = math.nan  # the progress bar's success figure
     with stop_requests() as stop:
         while done < epochs and not stop:
             t0 = time.perf_counter()
@@ -180,7 +181,10 @@ def run_epochs(
             if line is not None:
                 progress.clear()
                 line(done - 1, metrics, rate)
-            progress.update(done, done * steps_per_epoch, rate, float(np.mean(metrics["eval_success"])))
+            success = float(np.mean(metrics["eval_success"]))
+            if not np.isnan(success):  # an epoch that train.eval_every skipped keeps the last figure
+                shown = success
+            progress.update(done, done * steps_per_epoch, rate, shown)
             if checkpoint is not None and every and done % every == 0:
                 checkpoint(done, ts)
                 saved = done

@@ -303,14 +303,35 @@ def cycle(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, dic
     return ts.replace(algo=algo), {**collect_metrics, **metrics, "skipped_updates": jnp.sum(skipped)}
 
 
-def train_epoch(setup: Setup, ts: TrainState) -> tuple[TrainState, dict]:
-    """One epoch (pure; jit / vmap it). Returns the new state and scalar metrics."""
+def evaluation(setup: Setup, ts: TrainState, key: jax.Array, epoch: jax.Array | None = None) -> dict:
+    """The end-of-epoch evaluation metrics; NaN (and no env steps) on the epochs that
+    ``train.eval_every`` skips. ``epoch`` (default ``ts.epoch``) decides: pass it unbatched
+    when ``ts`` is one run inside a vmap, or the ``lax.cond`` becomes a select that runs both."""
+    t = setup.cfg.train
+
+    def run() -> dict:
+        return evaluate(setup.eval_venv, make_policy(setup, ts, True), setup.controller, key, setup.goal)
+
+    if t.eval_every == 1:
+        return run()
+
+    def skipped() -> dict:
+        return jax.tree_util.tree_map(lambda s: jnp.full(s.shape, jnp.nan, s.dtype), jax.eval_shape(run))
+
+    e = ts.epoch if epoch is None else epoch
+    due = ((e + 1) % t.eval_every == 0) | (e + 1 >= t.epochs)
+    return jax.lax.cond(due, run, skipped)
+
+
+def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) -> tuple[TrainState, dict]:
+    """One epoch (pure; jit / vmap it). Returns the new state and scalar metrics. ``epoch``:
+    see :func:`evaluation`."""
     key, k_cycles, k_eval = jax.random.split(ts.key, 3)
     ts = ts.replace(key=key)
     keys = jax.random.split(k_cycles, setup.cfg.train.cycles_per_epoch)
     ts, cycle_metrics = jax.lax.scan(lambda s, k: cycle(setup, s, k), ts, keys)
     metrics = {k: jnp.sum(v) if k in COUNTS else jnp.mean(v) for k, v in cycle_metrics.items()}
-    metrics.update(evaluate(setup.eval_venv, make_policy(setup, ts, True), setup.controller, k_eval, setup.goal))
+    metrics.update(evaluation(setup, ts, k_eval, epoch))
     monitored = metrics[f"{setup.cfg.algo.burn_in_monitor}_loss"]
     burn_in = burn_in_step(ts.burn_in, monitored, ts.epoch, ts.hp.burn_in_beta, ts.hp.burn_in_min_epochs)
     metrics.update(
@@ -332,12 +353,13 @@ class Trainer(NamedTuple):
       epoch: ``epoch(ts) -> (ts, metrics)`` (jitted, ``ts`` donated).
       init_seeds: ``init_seeds(seeds [S] int, hp=None) -> TrainState`` with a leading seed
         axis; seed ``s`` equals ``init(jax.random.key(s))``.
-      epoch_seeds: ``jit(vmap(epoch))`` over the seed axis, ``ts`` donated.
+      epoch_seeds: ``jit(vmap(epoch))`` over the seed axis, ``ts`` donated (all runs at one epoch).
       init_runs: ``init_runs(seeds [R] int, hp) -> TrainState`` where every ``hp`` leaf has
         the leading run axis too (a sweep: one run per (seed, coefficients) pair).
       setup: the static :class:`Setup`.
       buffer_nbytes: replay storage bytes of ONE seed.
-      epoch_fn: the pure, unjitted ``epoch`` (for custom transforms).
+      epoch_fn: the pure, unjitted ``epoch`` (for custom transforms; under a vmap its
+        ``train.eval_every`` cond runs both branches, see :func:`evaluation`).
       place: ``place(ts, runs=True) -> ts`` on the run's devices, laid out as the jitted
         functions want it (e.g. a state restored from a checkpoint); ``runs``: whether ``ts``
         has the leading seed / run axis. The identity on one device.
@@ -386,6 +408,12 @@ def make_train(cfg: Config, env: Env, controller: Controller | None = None) -> T
     def epoch_fn(ts):
         return train_epoch(setup, ts)
 
+    def runs_epoch_fn(ts):
+        # Every run of a call is at the same epoch: one unbatched index keeps the eval_every
+        # cond a cond under the vmap.
+        epoch = ts.epoch[0]
+        return jax.vmap(lambda s: train_epoch(setup, s, epoch))(ts)
+
     def seeded(seed, hp):
         return init_fn(jax.random.key(seed), hp)
 
@@ -400,7 +428,7 @@ def make_train(cfg: Config, env: Env, controller: Controller | None = None) -> T
         init=lambda key, hp=None: init_jit(key, default_hp if hp is None else hp),
         epoch=_jit(setup, epoch_fn, False, takes_state=True),
         init_seeds=lambda seeds, hp=None: seeds_jit(jnp.asarray(seeds, jnp.int32), default_hp if hp is None else hp),
-        epoch_seeds=_jit(setup, jax.vmap(epoch_fn), True, takes_state=True),
+        epoch_seeds=_jit(setup, runs_epoch_fn, True, takes_state=True),
         setup=setup,
         buffer_nbytes=setup.buffer.nbytes(example_step(setup)),
         epoch_fn=epoch_fn,
