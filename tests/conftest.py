@@ -8,6 +8,7 @@ os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=true")
 # One persistent XLA cache per test session: test files that build the same program (the same
 # env rollout, the same training epoch) compile it once. A fresh folder each session, so no
 # entry survives from another version of the code; RPL_JAX_TEST_CACHE names a folder to keep.
+# pytest-xdist workers (README: -n 2) inherit the folder from the controller, so they share it.
 if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
     import tempfile
 
