@@ -337,21 +337,27 @@ def _median(xs: list[float]) -> float:
     return xs[m] if len(xs) % 2 else (xs[m - 1] + xs[m]) / 2
 
 
-def first_hits(rows: list[dict], thr: float) -> tuple[float, float, float]:
+def first_hits(rows: list[dict], thr: float, window: int = 1) -> tuple[float, float, float]:
     """(env_steps, cumulative wall s, cumulative wall s with epoch 0 at the later median) at
-    the first epoch with eval_success >= thr; infinities when never."""
+    the first epoch where the mean eval_success of the last ``window`` evaluated epochs (NaN
+    rows, skipped by ``train.eval_every``, do not count) is >= thr; infinities when never.
+    ``window`` 1 is the first single epoch reaching it (noisy with few eval episodes)."""
     later = [r["wall_s"] for r in rows if r["epoch"] >= 1]
     steady0 = _median(later) if later else rows[0]["wall_s"]
     cum = cum_x = 0.0
+    recent: list[float] = []
     for r in rows:
         cum += r["wall_s"]
         cum_x += steady0 if r["epoch"] == 0 else r["wall_s"]
-        if r["eval_success"] >= thr:
+        if math.isnan(r["eval_success"]):
+            continue
+        recent = (recent + [r["eval_success"]])[-window:]
+        if len(recent) == window and sum(recent) / window >= thr:
             return r["env_steps"], cum, cum_x
     return math.inf, math.inf, math.inf
 
 
-def time_to_rows(path: str, thresholds: list[float]) -> list[dict]:
+def time_to_rows(path: str, thresholds: list[float], window: int = 1) -> list[dict]:
     """One dict per (run, threshold)."""
     out = []
     if path.endswith(".json"):
@@ -360,8 +366,10 @@ def time_to_rows(path: str, thresholds: list[float]) -> list[dict]:
         if classify(doc) != "peer":
             raise ValueError("not a peer_brax.py result")
         evals = [e for e in doc["evals"] if e.get("eval_success") is not None]
+        means = [sum(e["eval_success"] for e in evals[i + 1 - window:i + 1]) / window if i + 1 >= window else -math.inf
+                 for i in range(len(evals))]
         for thr in thresholds:
-            hit = next((e for e in evals if e["eval_success"] >= thr), None)
+            hit = next((e for e, m in zip(evals, means) if m >= thr), None)
             out.append({"run": display_path(path), "seeds": 1, "threshold": thr, "reached": int(hit is not None),
                         "env_steps": hit["env_steps"] if hit else math.inf,
                         "wall_s": hit["wall_s"] if hit else math.inf, "wall_s_excl_compile": None,
@@ -369,7 +377,7 @@ def time_to_rows(path: str, thresholds: list[float]) -> list[dict]:
         return out
     seeds = read_metrics_csv(path)
     for thr in thresholds:
-        hits = [first_hits(rows, thr) for rows in seeds.values()]
+        hits = [first_hits(rows, thr, window) for rows in seeds.values()]
         reached = sum(math.isfinite(h[0]) for h in hits)
         run = os.path.dirname(path) if os.path.basename(path) == "metrics.csv" else path
         out.append({"run": display_path(run),
@@ -402,7 +410,7 @@ def time_to_report(args) -> int:
     rows, errors = [], []
     for path in runs:
         try:
-            rows += time_to_rows(path, args.thresholds)
+            rows += time_to_rows(path, args.thresholds, args.window)
         except (OSError, ValueError, KeyError) as e:
             errors.append(f"{path}: {e}")
     for e in errors:
@@ -419,7 +427,8 @@ def time_to_report(args) -> int:
     body = [[r["run"], fmt(r["threshold"]), f"{r['reached']}/{r['seeds']}", cell(r["env_steps"], fmt_int),
              cell(r["wall_s"], lambda v: fmt(v, 1)), cell(r["wall_s_excl_compile"], lambda v: fmt(v, 1)),
              fmt(r["best"])] for r in rows]
-    text = ("## Time to eval success (median over seeds of the first epoch reaching it)\n\n" + table(
+    what = "the first epoch reaching it" if args.window == 1 else f"the first epoch whose last {args.window} evaluations average it"
+    text = (f"## Time to eval success (median over seeds of {what})\n\n" + table(
         ["run", "eval success >=", "seeds reached", "env steps (per seed)", "wall s (cumulative, with compile)",
          "wall s (excl. compile)", "best eval success"], body) + "\n")
     print(text)
@@ -440,8 +449,12 @@ def main(argv=None) -> int:
     p.add_argument("--time-to", nargs="+", metavar="RUN", default=None,
                    help="run dirs / metrics.csv / peer JSON files: time to the success thresholds")
     p.add_argument("--thresholds", type=float, nargs="+", default=[0.9, 0.95])
+    p.add_argument("--window", type=int, default=1,
+                   help="--time-to: compare the mean of the last N evaluations (epochs, or a peer's evaluations)")
     p.add_argument("--json", action="store_true", help="--time-to: also print one JSON line")
     args = p.parse_args(argv)
+    if args.window < 1:
+        p.error(f"--window must be a positive integer, got {args.window}")
     if args.time_to:
         if args.paths:
             p.error("--time-to takes its runs as its own arguments; drop the positional paths")
