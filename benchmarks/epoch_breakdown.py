@@ -23,8 +23,7 @@ import jax.numpy as jnp
 
 import envs
 from rpl_jax import config as config_lib
-from rpl_jax.evaluate import evaluate
-from rpl_jax.train import collect, make_policy, make_train, train_epoch, update
+from rpl_jax.train import collect, evaluation, make_train, train_runs_epoch, updates
 
 try:  # run as a script (benchmarks/ on sys.path) or as a module
     from train_throughput import write_rows
@@ -54,19 +53,10 @@ def phases(cfg, n_seeds: int, repeats: int, trace: str | None) -> dict:
     ts = trainer.init_seeds(list(range(n_seeds)))
     keys = jax.vmap(jax.random.key)(jnp.arange(n_seeds))
 
-    def collect_fn(ts, k):
-        return jax.vmap(lambda s, kk: collect(setup, s, kk))(ts, k)
+    def per_run(fn):  # a phase of rpl_jax.train over the run axis, one key per run
+        return lambda ts, k: jax.vmap(lambda s, kk: fn(setup, s, kk))(ts, k)
 
-    def updates_fn(ts, k):
-        def one(s, kk):
-            ks = jax.random.split(kk, cfg.train.updates_per_cycle)
-            return jax.lax.scan(lambda a, x: update(setup, s.replace(algo=a), x), s.algo, ks)
-
-        return jax.vmap(one)(ts, k)
-
-    def eval_fn(ts, k):
-        return jax.vmap(lambda s, kk: evaluate(setup.eval_venv, make_policy(setup, s, True), setup.controller,
-                                               kk, setup.goal))(ts, k)
+    collect_fn, updates_fn, eval_fn = per_run(collect), per_run(updates), per_run(evaluation)
 
     row = {"num_envs": cfg.train.num_envs, "num_eval_envs": cfg.train.num_eval_envs, "seeds": n_seeds,
            "cycles_per_epoch": cfg.train.cycles_per_epoch, "updates_per_cycle": cfg.train.updates_per_cycle,
@@ -78,8 +68,8 @@ def phases(cfg, n_seeds: int, repeats: int, trace: str | None) -> dict:
     row.update(updates_compile_s=c, updates_s=r, per_update_us=1e6 * r / cfg.train.updates_per_cycle)
     c, r, _ = timed(eval_fn, ts, keys, repeats=repeats)
     row.update(evaluate_compile_s=c, evaluate_s=r)
-    def epoch_fn(ts):  # as trainer.epoch_seeds, without the donation (the inputs are replayed)
-        return jax.vmap(lambda s: train_epoch(setup, s, ts.epoch[0]))(ts)
+    def epoch_fn(ts):  # trainer.epoch_seeds without the donation (the inputs are replayed)
+        return train_runs_epoch(setup, ts)
 
     c, r, _ = timed(epoch_fn, ts, repeats=repeats)
     row.update(epoch_compile_s=c, epoch_s=r)

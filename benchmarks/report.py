@@ -337,24 +337,32 @@ def _median(xs: list[float]) -> float:
     return xs[m] if len(xs) % 2 else (xs[m - 1] + xs[m]) / 2
 
 
+def first_index(successes: list[float], thr: float, window: int = 1) -> int | None:
+    """Index of the first evaluation where the mean of the last ``window`` evaluations is
+    >= thr (NaN entries, epochs skipped by ``train.eval_every``, do not count); None when
+    never. ``window`` 1 is the first single evaluation reaching it (noisy with few episodes)."""
+    recent: list[float] = []
+    for i, s in enumerate(successes):
+        if math.isnan(s):
+            continue
+        recent = (recent + [s])[-window:]
+        if len(recent) == window and sum(recent) / window >= thr:
+            return i
+    return None
+
+
 def first_hits(rows: list[dict], thr: float, window: int = 1) -> tuple[float, float, float]:
     """(env_steps, cumulative wall s, cumulative wall s with epoch 0 at the later median) at
-    the first epoch where the mean eval_success of the last ``window`` evaluated epochs (NaN
-    rows, skipped by ``train.eval_every``, do not count) is >= thr; infinities when never.
-    ``window`` 1 is the first single epoch reaching it (noisy with few eval episodes)."""
+    the epoch :func:`first_index` finds; infinities when never."""
+    i = first_index([r["eval_success"] for r in rows], thr, window)
+    if i is None:
+        return math.inf, math.inf, math.inf
     later = [r["wall_s"] for r in rows if r["epoch"] >= 1]
     steady0 = _median(later) if later else rows[0]["wall_s"]
-    cum = cum_x = 0.0
-    recent: list[float] = []
-    for r in rows:
-        cum += r["wall_s"]
-        cum_x += steady0 if r["epoch"] == 0 else r["wall_s"]
-        if math.isnan(r["eval_success"]):
-            continue
-        recent = (recent + [r["eval_success"]])[-window:]
-        if len(recent) == window and sum(recent) / window >= thr:
-            return r["env_steps"], cum, cum_x
-    return math.inf, math.inf, math.inf
+    upto = rows[:i + 1]
+    cum = sum(r["wall_s"] for r in upto)
+    cum_x = sum(steady0 if r["epoch"] == 0 else r["wall_s"] for r in upto)
+    return rows[i]["env_steps"], cum, cum_x
 
 
 def time_to_rows(path: str, thresholds: list[float], window: int = 1) -> list[dict]:
@@ -366,10 +374,9 @@ def time_to_rows(path: str, thresholds: list[float], window: int = 1) -> list[di
         if classify(doc) != "peer":
             raise ValueError("not a peer_brax.py result")
         evals = [e for e in doc["evals"] if e.get("eval_success") is not None]
-        means = [sum(e["eval_success"] for e in evals[i + 1 - window:i + 1]) / window if i + 1 >= window else -math.inf
-                 for i in range(len(evals))]
         for thr in thresholds:
-            hit = next((e for e, m in zip(evals, means) if m >= thr), None)
+            i = first_index([e["eval_success"] for e in evals], thr, window)
+            hit = None if i is None else evals[i]
             out.append({"run": display_path(path), "seeds": 1, "threshold": thr, "reached": int(hit is not None),
                         "env_steps": hit["env_steps"] if hit else math.inf,
                         "wall_s": hit["wall_s"] if hit else math.inf, "wall_s_excl_compile": None,

@@ -284,16 +284,20 @@ def update(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, dic
     return algo, dict(metrics, skipped_updates=(~ok).astype(jnp.float32))
 
 
-def cycle(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, dict]:
-    """Collect, then ``updates_per_cycle`` updates (inner scan), then (per-cycle) targets."""
-    k_collect, k_updates = jax.random.split(key)
-    ts, collect_metrics = collect(setup, ts, k_collect)
+def updates(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, dict]:
+    """One cycle's ``updates_per_cycle`` gradient updates (a ``lax.scan``); metrics ``[U]``."""
 
     def body(algo, k):
         return update(setup, ts.replace(algo=algo), k)
 
-    keys = jax.random.split(k_updates, setup.cfg.train.updates_per_cycle)
-    algo, update_metrics = jax.lax.scan(body, ts.algo, keys)
+    return jax.lax.scan(body, ts.algo, jax.random.split(key, setup.cfg.train.updates_per_cycle))
+
+
+def cycle(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, dict]:
+    """Collect, then ``updates_per_cycle`` updates (inner scan), then (per-cycle) targets."""
+    k_collect, k_updates = jax.random.split(key)
+    ts, collect_metrics = collect(setup, ts, k_collect)
+    algo, update_metrics = updates(setup, ts, k_updates)
     if setup.cfg.algo.target_update == "cycle":
         algo = update_targets(algo, ts.hp.polyak)
     skipped = update_metrics.pop("skipped_updates")
@@ -343,6 +347,13 @@ def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) ->
         buffer_episodes=jnp.sum(ts.buffer.size),
     )
     return ts.replace(burn_in=burn_in, epoch=ts.epoch + 1), metrics
+
+
+def train_runs_epoch(setup: Setup, ts: TrainState) -> tuple[TrainState, dict]:
+    """:func:`train_epoch` vmapped over the leading run axis of ``ts``. Every run of a call is
+    at the same epoch: one unbatched index keeps the ``eval_every`` cond a cond."""
+    epoch = ts.epoch[0]
+    return jax.vmap(lambda s: train_epoch(setup, s, epoch))(ts)
 
 
 class Trainer(NamedTuple):
@@ -408,12 +419,6 @@ def make_train(cfg: Config, env: Env, controller: Controller | None = None) -> T
     def epoch_fn(ts):
         return train_epoch(setup, ts)
 
-    def runs_epoch_fn(ts):
-        # Every run of a call is at the same epoch: one unbatched index keeps the eval_every
-        # cond a cond under the vmap.
-        epoch = ts.epoch[0]
-        return jax.vmap(lambda s: train_epoch(setup, s, epoch))(ts)
-
     def seeded(seed, hp):
         return init_fn(jax.random.key(seed), hp)
 
@@ -428,7 +433,7 @@ def make_train(cfg: Config, env: Env, controller: Controller | None = None) -> T
         init=lambda key, hp=None: init_jit(key, default_hp if hp is None else hp),
         epoch=_jit(setup, epoch_fn, False, takes_state=True),
         init_seeds=lambda seeds, hp=None: seeds_jit(jnp.asarray(seeds, jnp.int32), default_hp if hp is None else hp),
-        epoch_seeds=_jit(setup, runs_epoch_fn, True, takes_state=True),
+        epoch_seeds=_jit(setup, lambda ts: train_runs_epoch(setup, ts), True, takes_state=True),
         setup=setup,
         buffer_nbytes=setup.buffer.nbytes(example_step(setup)),
         epoch_fn=epoch_fn,
