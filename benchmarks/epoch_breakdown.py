@@ -5,10 +5,12 @@
 Phases, each jitted on its own over the seed axis (the pieces of ``rpl_jax.train.train_epoch``):
 ``collect`` (one exploring episode per env, buffer insert, normaliser update), ``updates``
 (one cycle's ``updates_per_cycle`` gradient updates, a ``lax.scan``), ``evaluate`` (the
-deterministic episodes on the eval envs) and the whole ``epoch``. Per phase: compile
-seconds (lower + compile, no execution) and the best of ``--repeats`` timed calls. The
-per-epoch estimate is ``cycles x (collect + updates) + evaluate``; its gap to the measured
-epoch is what the fused epoch saves or loses. ``--trace DIR`` also writes a JAX profiler
+deterministic episodes: ``eval_chunks`` rollouts of the training envs, the first
+``num_eval_envs`` counted) and the whole ``epoch``. Per phase: compile seconds (lower +
+compile, no execution) and the best of ``--repeats`` timed calls. The per-epoch estimate is
+``cycles x (collect + updates) + evaluate``; its gap to the measured epoch is what the fused
+epoch saves or loses. The epoch traces the rollout once for collection and evaluation
+alike, so its compile is about collect + updates, not the sum of the three. ``--trace DIR`` also writes a JAX profiler
 trace of two whole epochs (open with TensorBoard's profile plugin or Perfetto).
 """
 
@@ -23,7 +25,7 @@ import jax.numpy as jnp
 
 import envs
 from rpl_jax import config as config_lib
-from rpl_jax.train import collect, evaluation, make_train, train_runs_epoch, updates
+from rpl_jax.train import collect, eval_chunks, evaluation, make_train, train_runs_epoch, updates
 
 try:  # run as a script (benchmarks/ on sys.path) or as a module
     from train_throughput import write_rows
@@ -58,7 +60,8 @@ def phases(cfg, n_seeds: int, repeats: int, trace: str | None) -> dict:
 
     collect_fn, updates_fn, eval_fn = per_run(collect), per_run(updates), per_run(evaluation)
 
-    row = {"num_envs": cfg.train.num_envs, "num_eval_envs": cfg.train.num_eval_envs, "seeds": n_seeds,
+    row = {"num_envs": cfg.train.num_envs, "num_eval_envs": cfg.train.num_eval_envs,
+           "eval_chunks": eval_chunks(setup), "seeds": n_seeds,
            "cycles_per_epoch": cfg.train.cycles_per_epoch, "updates_per_cycle": cfg.train.updates_per_cycle,
            "batch_size": cfg.algo.batch_size, "env_steps_per_epoch_per_seed": setup.steps_per_epoch}
     c, r, (ts_filled, _) = timed(collect_fn, ts, keys, repeats=repeats)

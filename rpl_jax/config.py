@@ -126,7 +126,9 @@ class TrainConfig:
     num_envs: int = 2
     """Training envs stepped in parallel; each cycle collects one full episode per env."""
     num_eval_envs: int = 50
-    """Deterministic evaluation episodes at the end of every evaluated epoch (A.1: 50)."""
+    """Deterministic evaluation episodes at the end of every evaluated epoch (A.1: 50). They
+    are the first num_eval_envs episodes of ceil(num_eval_envs / num_envs) rollouts of the
+    training envs (one rollout program per epoch), so a multiple of num_envs wastes none."""
     eval_every: int = 1
     """Evaluate after every this many epochs and after the last one; the other epochs log
     eval_success / eval_return as NaN and skip the evaluation's env steps (a ``lax.cond``).

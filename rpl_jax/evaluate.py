@@ -62,15 +62,21 @@ def rollout(venv: VecEnv, policy: Callable, controller: Any, key: jax.Array, goa
     return {"step": steps, "valid": valid.astype(jnp.float32), "is_success": success, "diverged": diverged}
 
 
-def episode_stats(traj: dict) -> dict:
-    """``success`` (is_success at the episode's last step, Fetch convention) and ``return``
-    (undiscounted sum of valid rewards), each averaged over envs."""
+def episode_values(traj: dict) -> dict:
+    """Per env ``[N]``: ``success`` (is_success at the episode's last step, Fetch convention),
+    ``return`` (undiscounted sum of valid rewards) and ``length`` (valid steps)."""
     length = jnp.sum(traj["valid"], axis=1).astype(jnp.int32)
     # An episode that diverged at its first step has no valid step: it counts as a failure.
     last = jnp.take_along_axis(traj["is_success"], jnp.maximum(length - 1, 0)[:, None], axis=1)[:, 0]
     last = jnp.where(length > 0, last, 0.0)
     ret = jnp.sum(traj["step"]["reward"] * traj["valid"], axis=1)
-    return {"success": jnp.mean(last), "return": jnp.mean(ret), "length": length}
+    return {"success": last, "return": ret, "length": length}
+
+
+def episode_stats(traj: dict) -> dict:
+    """:func:`episode_values` with ``success`` and ``return`` averaged over envs."""
+    values = episode_values(traj)
+    return {"success": jnp.mean(values["success"]), "return": jnp.mean(values["return"]), "length": values["length"]}
 
 
 def evaluate(venv: VecEnv, policy: Callable, controller: Any, key: jax.Array, goal: bool) -> dict:

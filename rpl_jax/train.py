@@ -4,7 +4,11 @@ An epoch is one jitted call: a ``lax.scan`` over ``cycles_per_epoch`` cycles, ea
 collects one full episode per env (``num_envs x T`` steps, see :mod:`rpl_jax.evaluate`),
 inserts it in the buffer, updates the normaliser, then runs ``updates_per_cycle`` gradient
 updates (an inner ``lax.scan``). The deterministic evaluation and the burn-in gate close the
-epoch. Nothing inside an epoch returns to the host; per-epoch scalar metrics do.
+epoch. The evaluation is more phases of the same scan, rolling out the same ``num_envs``
+envs (``ceil(num_eval_envs / num_envs)`` times, the first ``num_eval_envs`` episodes
+counted), so the physics is traced and compiled once per epoch, not once for collection
+and once for evaluation (:func:`train_epoch`). Nothing inside an epoch returns to the host;
+per-epoch scalar metrics do.
 
 NaN safety: diverged envs are reset by :class:`~rpl_jax.env.VecEnv` and their transitions
 masked out of the buffer (``nan_resets`` counts them); an update whose loss is not finite is
@@ -37,7 +41,7 @@ from rpl_jax.config import Config, hparams
 from rpl_jax.controller import Controller
 from rpl_jax.controller_params import with_params
 from rpl_jax.env import Env, VecEnv
-from rpl_jax.evaluate import episode_stats, evaluate, rollout
+from rpl_jax.evaluate import episode_stats, episode_values, rollout
 from rpl_jax.normalizer import RunningStats, init_stats, normalize, update_stats
 from rpl_jax.residual import BurnIn, burn_in_step, compose, init_burn_in
 from rpl_jax.sharded_buffer import ShardedBuffer, draw_batch, make_sharded_buffer
@@ -184,11 +188,20 @@ def update_norm(setup: Setup, norm: dict, hp: HParams, traj: dict) -> dict:
     }
 
 
-def make_policy(setup: Setup, ts: TrainState, deterministic: bool) -> Callable:
-    """The batched env policy of the current parameters (see :func:`rpl_jax.residual.compose`)."""
+def make_policy(setup: Setup, ts: TrainState, deterministic: bool | jax.Array) -> Callable:
+    """The batched env policy of the current parameters (see :func:`rpl_jax.residual.compose`).
+
+    ``deterministic``: a Python bool, or a traced bool scalar: then both residuals are computed
+    (one actor forward, shared) and selected, so one traced rollout serves exploring and
+    evaluating. The key use is the same either way (a deterministic residual ignores its key)."""
 
     def residual(obs, key):
-        return setup.algo.act(ts.algo, policy_input(setup, ts.norm, ts.hp, obs), key, ts.hp, deterministic)
+        x = policy_input(setup, ts.norm, ts.hp, obs)
+        if isinstance(deterministic, bool):
+            return setup.algo.act(ts.algo, x, key, ts.hp, deterministic)
+        greedy = setup.algo.act(ts.algo, x, key, ts.hp, True)
+        exploring = setup.algo.act(ts.algo, x, key, ts.hp, False)
+        return jnp.where(deterministic, greedy, exploring)
 
     return compose(controller_learning.bound_controller(setup.controller, ts.algo), residual)
 
@@ -212,6 +225,11 @@ def init_train_state(setup: Setup, key: jax.Array, hp: HParams) -> TrainState:
 def collect(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, dict]:
     """One exploring episode per env, inserted in the buffer and the normaliser."""
     traj = rollout(setup.venv, make_policy(setup, ts, False), setup.controller, key, setup.goal)
+    return insert_episodes(setup, ts, traj)
+
+
+def insert_episodes(setup: Setup, ts: TrainState, traj: dict) -> tuple[TrainState, dict]:
+    """A training rollout's episodes into the buffer and the normaliser; its metrics."""
     stats = episode_stats(traj)
     ts = ts.replace(
         buffer=setup.placement.constrain(setup.buffer.insert(ts.buffer, traj["step"], stats["length"])),
@@ -297,45 +315,156 @@ def cycle(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, dic
     """Collect, then ``updates_per_cycle`` updates (inner scan), then (per-cycle) targets."""
     k_collect, k_updates = jax.random.split(key)
     ts, collect_metrics = collect(setup, ts, k_collect)
-    algo, update_metrics = updates(setup, ts, k_updates)
+    ts, metrics = learn(setup, ts, k_updates)
+    return ts, {**collect_metrics, **metrics}
+
+
+def learn(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, dict]:
+    """A cycle's updates (inner scan) and (per-cycle) targets; the means of the applied
+    updates' metrics and the count of skipped ones."""
+    algo, update_metrics = updates(setup, ts, key)
     if setup.cfg.algo.target_update == "cycle":
         algo = update_targets(algo, ts.hp.polyak)
     skipped = update_metrics.pop("skipped_updates")
     done = jnp.maximum(jnp.sum(1.0 - skipped), 1.0)
     # Means over the updates that were applied (a skipped update's metrics are not finite).
     metrics = {k: jnp.sum(jnp.where(skipped > 0, 0.0, v)) / done for k, v in update_metrics.items()}
-    return ts.replace(algo=algo), {**collect_metrics, **metrics, "skipped_updates": jnp.sum(skipped)}
+    return ts.replace(algo=algo), {**metrics, "skipped_updates": jnp.sum(skipped)}
+
+
+def eval_chunks(setup: Setup) -> int:
+    """Rollouts of the ``num_envs`` batch that hold the ``num_eval_envs`` evaluation episodes."""
+    return -(-setup.cfg.train.num_eval_envs // setup.venv.num_envs)
+
+
+def eval_keys(setup: Setup, key: jax.Array) -> jax.Array:
+    """The evaluation rollouts' keys ``[eval_chunks]``: ``key`` itself when one rollout holds
+    them all (so its first ``num_eval_envs`` episodes are those of ``evaluate`` on
+    ``setup.eval_venv`` with ``key``: a key split over N envs starts with its split over n)."""
+    chunks = eval_chunks(setup)
+    return key[None] if chunks == 1 else jax.random.split(key, chunks)
+
+
+def eval_due(setup: Setup, epoch: jax.Array) -> jax.Array | bool:
+    """Whether ``train.eval_every`` evaluates after epoch ``epoch`` (always after the last)."""
+    t = setup.cfg.train
+    if t.eval_every == 1:
+        return True
+    return ((epoch + 1) % t.eval_every == 0) | (epoch + 1 >= t.epochs)
+
+
+def eval_metrics(setup: Setup, values: dict) -> dict:
+    """``eval_success`` / ``eval_return``: means over the first ``num_eval_envs`` episodes of
+    the evaluation rollouts' per-env ``values`` (leaves ``[eval_chunks, num_envs]``)."""
+    n = setup.cfg.train.num_eval_envs
+
+    def mean(v):
+        if setup.placement.mesh is None:
+            return jnp.mean(jnp.reshape(v, (-1,))[:n])
+        # Split env axis: a mask keeps the sum on each device (one all-reduce, no reshard).
+        first = jnp.arange(v.size).reshape(v.shape) < n
+        return jnp.sum(jnp.where(first, v, 0.0)) / n
+
+    return {"eval_success": mean(values["success"]), "eval_return": mean(values["return"])}
 
 
 def evaluation(setup: Setup, ts: TrainState, key: jax.Array, epoch: jax.Array | None = None) -> dict:
-    """The end-of-epoch evaluation metrics; NaN (and no env steps) on the epochs that
-    ``train.eval_every`` skips. ``epoch`` (default ``ts.epoch``) decides: pass it unbatched
-    when ``ts`` is one run inside a vmap, or the ``lax.cond`` becomes a select that runs both."""
-    t = setup.cfg.train
+    """The end-of-epoch evaluation on its own: what :func:`train_epoch`'s evaluation phases
+    compute with ``key`` (the deterministic policy on :func:`eval_chunks` rollouts of
+    ``setup.venv``, the first ``num_eval_envs`` episodes counted); NaN (and no env steps) on
+    the epochs that ``train.eval_every`` skips. ``epoch`` (default ``ts.epoch``) decides: pass
+    it unbatched when ``ts`` is one run inside a vmap, or the ``lax.cond`` becomes a select."""
+    policy = make_policy(setup, ts, True)
+
+    def chunk(_, k):
+        values = episode_values(rollout(setup.venv, policy, setup.controller, k, setup.goal))
+        return None, {"success": values["success"], "return": values["return"]}
 
     def run() -> dict:
-        return evaluate(setup.eval_venv, make_policy(setup, ts, True), setup.controller, key, setup.goal)
+        return eval_metrics(setup, jax.lax.scan(chunk, None, eval_keys(setup, key))[1])
 
-    if t.eval_every == 1:
+    if setup.cfg.train.eval_every == 1:
         return run()
 
     def skipped() -> dict:
-        return jax.tree_util.tree_map(lambda s: jnp.full(s.shape, jnp.nan, s.dtype), jax.eval_shape(run))
+        return nans(jax.eval_shape(run))
 
-    e = ts.epoch if epoch is None else epoch
-    due = ((e + 1) % t.eval_every == 0) | (e + 1 >= t.epochs)
-    return jax.lax.cond(due, run, skipped)
+    return jax.lax.cond(eval_due(setup, ts.epoch if epoch is None else epoch), run, skipped)
+
+
+def nans(tree: Any) -> Any:
+    """NaN-filled arrays of ``tree``'s shapes and dtypes (arrays or shape structs)."""
+    return jax.tree_util.tree_map(lambda s: jnp.full(s.shape, jnp.nan, s.dtype), tree)
 
 
 def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) -> tuple[TrainState, dict]:
-    """One epoch (pure; jit / vmap it). Returns the new state and scalar metrics. ``epoch``:
-    see :func:`evaluation`."""
+    """One epoch (pure; jit / vmap it). Returns the new state and scalar metrics.
+
+    One ``lax.scan`` over ``cycles_per_epoch + eval_chunks`` phases, each one rollout of the
+    ``num_envs`` training envs, so the physics is traced and compiled once. A training phase
+    explores, inserts its episodes and runs the cycle's updates (:func:`cycle`); an evaluation
+    phase acts deterministically, stores nothing and updates nothing, and its per-env
+    success and return make the evaluation metrics (:func:`evaluation` computes the same).
+    The phase index is unbatched, so the ``lax.cond`` between the two stays a conditional
+    under a vmap over runs. ``epoch``: see :func:`evaluation` (whose keys this uses)."""
+    C = setup.cfg.train.cycles_per_epoch
     key, k_cycles, k_eval = jax.random.split(ts.key, 3)
     ts = ts.replace(key=key)
-    keys = jax.random.split(k_cycles, setup.cfg.train.cycles_per_epoch)
-    ts, cycle_metrics = jax.lax.scan(lambda s, k: cycle(setup, s, k), ts, keys)
-    metrics = {k: jnp.sum(v) if k in COUNTS else jnp.mean(v) for k, v in cycle_metrics.items()}
-    metrics.update(evaluation(setup, ts, k_eval, epoch))
+    # Per cycle, (collect, updates) = split(key of the cycle), as cycle() splits them.
+    pairs = jax.vmap(jax.random.split)(jax.random.split(k_cycles, C))
+    k_collect, k_updates = pairs[:, 0], pairs[:, 1]
+    k_eval_rollouts = eval_keys(setup, k_eval)
+    rollout_keys = jnp.concatenate([k_collect, k_eval_rollouts])
+    update_keys = jnp.concatenate([k_updates, k_eval_rollouts])  # unused by evaluation phases
+    due = eval_due(setup, ts.epoch if epoch is None else epoch)
+
+    def train_tail(ts, traj, k):
+        ts, collect_metrics = insert_episodes(setup, ts, traj)
+        ts, metrics = learn(setup, ts, k)
+        return ts, {**collect_metrics, **metrics}
+
+    def outputs(train_metrics, eval_values):
+        return {"train": train_metrics, "eval": eval_values}
+
+    # Shapes of a branch's outputs, recorded while lax.cond traces the branch that has them
+    # (its first branch), so the other branch's NaN placeholders need no second trace of the
+    # updates or the physics; eval_shape stands in if the order ever differs.
+    shapes = {}
+
+    def record(name, tree):
+        shapes[name] = jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), tree)
+        return tree
+
+    def phase(ts, xs):
+        i, k_rollout, k = xs
+        evaluating = i >= C
+
+        def active(ts):
+            traj = rollout(setup.venv, make_policy(setup, ts, evaluating), setup.controller, k_rollout, setup.goal)
+            values = {k: v for k, v in episode_values(traj).items() if k in ("success", "return")}
+
+            def training(ts):
+                ts, metrics = train_tail(ts, traj, k)
+                return ts, outputs(record("train", metrics), nans(values))
+
+            def evaluation_phase(ts):
+                train = shapes["train"] if "train" in shapes else jax.eval_shape(train_tail, ts, traj, k)[1]
+                return ts, outputs(nans(train), values)
+
+            return record("active", jax.lax.cond(~evaluating, training, evaluation_phase, ts))
+
+        if due is True:
+            return active(ts)
+
+        def skipped(ts):  # an evaluation phase of an epoch that train.eval_every skips: no rollout
+            return ts, nans((shapes["active"] if "active" in shapes else jax.eval_shape(active, ts))[1])
+
+        return jax.lax.cond(~evaluating | due, active, skipped, ts)
+
+    xs = (jnp.arange(C + k_eval_rollouts.shape[0]), rollout_keys, update_keys)
+    ts, out = jax.lax.scan(phase, ts, xs)
+    metrics = {k: jnp.sum(v[:C]) if k in COUNTS else jnp.mean(v[:C]) for k, v in out["train"].items()}
+    metrics.update(eval_metrics(setup, jax.tree_util.tree_map(lambda v: v[C:], out["eval"])))
     monitored = metrics[f"{setup.cfg.algo.burn_in_monitor}_loss"]
     burn_in = burn_in_step(ts.burn_in, monitored, ts.epoch, ts.hp.burn_in_beta, ts.hp.burn_in_min_epochs)
     metrics.update(

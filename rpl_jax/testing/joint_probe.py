@@ -10,6 +10,12 @@ running this module (then ``tests/joint_probe.py``) against that commit's packag
 
 (with this file copied to /tmp/rpl_old/tests/joint_probe.py and its probe_envs import pointed
 at that tree's tests/probe_envs.py).
+
+One value was re-recorded since: epoch 0's ``train_return`` (-2.862238883972168 ->
+-2.8622384071350098), when collection and evaluation became phases of one scan (one rollout
+program per epoch). The episodes, the buffer and the parameters are unchanged bit for bit
+(``params_sha256`` is e7d035e's); XLA sums one cycle's returns in another order in the fused
+program (3 float32 ulp on that cycle).
 """
 
 from __future__ import annotations
