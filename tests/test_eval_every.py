@@ -51,10 +51,16 @@ def test_training_state_does_not_depend_on_eval_every(runs):
 
 
 def test_the_skip_is_a_real_branch_under_the_seed_vmap(runs):
-    """A batched predicate would turn the cond into a select that runs the evaluation anyway."""
-    (_, _, _), (trainer, ts, _) = runs
-    text = trainer.epoch_seeds.lower(ts).as_text()
-    assert "stablehlo.case" in text or "stablehlo.if" in text
+    """A batched predicate would turn the cond into a select that runs the evaluation anyway.
+    The epoch has other conditionals (training vs evaluation phase, the actor gate), so the
+    skip must add one of its own to the program evaluating every epoch."""
+    (trainer1, ts1, _), (trainer, ts, _) = runs
+
+    def conditionals(t, s):
+        text = t.epoch_seeds.lower(s).as_text()
+        return text.count("stablehlo.case") + text.count("stablehlo.if")
+
+    assert conditionals(trainer, ts) == conditionals(trainer1, ts1) + 1
 
 
 def test_eval_every_must_be_positive():

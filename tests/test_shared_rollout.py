@@ -38,9 +38,12 @@ _marked = jax.jit(physics_marker_step, static_argnums=0)
 class MarkedPointGoal(PointGoal):
     """PointGoal whose step is a named jitted function, so the lowered program shows each place
     that calls the physics as a ``call @physics_marker_step`` (JAX lowers a jitted function once
-    and calls it from every place that uses it)."""
+    and calls it from every place that uses it); ``traces`` counts the Python-level traces."""
+
+    traces = 0
 
     def step(self, state, action):
+        self.traces += 1
         return _marked(self, state, action)
 
 
@@ -89,10 +92,13 @@ def physics_call_paths(text: str, marker: str = MARKER) -> int:
 
 @pytest.mark.parametrize("n_eval,every", [(N, 1), (N // 2, 1), (2 * N, 1), (2 * N, 2)])
 def test_lowered_epoch_calls_the_physics_from_one_place(n_eval, every):
-    trainer = make(n_eval, [f"train.eval_every={every}"], env=MarkedPointGoal())
+    env = MarkedPointGoal()
+    trainer = make(n_eval, [f"train.eval_every={every}"], env=env)
     ts = jax.eval_shape(lambda: trainer.init_seeds([0, 1]))
     text = trainer.epoch_seeds.lower(ts).as_text()
     assert physics_call_paths(text) == 1
+    # Traced once too: the NaN placeholders of the phases without a rollout cost no re-trace.
+    assert env.traces == 1
     # The marker is sound: a separate evaluation (the structure before) adds a second place.
     setup = trainer.setup
     two = jax.jit(lambda s, k: (train.collect(setup, s, k), evaluate(
@@ -126,6 +132,25 @@ def test_eval_metrics_equal_a_separate_evaluate_of_the_first_envs(n_eval, sticky
     alone = jax.jit(lambda s, k: train.evaluation(setup, s, k))(new, k_eval)
     for k in ("eval_success", "eval_return"):
         np.testing.assert_array_equal(metrics[k], alone[k], err_msg=k)
+
+
+@pytest.mark.parametrize("algo", ["td3", "sac"])
+def test_each_learner_explores_in_training_and_acts_greedily_in_evaluation(algo):
+    trainer = make(N, [f"algo.name={algo}"], env=PointGoal(reward_type="sparse"))
+    setup = trainer.setup
+    ts, _ = trainer.epoch(trainer.init(jax.random.key(8)))
+    k_eval = eval_key(ts)
+    new, metrics = trainer.epoch(ts)
+    ref = jax.jit(lambda s, k: evaluate(setup.eval_venv, train.make_policy(setup, s, True), None, k, True))(new, k_eval)
+    for k in ("eval_success", "eval_return"):
+        np.testing.assert_array_equal(metrics[k], ref[k], err_msg=k)
+    # The traced flag picks the exploring residual (the same as the bool) when False.
+    obs = setup.venv.reset(jax.random.key(9)).obs
+    flag = jax.jit(lambda s, f: train.make_policy(setup, s, f)(obs, (), jax.random.key(10))[0])
+    for det in (False, True):
+        want = jax.jit(lambda s: train.make_policy(setup, s, det)(obs, (), jax.random.key(10))[0])(new)
+        np.testing.assert_array_equal(flag(new, jnp.asarray(det)), want)
+    assert not np.array_equal(flag(new, jnp.asarray(False)), flag(new, jnp.asarray(True)))
 
 
 def test_more_eval_envs_than_training_envs_take_several_rollouts():
