@@ -441,7 +441,7 @@ def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) ->
 
         def active(ts):
             traj = rollout(setup.venv, make_policy(setup, ts, evaluating), setup.controller, k_rollout, setup.goal)
-            values = {k: v for k, v in episode_values(traj).items() if k in ("success", "return")}
+            values = {name: v for name, v in episode_values(traj).items() if name in ("success", "return")}
 
             def training(ts):
                 ts, metrics = train_tail(ts, traj, k)
