@@ -16,7 +16,7 @@ def test_cpu_uses_the_top_level_sizes():
 def test_accelerator_block_applies_on_gpu_and_set_still_wins(monkeypatch):
     monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
     cfg = config.load(PATH)
-    assert (cfg.train.num_envs, cfg.algo.batch_size, cfg.train.updates_per_cycle) == (512, 1024, 500)
+    assert (cfg.train.num_envs, cfg.algo.batch_size, cfg.train.updates_per_cycle) == (2048, 1024, 2000)
     cfg = config.load(PATH, ["train.num_envs=64"])
     assert cfg.train.num_envs == 64 and cfg.algo.batch_size == 1024
 
@@ -38,4 +38,4 @@ def test_sweep_over_a_config_with_an_accelerator_block(tmp_path, monkeypatch):
     assert [(p.cfg.train.num_envs, p.cfg.train.epochs) for p in points] == [(16, 2), (16, 2)]
     monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
     points = sweep.load_sweep(str(path)).points
-    assert [p.cfg.train.num_envs for p in points] == [512, 512] and points[1].cfg.algo.actor_lr == 3e-4
+    assert [p.cfg.train.num_envs for p in points] == [2048, 2048] and points[1].cfg.algo.actor_lr == 3e-4

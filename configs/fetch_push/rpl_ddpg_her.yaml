@@ -1,7 +1,10 @@
 # RPL: DDPG + HER residual over FetchPushImperfect (seed 002 sections 4, 5.3.1, A.1).
-# On a GPU (the `accelerator:` block at the end): 512 envs x 50 steps = 25,600 new transitions
-# and 500 updates of batch 1,024 per cycle, so each transition is replayed ~20 times (A.1 with
-# HER baselines' 2 episodes per cycle: 100 transitions and 50 updates of 256 per worker, ~128).
+# On a GPU (the `accelerator:` block at the end): one cycle per epoch of 2,048 envs x 50 steps =
+# 102,400 new transitions and 2,000 updates of batch 1,024, so each transition is replayed ~20
+# times (A.1 with HER baselines' 2 episodes per cycle: 100 transitions and 50 updates of 256 per
+# worker, ~128). One wide cycle, not four of 512 envs: a GPU epoch is bound by its chained
+# control steps (100 instead of 250); on an H100 it took 6.1 s instead of 8.7 s and reached 0.95
+# success in 99.7 s with compiles (benchmarks/RESULTS.md, FetchPush run 4).
 # Learning rates, gamma and HER k stay as in A.1. Targets are averaged every update with
 # polyak 0.995: A.1 averages 0.95 once per cycle, which with few, long cycles froze the
 # targets in our first GPU run. TD targets are clipped to [-1/(1-gamma), 0] = [-50, 0], the
@@ -45,10 +48,10 @@ train:
   her_k: 4
 # Applied when JAX runs on a GPU (rpl_jax.config.ACCELERATOR); --set still wins.
 accelerator:
-  train.num_envs: 512
+  train.num_envs: 2048
   train.num_eval_envs: 256
   train.epochs: 25
-  train.cycles_per_epoch: 4
-  train.updates_per_cycle: 500
+  train.cycles_per_epoch: 1
+  train.updates_per_cycle: 2000
   train.buffer_size: 2600000
   algo.batch_size: 1024
