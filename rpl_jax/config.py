@@ -103,6 +103,11 @@ class AlgoConfig:
     burn_in_min_epochs: int = 0
     """Burn-in lasts at least this many epochs, whatever the loss does (traced); 0 = the seed's
     rule alone. A critic loss can settle by chance long before Q has propagated."""
+    burn_in_max_epochs: int = 0
+    """Burn-in lasts at most this many epochs, whatever the loss does; 0 = no cap. The
+    absolute test ``|delta| < beta`` can wait long on a noisy plateau of the critic loss (RPL
+    over a failing controller, benchmarks/RESULTS.md FetchPush run 4). Not traced: a sweep over
+    it compiles one program per value."""
     burn_in_monitor: str = "critic"
     """Loss monitored by burn-in: 'critic' (seed 002) or 'actor' (RPL's code, C.1)."""
     train_controller: bool = False
@@ -184,7 +189,7 @@ _POSITIVE = ("algo.hidden", "algo.depth", "algo.batch_size", "algo.policy_delay"
 _NON_NEGATIVE = ("algo.actor_lr", "algo.critic_lr", "algo.alpha_lr", "algo.action_l2", "algo.noise_eps",
                  "algo.policy_noise", "algo.noise_clip", "algo.init_alpha", "algo.burn_in_beta", "train.her_k",
                  "train.checkpoint_every", "algo.controller_lr", "algo.actor_warmup",
-                 "algo.burn_in_min_epochs")
+                 "algo.burn_in_min_epochs", "algo.burn_in_max_epochs")
 _UNIT = ("algo.gamma", "algo.polyak", "algo.random_eps")
 
 
@@ -276,6 +281,10 @@ def _value_errors(cfg: Config) -> list[str]:
         errors.append(f"algo.batch_size: {a.batch_size} is larger than the buffer (train.buffer_size={t.buffer_size})")
     if isinstance(a.log_std_min, float) and isinstance(a.log_std_max, float) and a.log_std_min >= a.log_std_max:
         errors.append(f"algo.log_std_min: must be < algo.log_std_max, got {a.log_std_min} >= {a.log_std_max}")
+    ints = all(isinstance(v, int) and not isinstance(v, bool) for v in (a.burn_in_max_epochs, a.burn_in_min_epochs))
+    if ints and a.burn_in_max_epochs and a.burn_in_max_epochs < a.burn_in_min_epochs:
+        errors.append(f"algo.burn_in_max_epochs: must be 0 (no cap) or >= algo.burn_in_min_epochs, "
+                      f"got {a.burn_in_max_epochs} < {a.burn_in_min_epochs}")
     if isinstance(a.target_min, float) and isinstance(a.target_max, float) and a.target_min >= a.target_max:
         errors.append(f"algo.target_min: must be < algo.target_max, got {a.target_min} >= {a.target_max}")
     if a.name == "sac" and a.learn_alpha is True and isinstance(a.init_alpha, float) and a.init_alpha <= 0:

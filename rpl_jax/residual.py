@@ -86,12 +86,15 @@ def init_burn_in(enabled: bool) -> BurnIn:
 
 
 def burn_in_step(state: BurnIn, loss: jax.Array, epoch: jax.Array, beta: jax.Array,
-                 min_epochs: jax.Array = 0) -> BurnIn:
+                 min_epochs: jax.Array = 0, max_epochs: int = 0) -> BurnIn:
     """After epoch ``epoch`` with monitored loss ``loss``: open the gate (from epoch + 1) once
     ``|loss - prev_loss| < beta`` (seed 002 section 4.2) and at least ``min_epochs`` epochs
-    of burn-in are done; it never closes again. The first epoch has no previous loss (NaN)
-    and so never opens it."""
+    of burn-in are done, or, whatever the loss, once ``max_epochs`` epochs are done (``0``: no
+    cap); it never closes again. The first epoch has no previous loss (NaN) and so opens it
+    only through the cap."""
     settled = (jnp.abs(loss - state.prev_loss) < beta) & (epoch + 1 >= min_epochs)
+    if max_epochs:
+        settled = settled | (epoch + 1 >= max_epochs)
     opens = ~state.actor_on & settled
     return BurnIn(
         actor_on=state.actor_on | settled,

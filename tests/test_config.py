@@ -45,6 +45,16 @@ def test_impossible_values():
         assert part in msg, msg
 
 
+def test_burn_in_cap_below_its_minimum_is_an_error():
+    with pytest.raises(ValueError, match=r"algo.burn_in_max_epochs: must be 0 \(no cap\) or >= "
+                                         r"algo.burn_in_min_epochs, got 2 < 3"):
+        config.from_dict({"algo": {"burn_in_min_epochs": 3, "burn_in_max_epochs": 2}}, check_env=False)
+    with pytest.raises(ValueError, match="algo.burn_in_max_epochs: must be >= 0, got -1"):
+        config.from_dict({"algo": {"burn_in_max_epochs": -1}}, check_env=False)
+    assert config.from_dict({"algo": {"burn_in_min_epochs": 3, "burn_in_max_epochs": 3}},
+                            check_env=False).algo.burn_in_max_epochs == 3
+
+
 def test_residual_needs_controller_and_bool_is_not_int():
     with pytest.raises(ValueError, match="algo.residual: true needs env.controller"):
         config.from_dict({"algo": {"residual": True}}, check_env=False)

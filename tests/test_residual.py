@@ -66,6 +66,20 @@ def test_burn_in_gate_opens_only_when_the_loss_settles():
     assert int(state.start_epoch) == 3
 
 
+def test_burn_in_cap_opens_the_gate_on_a_loss_that_never_settles():
+    beta = jnp.float32(0.005)
+    losses = [1.0, 1.5, 1.9, 1.8, 2.0, 1.9, 2.1]  # a noisy plateau: every |delta| >= 0.1
+    for cap, start in [(0, -1), (4, 4), (1, 1)]:
+        state = init_burn_in(True)
+        flags = []
+        for epoch, loss in enumerate(losses):
+            state = burn_in_step(state, jnp.float32(loss), jnp.int32(epoch), beta, jnp.float32(0), cap)
+            flags.append(bool(state.actor_on))
+        assert int(state.start_epoch) == start, cap
+        # Open from epoch `start` on (the state after epoch e gates epoch e + 1), never closed.
+        assert flags == [start != -1 and e + 1 >= start for e in range(len(losses))], cap
+
+
 def test_burn_in_freezes_the_actor_inside_the_jitted_epoch():
     cfg = residual_cfg("ddpg", **{"algo.burn_in": "true", "algo.burn_in_beta": 1e9})
     trainer = make_train(cfg, PointGoal(), TOY)
@@ -86,6 +100,18 @@ def test_burn_in_freezes_the_actor_inside_the_jitted_epoch():
     assert int(ts.burn_in.start_epoch) == 2
     changed = jax.tree_util.tree_map(lambda a, b: np.array_equal(a, np.asarray(b)), actor0, ts.algo.actor)
     assert not all(jax.tree_util.tree_leaves(changed))
+
+
+def test_burn_in_cap_inside_the_jitted_epoch():
+    # beta 0: the loss never settles, so only algo.burn_in_max_epochs opens the gate.
+    cfg = residual_cfg("ddpg", **{"algo.burn_in": "true", "algo.burn_in_beta": 0.0, "algo.burn_in_max_epochs": 2})
+    trainer = make_train(cfg, PointGoal(), TOY)
+    ts = trainer.init(jax.random.key(0))
+    flags = []
+    for _ in range(3):
+        ts, m = trainer.epoch(ts)
+        flags.append((float(m["actor_on"]), int(m["actor_start_epoch"])))
+    assert flags == [(0.0, -1), (0.0, 2), (1.0, 2)]
 
 
 def test_warmup_scale_ramps_linearly_and_is_exactly_one_when_off():
