@@ -10,7 +10,7 @@ algo:
   name: td3
   hidden: 256
   depth: 2
-  actor_lr: 1.0e-3
+  actor_lr: 1.0e-4  # 1e-3 collapsed 4 of 5 GPU seeds right after burn-in; 1e-4 held on the CPU (RESULTS.md)
   critic_lr: 1.0e-3
   batch_size: 256
   gamma: 0.99
