@@ -21,11 +21,12 @@ from rpl_jax.residual import init_cstate, reset_cstate
 def rollout(venv: VecEnv, policy: Callable, controller: Any, key: jax.Array, goal: bool) -> dict:
     """One episode per env with ``policy(obs, cstate, key) -> (action, residual, cstate)``.
 
-    Returns ``{"step": transitions, "valid", "is_success", "diverged"}``, leaves
+    Returns ``{"step": transitions, "valid", "is_success", "metrics", "diverged"}``, leaves
     ``[N, T, ...]`` where ``step`` holds ``obs``, ``action`` (the residual), ``reward``,
     ``terminated``, ``next_obs`` (for goal tasks only ``observation`` and ``achieved_goal``: the
-    goal is per episode); ``step`` and ``is_success`` are zero where not ``valid``;
-    ``diverged`` flags every divergence reset (also in auto-reset tails).
+    goal is per episode); ``metrics`` holds the env's other per-env scalar metrics (e.g. the
+    screw cap's ``mean_abs_torque``); ``step``, ``is_success`` and ``metrics`` are zero where
+    not ``valid``; ``diverged`` flags every divergence reset (also in auto-reset tails).
     """
     k_reset, k_steps = jax.random.split(key)
     state = venv.reset(k_reset)
@@ -45,12 +46,13 @@ def rollout(venv: VecEnv, policy: Callable, controller: Any, key: jax.Array, goa
             "next_obs": next_obs,
         }
         success = nxt.metrics.get("is_success", jnp.zeros_like(nxt.reward))
+        metrics = {k: v for k, v in nxt.metrics.items() if k != "is_success" and v.shape == nxt.reward.shape}
         cstate = reset_cstate(controller, cstate, nxt.info["episode_end"])
-        return (nxt, cstate), (out, success, nxt.info["diverged"])
+        return (nxt, cstate), (out, success, metrics, nxt.info["diverged"])
 
     keys = jax.random.split(k_steps, venv.episode_length)
     _, scanned = jax.lax.scan(step, (state, cstate), keys)
-    steps, success, diverged = jax.tree_util.tree_map(lambda x: jnp.swapaxes(x, 0, 1), scanned)
+    steps, success, metrics, diverged = jax.tree_util.tree_map(lambda x: jnp.swapaxes(x, 0, 1), scanned)
     # A step is valid while no earlier step of the row terminated and none up to it diverged.
     done_before = jnp.cumsum(steps["terminated"], axis=1) - steps["terminated"]
     valid = (done_before == 0) & (jnp.cumsum(diverged, axis=1) == 0)
@@ -58,19 +60,26 @@ def rollout(venv: VecEnv, policy: Callable, controller: Any, key: jax.Array, goa
     def masked(x):
         return jnp.where(jnp.reshape(valid, valid.shape + (1,) * (x.ndim - 2)), x, jnp.zeros_like(x))
 
-    steps, success = jax.tree_util.tree_map(masked, (steps, success))
-    return {"step": steps, "valid": valid.astype(jnp.float32), "is_success": success, "diverged": diverged}
+    steps, success, metrics = jax.tree_util.tree_map(masked, (steps, success, metrics))
+    return {"step": steps, "valid": valid.astype(jnp.float32), "is_success": success, "metrics": metrics,
+            "diverged": diverged}
 
 
 def episode_values(traj: dict) -> dict:
     """Per env ``[N]``: ``success`` (is_success at the episode's last step, Fetch convention),
-    ``return`` (undiscounted sum of valid rewards) and ``length`` (valid steps)."""
+    ``return`` (undiscounted sum of valid rewards), ``length`` (valid steps) and, for each env
+    metric ``m`` of the rollout, ``final_m``: its value at the episode's last valid step (0 for
+    an episode that diverged at its first step, which has none)."""
     length = jnp.sum(traj["valid"], axis=1).astype(jnp.int32)
-    # An episode that diverged at its first step has no valid step: it counts as a failure.
-    last = jnp.take_along_axis(traj["is_success"], jnp.maximum(length - 1, 0)[:, None], axis=1)[:, 0]
-    last = jnp.where(length > 0, last, 0.0)
+    last_index = jnp.maximum(length - 1, 0)[:, None]
+
+    def final(x):
+        # An episode that diverged at its first step has no valid step: it counts as a failure.
+        return jnp.where(length > 0, jnp.take_along_axis(x, last_index, axis=1)[:, 0], 0.0)
+
     ret = jnp.sum(traj["step"]["reward"] * traj["valid"], axis=1)
-    return {"success": last, "return": ret, "length": length}
+    finals = {"final_" + k: final(v) for k, v in traj.get("metrics", {}).items()}
+    return {"success": final(traj["is_success"]), "return": ret, "length": length, **finals}
 
 
 def episode_stats(traj: dict) -> dict:
@@ -80,7 +89,8 @@ def episode_stats(traj: dict) -> dict:
 
 
 def evaluate(venv: VecEnv, policy: Callable, controller: Any, key: jax.Array, goal: bool) -> dict:
-    """Success rate and mean return of ``policy`` (pass a deterministic one) over one
-    episode of each of ``venv``'s envs: ``{"eval_success", "eval_return"}`` scalars."""
-    stats = episode_stats(rollout(venv, policy, controller, key, goal))
-    return {"eval_success": stats["success"], "eval_return": stats["return"]}
+    """Success rate, mean return and the means of the env's final metrics of ``policy`` (pass
+    a deterministic one) over one episode of each of ``venv``'s envs: ``{"eval_success",
+    "eval_return", "eval_final_<metric>", ...}`` scalars."""
+    values = episode_values(rollout(venv, policy, controller, key, goal))
+    return {"eval_" + k: jnp.mean(v) for k, v in values.items() if k != "length"}

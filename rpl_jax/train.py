@@ -354,8 +354,9 @@ def eval_due(setup: Setup, epoch: jax.Array) -> jax.Array | bool:
 
 
 def eval_metrics(setup: Setup, values: dict) -> dict:
-    """``eval_success`` / ``eval_return``: means over the first ``num_eval_envs`` episodes of
-    the evaluation rollouts' per-env ``values`` (leaves ``[eval_chunks, num_envs]``)."""
+    """``eval_success``, ``eval_return`` and ``eval_final_<metric>`` (the env's metrics at the
+    episodes' last steps): means over the first ``num_eval_envs`` episodes of the evaluation
+    rollouts' per-env ``values`` (leaves ``[eval_chunks, num_envs]``)."""
     n = setup.cfg.train.num_eval_envs
 
     def mean(v):
@@ -365,7 +366,7 @@ def eval_metrics(setup: Setup, values: dict) -> dict:
         first = jnp.arange(v.size).reshape(v.shape) < n
         return jnp.sum(jnp.where(first, v, 0.0)) / n
 
-    return {"eval_success": mean(values["success"]), "eval_return": mean(values["return"])}
+    return {"eval_" + k: mean(v) for k, v in values.items()}
 
 
 def evaluation(setup: Setup, ts: TrainState, key: jax.Array, epoch: jax.Array | None = None) -> dict:
@@ -378,7 +379,7 @@ def evaluation(setup: Setup, ts: TrainState, key: jax.Array, epoch: jax.Array | 
 
     def chunk(_, k):
         values = episode_values(rollout(setup.venv, policy, setup.controller, k, setup.goal))
-        return None, {"success": values["success"], "return": values["return"]}
+        return None, {k: v for k, v in values.items() if k != "length"}
 
     def run() -> dict:
         return eval_metrics(setup, jax.lax.scan(chunk, None, eval_keys(setup, key))[1])
@@ -441,7 +442,7 @@ def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) ->
 
         def active(ts):
             traj = rollout(setup.venv, make_policy(setup, ts, evaluating), setup.controller, k_rollout, setup.goal)
-            values = {name: v for name, v in episode_values(traj).items() if name in ("success", "return")}
+            values = {name: v for name, v in episode_values(traj).items() if name != "length"}
 
             def training(ts):
                 ts, metrics = train_tail(ts, traj, k)

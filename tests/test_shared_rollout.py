@@ -221,3 +221,37 @@ def test_eval_every_skips_the_evaluation_phases_fewer_eval_envs():
                 assert np.all(np.isnan(m[k])), (e, k)
         np.testing.assert_array_equal(m["critic_loss"], m1["critic_loss"])
     assert "stablehlo.case" in trainer.epoch_seeds.lower(ts).as_text()
+
+
+class DistancePointGoal(PointGoal):
+    """PointGoal that also reports ``distance`` (to the goal) as an env metric."""
+
+    def _with_distance(self, s):
+        d = jnp.linalg.norm(s.obs["achieved_goal"] - s.obs["desired_goal"], axis=-1)
+        return s.replace(metrics=dict(s.metrics, distance=d))
+
+    def reset(self, key):
+        return self._with_distance(super().reset(key))
+
+    def step(self, state, action):
+        return self._with_distance(super().step(state, action))
+
+
+@pytest.mark.parametrize("n_eval", [N // 2, 2 * N])
+def test_env_metrics_reach_the_evaluation_as_final_values(n_eval):
+    """``eval_final_<metric>``: the env metric at each counted episode's last step, averaged
+    over the first ``num_eval_envs`` episodes, checked against the rollouts' raw metric."""
+    trainer = make(n_eval, env=DistancePointGoal())
+    setup = trainer.setup
+    ts, _ = trainer.epoch(trainer.init(jax.random.key(11)))
+    k_eval = eval_key(ts)
+    new, metrics = trainer.epoch(ts)
+    assert "eval_final_distance" in metrics and "eval_final_is_success" not in metrics
+    policy = train.make_policy(setup, new, True)
+    keys = train.eval_keys(setup, k_eval)
+    trajs = [jax.jit(lambda k: rollout(setup.venv, policy, None, k, True))(k) for k in keys]
+    # PointGoal never terminates early and does not diverge: the last step is the episode's.
+    last = np.concatenate([np.asarray(t["metrics"]["distance"])[:, -1] for t in trajs])[:n_eval]
+    assert np.all(np.concatenate([np.asarray(t["valid"]) for t in trajs]) == 1.0)
+    np.testing.assert_allclose(metrics["eval_final_distance"], last.mean(), rtol=1e-5)
+    assert float(metrics["eval_final_distance"]) > 0.0
