@@ -108,6 +108,11 @@ class AlgoConfig:
     absolute test ``|delta| < beta`` can wait long on a noisy plateau of the critic loss (RPL
     over a failing controller, benchmarks/RESULTS.md FetchPush run 4). Not traced: a sweep over
     it compiles one program per value."""
+    burn_in_rule: str = "seed"
+    """When the monitored loss counts as settled: 'seed', |loss(e) - loss(e-1)| < beta (seed 002
+    section 4.2), or 'not_rising', loss(e) - loss(e-1) < beta, i.e. the first epoch whose loss
+    did not rise by beta or more (a falling loss counts), which a noisy plateau reaches at once
+    (benchmarks/NOTES.md section 6). Not traced."""
     burn_in_monitor: str = "critic"
     """Loss monitored by burn-in: 'critic' (seed 002) or 'actor' (RPL's code, C.1)."""
     train_controller: bool = False
@@ -180,6 +185,7 @@ CHOICES = {
     "algo.name": ("ddpg", "td3", "sac"),
     "algo.target_update": ("cycle", "step"),
     "algo.burn_in_monitor": ("critic", "actor"),
+    "algo.burn_in_rule": ("seed", "not_rising"),
     "train.her_strategy": ("future", "final", "episode", "none"),
 }
 _POSITIVE = ("algo.hidden", "algo.depth", "algo.batch_size", "algo.policy_delay", "algo.obs_clip",

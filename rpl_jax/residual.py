@@ -86,13 +86,18 @@ def init_burn_in(enabled: bool) -> BurnIn:
 
 
 def burn_in_step(state: BurnIn, loss: jax.Array, epoch: jax.Array, beta: jax.Array,
-                 min_epochs: jax.Array = 0, max_epochs: int = 0) -> BurnIn:
+                 min_epochs: jax.Array = 0, max_epochs: int = 0, rule: str = "seed") -> BurnIn:
     """After epoch ``epoch`` with monitored loss ``loss``: open the gate (from epoch + 1) once
-    ``|loss - prev_loss| < beta`` (seed 002 section 4.2) and at least ``min_epochs`` epochs
-    of burn-in are done, or, whatever the loss, once ``max_epochs`` epochs are done (``0``: no
-    cap); it never closes again. The first epoch has no previous loss (NaN) and so opens it
-    only through the cap."""
-    settled = (jnp.abs(loss - state.prev_loss) < beta) & (epoch + 1 >= min_epochs)
+    the loss has settled and at least ``min_epochs`` epochs of burn-in are done, or, whatever
+    the loss, once ``max_epochs`` epochs are done (``0``: no cap); it never closes again.
+    Settled (``rule``): ``"seed"``, ``|loss - prev_loss| < beta`` (seed 002 section 4.2);
+    ``"not_rising"``, ``loss - prev_loss < beta``. The first epoch has no previous loss (NaN)
+    and so opens it only through the cap."""
+    if rule not in ("seed", "not_rising"):
+        raise ValueError(f"burn-in rule must be 'seed' or 'not_rising', got {rule!r}")
+    delta = loss - state.prev_loss
+    change = jnp.abs(delta) if rule == "seed" else delta
+    settled = (change < beta) & (epoch + 1 >= min_epochs)
     if max_epochs:
         settled = settled | (epoch + 1 >= max_epochs)
     opens = ~state.actor_on & settled

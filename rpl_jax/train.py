@@ -468,7 +468,7 @@ def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) ->
     metrics.update(eval_metrics(setup, jax.tree_util.tree_map(lambda v: v[C:], out["eval"])))
     monitored = metrics[f"{setup.cfg.algo.burn_in_monitor}_loss"]
     burn_in = burn_in_step(ts.burn_in, monitored, ts.epoch, ts.hp.burn_in_beta, ts.hp.burn_in_min_epochs,
-                           setup.cfg.algo.burn_in_max_epochs)
+                           setup.cfg.algo.burn_in_max_epochs, setup.cfg.algo.burn_in_rule)
     metrics.update(
         epoch=ts.epoch,
         env_steps=(ts.epoch + 1).astype(jnp.float32) * setup.steps_per_epoch,

@@ -53,6 +53,8 @@ def test_burn_in_cap_below_its_minimum_is_an_error():
         config.from_dict({"algo": {"burn_in_max_epochs": -1}}, check_env=False)
     assert config.from_dict({"algo": {"burn_in_min_epochs": 3, "burn_in_max_epochs": 3}},
                             check_env=False).algo.burn_in_max_epochs == 3
+    with pytest.raises(ValueError, match="algo.burn_in_rule: 'rising' is not one of seed, not_rising"):
+        config.from_dict({"algo": {"burn_in_rule": "rising"}}, check_env=False)
 
 
 def test_residual_needs_controller_and_bool_is_not_int():

@@ -80,6 +80,25 @@ def test_burn_in_cap_opens_the_gate_on_a_loss_that_never_settles():
         assert flags == [start != -1 and e + 1 >= start for e in range(len(losses))], cap
 
 
+def test_not_rising_rule_opens_where_the_loss_stops_rising():
+    beta = jnp.float32(0.005)
+    # Rising, then a noisy plateau: the seed's |delta| < beta never holds; not_rising opens
+    # after the first epoch that did not rise (epoch 3: 1.9 -> 1.8), and a fall counts.
+    losses = [1.0, 1.5, 1.9, 1.8, 2.0, 1.9, 2.1]
+    for rule, start in [("seed", -1), ("not_rising", 4)]:
+        state = init_burn_in(True)
+        for epoch, loss in enumerate(losses):
+            state = burn_in_step(state, jnp.float32(loss), jnp.int32(epoch), beta, jnp.float32(0), 0, rule)
+        assert int(state.start_epoch) == start, rule
+    # A small rise (< beta) counts as settled under both rules; a rise of beta or more under neither.
+    for rule in ("seed", "not_rising"):
+        state = burn_in_step(init_burn_in(True), jnp.float32(1.0), jnp.int32(0), beta, rule=rule)
+        assert not bool(burn_in_step(state, jnp.float32(1.006), jnp.int32(1), beta, rule=rule).actor_on)
+        assert bool(burn_in_step(state, jnp.float32(1.004), jnp.int32(1), beta, rule=rule).actor_on)
+    with pytest.raises(ValueError, match="burn-in rule must be 'seed' or 'not_rising', got 'falling'"):
+        burn_in_step(init_burn_in(True), jnp.float32(1.0), jnp.int32(0), beta, rule="falling")
+
+
 def test_burn_in_freezes_the_actor_inside_the_jitted_epoch():
     cfg = residual_cfg("ddpg", **{"algo.burn_in": "true", "algo.burn_in_beta": 1e9})
     trainer = make_train(cfg, PointGoal(), TOY)
