@@ -82,6 +82,11 @@ def episode_values(traj: dict) -> dict:
     return {"success": final(traj["is_success"]), "return": ret, "length": length, **finals}
 
 
+def eval_values(traj: dict) -> dict:
+    """:func:`episode_values` that an evaluation reports, per env: all but ``length``."""
+    return {k: v for k, v in episode_values(traj).items() if k != "length"}
+
+
 def episode_stats(traj: dict) -> dict:
     """:func:`episode_values` with ``success`` and ``return`` averaged over envs."""
     values = episode_values(traj)
@@ -92,5 +97,5 @@ def evaluate(venv: VecEnv, policy: Callable, controller: Any, key: jax.Array, go
     """Success rate, mean return and the means of the env's final metrics of ``policy`` (pass
     a deterministic one) over one episode of each of ``venv``'s envs: ``{"eval_success",
     "eval_return", "eval_final_<metric>", ...}`` scalars."""
-    values = episode_values(rollout(venv, policy, controller, key, goal))
-    return {"eval_" + k: jnp.mean(v) for k, v in values.items() if k != "length"}
+    values = eval_values(rollout(venv, policy, controller, key, goal))
+    return {"eval_" + k: jnp.mean(v) for k, v in values.items()}

@@ -41,7 +41,7 @@ from rpl_jax.config import Config, hparams
 from rpl_jax.controller import Controller
 from rpl_jax.controller_params import with_params
 from rpl_jax.env import Env, VecEnv
-from rpl_jax.evaluate import episode_stats, episode_values, rollout
+from rpl_jax.evaluate import episode_stats, eval_values, rollout
 from rpl_jax.normalizer import RunningStats, init_stats, normalize, update_stats
 from rpl_jax.residual import BurnIn, burn_in_step, compose, init_burn_in
 from rpl_jax.sharded_buffer import ShardedBuffer, draw_batch, make_sharded_buffer
@@ -192,8 +192,8 @@ def make_policy(setup: Setup, ts: TrainState, deterministic: bool | jax.Array) -
     """The batched env policy of the current parameters (see :func:`rpl_jax.residual.compose`).
 
     ``deterministic``: a Python bool, or a traced bool scalar: then both residuals are computed
-    (one actor forward, shared) and selected, so one traced rollout serves exploring and
-    evaluating. The key use is the same either way (a deterministic residual ignores its key)."""
+    (from the same actor forward, which XLA may compute once) and selected, so one traced
+    rollout serves exploring and evaluating. The key use is the same either way (a deterministic residual ignores its key)."""
 
     def residual(obs, key):
         x = policy_input(setup, ts.norm, ts.hp, obs)
@@ -314,8 +314,15 @@ def updates(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, di
 def cycle(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, dict]:
     """Collect, then ``updates_per_cycle`` updates (inner scan), then (per-cycle) targets."""
     k_collect, k_updates = jax.random.split(key)
-    ts, collect_metrics = collect(setup, ts, k_collect)
-    ts, metrics = learn(setup, ts, k_updates)
+    traj = rollout(setup.venv, make_policy(setup, ts, False), setup.controller, k_collect, setup.goal)
+    return cycle_after_rollout(setup, ts, traj, k_updates)
+
+
+def cycle_after_rollout(setup: Setup, ts: TrainState, traj: dict, key: jax.Array) -> tuple[TrainState, dict]:
+    """The rest of a cycle once its exploring rollout ``traj`` is done: insert, then
+    :func:`learn` with ``key``."""
+    ts, collect_metrics = insert_episodes(setup, ts, traj)
+    ts, metrics = learn(setup, ts, key)
     return ts, {**collect_metrics, **metrics}
 
 
@@ -378,8 +385,7 @@ def evaluation(setup: Setup, ts: TrainState, key: jax.Array, epoch: jax.Array | 
     policy = make_policy(setup, ts, True)
 
     def chunk(_, k):
-        values = episode_values(rollout(setup.venv, policy, setup.controller, k, setup.goal))
-        return None, {k: v for k, v in values.items() if k != "length"}
+        return None, eval_values(rollout(setup.venv, policy, setup.controller, k, setup.goal))
 
     def run() -> dict:
         return eval_metrics(setup, jax.lax.scan(chunk, None, eval_keys(setup, key))[1])
@@ -419,11 +425,6 @@ def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) ->
     update_keys = jnp.concatenate([k_updates, k_eval_rollouts])  # unused by evaluation phases
     due = eval_due(setup, ts.epoch if epoch is None else epoch)
 
-    def train_tail(ts, traj, k):
-        ts, collect_metrics = insert_episodes(setup, ts, traj)
-        ts, metrics = learn(setup, ts, k)
-        return ts, {**collect_metrics, **metrics}
-
     def outputs(train_metrics, eval_values):
         return {"train": train_metrics, "eval": eval_values}
 
@@ -442,14 +443,15 @@ def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) ->
 
         def active(ts):
             traj = rollout(setup.venv, make_policy(setup, ts, evaluating), setup.controller, k_rollout, setup.goal)
-            values = {name: v for name, v in episode_values(traj).items() if name != "length"}
+            values = eval_values(traj)
 
             def training(ts):
-                ts, metrics = train_tail(ts, traj, k)
+                ts, metrics = cycle_after_rollout(setup, ts, traj, k)
                 return ts, outputs(record("train", metrics), nans(values))
 
             def evaluation_phase(ts):
-                train = shapes["train"] if "train" in shapes else jax.eval_shape(train_tail, ts, traj, k)[1]
+                train = shapes.get("train") or jax.eval_shape(
+                    lambda *a: cycle_after_rollout(setup, *a), ts, traj, k)[1]
                 return ts, outputs(nans(train), values)
 
             return record("active", jax.lax.cond(~evaluating, training, evaluation_phase, ts))
