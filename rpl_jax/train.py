@@ -476,7 +476,7 @@ def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) ->
         env_steps=(ts.epoch + 1).astype(jnp.float32) * setup.steps_per_epoch,
         actor_on=ts.burn_in.actor_on.astype(jnp.float32),
         actor_start_epoch=burn_in.start_epoch,
-        burn_in_delta=jnp.abs(monitored - ts.burn_in.prev_loss),
+        burn_in_delta=monitored - ts.burn_in.prev_loss,  # signed: the change the gate tests
         buffer_episodes=jnp.sum(ts.buffer.size),
     )
     return ts.replace(burn_in=burn_in, epoch=ts.epoch + 1), metrics

@@ -105,10 +105,12 @@ def test_burn_in_freezes_the_actor_inside_the_jitted_epoch():
     ts = trainer.init(jax.random.key(0))
     actor0 = jax.tree_util.tree_map(np.asarray, ts.algo.actor)
     critic0 = jax.tree_util.tree_map(np.asarray, ts.algo.critic)
-    flags = []
+    flags, losses, deltas = [], [], []
     for epoch in range(3):
         ts, m = trainer.epoch(ts)
         flags.append((float(m["actor_on"]), int(m["actor_start_epoch"])))
+        losses.append(float(m["critic_loss"]))
+        deltas.append(float(m["burn_in_delta"]))
         if epoch == 1:  # two frozen epochs: the actor has not moved, the critic has
             same = jax.tree_util.tree_map(lambda a, b: np.array_equal(a, np.asarray(b)), actor0, ts.algo.actor)
             assert all(jax.tree_util.tree_leaves(same))
@@ -117,6 +119,10 @@ def test_burn_in_freezes_the_actor_inside_the_jitted_epoch():
     # Epoch 0 has no previous loss; epoch 1's delta < beta opens the gate for epoch 2.
     assert flags == [(0.0, -1), (0.0, 2), (1.0, 2)]
     assert int(ts.burn_in.start_epoch) == 2
+    # burn_in_delta is the signed change of the monitored loss (NaN first: no previous loss).
+    assert np.isnan(deltas[0])
+    np.testing.assert_allclose(deltas[1:], np.diff(losses), rtol=1e-5, atol=1e-7)
+    assert min(deltas[1:]) < 0  # here the loss falls in epoch 1: an absolute value would hide it
     changed = jax.tree_util.tree_map(lambda a, b: np.array_equal(a, np.asarray(b)), actor0, ts.algo.actor)
     assert not all(jax.tree_util.tree_leaves(changed))
 
