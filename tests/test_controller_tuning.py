@@ -104,10 +104,13 @@ def test_controller_gradients_are_finite_and_match_finite_differences(env_name, 
 
 
 def test_joint_training_off_equals_the_classic_path_bit_for_bit():
-    ts, history = joint_probe.run()
-    assert ts.algo.controller == ()
     with open(os.path.join(os.path.dirname(__file__), "classic_rpl_reference.json")) as f:
         reference = json.load(f)
+    recorded = reference.pop("jax_version")
+    if jax.__version__ != recorded:
+        pytest.skip(f"the bitwise reference was recorded with jax {recorded}; this is jax {jax.__version__}")
+    ts, history = joint_probe.run()
+    assert ts.algo.controller == ()
     assert json.dumps(joint_probe.fingerprint((ts, history))) == json.dumps(reference)
 
 
