@@ -32,6 +32,7 @@ _CONTROLLERS: dict[str, dict[str, str]] = {
     },
     "FetchSlide": {
         "slap": "envs.fetch.controllers_slide_pick:slide_slap",
+        "slap_tuned": "envs.fetch.controllers_slide_pick:slide_slap_tuned",
         "friction": "envs.fetch.controllers_slide_pick:slide_friction",
     },
     "FetchPickAndPlace": {

@@ -145,6 +145,99 @@ def slide_slap_fn(obs, params, differentiable, cstate, key):
     return _to_action(delta, -1.0), _slide_state(puck0, armed, t, hit)
 
 
+# ---- FetchSlide, tuned slap -------------------------------------------------------------------
+# Two facts of our simulation that the appendix's model misses (benchmarks/RESULTS.md, issue 6):
+# 1. The puck-table contact uses MuJoCo's pyramidal friction cone (condim 3), whose friction
+#    force at sliding speeds sits on a pyramid vertex: it acts along the world axis (x or y)
+#    on which the puck moves fastest, with magnitude mu m g, or, once |vx| = |vy|, along the
+#    diagonal with mu m g / sqrt(2). A puck launched at (vx, vy), |vx| >= |vy|, therefore
+#    stops after X = (vx^2 + vy^2) / (2 mu g), Y = vx vy / (mu g) (and symmetrically for y).
+#    Inverting: with A = max(|X|, |Y|), B = min(|X|, |Y|), the launch velocity's components
+#    are (sqrt(2 mu g (A + B)) +- sqrt(2 mu g (A - B))) / 2 on the major / minor axis.
+# 2. The servo moves in 40 ms pulses, so a strike that runs into the puck while moving hits it
+#    at a phase of the pulse that varies with the plan; the launch speed then varied from
+#    0.65 to 1.13 times the planned one. Striking from rest with one finger touching the
+#    puck makes the launch a fixed (linear) response to one step's displacement.
+
+
+def _pyramid_launch(to_goal, mu):
+    """Launch velocity [2] that stops the puck at ``to_goal`` [2] under the pyramidal
+    friction law (fact 1 above)."""
+    ax, ay = jnp.abs(to_goal[0]), jnp.abs(to_goal[1])
+    a, b = jnp.maximum(ax, ay), jnp.minimum(ax, ay)
+    k = 2.0 * mu * GRAVITY
+    plus, minus = jnp.sqrt(k * (a + b) + 1e-12), jnp.sqrt(k * (a - b) + 1e-12)
+    major, minor = 0.5 * (plus + minus), 0.5 * (plus - minus)
+    x_major = ax >= ay
+    vx = jnp.where(x_major, major, minor) * jnp.sign(to_goal[0])
+    vy = jnp.where(x_major, minor, major) * jnp.sign(to_goal[1])
+    return jnp.stack([vx, vy])
+
+
+SLAP_TUNED_PARAMS = {
+    "mu": 0.1,               # puck-table friction coefficient (the vertex force is mu m g)
+    "impact_ratio": 1.29,    # puck launch speed / (strike displacement / dt) striking along x, measured
+    "impact_ratio_y": 0.7,   # the same striking along y (the finger joints give along y), measured
+    "aim_ratio": 0.68,       # launch direction's minor/major axis tangent per commanded one, measured
+    "contact_radius": 0.033,  # m, puck radius + finger radius: finger-puck centre distance at touch
+    "contact_gap": 0.0,      # m left between finger and puck before the strike
+    "launch_advance": 0.0,   # m the puck travels while pushed, taken off the planned slide
+    "strike_height": -0.008,
+    "approach_height": 0.05,
+    "align_tol": 0.003,
+    "move_gain": 1.0,
+}
+SLAP_TUNED_RANGES = {**_SLIDE_COMMON_RANGES, "impact_ratio_y": (0.3, 3.0), "aim_ratio": (0.3, 1.5), "contact_radius": (0.025, 0.045), "contact_gap": (0.0, 0.01),
+                     "launch_advance": (-0.05, 0.05)}
+SLAP_TUNED_RANGES.pop("contact_offset")
+FINGER_Y = 0.008  # lateral offset of each finger from the grip site (fingers closed)
+
+
+def slide_slap_tuned_fn(obs, params, differentiable, cstate, key):
+    """FetchSlideSlap with the law fitted to our simulation (seed 002 appendix B.1's idea:
+    the puck takes the gripper's speed at impact and slides to rest under friction).
+
+    The launch velocity ``V`` comes from the pyramidal friction law (``_pyramid_launch``) for
+    the distance from the initial puck position to the goal (less ``launch_advance``). The
+    gripper goes (high, then down) to the point where one finger sits ``contact_gap`` behind
+    the puck on the line through its centre along the aim ``e`` (``V`` with its minor-axis
+    component divided by ``aim_ratio``; the other finger clear of the puck), then strikes with
+    ONE step's displacement ``|V| dt / r`` along ``e``, and stands
+    still from then on; ``r = impact_ratio e_x^2 + impact_ratio_y e_y^2`` is the
+    measured launch speed per commanded speed, lower along y where the struck finger's joint
+    gives. State as ``slap`` (``t`` counts the steps since the gripper reached
+    the start point; the strike is step 1). Returns ``(action [4], cstate)``.
+    """
+    del key
+    g = lambda x: gate(x, differentiable)
+    grip, _, puck0, u, d = _slide_plan(obs, cstate)
+    goal = obs["desired_goal"]
+    to_goal = goal[:2] - puck0[:2]
+    vel = _pyramid_launch(to_goal * (1.0 - params["launch_advance"] / d), params["mu"])
+    speed = _norm(vel)
+    # The launch comes out turned towards the nearest world axis (its minor/major tangent
+    # ~0.68 of the commanded one): aim the strike away from the axis by the inverse.
+    x_major = jnp.abs(vel[0]) >= jnp.abs(vel[1])
+    aim = jnp.where(x_major, jnp.stack([vel[0], vel[1] / params["aim_ratio"]]),
+                    jnp.stack([vel[0] / params["aim_ratio"], vel[1]]))
+    e = aim / _norm(aim)
+    side = jnp.where(e[1] >= 0.0, 1.0, -1.0)  # finger on the side of V: the other stays clear
+    finger = jnp.stack([jnp.zeros(()), side * FINGER_Y])
+    start = puck0[:2] - (params["contact_radius"] + params["contact_gap"]) * e - finger
+
+    approach, at_start = _approach(grip, puck0, start, params, g)
+    armed = _latch(cstate["armed"], at_start)
+    t = cstate["t"] + armed
+    strike_now = armed * g(1.5 - t)
+    hit = _latch(cstate["released"], armed * g(t - 1.5))
+    ratio = params["impact_ratio"] * e[0] ** 2 + params["impact_ratio_y"] * e[1] ** 2
+    step = speed * CONTROL_DT / ratio
+    strike_xy = step * e + (start - grip[:2])
+    strike = jnp.concatenate([strike_xy, _z(params["move_gain"] * (_strike_z(puck0, params) - grip[2]))])
+    delta = (1.0 - hit) * (strike_now * strike + (1.0 - armed) * approach)
+    return _to_action(delta, -1.0), _slide_state(puck0, armed, t, hit)
+
+
 FRICTION_PARAMS = {
     "mu": 0.1,               # estimate of the puck-table friction coefficient
     "push_fraction": 0.2,    # d1 / d: share of the distance pushed with the gripper (appendix: 1/5)
@@ -189,6 +282,11 @@ def slide_friction_fn(obs, params, differentiable, cstate, key):
 def slide_slap() -> Controller:
     return Controller("slap", slide_slap_fn, dict(SLAP_PARAMS), dict(SLAP_RANGES), stateful=True,
                       init_state_fn=slide_init_state)
+
+
+def slide_slap_tuned() -> Controller:
+    return Controller("slap_tuned", slide_slap_tuned_fn, dict(SLAP_TUNED_PARAMS), dict(SLAP_TUNED_RANGES),
+                      stateful=True, init_state_fn=slide_init_state)
 
 
 def slide_friction() -> Controller:
