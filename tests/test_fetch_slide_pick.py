@@ -41,6 +41,11 @@ def slap_run():
 
 
 @pytest.fixture(scope="module")
+def slap_tuned_run():
+    return _trajectory("FetchSlide", "slap_tuned")
+
+
+@pytest.fixture(scope="module")
 def perfect_run():
     return _trajectory("FetchPickAndPlace", "perfect")
 
@@ -49,6 +54,38 @@ def test_slap_success_in_band(slap_run):
     # Measured 0.22 over 1024 episodes (benchmarks/RESULTS.md): imperfect, not broken.
     _, _, success = slap_run
     assert 0.05 <= float(np.mean(success)) <= 0.6
+
+
+def test_slap_tuned_success_in_band(slap_tuned_run):
+    # Measured 0.955 over 1024 episodes (benchmarks/RESULTS.md, issue 6).
+    env, obs, success = slap_tuned_run
+    assert float(np.mean(success)) >= 0.8
+    assert np.abs(obs["observation"][:, :, 11:13]).max() < 0.5  # the puck slides on its base
+    m = env.mj_model
+    assert obs["observation"][:, :, 0].max() <= m.body("gripper").pos[0] + m.jnt_range[m.joint("grip_x").id, 1] + 2e-3
+
+
+def test_pyramid_launch_stops_the_puck_at_the_goal():
+    """Under the pyramidal cone the friction acts along the faster axis (mu g), then along the
+    diagonal (mu g / sqrt 2): integrate that law from the planned launch and land on the goal."""
+    from envs.fetch.controllers_slide_pick import _pyramid_launch
+    mu, dt = 0.1, 1e-4
+    for to_goal in ([0.5, 0.1], [0.3, -0.25], [-0.1, 0.4], [0.6, 0.0]):
+        v = np.asarray(_pyramid_launch(jnp.asarray(to_goal), mu), np.float64)
+        p = np.zeros(2)
+        while np.linalg.norm(v) > 1e-4:
+            ax, ay = abs(v[0]), abs(v[1])
+            if abs(ax - ay) < 1e-3 * max(ax, ay):
+                acc = -mu * 9.81 / 2 * np.sign(v)
+            elif ax > ay:
+                acc = np.array([-mu * 9.81 * np.sign(v[0]), 0.0])
+            else:
+                acc = np.array([0.0, -mu * 9.81 * np.sign(v[1])])
+            v_new = v + acc * dt
+            v_new[np.sign(v_new) != np.sign(v)] = 0.0
+            p += 0.5 * (v + v_new) * dt
+            v = v_new
+        np.testing.assert_allclose(p, to_goal, atol=3e-3)
 
 
 def test_slide_puck_rests_upright_and_slides_without_tipping(slap_run):
@@ -143,6 +180,11 @@ GRAD_CASES = {
         (_slide_obs([1.34, 0.75, 0.535], PUCK, GOAL), lambda c: c.init_state()),
         (_slide_obs([1.216, 0.742, 0.47], PUCK, GOAL), lambda c: _slide_state(c, PUCK, 0.0, 0.0)),
         (_slide_obs([1.24, 0.744, 0.412], PUCK, GOAL), lambda c: _slide_state(c, PUCK, 1.0, 2.0)),
+    ],
+    ("FetchSlide", "slap_tuned"): [
+        (_slide_obs([1.34, 0.75, 0.535], PUCK, GOAL), lambda c: c.init_state()),
+        (_slide_obs([1.266, 0.742, 0.412], PUCK, GOAL), lambda c: _slide_state(c, PUCK, 0.0, 0.0)),
+        (_slide_obs([1.267, 0.742, 0.412], PUCK, GOAL), lambda c: _slide_state(c, PUCK, 1.0, 0.0)),
     ],
     ("FetchSlide", "friction"): [
         (_slide_obs([1.34, 0.75, 0.535], PUCK, GOAL), lambda c: c.init_state()),
