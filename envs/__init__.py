@@ -43,8 +43,14 @@ _CONTROLLERS: dict[str, dict[str, str]] = {
         "constant": "envs.screw.controllers:tighten_constant",
         "pd": "envs.screw.controllers:tighten_pd",
     },
-    "PusherPolicy1": {"baseline": "envs.pusher.controllers:pusher_baseline"},
-    "PusherPolicy2": {"baseline": "envs.pusher.controllers:pusher_baseline"},
+    "PusherPolicy1": {
+        "baseline": "envs.pusher.controllers:pusher_baseline",
+        "feedback": "envs.pusher.controllers:pusher_feedback",
+    },
+    "PusherPolicy2": {
+        "baseline": "envs.pusher.controllers:pusher_baseline",
+        "feedback": "envs.pusher.controllers:pusher_feedback",
+    },
 }
 
 

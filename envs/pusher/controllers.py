@@ -1,17 +1,47 @@
-"""Baseline ``tau_ctl`` of the pusher (seed 000 eq. 2): trajectory planning + position control.
+"""Baseline ``tau_ctl`` controllers of the pusher (seed 000 eq. 2).
 
-From the phase and the goal in the observation, the design of :mod:`envs.pusher.trajectory`
-gives the tip target ``x_d``, its velocity ``v_d`` and the force ``F_d`` the tip should apply
-on the box. Task-space PD on ``(x, y, phi)`` (tip centre and tip link heading, which resolves
-the arm's redundancy: the tip link points into the pushed face) with ``F_d`` fed forward,
-mapped by the Jacobian transpose, plus the bias forces ``qfrc_bias`` from the observation:
+**"baseline"**: trajectory planning + position control (the seed's law, the configs'
+default). From the phase and the goal in the observation, the design of
+:mod:`envs.pusher.trajectory` gives the tip target ``x_d``, its velocity ``v_d`` and the force
+``F_d`` the tip should apply on the box. Task-space PD on ``(x, y, phi)`` (tip centre and tip
+link heading, which resolves the arm's redundancy: the tip link points into the pushed face)
+with ``F_d`` fed forward, mapped by the Jacobian transpose, plus the bias forces
+``qfrc_bias`` from the observation:
 
     tau_ctl = J(q)^T [kp (x_d - x) + kd (v_d - J_xy qd) + F_d ;
                       kr (phi_d - phi) + dr (omega_d - phi_dot)] + qfrc_bias
 
-The action is ``tau_ctl / TAU_MAX`` clipped to [-1, 1]. The design uses the controller's own
-nominal box (mass, friction), not the episode's randomised one. The only switch is the end of
-the push (``phase >= 1``), a :func:`rpl_jax.controller.gate`.
+It tracks the design in the world frame, open loop in the box pose.
+
+**"feedback"**: the same task-space PD, placed on the ACTUAL box face (the observed pose
+``p, theta`` and twist ``v, omega``) with the contact offset fed back. With ``R = R(theta)``
+(body x: the pushed face's normal, body y: along the face), the design's pose ``p_d,
+theta_d``, velocity ``v_d`` and its constant body-frame plan (force ``F``, offset ``s_c``,
+rate ``omega_d``; :func:`envs.pusher.trajectory.body_plan`):
+
+    e = R^T (p_d - p),  e_v = R^T (v_d - v)                   box position / velocity error
+    e_th = wrap(theta_d + k_steer e_y - theta),  e_w = omega_d - omega
+    s = clip(s_c + k_th e_th + k_w e_w + k_lat e_y + k_vlat e_v,y,  |s| <= hy - r_tip)
+    x* = p + R (depth, s),  depth = [R^T (x_tip,d - p)]_x      push progress kept from the design
+    F_tip = R diag(kp, kp_face) R^T (x* - x) + kd (v_tip,d - J_xy qd) + force_ff R F
+    tau_ctl = J^T [F_tip ; kr wrap(theta + pi - phi) + dr (omega - phi_dot)] + qfrc_bias
+
+Torque balance about the box centre: the push is on the +x face with ``F_x < 0``, torque
+``hx F_y - s F_x``, so a larger ``s`` turns the box counter-clockwise (``k_th, k_w > 0``).
+The tip sticks to the face (tip-box friction 0.5), so a change of ``s`` acts first as a
+lateral force on the box (the along-face stiffness ``kp_face`` against the face) and moves
+the contact point only once it leaves the friction cone and the tip slides; the lateral
+terms ``k_lat, k_vlat, k_steer`` correct the sideways drift this leaves. The default gains
+come from a search over simulated episodes of both tasks (benchmarks/RESULTS.md); because
+the channels interact through the sticking contact, the signs of the lateral terms are
+empirical rather than derived one by one. After the push (``phase >= 1``) the feed-forward
+and the design's rates are off; the tip holds the design's final depth into the face.
+
+Both: the action is ``tau_ctl / TAU_MAX`` clipped to [-1, 1]. The design uses the
+controller's own nominal box (mass, friction), not the episode's randomised one. The only
+switch is the end of the push (``phase >= 1``), a :func:`rpl_jax.controller.gate`, so with
+``differentiable`` both laws are smooth (``clip`` and ``wrap`` aside) in the observation and
+the parameters.
 """
 
 from __future__ import annotations
@@ -82,3 +112,68 @@ def baseline_fn(obs, params, differentiable):
 
 def pusher_baseline() -> Controller:
     return Controller("baseline", baseline_fn, dict(BASELINE_PARAMS), dict(BASELINE_RANGES))
+
+
+# ---- closed-loop baseline ("feedback") ----------------------------------------------------
+FEEDBACK_PARAMS = {
+    **BASELINE_PARAMS,
+    "kd": 11.0,        # N s/m (the baseline's 40 makes the sticking contact fight the lateral terms)
+    "kp_face": 220.0,  # N/m, tip stiffness along the face (kp stays the stiffness along its normal)
+    "k_th": 3.08,      # m/rad, contact offset per rad of orientation error
+    "k_w": 0.31,       # m s/rad, contact offset per rad/s of angular-rate error
+    "k_lat": -6.3,     # m/m, contact offset per metre of lateral (along-face) position error
+    "k_vlat": -0.56,   # m s/m, contact offset per m/s of lateral velocity error
+    "k_steer": 1.23,   # rad/m, orientation reference per metre of lateral position error
+}
+# The baseline's ranges plus the feedback gains.
+FEEDBACK_RANGES = {
+    **BASELINE_RANGES,
+    "kp_face": (50.0, 4000.0),
+    "k_th": (0.0, 10.0),
+    "k_w": (0.0, 2.0),
+    "k_lat": (-20.0, 5.0),
+    "k_vlat": (-5.0, 5.0),
+    "k_steer": (-10.0, 10.0),
+}
+
+
+def _wrap(a):
+    return jnp.arctan2(jnp.sin(a), jnp.cos(a))
+
+
+def feedback_torque(obs, params, differentiable):
+    """``tau_ctl [3]`` (N m) of the closed-loop law for one env (see the module docstring)."""
+    o = obs["observation"]
+    q, qd, bias = o[spec.Q], o[spec.QD], o[spec.BIAS]
+    pose, twist = o[spec.POSE], o[spec.TWIST]
+    moving = gate(1.0 - o[spec.PHASE], differentiable)
+    d = design(obs, params, differentiable)
+    plan = trajectory.body_plan(params["start"], obs["desired_goal"], params["duration"], box_spec(params))
+    r = trajectory.rot(pose[2])  # the ACTUAL box frame: x the pushed face's normal, y along the face
+    err = r.T @ (d.pose[:2] - pose[:2])
+    verr = r.T @ (d.twist[:2] - twist[:2])
+    e_th = _wrap(d.pose[2] + params["k_steer"] * err[1] - pose[2])
+    e_w = moving * plan.omega - twist[2]
+    limit = params["half_size"][1] - params["tip_radius"]
+    offset = jnp.clip(plan.offset + params["k_th"] * e_th + params["k_w"] * e_w
+                      + params["k_lat"] * err[1] + params["k_vlat"] * verr[1], -limit, limit)
+    depth = (r.T @ (d.tip - pose[:2]))[0]  # the designed tip's depth along the normal: push progress
+    target = pose[:2] + r @ jnp.stack([depth, offset])
+    tip, phi = kinematics.forward(q, params["links"])
+    jac = kinematics.jacobian(q, params["links"])
+    xd = jac @ qd
+    pos = r.T @ (target - tip)
+    stiff = r @ jnp.stack([params["kp"] * pos[0], params["kp_face"] * pos[1]])
+    force = stiff + params["kd"] * (d.tip_vel - xd[:2]) + params["force_ff"] * moving * (r @ plan.force)
+    heading_err = _wrap(pose[2] + spec.TIP_HEADING_OFFSET - phi)
+    moment = params["kr"] * heading_err + params["dr"] * (twist[2] - xd[2])
+    return jac.T @ jnp.concatenate([force, jnp.reshape(moment, (1,))]) + bias
+
+
+def feedback_fn(obs, params, differentiable):
+    """Normalised action ``[3]`` in [-1, 1]: ``tau_ctl / TAU_MAX`` of the closed-loop law."""
+    return jnp.clip(feedback_torque(obs, params, differentiable) / params["tau_max"], -1.0, 1.0)
+
+
+def pusher_feedback() -> Controller:
+    return Controller("feedback", feedback_fn, dict(FEEDBACK_PARAMS), dict(FEEDBACK_RANGES))
