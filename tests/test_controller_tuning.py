@@ -12,7 +12,7 @@ import pytest
 import envs
 from rpl_jax.testing import joint_probe
 from envs.pusher import spec as pusher_spec
-from envs.pusher.controllers import baseline_torque
+from envs.pusher.controllers import baseline_torque, feedback_torque
 from rpl_jax import cli, config
 from rpl_jax.controller_params import check_params, initial_phi, project, with_params
 from rpl_jax.controller_tuning import compare, finite_difference, tune, value_and_grad_fn
@@ -39,7 +39,8 @@ OBS = {
 }
 SMOOTH = [("FetchReach", "p", "FetchReach"), ("FetchPush", "imperfect", "FetchPush"),
           ("ScrewCap", "pd", "ScrewCap"), ("ScrewCapTighten", "pd", "ScrewCap"),
-          ("ScrewCap", "constant", "ScrewCap"), ("PusherPolicy1", "baseline", "PusherPolicy1")]
+          ("ScrewCap", "constant", "ScrewCap"), ("PusherPolicy1", "baseline", "PusherPolicy1"),
+          ("PusherPolicy1", "feedback", "PusherPolicy1")]
 
 
 @pytest.mark.parametrize("env_name,name", ALL)
@@ -86,7 +87,7 @@ def test_config_checks_controller_params_before_compiling():
 def test_controller_gradients_are_finite_and_match_finite_differences(env_name, name, obs_key):
     ctrl = envs.make_controller(env_name, name).with_differentiable(True)
     if env_name == "PusherPolicy1":  # the pre-saturation torque: this arbitrary pose saturates the action
-        ctrl = dataclasses.replace(ctrl, fn=baseline_torque)
+        ctrl = dataclasses.replace(ctrl, fn={"baseline": baseline_torque, "feedback": feedback_torque}[name])
     obs = OBS[obs_key]
     weights = jax.random.normal(jax.random.key(1), jnp.shape(ctrl(obs)))
 

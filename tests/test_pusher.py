@@ -1,7 +1,8 @@
-"""Pusher (seed 000): design, baseline controller, residual joint mask, config checks.
+"""Pusher (seed 000): design, baseline controllers, residual joint mask, config checks.
 
-One compiled physics rollout (PusherPolicy1, 2 envs, one full episode) is shared; the rest
-needs no physics compilation. The env contract itself runs in test_envs.py.
+One compiled physics rollout (PusherPolicy1, 4 envs, one full episode: 2 under the open-loop
+baseline, 2 under the feedback controller) is shared; the rest needs no physics compilation.
+The env contract itself runs in test_envs.py.
 """
 
 import math
@@ -90,8 +91,11 @@ def _smooth_obs(env):
     return dict(obs, observation=o)
 
 
-def test_controller_gradient_matches_finite_differences(env1):
-    ctrl = envs.make_controller("PusherPolicy1", "baseline").with_differentiable()
+# The feedback law's large gains on the box pose curve it within 1e-3 of this obs: a smaller step.
+@pytest.mark.parametrize("name, fn, gain, h", [("baseline", controllers.baseline_fn, "kp", 1e-3),
+                                                ("feedback", controllers.feedback_fn, "k_w", 1e-4)])
+def test_controller_gradient_matches_finite_differences(env1, name, fn, gain, h):
+    ctrl = envs.make_controller("PusherPolicy1", name).with_differentiable()
     obs = _smooth_obs(env1)
     assert np.all(np.abs(ctrl(obs)) < 0.9)
     w = jnp.array([0.3, -0.5, 0.8])
@@ -103,13 +107,23 @@ def test_controller_gradient_matches_finite_differences(env1):
     assert np.all(np.isfinite(grad))
     direction = jax.random.normal(jax.random.PRNGKey(0), grad.shape)
     direction = direction.at[spec.PHASE].set(0.0)  # keep the phase off the gate
-    h = 1e-3
     fd = (f(obs["observation"] + h * direction) - f(obs["observation"] - h * direction)) / (2 * h)
     np.testing.assert_allclose(jnp.dot(grad, direction), fd, rtol=2e-2)
     # And w.r.t. the controller's parameters (gains, nominal box).
-    pgrad = jax.grad(lambda p: jnp.dot(w, controllers.baseline_fn(obs, p, True)))(ctrl.params)
+    pgrad = jax.grad(lambda p: jnp.dot(w, fn(obs, p, True)))(ctrl.params)
     assert all(np.all(np.isfinite(g)) for g in jax.tree_util.tree_leaves(pgrad))
-    assert float(jnp.abs(pgrad["kp"])) > 0
+    assert float(jnp.abs(pgrad[gain])) > 0
+
+
+def test_feedback_controller_is_registered_and_jits(env1):
+    assert envs.controller_names("PusherPolicy1") == envs.controller_names("PusherPolicy2") == ["baseline", "feedback"]
+    ctrl = envs.make_controller("PusherPolicy2", "feedback")
+    assert set(controllers.BASELINE_PARAMS) < set(ctrl.params) and set(controllers.BASELINE_RANGES) < set(ctrl.ranges)
+    obs = _smooth_obs(env1)
+    batch = jax.tree_util.tree_map(lambda x: jnp.stack([x, x]), obs)
+    out = jax.jit(jax.vmap(ctrl))(batch)
+    assert out.shape == (2, 3) and np.all(np.isfinite(out)) and np.all(np.abs(out) <= 1.0)
+    np.testing.assert_allclose(out[0], ctrl(obs), rtol=1e-5, atol=1e-6)
 
 
 def test_residual_mask_keeps_baseline_on_other_joints(env1):
@@ -124,21 +138,33 @@ def test_residual_mask_keeps_baseline_on_other_joints(env1):
 
 
 @pytest.fixture(scope="module")
-def baseline_episode(env1):
-    """One full episode of the baseline in 2 envs: per-step metrics ``[T, 2]``, final obs."""
-    venv = VecEnv(env1, 2)
-    ctrl = controllers.pusher_baseline()
+def episodes(env1):
+    """One full episode in 4 envs, the open-loop baseline in envs 0-1 and the feedback
+    controller in envs 2-3 (one compile): per-step metrics ``[T, 4]``, final obs, reward."""
+    venv = VecEnv(env1, 4)
+    base, feedback = controllers.pusher_baseline(), controllers.pusher_feedback()
+    closed = jnp.arange(4)[:, None] >= 2
 
     def run(key):
         s = venv.reset(key)
 
         def body(s, _):
-            nxt = venv.step(s, jax.vmap(ctrl)(s.obs))
+            action = jnp.where(closed, jax.vmap(feedback)(s.obs), jax.vmap(base)(s.obs))
+            nxt = venv.step(s, action)
             return nxt, (nxt.metrics, nxt.info["final_obs"]["achieved_goal"], nxt.reward)
 
         return jax.lax.scan(body, s, None, length=env1.episode_length)[1]
 
     return jax.device_get(jax.jit(run)(jax.random.PRNGKey(0)))
+
+
+def _envs(episode, index):
+    return jax.tree_util.tree_map(lambda x: x[:, index], episode)
+
+
+@pytest.fixture(scope="module")
+def baseline_episode(episodes):
+    return _envs(episodes, slice(0, 2))
 
 
 def test_baseline_pushes_box_toward_goal(baseline_episode):
@@ -154,6 +180,18 @@ def test_baseline_pushes_box_toward_goal(baseline_episode):
     assert np.all(metrics["mean_force_error"][-1] < 1.0)
     assert np.all(metrics["is_success"] == 0)
     np.testing.assert_array_equal(reward, metrics["is_success"] - 1.0)  # sparse default
+
+
+def test_feedback_controller_corrects_the_rotation(episodes):
+    metrics, achieved, _ = _envs(episodes, slice(2, 4))
+    trans, rot = metrics["translation_error_pct"], metrics["rotation_error_pct"]
+    # Closing the loop on the observed box pose turns the box the right way: the open-loop
+    # baseline ends > 60 % off in rotation (test above); measured here ~5.5 % and ~4 % (100
+    # episodes: 4.9 % and 3.5 % on average, at most ~7 % each over 50).
+    assert np.all(trans[-1] < 10) and np.all(rot[-1] < 12)
+    assert np.all(np.diff(achieved[::50, :, 0], axis=0) < 0)
+    assert np.all(metrics["mean_force_error"][-1] < 1.5)
+    assert np.all(metrics["is_success"][-1] == 1)  # both final errors under 10 %
 
 
 def test_force_reward_is_not_relabelable():
