@@ -135,6 +135,12 @@ def test_residual_mask_keeps_baseline_on_other_joints(env1):
     got = masked.applied_action(obs, action)
     np.testing.assert_array_equal(got, jnp.array([base[0], -0.4, 1.0]))
     assert float(jnp.abs(base[0] - 0.7)) > 1e-3  # the mask made a difference
+    # A residual over the feedback law gets the feedback law on the masked joints.
+    masked_fb, fb = envs.make_with_controller("PusherPolicy1", "feedback", residual_joints=[2, 1])
+    assert masked_fb.cfg.masked_controller == "feedback"
+    got_fb = masked_fb.applied_action(obs, action)
+    np.testing.assert_array_equal(got_fb, jnp.array([fb(obs)[0], -0.4, 1.0]))
+    assert float(jnp.abs(fb(obs)[0] - base[0])) > 1e-4  # the two laws differ here
 
 
 @pytest.fixture(scope="module")
@@ -205,6 +211,7 @@ def test_force_reward_is_not_relabelable():
     ({"final_angle_range": (30.0, 20.0)}, "final_angle_range"),
     ({"residual_joints": (0, 3)}, "residual_joints"),
     ({"residual_joints": ()}, "residual_joints"),
+    ({"masked_controller": "pd"}, "masked_controller must be one of"),
     ({"reward_type": "forces"}, "reward_type"),
     ({"mass_range": (0.0, 1.0)}, "mass_range"),
     ({"n_substeps": 0}, "n_substeps"),

@@ -176,4 +176,6 @@ def feedback_fn(obs, params, differentiable):
 
 
 def pusher_feedback() -> Controller:
-    return Controller("feedback", feedback_fn, dict(FEEDBACK_PARAMS), dict(FEEDBACK_RANGES))
+    # The joints outside the task's residual_joints get this law too (PusherConfig.masked_controller).
+    return Controller("feedback", feedback_fn, dict(FEEDBACK_PARAMS), dict(FEEDBACK_RANGES),
+                      env_overrides={"masked_controller": "feedback"})

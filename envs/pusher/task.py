@@ -34,9 +34,9 @@ under 0.5% of the floor friction).
 
 **MDP.** Action ``[3]`` in [-1, 1]: normalised torques of all three joints (``tau_ctl /
 TAU_MAX`` plus the residual, seed eq. 2). ``residual_joints`` selects the joints the policy
-may change: on the others the task replaces the action by the baseline controller's own
-(:func:`envs.pusher.controllers.baseline_fn` with its default parameters), i.e. the residual
-there is masked to zero. Observation ``[18]`` (layout in :mod:`envs.pusher.spec`): joint
+may change: on the others the task replaces the action by the controller's own
+(``masked_controller``: the baseline, or the feedback law when the residual sits on it, with
+default parameters), i.e. the residual there is masked to zero. Observation ``[18]`` (layout in :mod:`envs.pusher.spec`): joint
 angles, velocities and bias forces, box pose and velocity, the tip's contact force on the
 box (world frame, mean over the step's substeps) and the phase ``t / push_duration``. Goal
 form: ``achieved_goal`` = box pose ``(x, y, theta)``, ``desired_goal`` = final pose.
@@ -79,6 +79,9 @@ from rpl_jax import mjcf
 from rpl_jax.env import Env, EnvState
 from rpl_jax.validation import check_range
 
+# The controllers a masked joint can get (PusherConfig.masked_controller).
+MASKED_CONTROLLERS = {"baseline": controllers.pusher_baseline, "feedback": controllers.pusher_feedback}
+
 
 @dataclasses.dataclass(frozen=True)
 class PusherConfig:
@@ -98,7 +101,11 @@ class PusherConfig:
       mass_range: box mass in kg, uniform per episode.
       friction_range: box-floor Coulomb coefficient, uniform per episode.
       residual_joints: joint indices (0, 1, 2) whose action the policy sets; the others get
-        the baseline controller's action.
+        the action of the controller ``masked_controller`` names.
+      masked_controller: "baseline" or "feedback", the controller whose action the joints
+        outside ``residual_joints`` get (with its default parameters). The feedback controller
+        sets it to "feedback" (its ``env_overrides``), so a residual over ``feedback`` gets
+        ``feedback`` on the masked joints too.
     """
 
     reward_type: str = "sparse"
@@ -114,6 +121,7 @@ class PusherConfig:
     mass_range: tuple = (spec.MASS, spec.MASS)
     friction_range: tuple = (spec.FRICTION, spec.FRICTION)
     residual_joints: tuple = (0, 1, 2)
+    masked_controller: str = "baseline"
 
     def validated(self) -> "PusherConfig":
         errors = []
@@ -151,6 +159,8 @@ class PusherConfig:
         ok = (isinstance(joints, (tuple, list)) and len(joints) > 0 and len(set(joints)) == len(joints)
               and all(isinstance(j, int) and not isinstance(j, bool) and 0 <= j < 3 for j in joints))
         check(ok, f"residual_joints must be distinct joint indices from (0, 1, 2), got {joints!r}")
+        check(self.masked_controller in MASKED_CONTROLLERS,
+              f"masked_controller must be one of {sorted(MASKED_CONTROLLERS)}, got {self.masked_controller!r}")
         if errors:
             raise ValueError("invalid task config: " + "; ".join(errors))
         return dataclasses.replace(
@@ -231,7 +241,7 @@ class PusherTask(Env):
             mid(cfg.mass_range), mid(cfg.friction_range), spec.HALF_SIZE, spec.TIP_RADIUS, spec.GRAVITY
         )
         self.residual_mask = np.isin(np.arange(3), cfg.residual_joints)
-        self._baseline = None if self.residual_mask.all() else controllers.pusher_baseline()
+        self._baseline = None if self.residual_mask.all() else MASKED_CONTROLLERS[cfg.masked_controller]()
         self._data0 = mjx.make_data(self.mjx_model)
         self._ncon = len(self._data0._impl.contact.efc_address)
 
@@ -302,8 +312,8 @@ class PusherTask(Env):
         }
 
     def applied_action(self, obs: dict, action: jax.Array) -> jax.Array:
-        """The ctrl ``[3]`` applied for ``action``: clipped, and the baseline's own action on
-        the joints outside ``residual_joints`` (there the residual is masked to zero)."""
+        """The ctrl ``[3]`` applied for ``action``: clipped, and the ``masked_controller``'s own
+        action on the joints outside ``residual_joints`` (there the residual is masked to zero)."""
         a = jnp.clip(action, -1.0, 1.0)
         if self._baseline is None:
             return a

@@ -1,0 +1,34 @@
+# Seed 000, Policy1: residual DDPG on the closed-loop 'feedback' controller (benchmarks/RESULTS.md: alone it
+# ends within 5 % on both errors), otherwise as policy1_ddpg.yaml, whose notes follow.
+# Seed defaults: actor and critic of three 32-unit layers, learning rate 1e-3 for both,
+# 2000 episodes of 500 steps (here 25 epochs x 10 cycles x 8 envs), reward from the error
+# between designed and measured contact forces each step. The force reward is not a function
+# of the goals, so HER is off. Other coefficients are the library defaults, not tuned here.
+env:
+  name: PusherPolicy1
+  controller: feedback
+  overrides: {reward_type: force}
+algo:
+  name: ddpg
+  residual: true
+  hidden: 32
+  depth: 3
+  actor_lr: 1.0e-3
+  critic_lr: 1.0e-3
+train:
+  num_envs: 8
+  num_eval_envs: 100   # the seed evaluates 100 random final angles
+  epochs: 25
+  cycles_per_epoch: 10
+  updates_per_cycle: 50
+  buffer_size: 1000000  # all 2000 episodes
+  her_strategy: none
+# Applied when JAX runs on a GPU (rpl_jax.config.ACCELERATOR); --set still wins. 128 envs per
+# seed collect 128 episodes of 500 steps per cycle: the seed's 2,000 episodes after 8 cycles.
+accelerator:
+  train.num_envs: 128
+  train.epochs: 12
+  train.cycles_per_epoch: 2
+  train.updates_per_cycle: 1000
+  train.buffer_size: 1600000
+  algo.batch_size: 1024
