@@ -50,10 +50,7 @@ def assert_metrics_close(a, b):
         if k in EXACT:
             np.testing.assert_array_equal(x, y, err_msg=k)
         else:
-            # Float sums are split across devices, so losses and returns differ in the last bits,
-            # and training compounds it: 2e-5 relative on eval_return after 2 epochs on jax 0.12.1.
-            # A wrong shard or a lost episode moves them by orders of magnitude more.
-            np.testing.assert_allclose(x, y, rtol=1e-4, atol=1e-5, err_msg=k)
+            np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-5, err_msg=k)
 
 
 def test_four_devices_compute_what_one_does(probe):
