@@ -4,7 +4,8 @@
 #   bash benchmarks/gpu_jobs.sh JOBFILE [SECONDS]
 #
 # JOBFILE: one job per line, "NAME COMMAND ..." (blank lines and # comments skipped). Every
-# job runs under `timeout SECONDS` (default 540), with XLA_PYTHON_CLIENT_MEM_FRACTION set to
+# job runs under `timeout SECONDS` (default 540; SIGTERM, then SIGKILL GRACE=15 s later, so
+# leave the device call SECONDS + GRACE + the packing's few seconds), with XLA_PYTHON_CLIENT_MEM_FRACTION set to
 # 0.9 / number of jobs; its stdout+stderr go to ${RUNS:-/tmp/runs}/NAME.log. "{RUNS}" in a
 # command is replaced by that folder. The device returns at most 8 files per call, so pack the
 # results afterwards: `bash benchmarks/collect_runs.sh` (one tarball in $OUT).
@@ -27,7 +28,9 @@ for line in "${lines[@]}"; do
   cmd=${line#* }
   cmd=${cmd//\{RUNS\}/$out}
   echo "[$(date +%T)] start $name: $cmd"
-  XLA_PYTHON_CLIENT_MEM_FRACTION=$frac timeout "$limit" bash -c "$cmd" > "$out/$name.log" 2>&1 &
+  # SIGTERM at the limit lets `rpl-jax train` finish its epoch and checkpoint (exact resume);
+  # a job still running ${GRACE:-15}s later (e.g. inside its first, compiling epoch) is killed.
+  XLA_PYTHON_CLIENT_MEM_FRACTION=$frac timeout -k "${GRACE:-15}" "$limit" bash -c "$cmd" > "$out/$name.log" 2>&1 &
   pids+=($!)
   names+=("$name")
 done
