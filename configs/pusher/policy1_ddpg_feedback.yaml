@@ -1,5 +1,11 @@
 # Seed 000, Policy1: residual DDPG on the closed-loop 'feedback' controller (benchmarks/RESULTS.md: alone it
-# ends within 5 % on both errors), otherwise as policy1_ddpg.yaml, whose notes follow.
+# ends within 5 % on both errors). Unlike policy1_ddpg.yaml (the seed's defaults, whose notes
+# follow), the residual here must not spoil a controller that already succeeds: on the CPU
+# (RESULTS.md, "Pusher: RPL over the feedback controller on the CPU") the library's exploration
+# (30 % uniformly random actions) and an actor trained from the start wrecked it within one
+# epoch; critic burn-in, no random actions, noise 0.05, actor_lr 1e-4 and action_l2 10 kept the
+# most success (0.72 after 12 CPU epochs, against 0.09-0.44 for the other variants), though every
+# variant still lost force-tracking return once its actor started.
 # Seed defaults: actor and critic of three 32-unit layers, learning rate 1e-3 for both,
 # 2000 episodes of 500 steps (here 25 epochs x 10 cycles x 8 envs), reward from the error
 # between designed and measured contact forces each step. The force reward is not a function
@@ -13,8 +19,13 @@ algo:
   residual: true
   hidden: 32
   depth: 3
-  actor_lr: 1.0e-3
+  actor_lr: 1.0e-4
   critic_lr: 1.0e-3
+  action_l2: 10.0
+  random_eps: 0.0
+  noise_eps: 0.05
+  burn_in: true
+  burn_in_min_epochs: 3
 train:
   num_envs: 8
   num_eval_envs: 100   # the seed evaluates 100 random final angles
