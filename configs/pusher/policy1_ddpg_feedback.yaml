@@ -1,15 +1,11 @@
 # Seed 000, Policy1: residual DDPG on the closed-loop 'feedback' controller (benchmarks/RESULTS.md: alone it
 # ends within 5 % on both errors). Unlike policy1_ddpg.yaml (the seed's defaults, whose notes
-# follow), the residual here must not spoil a controller that already succeeds: on the CPU
+# follow), the residual must not spoil a controller that already succeeds: on the CPU
 # (RESULTS.md, "Pusher: RPL over the feedback controller on the CPU") the library's exploration
 # (30 % uniformly random actions) and an actor trained from the start wrecked it within one
-# epoch; critic burn-in, no random actions, noise 0.05, actor_lr 1e-4 and action_l2 10 kept the
-# most success (0.72 after 12 CPU epochs, against 0.09-0.44 for the other variants), though every
-# variant still lost force-tracking return once its actor started.
-# Seed defaults: actor and critic of three 32-unit layers, learning rate 1e-3 for both,
-# 2000 episodes of 500 steps (here 25 epochs x 10 cycles x 8 envs), reward from the error
-# between designed and measured contact forces each step. The force reward is not a function
-# of the goals, so HER is off. Other coefficients are the library defaults, not tuned here.
+# epoch. With critic burn-in, no random actions, noise 0.05, actor_lr 1e-4, action_l2 10 and
+# per-update targets (variant H), the residual lowered the force error by 15-20 % for 9
+# epochs at 1.00 success, then one seed of two collapsed: CPU evidence, not yet the GPU run.
 env:
   name: PusherPolicy1
   controller: feedback
@@ -21,6 +17,11 @@ algo:
   depth: 3
   actor_lr: 1.0e-4
   critic_lr: 1.0e-3
+  # Targets averaged every update (the library default, once per cycle with polyak 0.95, moved
+  # them 24 times in a whole GPU run: Q stayed near -1 to -2.7 over 26k CPU updates, against a
+  # discounted return of ~-22; benchmarks/RESULTS.md, "Pusher: RPL ... on the CPU").
+  target_update: step
+  polyak: 0.995
   action_l2: 10.0
   random_eps: 0.0
   noise_eps: 0.05

@@ -14,6 +14,11 @@ algo:
   depth: 3
   actor_lr: 1.0e-3
   critic_lr: 1.0e-3
+  # Targets averaged every update (the library default, once per cycle with polyak 0.95, moved
+  # them 24 times in a whole GPU run: Q stayed near -1 to -2.7 over 26k CPU updates, against a
+  # discounted return of ~-22; benchmarks/RESULTS.md, "Pusher: RPL ... on the CPU").
+  target_update: step
+  polyak: 0.995
 train:
   num_envs: 8
   num_eval_envs: 100   # the seed evaluates 100 random final angles
