@@ -24,6 +24,10 @@ _TASKS: dict[str, str] = {
 }
 
 # env name -> controller name -> "module:factory"; factory() returns a Controller.
+_PUSHER_CONTROLLERS = {
+    "baseline": "envs.pusher.controllers:pusher_baseline",
+    "feedback": "envs.pusher.controllers:pusher_feedback",
+}
 _CONTROLLERS: dict[str, dict[str, str]] = {
     "FetchReach": {"p": "envs.fetch.controllers:reach_p"},
     "FetchPush": {
@@ -44,14 +48,8 @@ _CONTROLLERS: dict[str, dict[str, str]] = {
         "constant": "envs.screw.controllers:tighten_constant",
         "pd": "envs.screw.controllers:tighten_pd",
     },
-    "PusherPolicy1": {
-        "baseline": "envs.pusher.controllers:pusher_baseline",
-        "feedback": "envs.pusher.controllers:pusher_feedback",
-    },
-    "PusherPolicy2": {
-        "baseline": "envs.pusher.controllers:pusher_baseline",
-        "feedback": "envs.pusher.controllers:pusher_feedback",
-    },
+    "PusherPolicy1": _PUSHER_CONTROLLERS,
+    "PusherPolicy2": _PUSHER_CONTROLLERS,
 }
 
 

@@ -92,22 +92,39 @@ def design(obs, params, differentiable) -> trajectory.Desired:
 
 def baseline_torque(obs, params, differentiable):
     """``tau_ctl [3]`` (N m) for one env's goal observation."""
-    o = obs["observation"]
-    q, qd, bias = o[spec.Q], o[spec.QD], o[spec.BIAS]
     d = design(obs, params, differentiable)
-    tip, phi = kinematics.forward(q, params["links"])
-    jac = kinematics.jacobian(q, params["links"])
-    xd = jac @ qd
+    tip, phi, jac, xd = _arm(obs, params)
     force = params["kp"] * (d.tip - tip) + params["kd"] * (d.tip_vel - xd[:2]) + params["force_ff"] * d.force
-    heading_err = d.pose[2] + spec.TIP_HEADING_OFFSET - phi
-    heading_err = jnp.arctan2(jnp.sin(heading_err), jnp.cos(heading_err))
-    moment = params["kr"] * heading_err + params["dr"] * (d.twist[2] - xd[2])
-    return jac.T @ jnp.concatenate([force, jnp.reshape(moment, (1,))]) + bias
+    moment = params["kr"] * _wrap(d.pose[2] + spec.TIP_HEADING_OFFSET - phi) + params["dr"] * (d.twist[2] - xd[2])
+    return _joint_torque(obs, jac, force, moment)
 
 
-def baseline_fn(obs, params, differentiable):
-    """Normalised action ``[3]`` in [-1, 1]: ``tau_ctl / TAU_MAX``."""
-    return jnp.clip(baseline_torque(obs, params, differentiable) / params["tau_max"], -1.0, 1.0)
+def _wrap(a):
+    return jnp.arctan2(jnp.sin(a), jnp.cos(a))
+
+
+def _arm(obs, params):
+    """Tip centre ``[2]``, tip link heading, Jacobian ``J [3, 3]`` and tip twist ``J qd [3]``."""
+    o = obs["observation"]
+    tip, phi = kinematics.forward(o[spec.Q], params["links"])
+    jac = kinematics.jacobian(o[spec.Q], params["links"])
+    return tip, phi, jac, jac @ o[spec.QD]
+
+
+def _joint_torque(obs, jac, force, moment):
+    """``J^T [force; moment] + qfrc_bias``: the task-space wrench on the tip as joint torques."""
+    return jac.T @ jnp.concatenate([force, jnp.reshape(moment, (1,))]) + obs["observation"][spec.BIAS]
+
+
+def _normalised(torque_fn):
+    """The controller function: ``torque_fn``'s ``tau_ctl / TAU_MAX`` clipped to [-1, 1]."""
+    def fn(obs, params, differentiable):
+        return jnp.clip(torque_fn(obs, params, differentiable) / params["tau_max"], -1.0, 1.0)
+    return fn
+
+
+baseline_fn = _normalised(baseline_torque)
+baseline_fn.__doc__ = """Normalised action ``[3]`` in [-1, 1]: ``tau_ctl / TAU_MAX``."""
 
 
 def pusher_baseline() -> Controller:
@@ -137,14 +154,9 @@ FEEDBACK_RANGES = {
 }
 
 
-def _wrap(a):
-    return jnp.arctan2(jnp.sin(a), jnp.cos(a))
-
-
 def feedback_torque(obs, params, differentiable):
     """``tau_ctl [3]`` (N m) of the closed-loop law for one env (see the module docstring)."""
     o = obs["observation"]
-    q, qd, bias = o[spec.Q], o[spec.QD], o[spec.BIAS]
     pose, twist = o[spec.POSE], o[spec.TWIST]
     moving = gate(1.0 - o[spec.PHASE], differentiable)
     d = design(obs, params, differentiable)
@@ -159,20 +171,17 @@ def feedback_torque(obs, params, differentiable):
                       + params["k_lat"] * err[1] + params["k_vlat"] * verr[1], -limit, limit)
     depth = (r.T @ (d.tip - pose[:2]))[0]  # the designed tip's depth along the normal: push progress
     target = pose[:2] + r @ jnp.stack([depth, offset])
-    tip, phi = kinematics.forward(q, params["links"])
-    jac = kinematics.jacobian(q, params["links"])
-    xd = jac @ qd
+    tip, phi, jac, xd = _arm(obs, params)
     pos = r.T @ (target - tip)
     stiff = r @ jnp.stack([params["kp"] * pos[0], params["kp_face"] * pos[1]])
     force = stiff + params["kd"] * (d.tip_vel - xd[:2]) + params["force_ff"] * moving * (r @ plan.force)
     heading_err = _wrap(pose[2] + spec.TIP_HEADING_OFFSET - phi)
     moment = params["kr"] * heading_err + params["dr"] * (twist[2] - xd[2])
-    return jac.T @ jnp.concatenate([force, jnp.reshape(moment, (1,))]) + bias
+    return _joint_torque(obs, jac, force, moment)
 
 
-def feedback_fn(obs, params, differentiable):
-    """Normalised action ``[3]`` in [-1, 1]: ``tau_ctl / TAU_MAX`` of the closed-loop law."""
-    return jnp.clip(feedback_torque(obs, params, differentiable) / params["tau_max"], -1.0, 1.0)
+feedback_fn = _normalised(feedback_torque)
+feedback_fn.__doc__ = """Normalised action ``[3]`` in [-1, 1]: ``tau_ctl / TAU_MAX`` of the closed-loop law."""
 
 
 def pusher_feedback() -> Controller:
