@@ -1,58 +1,90 @@
 """Seed 000 figure 2b/2c for our pusher: translation and rotation error over time.
 
-  python benchmarks/plot_pusher_tracking.py --env PusherPolicy1 --angle 25 --episodes 8 --out benchmarks/pusher_tracking
+  python benchmarks/plot_pusher_tracking.py --env PusherPolicy1 --angle 25 --episodes 8 \
+      [--controller baseline --controller feedback] [--policy RUN_DIR ...] --out benchmarks/pusher_tracking
 
-Runs the baseline controller (no residual) for one final angle and plots the per-step
-relative errors (median and standard error over episodes; episodes differ only in the
-reset key, the final angle is fixed).
+One curve per controller alone (``--controller``, repeatable; default the baseline) and per
+trained run (``--policy``: a run directory, whose exported seeds are pooled, or one
+``policy/seed_<s>`` directory; the residual acts on top of the controller it was trained
+with). Median and standard error over episodes; episodes differ only in the reset key, the
+final angle is fixed. Prints each curve's final errors (median over its episodes) as JSON.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 
 import jax
 import numpy as np
 
 import envs
 from rpl_jax.env import VecEnv
+from rpl_jax.export import find_policies, load_policy, read_meta
 from rpl_jax.plots import plot_tracking_errors
 from rpl_jax.rollout import controller_policy
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--env", default="PusherPolicy1")
-    p.add_argument("--controller", default="baseline")
-    p.add_argument("--angle", type=float, default=25.0, help="final angle in degrees")
-    p.add_argument("--episodes", type=int, default=8)
-    p.add_argument("--out", default="benchmarks/pusher_tracking")
-    args = p.parse_args()
-    env, ctrl = envs.make_with_controller(args.env, args.controller, final_angle_range=(args.angle, args.angle))
-    venv = VecEnv(env, args.episodes)
-    policy, s0 = controller_policy(ctrl)
-    horizon = venv.episode_length
+def tracking_errors(env, policy, s0, episodes: int, key: jax.Array) -> tuple[np.ndarray, np.ndarray]:
+    """Per-step translation and rotation errors (percent), ``[episodes, T]`` each."""
+    venv = VecEnv(env, episodes)
 
     @jax.jit
     def run(key):
         k0, k1 = jax.random.split(key)
         state = venv.reset(k0)
-        pstate = jax.tree_util.tree_map(lambda x: np.broadcast_to(x, (args.episodes,) + np.shape(x)), s0)
+        pstate = jax.tree_util.tree_map(lambda x: np.broadcast_to(x, (episodes,) + np.shape(x)), s0)
 
         def body(carry, k):
             state, ps = carry
-            a, ps = jax.vmap(policy)(state.obs, ps, jax.random.split(k, args.episodes))
+            a, ps = jax.vmap(policy)(state.obs, ps, jax.random.split(k, episodes))
             state = venv.step(state, a)
             return (state, ps), (state.metrics["translation_error_pct"], state.metrics["rotation_error_pct"])
 
-        return jax.lax.scan(body, (state, pstate), jax.random.split(k1, horizon))[1]
+        return jax.lax.scan(body, (state, pstate), jax.random.split(k1, venv.episode_length))[1]
 
-    trans, rot = jax.device_get(run(jax.random.PRNGKey(0)))  # [T, E] each
-    t = np.arange(1, horizon + 1) * env.dt
-    paths = plot_tracking_errors(t, {f"{args.controller} (final angle {args.angle:g} deg)": (trans.T, rot.T)},
-                                 args.out, title=f"{args.env}: baseline tracking errors")
+    trans, rot = jax.device_get(run(key))
+    return np.asarray(trans).T, np.asarray(rot).T
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--env", default="PusherPolicy1")
+    p.add_argument("--controller", action="append", help="a controller alone (repeatable; default baseline)")
+    p.add_argument("--policy", action="append", default=[], help="a run or policy directory (repeatable)")
+    p.add_argument("--angle", type=float, default=25.0, help="final angle in degrees")
+    p.add_argument("--episodes", type=int, default=8, help="episodes per controller and per exported seed")
+    p.add_argument("--out", default="benchmarks/pusher_tracking")
+    args = p.parse_args()
+    angle = {"final_angle_range": (args.angle, args.angle)}
+    controllers = args.controller or ([] if args.policy else ["baseline"])
+    key = jax.random.PRNGKey(0)
+    curves: dict = {}
+    dt = None
+    for name in controllers:
+        env, ctrl = envs.make_with_controller(args.env, name, **angle)
+        policy, s0 = controller_policy(ctrl)
+        curves[f"{name} alone"] = tracking_errors(env, policy, s0, args.episodes, key)
+        dt = env.dt
+    for run in args.policy:
+        parts = []
+        for path in find_policies(run):
+            trained_on = read_meta(path)["env"]
+            if trained_on != args.env:
+                raise SystemExit(f"--policy {path}: trained on {trained_on}, not --env {args.env}")
+            env, policy, s0 = load_policy(path, **angle)
+            parts.append(tracking_errors(env, policy, s0, args.episodes, key))
+            dt = env.dt
+        label = f"RPL {os.path.basename(os.path.normpath(run))} ({len(parts)} seed(s))"
+        curves[label] = tuple(np.concatenate([part[i] for part in parts]) for i in range(2))
+    horizon = next(iter(curves.values()))[0].shape[1]
+    t = np.arange(1, horizon + 1) * dt
+    paths = plot_tracking_errors(t, curves, args.out, title=f"{args.env}: tracking errors, final angle {args.angle:g} deg")
     print(" ".join(str(p) for p in paths))
-    print(f"final translation error {np.median(trans[-1]):.1f} %, final rotation error {np.median(rot[-1]):.1f} % (median)")
+    print(json.dumps({label: {"final_translation_error_pct": float(np.median(tr[:, -1])),
+                              "final_rotation_error_pct": float(np.median(ro[:, -1])), "episodes": int(tr.shape[0])}
+                      for label, (tr, ro) in curves.items()}, indent=1))
 
 
 if __name__ == "__main__":
