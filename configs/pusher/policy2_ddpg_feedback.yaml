@@ -5,7 +5,8 @@
 # (30 % uniformly random actions) and an actor trained from the start wrecked it within one
 # epoch. With critic burn-in, no random actions, noise 0.05, actor_lr 1e-4, action_l2 10 and
 # per-update targets (variant H), the residual lowered the force error by 15-20 % for 9
-# epochs at 1.00 success, then one seed of two collapsed: CPU evidence, not yet the GPU run.
+# epochs at 1.00 success, then one seed of two collapsed; with action_l2 100 instead of 10, 3 seeds
+# held 1.00 for 35 epochs at a 20 % lower force error: CPU evidence, not yet the GPU run.
 env:
   name: PusherPolicy2
   controller: feedback
@@ -22,7 +23,9 @@ algo:
   # discounted return of ~-22; benchmarks/RESULTS.md, "Pusher: RPL ... on the CPU").
   target_update: step
   polyak: 0.995
-  action_l2: 10.0
+  # 100, not 10: on the CPU (3 seeds x 40 epochs, RESULTS.md "Pusher: the residual's penalty")
+  # action_l2 10 fell below 1.00 eval success in 6-16 epochs per seed, 30 in 3-5, 100 in none.
+  action_l2: 100.0
   random_eps: 0.0
   noise_eps: 0.05
   burn_in: true
