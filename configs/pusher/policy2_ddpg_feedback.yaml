@@ -24,7 +24,7 @@ algo:
   target_update: step
   polyak: 0.995
   # 100, not 10: on the CPU (3 seeds x 40 epochs, RESULTS.md "Pusher: the residual's penalty")
-  # action_l2 10 fell below 1.00 eval success in 6-16 epochs per seed, 30 in 3-5, 100 in none.
+  # action_l2 10 fell below 1.00 eval success in 5-8 epochs per seed (Policy1: 6-16), 100 in none.
   action_l2: 100.0
   random_eps: 0.0
   noise_eps: 0.05
