@@ -80,6 +80,9 @@ class Env(abc.ABC):
       action_size: number of action dimensions, actions live in [-1, 1].
       episode_length: fixed horizon T applied by VecEnv (truncation, not termination).
       goal_conditioned: whether ``obs`` is the goal dict and ``compute_reward`` exists.
+      relabelable: whether the stored reward's goal part is ``compute_reward(achieved,
+        desired)`` of that step alone, so HER may relabel it; False where it depends on the
+        episode's history (training then requires ``train.her_strategy: none``).
     """
 
     action_size: int
@@ -87,6 +90,7 @@ class Env(abc.ABC):
     goal_conditioned: bool = True
     # True when the reward has goal-free terms reported as metrics["goal_free_reward"].
     goal_free_reward: bool = False
+    relabelable: bool = True
     dt: float = 0.04
 
     @abc.abstractmethod

@@ -84,6 +84,30 @@ def test_reward_is_named_terms_and_goal_part_matches_compute_reward():
     assert m["reward_progress"][0].max() < m["reward_progress"][-1].min() == pytest.approx(0.2)
 
 
+def test_success_paid_once_sums_to_the_bonus_and_blocks_her():
+    """success_reward "once": the bonus at the first success step only, progress as increments
+    of the best progress; same physics as every-step payment (the reward does not act)."""
+    env, s0, traj = controllers_episode("ScrewCap", success_reward="once", success_bonus=3.0, **TILTED)
+    _, _, every = controllers_episode("ScrewCap", **TILTED)
+    m = traj["metrics"]
+    np.testing.assert_allclose(traj["obs"]["achieved_goal"], every["obs"]["achieved_goal"], atol=1e-7)
+    np.testing.assert_allclose(traj["reward"], m["reward_success"] + m["reward_progress"] + m["reward_torque"], atol=1e-6)
+    success = m["is_success"]  # [T, N]
+    assert success[-1].all()  # both laws succeed here (test above): the bonus is due once per env
+    first = np.argmax(success > 0, axis=0)
+    paid = m["reward_success"]
+    np.testing.assert_allclose(paid[first, np.arange(N)], 3.0)
+    np.testing.assert_allclose(paid.sum(0), 3.0, rtol=1e-6)  # nothing at any other step
+    np.testing.assert_allclose(m["reward_progress"].sum(0), 0.2 * 3.0 * m["progress"].max(0), rtol=1e-5)
+    assert (m["reward_progress"] >= 0).all()
+    assert not env.relabelable and envs.make("ScrewCap").relabelable
+
+    from rpl_jax import config, train
+    cfg = config.load("configs/screw/rpl_td3.yaml", ["env.overrides.success_reward=once", "train.her_strategy=future"])
+    with pytest.raises(ValueError, match="her_strategy='future'.*history"):
+        train.make_setup(cfg, env, envs.make_controller("ScrewCap", "pd"))
+
+
 def test_randomised_axis_is_unit_and_cap_rises_along_it():
     env, s0, traj = controllers_episode("ScrewCap", **TILTED)
     h = traj["obs"]["observation"][-1, :, 0:3]
@@ -168,6 +192,8 @@ def test_differentiable_controller_has_finite_gradients(controller):
     ({"direction": 0}, "direction"),
     ({"turns": -1.0}, "turns"),
     ({"reward_type": "dens"}, "reward_type"),
+    ({"success_reward": "twice"}, "success_reward"),
+    ({"success_reward": "once", "reward_type": "sparse"}, "success_reward 'once'"),
     ({"pitch_range": (0.001, 0.0005)}, "pitch_range"),
     ({"dynamic_friction_range": (0.1, 0.3)}, "dynamic_friction_range"),
     ({"breakaway_torque_range": (0.1, 0.2)}, "breakaway_torque_range"),

@@ -39,6 +39,18 @@ Reward, named terms logged in ``metrics``:
 - ``reward_progress = progress_share * success_bonus * clip(progress / goal, 0, 1)``;
 - ``reward_torque = -torque_penalty * |a|``.
 
+With ``success_reward: once`` the two goal terms are paid as increments instead: the bonus at
+the first step the goal is reached (``info["reached"]`` latches it), the progress term as the
+rise of the best progress so far (``info["best_progress"]``). Their sums over an episode are
+``success_bonus`` and ``progress_share * success_bonus * best progress``, so speed earns only
+through the discount and the return is highest for the least total torque that succeeds
+(seed 001: "find the smallest torque possible"). Paid every step (the default), the bonus
+rewards finishing sooner by ``success_bonus`` per step, 20 times the cost of full torque at
+the default penalty: the residual then buys speed with torque. Once-paid terms depend on the
+episode's history, so the task is not ``relabelable`` (HER off); the observation does not
+carry the latches (the progress ``p . h`` and the goal show them as long as the cap does not
+turn back).
+
 ``compute_reward(achieved, desired)`` returns the goal terms only (``reward_type`` "shaped":
 success + progress; "sparse": ``-(progress < goal)``; "dense": ``-|goal - progress|``); the
 torque term is added in ``step``, so HER must relabel as ``r - c(ag', g) + c(ag', g_new)``.
@@ -78,7 +90,9 @@ class ScrewConfig:
       direction: +1 unscrews (the cap rises along h under positive torque), -1 screws it in.
       turns: success after this many turns in ``direction``.
       reward_type: "shaped" (seed 4.2), "sparse" (-(not reached)) or "dense" (-distance).
-      success_bonus: reward per step while successful ("shaped").
+      success_bonus: reward per step while successful ("shaped"), or once (``success_reward``).
+      success_reward: "every_step" (seed 4.2 as first read) or "once" (the bonus at the first
+        success, progress as increments of the best progress; "shaped" only).
       progress_share: progress reward at full progress, as a share of the success bonus.
       torque_penalty: penalty per unit |a| (a = tau_z / tau_max), every reward type.
       terminate_on_success: end the episode (done = 1) at success.
@@ -103,6 +117,7 @@ class ScrewConfig:
     turns: float = 1.0
     reward_type: str = "shaped"
     success_bonus: float = 1.0
+    success_reward: str = "every_step"
     progress_share: float = 0.2
     torque_penalty: float = 0.05
     terminate_on_success: bool = False
@@ -136,6 +151,10 @@ class ScrewConfig:
               f"direction must be 1 (unscrew) or -1 (screw in), got {self.direction!r}")
         check(self.reward_type in ("shaped", "sparse", "dense"),
               f"reward_type must be 'shaped', 'sparse' or 'dense', got {self.reward_type!r}")
+        check(self.success_reward in ("every_step", "once"),
+              f"success_reward must be 'every_step' or 'once', got {self.success_reward!r}")
+        check(self.success_reward != "once" or self.reward_type == "shaped",
+              f"success_reward 'once' pays the shaped reward's terms; reward_type is {self.reward_type!r}")
         check(isinstance(self.terminate_on_success, bool),
               f"terminate_on_success must be true or false, got {self.terminate_on_success!r}")
         for name in ("episode_length", "n_substeps", "solver_iterations", "ls_iterations"):
@@ -199,6 +218,7 @@ class ScrewCap(Env):
     def __init__(self, **overrides):
         cfg = build_config(ScrewConfig, self.DEFAULTS, overrides)
         self.cfg = cfg
+        self.relabelable = cfg.success_reward == "every_step"
         self.episode_length = cfg.episode_length
         self.dt = cfg.n_substeps * cfg.timestep
         self.mj_model = load_model(cfg)
@@ -269,9 +289,11 @@ class ScrewCap(Env):
             "broken": zero,
             "abs_torque_sum": zero,
             "steps": zero,
+            "reached": zero,  # latches for success_reward "once"
+            "best_progress": zero,
         }
         obs = self._obs(data, info)
-        metrics = self._metrics(obs, info, zero, zero)
+        metrics = self._metrics(obs, info, (zero, zero, zero), zero)
         return EnvState(data=data, obs=obs, reward=zero, done=zero, truncated=zero, metrics=metrics, info=info)
 
     def step(self, state: EnvState, action: jax.Array) -> EnvState:
@@ -294,8 +316,19 @@ class ScrewCap(Env):
                     steps=info["steps"] + 1.0)
         obs = self._obs(data, info)
         reward_torque = -self.cfg.torque_penalty * jnp.abs(a)
-        reward = self.compute_reward(obs["achieved_goal"], obs["desired_goal"]) + reward_torque
-        metrics = self._metrics(obs, info, reward_torque, broken)
+        success, progress = self._goal_terms(obs["achieved_goal"], obs["desired_goal"])
+        if self.cfg.success_reward == "once":
+            reached, best = jnp.maximum(info["reached"], success), jnp.maximum(info["best_progress"], progress)
+            terms = (self.cfg.success_bonus * (reached - info["reached"]),
+                     self._progress_reward(best) - self._progress_reward(info["best_progress"]))
+            info = dict(info, reached=reached, best_progress=best)
+        elif self.cfg.reward_type == "shaped":
+            terms = (self.cfg.success_bonus * success, self._progress_reward(progress))
+        else:
+            terms = (jnp.zeros_like(success), jnp.zeros_like(success))
+        reward = (terms[0] + terms[1] + reward_torque if self.cfg.success_reward == "once"
+                  else self.compute_reward(obs["achieved_goal"], obs["desired_goal"]) + reward_torque)
+        metrics = self._metrics(obs, info, (*terms, reward_torque), broken)
         zero = jnp.zeros((), jnp.float32)
         done = metrics["is_success"] if self.cfg.terminate_on_success else zero
         return state.replace(data=data, obs=obs, reward=reward, done=done, truncated=zero, metrics=metrics, info=info)
@@ -312,17 +345,18 @@ class ScrewCap(Env):
             "desired_goal": info["goal"],
         }
 
-    def _metrics(self, obs: dict, info: dict, reward_torque: jax.Array, broken: jax.Array) -> dict:
+    def _metrics(self, obs: dict, info: dict, terms: tuple, broken: jax.Array) -> dict:
+        """``terms``: the step's (success, progress, torque) reward terms."""
         ag, dg = obs["achieved_goal"], obs["desired_goal"]
         success, progress = self._goal_terms(ag, dg)
-        shaped = self.cfg.reward_type == "shaped"
+        reward_success, reward_progress, reward_torque = terms
         return {
             "is_success": success,
             "distance": jnp.abs(dg[0] - ag[0]),
             "progress": progress,
             "broken_free": broken,
-            "reward_success": self.cfg.success_bonus * success if shaped else jnp.zeros_like(success),
-            "reward_progress": self._progress_reward(progress) if shaped else jnp.zeros_like(success),
+            "reward_success": reward_success,
+            "reward_progress": reward_progress,
             "reward_torque": reward_torque,
             "goal_free_reward": reward_torque,  # HER keeps it when relabelling (env contract)
             # Running mean over the episode so far, N m: at the last step, the episode's mean.
