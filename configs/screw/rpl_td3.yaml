@@ -16,7 +16,9 @@ algo:
   gamma: 0.99
   polyak: 0.995
   target_update: step
-  action_l2: 0.0
+  # 1.0, not 0: over 60 CPU epochs actor_lr 1e-4 alone collapsed 3 of 5 seeds 8-10 epochs after
+  # the actor started; with action_l2 1.0 no seed fell below 0.86 (RESULTS.md, "Screw cap: 60 epochs").
+  action_l2: 1.0
   residual: true
   burn_in: true
   burn_in_beta: 0.005
