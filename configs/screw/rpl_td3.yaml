@@ -17,7 +17,7 @@ algo:
   polyak: 0.995
   target_update: step
   # 1.0, not 0: over 60 CPU epochs actor_lr 1e-4 alone collapsed 3 of 5 seeds 8-10 epochs after
-  # the actor started; with action_l2 1.0 no seed fell below 0.86 (RESULTS.md, "Screw cap: 60 epochs").
+  # the actor started; with action_l2 1.0 no seed fell below 0.875 (RESULTS.md, "Screw cap: 60 epochs").
   action_l2: 1.0
   residual: true
   burn_in: true
