@@ -49,7 +49,9 @@ rewards finishing sooner by ``success_bonus`` per step, 20 times the cost of ful
 the default penalty: the residual then buys speed with torque. Once-paid terms depend on the
 episode's history, so the task is not ``relabelable`` (HER off); the observation does not
 carry the latches (the progress ``p . h`` and the goal show them as long as the cap does not
-turn back).
+turn back). Caveat, measured (benchmarks/RESULTS.md, "Screw cap: 60 epochs"): nothing then pays
+for staying at the goal, and a trained residual collected the bonus and turned the cap back;
+pair ``once`` with ``terminate_on_success`` until success latches.
 
 ``compute_reward(achieved, desired)`` returns the goal terms only (``reward_type`` "shaped":
 success + progress; "sparse": ``-(progress < goal)``; "dense": ``-|goal - progress|``); the
