@@ -324,12 +324,13 @@ class ScrewCap(Env):
             terms = (self.cfg.success_bonus * (reached - info["reached"]),
                      self._progress_reward(best) - self._progress_reward(info["best_progress"]))
             info = dict(info, reached=reached, best_progress=best)
-        elif self.cfg.reward_type == "shaped":
-            terms = (self.cfg.success_bonus * success, self._progress_reward(progress))
+            goal_reward = terms[0] + terms[1]
         else:
-            terms = (jnp.zeros_like(success), jnp.zeros_like(success))
-        reward = (terms[0] + terms[1] + reward_torque if self.cfg.success_reward == "once"
-                  else self.compute_reward(obs["achieved_goal"], obs["desired_goal"]) + reward_torque)
+            shaped = self.cfg.reward_type == "shaped"
+            terms = ((self.cfg.success_bonus * success, self._progress_reward(progress)) if shaped
+                     else (jnp.zeros_like(success), jnp.zeros_like(success)))
+            goal_reward = self.compute_reward(obs["achieved_goal"], obs["desired_goal"])
+        reward = goal_reward + reward_torque
         metrics = self._metrics(obs, info, (*terms, reward_torque), broken)
         zero = jnp.zeros((), jnp.float32)
         done = metrics["is_success"] if self.cfg.terminate_on_success else zero
