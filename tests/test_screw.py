@@ -4,6 +4,7 @@ import math
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 import pytest
 
@@ -71,6 +72,66 @@ def test_controller_succeeds_in_band_and_thread_holds(env_name, overrides, contr
     # mean_abs_torque is the episode's mean |tau_z| in N m.
     expected = env.cfg.tau_max * np.mean(np.abs(traj["action"][..., 0]), axis=0)
     np.testing.assert_allclose(traj["metrics"]["mean_abs_torque"][-1], expected, rtol=1e-5)
+
+
+def test_thread_holds_when_the_torque_jumps():
+    """Random bang-bang torques (held for random spans) over the randomised range, tilted axes.
+
+    The smooth laws above never stop the cap abruptly. At 8 line-search iterations a cap cut
+    from full torque to 0 slid free of its hinge, up to 1.7 cm (the goal is ~4 mm), on 98 % of
+    these episodes.
+    """
+    env = envs.make("ScrewCap", **TILTED)
+    levels = jnp.array([-1.0, 0.0, 0.3, 1.0])
+    k1, k2 = jax.random.split(jax.random.PRNGKey(3))
+    draws = levels[jax.random.randint(k1, (env.episode_length, N), 0, 4)]
+    hold = jax.random.bernoulli(k2, 0.6, (env.episode_length, N))
+    _, actions = jax.lax.scan(lambda prev, x: (jnp.where(x[1], prev, x[0]),) * 2, draws[0], (draws, hold))
+    s0, traj = episode(env, lambda obs, t: actions[t][:, None], N, jax.random.PRNGKey(4))
+    assert np.mean(np.abs(np.diff(traj["action"][..., 0], axis=0)) >= 1.0) > 0.1  # the jumps happened
+    assert thread_error(env, s0, traj) < 1e-4
+
+
+def test_mjx_agrees_with_converged_c_mujoco():
+    """One episode of jumps (break free, full torque, cut, reverse, creep, cut) against C MuJoCo.
+
+    The C replica sets the hinge friction before every substep by the task's law, written out
+    here again. C's line search needs 50 iterations on these stops (at the task's 4 / 16 the C
+    thread breaks by 1 cm), so C runs converged: 50 Newton and 50 line-search iterations.
+    """
+    env = envs.make("ScrewCap", **FIXED)
+    pitch, inertia, brk, sta, dyn = 0.0006, 0.001, 0.8, 0.2, 0.1
+    torque = np.array([0.5] * 3 + [1.0] * 12 + [0.0] * 4 + [-1.0] * 6 + [0.3] * 5 + [1.0] * 8 + [0.0] * 12,
+                      np.float32)
+    assert len(torque) == env.episode_length
+
+    def run(key):
+        body = lambda s, a: (lambda s2: (s2, (s2.data.qpos, s2.data.qvel)))(env.step(s, a[None]))
+        return jax.lax.scan(body, env.reset(key), jnp.asarray(torque))[1]
+
+    qpos, qvel = jax.device_get(jax.jit(run)(jax.random.PRNGKey(0)))
+    m = env.mj_model
+    m.opt.iterations, m.opt.ls_iterations = 50, 50
+    m.eq_data[env._thread, 1] = pitch
+    m.body_inertia[env._cap] = env._inertia_shape * inertia
+    m.dof_invweight0[env._hinge_v] = 1.0 / inertia
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    broken, c_qpos, c_qvel = False, [], []
+    for a in torque:
+        d.ctrl[0] = env.cfg.tau_max * float(a)
+        broken = broken or abs(d.ctrl[0]) > brk
+        for _ in range(env.cfg.n_substeps):
+            stuck = abs(d.qvel[env._hinge_v]) < env.cfg.stick_velocity
+            m.dof_frictionloss[env._hinge_v] = (sta if stuck else dyn) if broken else brk
+            mujoco.mj_step(m, d)
+        c_qpos.append(d.qpos.copy())
+        c_qvel.append(d.qvel.copy())
+    c_qpos, c_qvel = np.array(c_qpos), np.array(c_qvel)
+    assert np.ptp(c_qpos[:, env._hinge_q]) > 3.0  # it turned both ways, a turn's half and more
+    np.testing.assert_allclose(qpos[:, env._hinge_q], c_qpos[:, env._hinge_q], atol=2e-3)
+    np.testing.assert_allclose(qpos[:, env._slide_q], c_qpos[:, env._slide_q], atol=2e-5)
+    np.testing.assert_allclose(qvel[:, env._hinge_v], c_qvel[:, env._hinge_v], atol=5e-3)
 
 
 def test_reward_is_named_terms_and_goal_part_matches_compute_reward():

@@ -19,6 +19,16 @@ is set by the task before every physics substep:
 The seal breaks, for good, at the first control step whose ``|tau_z|`` exceeds the breakaway
 torque (either sign); the flag lives in ``EnvState.info["broken"]``.
 
+Solver. The Newton solver runs ``solver_iterations`` 4 with ``ls_iterations`` 16. At 8
+line-search iterations (the Fetch tasks' setting) the thread held while the torque changed
+smoothly but broke whenever it dropped sharply: a cap turning at 7 rad/s, its torque cut to
+0, stopped within a few substeps while the line search failed near the stiff friction
+constraint's kink, and the slide chattered free of the hinge, |q_slide - pitch * q_hinge| up
+to 1.7 cm (the goal is ~4 mm), on 98 % of episodes of random bang-bang torques. 10
+iterations already hold it below 5e-5 m on the same episodes; 16 leaves a margin, and costs
+nothing where fewer suffice (the line search stops when converged). C MuJoCo's line search
+needs more (50) on the same states: ``tests/test_screw.py`` compares MJX against C at 50.
+
 Axis. The ``bottle`` body's orientation (``body_quat``) sets the screw axis ``h``: the
 configured ``axis`` tilted by an angle drawn from ``axis_tilt_range`` about a uniformly random
 perpendicular direction. ``h`` is read back from the simulator (``xaxis`` of the hinge).
@@ -103,7 +113,7 @@ class ScrewConfig:
       n_substeps: physics steps per control step.
       timestep: physics step, s.
       solver_iterations: MJX Newton iterations.
-      ls_iterations: MJX line-search iterations.
+      ls_iterations: MJX line-search iterations (16, not 8: see "Solver" in the module docstring).
       damping: viscous hinge damping, N m s / rad.
       stick_velocity: below this |omega| (rad/s) a broken-free cap has static friction.
       axis: nominal screw axis (normalised here).
@@ -128,7 +138,7 @@ class ScrewConfig:
     n_substeps: int = 20
     timestep: float = 0.002
     solver_iterations: int = 4
-    ls_iterations: int = 8
+    ls_iterations: int = 16
     damping: float = 0.2
     stick_velocity: float = 0.05
     axis: tuple = (0.0, 0.0, 1.0)

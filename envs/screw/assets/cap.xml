@@ -8,7 +8,7 @@
      static or dynamic friction). Values below are the task defaults' centres. -->
 <mujoco model="screw_cap">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.002" iterations="4" ls_iterations="8" integrator="Euler">
+  <option timestep="0.002" iterations="4" ls_iterations="16" integrator="Euler">
     <flag contact="disable"/>
   </option>
   <default>
