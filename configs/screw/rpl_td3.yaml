@@ -1,23 +1,27 @@
 # Screw cap (seed 001): TD3 residual over the axial-torque PD law, shaped reward (success
-# bonus + progress - torque penalty), gamma 0.99 as the seed. Randomised pitch, friction,
-# breakaway torque and inertia per episode (task defaults). HER is off: the shaped reward's
-# progress term is goal-dependent but the seed learns without relabelling.
+# bonus + progress - torque penalty), gamma 0.99 as the seed. Torque penalty 1.0 per unit |a|
+# (the task default is 0.05): on the CPU it took the residual's mean torque to 0.71-0.73 N m,
+# under the PD law's 0.775, at 1.00 success; every seed first collapsed to 0 success when its
+# actor started and recovered ~5,600 updates later (RESULTS.md, "Screw cap: the thread
+# fixed"). Randomised pitch, friction, breakaway torque and inertia per episode (task
+# defaults). HER is off: the shaped reward's progress term is goal-dependent but the seed
+# learns without relabelling.
 env:
   name: ScrewCap
   controller: pd
-  overrides: {reward_type: shaped}
+  overrides: {reward_type: shaped, torque_penalty: 1.0}
 algo:
   name: td3
   hidden: 256
   depth: 2
-  actor_lr: 1.0e-4  # 1e-3 collapsed 4 of 5 GPU seeds right after burn-in; 1e-4 held on the CPU (RESULTS.md)
+  actor_lr: 1.0e-4  # 1e-3 collapsed 4 of 5 GPU seeds right after burn-in (run 1, before the thread fix)
   critic_lr: 1.0e-3
   batch_size: 256
   gamma: 0.99
   polyak: 0.995
   target_update: step
-  # 1.0, not 0: over 60 CPU epochs actor_lr 1e-4 alone collapsed 3 of 5 seeds 8-10 epochs after
-  # the actor started; with action_l2 1.0 no seed fell below 0.875 (RESULTS.md, "Screw cap: 60 epochs").
+  # 1.0, not 0: at the default penalty 0.05, with the thread fixed, l2 0 dipped to 0 success on
+  # 2 of 5 seeds (recovered) and l2 1.0 on none.
   action_l2: 1.0
   residual: true
   burn_in: true

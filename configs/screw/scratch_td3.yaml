@@ -2,7 +2,7 @@
 env:
   name: ScrewCap
   controller: null
-  overrides: {reward_type: shaped}
+  overrides: {reward_type: shaped, torque_penalty: 1.0}  # the reward of rpl_td3.yaml
 algo:
   name: td3
   hidden: 256

@@ -55,13 +55,14 @@ rise of the best progress so far (``info["best_progress"]``). Their sums over an
 ``success_bonus`` and ``progress_share * success_bonus * best progress``, so speed earns only
 through the discount and the return is highest for the least total torque that succeeds
 (seed 001: "find the smallest torque possible"). Paid every step (the default), the bonus
-rewards finishing sooner by ``success_bonus`` per step, 20 times the cost of full torque at
-the default penalty: the residual then buys speed with torque. Once-paid terms depend on the
-episode's history, so the task is not ``relabelable`` (HER off); the observation does not
-carry the latches (the progress ``p . h`` and the goal show them as long as the cap does not
-turn back). Caveat, measured (benchmarks/RESULTS.md, "Screw cap: 60 epochs"): nothing then pays
-for staying at the goal, and a trained residual collected the bonus and turned the cap back;
-pair ``once`` with ``terminate_on_success`` until success latches.
+rewards finishing sooner, and here that agrees with low torque: the viscous damping c makes a
+turn at torque T take D = 2 pi c / (T - f) against friction f, so its torque-time T D falls
+as T rises, and full torque up to the goal, then none, is both the fastest and the cheapest
+(0.69 N m mean against the PD law's 0.78, benchmarks/RESULTS.md "Screw cap: the thread
+fixed"). Once-paid terms depend on the episode's history, so the task is not
+``relabelable`` (HER off); the observation does not carry the latches (the progress
+``p . h`` and the goal show them as long as the cap does not turn back), and nothing pays
+for staying at the goal: pair ``once`` with ``terminate_on_success``.
 
 ``compute_reward(achieved, desired)`` returns the goal terms only (``reward_type`` "shaped":
 success + progress; "sparse": ``-(progress < goal)``; "dense": ``-|goal - progress|``); the
