@@ -40,7 +40,7 @@ train:
 accelerator:
   train.num_envs: 512
   train.num_eval_envs: 256
-  train.epochs: 20
+  train.epochs: 30  # run 1 had 20; the CPU collapse lasted 4,000-5,600 updates, 2-3 of these epochs
   train.cycles_per_epoch: 4
   train.updates_per_cycle: 500
   train.buffer_size: 2600000

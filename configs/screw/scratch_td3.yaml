@@ -30,7 +30,7 @@ train:
 accelerator:
   train.num_envs: 512
   train.num_eval_envs: 256
-  train.epochs: 20
+  train.epochs: 30  # as rpl_td3.yaml
   train.cycles_per_epoch: 4
   train.updates_per_cycle: 500
   train.buffer_size: 2600000
