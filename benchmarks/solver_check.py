@@ -5,7 +5,10 @@ runs one batch of episodes twice with the same keys: at the task's own ``solver_
 / ``ls_iterations`` and at a converged setting (``--converged``, default 50 / 50). A setting
 that does not converge shows as a gap in success rate or return. Contact-rich episodes
 diverge chaotically even when both solves converge, so compare the batch statistics, not the
-trajectories; a gap larger than the batch's standard error is a finding.
+trajectories. The last line is the verdict: each gap in standard errors of the difference,
+and ``agrees`` (every gap <= 2, and for the screw a thread error < 1e-4 m). One batch is a
+coarse test: it finds failures as gross as the screw's at 8 line-search iterations, not
+small biases. ``--set solver_iterations=I --set ls_iterations=L`` tests another setting.
 
     JAX_PLATFORMS=cpu python benchmarks/solver_check.py --env FetchPush --controller imperfect \
         --num-envs 128 --noise 0.3 [--set KEY=VALUE ...]
@@ -18,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 
@@ -36,6 +40,8 @@ def main(argv=None) -> None:
     args = p.parse_args(argv)
     if args.num_envs <= 0 or args.noise < 0:
         p.error(f"--num-envs must be > 0 and --noise >= 0, got {args.num_envs} and {args.noise}")
+    if min(args.converged) <= 0:
+        p.error(f"--converged wants two positive iteration counts, got {list(args.converged)}")
 
     import jax
     import jax.numpy as jnp
@@ -50,12 +56,16 @@ def main(argv=None) -> None:
         if not sep:
             p.error(f"--set wants KEY=VALUE, got {item!r}")
         overrides[key] = yaml.safe_load(value)
+    # The setting under test: the task's own, or --set solver_iterations / ls_iterations.
     env0, ctrl = envs.make_with_controller(args.env, args.controller, **overrides)
-    shipped = (env0.cfg.solver_iterations, env0.cfg.ls_iterations)
+    tested = (env0.cfg.solver_iterations, env0.cfg.ls_iterations)
     n = args.num_envs
-    for iters, ls in (shipped, tuple(args.converged)):
-        env = envs.make_with_controller(args.env, args.controller, **overrides,
-                                        solver_iterations=iters, ls_iterations=ls)[0]
+    settings = [tested, tuple(args.converged)]
+    built = [envs.make_with_controller(args.env, args.controller,
+                                       **{**overrides, "solver_iterations": i, "ls_iterations": l})[0]
+             for i, l in settings]  # both validated before anything compiles
+    rows = []
+    for (iters, ls), env in zip(settings, built):
         screw = hasattr(env, "_thread")
 
         def run(key, env=env, screw=screw):
@@ -83,10 +93,19 @@ def main(argv=None) -> None:
                "solver_iterations": iters, "ls_iterations": ls,
                "success_rate": float(success.mean()), "success_se": float(success.std() / np.sqrt(n)),
                "return": float(ret.mean()), "return_se": float(ret.std() / np.sqrt(n))}
-        if screw:
+        if screw:  # sampled once per control step
             row["thread_error_max"] = float(err.max())
             row["thread_error_over_1e-4"] = float((err > 1e-4).mean())
+        rows.append(row)
         print(json.dumps(row), flush=True)
+    # The verdict: each statistic's gap in standard errors of the difference (same keys).
+    a, b = rows
+    gaps = {}
+    for k in ("success_rate", "return"):
+        se = math.hypot(a[k.split("_")[0] + "_se"], b[k.split("_")[0] + "_se"])
+        gaps[k] = abs(a[k] - b[k]) / se if se > 0 else (0.0 if a[k] == b[k] else math.inf)
+    ok = all(g <= 2.0 for g in gaps.values()) and a.get("thread_error_max", 0.0) < 1e-4
+    print(json.dumps({"gap_in_se": gaps, "agrees": ok}), flush=True)
 
 
 if __name__ == "__main__":

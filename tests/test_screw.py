@@ -78,8 +78,8 @@ def test_thread_holds_when_the_torque_jumps():
     """Random bang-bang torques (held for random spans) over the randomised range, tilted axes.
 
     The smooth laws above never stop the cap abruptly. At 8 line-search iterations a cap cut
-    from full torque to 0 slid free of its hinge, up to 1.7 cm (the goal is ~4 mm), on 98 % of
-    these episodes.
+    from full torque to 0 slid free of its hinge by up to centimetres (the goal is ~4 mm), on
+    nearly every episode of this kind.
     """
     env = envs.make("ScrewCap", **TILTED)
     levels = jnp.array([-1.0, 0.0, 0.3, 1.0])

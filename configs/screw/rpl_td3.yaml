@@ -1,6 +1,6 @@
 # Screw cap (seed 001): TD3 residual over the axial-torque PD law, shaped reward (success
 # bonus + progress - torque penalty), gamma 0.99 as the seed. Torque penalty 1.0 per unit |a|
-# (the task default is 0.05): on the CPU it took the residual's mean torque to 0.71-0.73 N m,
+# (the task default is 0.05): on the CPU it took the residual's mean torque to 0.705-0.722 N m,
 # under the PD law's 0.775, at 1.00 success; every seed first collapsed to 0 success when its
 # actor started and recovered ~5,600 updates later (RESULTS.md, "Screw cap: the thread
 # fixed"). Randomised pitch, friction, breakaway torque and inertia per episode (task
@@ -20,8 +20,8 @@ algo:
   gamma: 0.99
   polyak: 0.995
   target_update: step
-  # 1.0, not 0: at the default penalty 0.05, with the thread fixed, l2 0 dipped to 0 success on
-  # 2 of 5 seeds (recovered) and l2 1.0 on none.
+  # 1.0, not 0: at torque penalty 1.0 (CPU, thread fixed), l2 0 collapsed every seed for good;
+  # with 1.0 every seed recovered to 1.00 success.
   action_l2: 1.0
   residual: true
   burn_in: true
@@ -40,7 +40,7 @@ train:
 accelerator:
   train.num_envs: 512
   train.num_eval_envs: 256
-  train.epochs: 30  # run 1 had 20; the CPU collapse lasted 4,000-5,600 updates, 2-3 of these epochs
+  train.epochs: 30  # run 1 had 20; the CPU collapse lasted 4,000-5,600 updates: 1-3 of these epochs
   train.cycles_per_epoch: 4
   train.updates_per_cycle: 500
   train.buffer_size: 2600000

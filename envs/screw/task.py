@@ -23,11 +23,12 @@ Solver. The Newton solver runs ``solver_iterations`` 4 with ``ls_iterations`` 16
 line-search iterations (the Fetch tasks' setting) the thread held while the torque changed
 smoothly but broke whenever it dropped sharply: a cap turning at 7 rad/s, its torque cut to
 0, stopped within a few substeps while the line search failed near the stiff friction
-constraint's kink, and the slide chattered free of the hinge, |q_slide - pitch * q_hinge| up
-to 1.7 cm (the goal is ~4 mm), on 98 % of episodes of random bang-bang torques. 10
-iterations already hold it below 5e-5 m on the same episodes; 16 leaves a margin, and costs
-nothing where fewer suffice (the line search stops when converged). C MuJoCo's line search
-needs more (50) on the same states: ``tests/test_screw.py`` compares MJX against C at 50.
+constraint's kink, and the slide chattered free of the hinge, |q_slide - pitch * q_hinge|
+up to several cm (the goal is ~4 mm). At 9 it still broke on 0.1 % of random bang-bang
+episodes; 10 held them all, and 16 leaves a margin. Under vmap MJX runs the full line
+search on every step, so the margin costs time (~27 % against 8 on the CPU; measured in
+benchmarks/RESULTS.md, "Screw cap: the thread fixed"). C MuJoCo's line search needs 50 on
+the same states: ``tests/test_screw.py`` compares MJX against C at 50.
 
 Axis. The ``bottle`` body's orientation (``body_quat``) sets the screw axis ``h``: the
 configured ``axis`` tilted by an angle drawn from ``axis_tilt_range`` about a uniformly random
@@ -58,7 +59,7 @@ through the discount and the return is highest for the least total torque that s
 rewards finishing sooner, and here that agrees with low torque: the viscous damping c makes a
 turn at torque T take D = 2 pi c / (T - f) against friction f, so its torque-time T D falls
 as T rises, and full torque up to the goal, then none, is both the fastest and the cheapest
-(0.69 N m mean against the PD law's 0.78, benchmarks/RESULTS.md "Screw cap: the thread
+(0.691 N m mean against the PD law's 0.775, benchmarks/RESULTS.md "Screw cap: the thread
 fixed"). Once-paid terms depend on the episode's history, so the task is not
 ``relabelable`` (HER off); the observation does not carry the latches (the progress
 ``p . h`` and the goal show them as long as the cap does not turn back), and nothing pays
