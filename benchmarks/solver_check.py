@@ -13,8 +13,9 @@ small biases. ``--set solver_iterations=I --set ls_iterations=L`` tests another 
     JAX_PLATFORMS=cpu python benchmarks/solver_check.py --env FetchPush --controller imperfect \
         --num-envs 128 --noise 0.3 [--set KEY=VALUE ...]
 
-Prints one JSON line per setting. ScrewCap tasks add the episode's worst thread error
-``|q_slide - pitch * q_hinge|`` (m), which the issue bounds by 1e-4.
+Prints one JSON line per setting. Tasks that report a ``thread_error`` metric (the screw
+caps: the episode's worst ``|q_slide - pitch * q_hinge|``, m, which the issue bounds by
+1e-4) add its maximum and the share of episodes over 1e-4.
 """
 
 from __future__ import annotations
@@ -49,6 +50,8 @@ def main(argv=None) -> None:
     import yaml
 
     import envs
+    from rpl_jax.env import VecEnv
+    from rpl_jax.rollout import make_episode_fn
 
     overrides = {}
     for item in args.set:
@@ -57,43 +60,30 @@ def main(argv=None) -> None:
             p.error(f"--set wants KEY=VALUE, got {item!r}")
         overrides[key] = yaml.safe_load(value)
     # The setting under test: the task's own, or --set solver_iterations / ls_iterations.
-    env0, ctrl = envs.make_with_controller(args.env, args.controller, **overrides)
-    tested = (env0.cfg.solver_iterations, env0.cfg.ls_iterations)
+    # Both envs are built (and validated) before anything compiles.
+    env, ctrl = envs.make_with_controller(args.env, args.controller, **overrides)
+    iters, ls = args.converged
+    converged = envs.make_with_controller(args.env, args.controller,
+                                          **{**overrides, "solver_iterations": iters, "ls_iterations": ls})[0]
     n = args.num_envs
-    settings = [tested, tuple(args.converged)]
-    built = [envs.make_with_controller(args.env, args.controller,
-                                       **{**overrides, "solver_iterations": i, "ls_iterations": l})[0]
-             for i, l in settings]  # both validated before anything compiles
+
+    def noisy(obs, cstate, key):  # the controller plus exploration-like Gaussian jumps
+        k_ctrl, k_noise = jax.random.split(key)
+        a, cstate = ctrl.step(obs, cstate, k_ctrl)
+        return jnp.clip(a + args.noise * jax.random.normal(k_noise, a.shape), -1.0, 1.0), cstate
+
     rows = []
-    for (iters, ls), env in zip(settings, built):
-        screw = hasattr(env, "_thread")
-
-        def run(key, env=env, screw=screw):
-            k_reset, k_noise = jax.random.split(key)
-            state = jax.vmap(env.reset)(jax.random.split(k_reset, n))
-            cstate = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), ctrl.init_state())
-            pitch = state.info["params"]["pitch"] if screw else None
-
-            def body(carry, k):
-                state, cstate, ret = carry
-                ka, kn = jax.random.split(k)
-                a, cstate = jax.vmap(ctrl.step)(state.obs, cstate, jax.random.split(ka, n))
-                a = jnp.clip(a + args.noise * jax.random.normal(kn, a.shape), -1.0, 1.0)
-                state = jax.vmap(env.step)(state, a)
-                err = (jnp.abs(state.data.qpos[:, env._slide_q] - pitch * state.data.qpos[:, env._hinge_q])
-                       if screw else jnp.zeros((n,)))
-                return (state, cstate, ret + state.reward), err
-
-            (state, _, ret), err = jax.lax.scan(body, (state, cstate, jnp.zeros((n,))),
-                                                jax.random.split(k_noise, env.episode_length))
-            return state.metrics["is_success"], ret, err.max(axis=0)
-
-        success, ret, err = (np.asarray(x) for x in jax.jit(run)(jax.random.PRNGKey(args.seed)))
+    for env in (env, converged):
+        iters, ls = env.cfg.solver_iterations, env.cfg.ls_iterations
+        run = make_episode_fn(VecEnv(env, n), noisy, ctrl.init_state())
+        out = {k: np.asarray(v) for k, v in run(jax.random.PRNGKey(args.seed)).items()}
+        success, ret = out["success"], out["return"]
         row = {"env": args.env, "controller": args.controller, "noise": args.noise, "num_envs": n,
                "solver_iterations": iters, "ls_iterations": ls,
                "success_rate": float(success.mean()), "success_se": float(success.std() / np.sqrt(n)),
                "return": float(ret.mean()), "return_se": float(ret.std() / np.sqrt(n))}
-        if screw:  # sampled once per control step
+        if "final_thread_error" in out:  # the screw tasks' running max, per control step
+            err = out["final_thread_error"]
             row["thread_error_max"] = float(err.max())
             row["thread_error_over_1e-4"] = float((err > 1e-4).mean())
         rows.append(row)
@@ -101,8 +91,8 @@ def main(argv=None) -> None:
     # The verdict: each statistic's gap in standard errors of the difference (same keys).
     a, b = rows
     gaps = {}
-    for k in ("success_rate", "return"):
-        se = math.hypot(a[k.split("_")[0] + "_se"], b[k.split("_")[0] + "_se"])
+    for k, k_se in (("success_rate", "success_se"), ("return", "return_se")):
+        se = math.hypot(a[k_se], b[k_se])
         gaps[k] = abs(a[k] - b[k]) / se if se > 0 else (0.0 if a[k] == b[k] else math.inf)
     ok = all(g <= 2.0 for g in gaps.values()) and a.get("thread_error_max", 0.0) < 1e-4
     print(json.dumps({"gap_in_se": gaps, "agrees": ok}), flush=True)

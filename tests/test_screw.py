@@ -90,6 +90,10 @@ def test_thread_holds_when_the_torque_jumps():
     s0, traj = episode(env, lambda obs, t: actions[t][:, None], N, jax.random.PRNGKey(4))
     assert np.mean(np.abs(np.diff(traj["action"][..., 0], axis=0)) >= 1.0) > 0.1  # the jumps happened
     assert thread_error(env, s0, traj) < 1e-4
+    # The task's own thread_error metric is the running max of the same quantity.
+    q, pitch = traj["qpos"], s0.info["params"]["pitch"]
+    running = np.maximum.accumulate(np.abs(q[..., env._slide_q] - pitch * q[..., env._hinge_q]), axis=0)
+    np.testing.assert_allclose(traj["metrics"]["thread_error"], running, rtol=1e-5, atol=1e-9)
 
 
 def test_mjx_agrees_with_converged_c_mujoco():

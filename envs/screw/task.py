@@ -305,6 +305,7 @@ class ScrewCap(Env):
             "steps": zero,
             "reached": zero,  # latches for success_reward "once"
             "best_progress": zero,
+            "thread_error": zero,
         }
         obs = self._obs(data, info)
         metrics = self._metrics(obs, info, (zero, zero, zero), zero)
@@ -326,8 +327,9 @@ class ScrewCap(Env):
 
         data = state.data.replace(ctrl=jnp.reshape(tau, (1,)).astype(jnp.float32))
         data = jax.lax.fori_loop(0, self.cfg.n_substeps, substep, data)
+        thread = jnp.abs(data.qpos[self._slide_q] - model.eq_data[self._thread, 1] * data.qpos[self._hinge_q])
         info = dict(info, broken=broken, abs_torque_sum=info["abs_torque_sum"] + jnp.abs(tau),
-                    steps=info["steps"] + 1.0)
+                    steps=info["steps"] + 1.0, thread_error=jnp.maximum(info["thread_error"], thread))
         obs = self._obs(data, info)
         reward_torque = -self.cfg.torque_penalty * jnp.abs(a)
         success, progress = self._goal_terms(obs["achieved_goal"], obs["desired_goal"])
@@ -376,6 +378,9 @@ class ScrewCap(Env):
             "goal_free_reward": reward_torque,  # HER keeps it when relabelling (env contract)
             # Running mean over the episode so far, N m: at the last step, the episode's mean.
             "mean_abs_torque": info["abs_torque_sum"] / jnp.maximum(info["steps"], 1.0),
+            # Running max of |q_slide - pitch * q_hinge| (m) at the control steps: the solver's
+            # convergence (see "Solver"), read by benchmarks/solver_check.py.
+            "thread_error": info["thread_error"],
         }
 
     # ---- goal-conditioned reward ---------------------------------------------------------
