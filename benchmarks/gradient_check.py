@@ -7,7 +7,10 @@ Cases: ``reach`` (FetchReach p-controller ``gain`` from 0.3: smooth, no contact)
 ``push`` (FetchPush imperfect ``push_gain``, ``standoff`` at their defaults: through contact).
 For each of ``--batches`` independent episode batches (same keys for both estimates) it
 reports, per finite-difference step (a share of the parameter's range), the cosine
-similarity and each parameter's relative error (see ``rpl_jax.controller_tuning``).
+similarity and each parameter's relative error (see ``rpl_jax.controller_tuning``), and the
+zeroth-order estimate of the Gaussian-smoothed loss's gradient (``--sigma``, ``--pairs``)
+against the finite differences of the loss it smooths: the deployed controller's (hard
+gates), on the same episodes.
 """
 
 from __future__ import annotations
@@ -20,7 +23,8 @@ import jax
 
 import envs
 from rpl_jax.controller_params import initial_phi, with_params
-from rpl_jax.controller_tuning import compare, finite_difference, value_and_grad_fn
+from rpl_jax.controller_tuning import (batch_loss_fn, compare, finite_difference, smoothed_value_and_grad_fn,
+                                      value_and_grad_fn)
 
 CASES = {
     "reach": ("FetchReach", "p", {"gain": 0.3}, ["gain"]),
@@ -35,6 +39,8 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=6)
     p.add_argument("--batches", type=int, default=2, help="independent episode batches")
     p.add_argument("--rel-steps", default="0.001,0.01,0.05", help="finite-difference steps (share of range)")
+    p.add_argument("--sigma", type=float, default=0.05, help="smoothed estimate: share of each range")
+    p.add_argument("--pairs", type=int, default=16, help="smoothed estimate: antithetic pairs")
     args = p.parse_args()
 
     env_name, ctrl_name, start, names = CASES[args.case]
@@ -42,7 +48,9 @@ def main() -> None:
     ctrl = with_params(ctrl, start)
     phi = initial_phi(ctrl)
     grad_fn = value_and_grad_fn(env, ctrl, args.steps, names)
+    smoothed_fn = smoothed_value_and_grad_fn(env, ctrl, args.steps, names, sigma=args.sigma, pairs=args.pairs)
     loss = lambda ph, k: grad_fn(ph, k)[0]  # noqa: E731  (the same compiled rollout)
+    hard_loss = jax.jit(batch_loss_fn(env, ctrl, args.steps, differentiable=False))
     t0 = time.perf_counter()
     jax.block_until_ready(grad_fn(phi, jax.random.split(jax.random.key(0), args.episodes)))
     compile_s = time.perf_counter() - t0
@@ -54,11 +62,17 @@ def main() -> None:
         for rel in (float(r) for r in args.rel_steps.split(",")):
             per_step[str(rel)] = compare({k: grads[k] for k in names},
                                          finite_difference(loss, phi, keys, rel, ctrl.ranges, names))
-        batches.append({"batch": b, "loss": float(value), "by_fd_step": per_step})
+        s_value, s_grads = smoothed_fn(phi, keys)
+        smoothed = {k: float(s_grads[k]) for k in names}
+        vs_fd = {str(rel): compare(smoothed, finite_difference(hard_loss, phi, keys, float(rel), ctrl.ranges, names))
+                 for rel in args.rel_steps.split(",")}
+        batches.append({"batch": b, "loss": float(value), "by_fd_step": per_step,
+                        "smoothed": {"loss_hard_gates": float(s_value), "grad": smoothed, "vs_fd": vs_fd}})
     print(json.dumps({
         "case": args.case, "env": env_name, "controller": ctrl_name, "at": {k: float(phi[k]) for k in names},
         "episodes": args.episodes, "steps": args.steps, "batches": batches,
-        "compile_and_first_s": compile_s, "jax": jax.__version__, "device": str(jax.devices()[0]),
+        "sigma": args.sigma, "pairs": args.pairs, "compile_and_first_s": compile_s, "jax": jax.__version__,
+        "device": str(jax.devices()[0]),
     }, indent=1))
 
 

@@ -8,6 +8,13 @@ one tangent per parameter): MJX's constraint solver is a ``lax.while_loop`` when
 ``opt.iterations > 1``, which reverse mode cannot differentiate, and controllers have few
 parameters. :func:`finite_difference` gives the central-difference estimate on the same
 episodes for comparison. :func:`tune` runs projected Adam on ``phi``.
+
+Through contact the analytic gradient can be useless: the per-episode loss jumps where a
+contact starts or a phase gate flips, and the derivative of each episode says nothing about
+the slope of their mean (benchmarks/RESULTS.md, issue 11). :func:`smoothed_value_and_grad_fn`
+is the zeroth-order alternative with the same signature: the gradient of the loss smoothed by
+a Gaussian in the parameters (antithetic pairs, the same episodes on both sides of each pair),
+through the DEPLOYED controller (hard gates), so what it tunes is what runs.
 """
 
 from __future__ import annotations
@@ -24,9 +31,11 @@ from rpl_jax.controller_params import bind, initial_phi, project
 from rpl_jax.env import Env
 
 
-def episode_loss_fn(env: Env, controller: Controller, steps: int) -> Callable[[dict, jax.Array], jax.Array]:
-    """``loss(phi, key) -> []``: final goal distance of ONE episode reset from ``key``."""
-    ctrl = controller.with_differentiable(True)
+def episode_loss_fn(env: Env, controller: Controller, steps: int,
+                    differentiable: bool = True) -> Callable[[dict, jax.Array], jax.Array]:
+    """``loss(phi, key) -> []``: final goal distance of ONE episode reset from ``key``, with the
+    controller's sigmoid gates (``differentiable``) or its deployed hard ones."""
+    ctrl = controller.with_differentiable(differentiable)
 
     def loss(phi: dict, key: jax.Array) -> jax.Array:
         k_reset, k_ctrl = jax.random.split(key)
@@ -45,9 +54,10 @@ def episode_loss_fn(env: Env, controller: Controller, steps: int) -> Callable[[d
     return loss
 
 
-def batch_loss_fn(env: Env, controller: Controller, steps: int) -> Callable[[dict, jax.Array], jax.Array]:
+def batch_loss_fn(env: Env, controller: Controller, steps: int,
+                  differentiable: bool = True) -> Callable[[dict, jax.Array], jax.Array]:
     """``loss(phi, keys [E]) -> []``: the mean of :func:`episode_loss_fn` over episodes."""
-    one = episode_loss_fn(env, controller, steps)
+    one = episode_loss_fn(env, controller, steps, differentiable)
     return lambda phi, keys: jnp.mean(jax.vmap(one, in_axes=(None, 0))(phi, keys))
 
 
@@ -67,6 +77,44 @@ def value_and_grad_fn(env: Env, controller: Controller, steps: int, names=None) 
         rest = {k: v for k, v in phi.items() if k not in sub}
         grads, value = jax.jacfwd(both, has_aux=True)(sub, rest, keys)
         return value, {**{k: jnp.zeros_like(v) for k, v in rest.items()}, **grads}
+
+    return jax.jit(value_and_grad)
+
+
+def smoothed_value_and_grad_fn(env: Env, controller: Controller, steps: int, names=None, *,
+                               sigma: float = 0.05, pairs: int = 4) -> Callable:
+    """Jitted ``(phi, keys [E]) -> (loss [], grads {name: []})``, like :func:`value_and_grad_fn`,
+    but the gradient is the zeroth-order estimate of ``grad E_u[L(phi + sigma * range * u)]``,
+    ``u ~ N(0, I)`` over ``names``, from ``pairs`` antithetic pairs:
+    ``mean_i (L(+u_i) - L(-u_i)) / (2 sigma range) * u_i``. Each ``L`` is the mean final distance
+    over the SAME episodes ``keys`` (common random numbers: the episodes' own spread cancels in
+    each difference) with the deployed controller; perturbed values are clipped into the ranges.
+    ``sigma`` is a share of each parameter's range. The directions ``u`` come from ``keys[0]``,
+    so a fresh batch of episodes gets fresh directions. ``loss`` is the unperturbed one.
+    Costs ``2 * pairs + 1`` batch rollouts, vmapped together."""
+    if not 0 < sigma <= 0.5:
+        raise ValueError(f"sigma must be in (0, 0.5] (a share of each parameter's range), got {sigma!r}")
+    if pairs < 1:
+        raise ValueError(f"pairs must be >= 1, got {pairs!r}")
+    loss = batch_loss_fn(env, controller, steps, differentiable=False)
+    names = sorted(controller.ranges) if names is None else sorted(names)
+    width = jnp.asarray([controller.ranges[k][1] - controller.ranges[k][0] for k in names], jnp.float32)
+    low = jnp.asarray([controller.ranges[k][0] for k in names], jnp.float32)
+    high = jnp.asarray([controller.ranges[k][1] for k in names], jnp.float32)
+
+    def value_and_grad(phi, keys):
+        u = jax.random.normal(jax.random.fold_in(keys[0], 0x7E5), (pairs, len(names)))
+        x = jnp.stack([phi[k] for k in names]).astype(jnp.float32)
+        offsets = jnp.concatenate([jnp.zeros((1, len(names))), u, -u]) * (sigma * width)
+        points = jnp.clip(x + offsets, low, high)  # [1 + 2 pairs, P]
+        batch = {**phi, **{k: points[:, j] for j, k in enumerate(names)}}
+        axes = {k: (0 if k in names else None) for k in phi}
+        losses = jax.vmap(loss, in_axes=(axes, None))(batch, keys)
+        diff = losses[1:1 + pairs] - losses[1 + pairs:]
+        g = jnp.mean(diff[:, None] * u, axis=0) / (2.0 * sigma * width)
+        grads = {k: jnp.zeros_like(v) for k, v in phi.items()}
+        grads.update({k: g[j] for j, k in enumerate(names)})
+        return losses[0], grads
 
     return jax.jit(value_and_grad)
 
@@ -100,18 +148,24 @@ def compare(analytic: dict, numeric: dict) -> dict:
 def tune(grad_fn: Callable, controller: Controller, *, episodes: int, iters: int, lr: float, key: jax.Array,
          log: Callable[[int, float, dict], None] | None = None) -> tuple[dict, list[float]]:
     """Projected Adam on ``phi`` from the controller's defaults with ``grad_fn`` (a
-    :func:`value_and_grad_fn` of this controller); fresh episodes every iteration. Returns
+    :func:`value_and_grad_fn` or :func:`smoothed_value_and_grad_fn` of this controller); fresh
+    episodes every iteration. Adam runs on each parameter's share of its range,
+    ``(phi - low) / (high - low)``, so ``lr`` is a share of the range per step whatever the
+    units (a gain of range 2 and a distance of range 0.08 move alike). Returns
     ``(phi {name: float}, [loss of each iteration's phi, before its step])``."""
+    low = {k: float(controller.ranges[k][0]) for k in controller.ranges}
+    width = {k: float(controller.ranges[k][1] - controller.ranges[k][0]) for k in controller.ranges}
     opt = optax.adam(lr)
     phi = initial_phi(controller)
-    opt_state = opt.init(phi)
+    unit = {k: (v - low[k]) / width[k] for k, v in phi.items()}
+    opt_state = opt.init(unit)
     history = []
     for i in range(iters):
         value, grads = grad_fn(phi, jax.random.split(jax.random.fold_in(key, i), episodes))
-        updates, opt_state = opt.update(grads, opt_state, phi)
-        phi = project(optax.apply_updates(phi, updates), controller.ranges)
+        updates, opt_state = opt.update({k: g * width[k] for k, g in grads.items()}, opt_state, unit)
+        unit = {k: jnp.clip(v, 0.0, 1.0) for k, v in optax.apply_updates(unit, updates).items()}
+        phi = project({k: low[k] + v * width[k] for k, v in unit.items()}, controller.ranges)
         history.append(float(value))
         if log is not None:
             log(i, float(value), {k: float(v) for k, v in phi.items()})
     return {k: float(v) for k, v in phi.items()}, history
-

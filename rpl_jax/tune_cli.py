@@ -1,7 +1,12 @@
 """``rpl-jax tune``: gradient tuning of a controller's parameters through the simulator.
 
     rpl-jax tune --env FetchPush --controller imperfect --episodes 16 --steps 50 --iters 20 \\
-        --lr 0.01 [--params push_gain,standoff] [--out params.yaml]
+        --lr 0.01 [--params push_gain,standoff] [--estimator smoothed --sigma 0.05 --pairs 4] \\
+        [--out params.yaml]
+
+``--estimator analytic`` (default) differentiates the rollout (forward mode, sigmoid-gated
+controller); ``smoothed`` estimates the gradient of the Gaussian-smoothed loss from antithetic
+parameter perturbations of the deployed controller, for losses that are rough through contact.
 
 Prints one JSON line per iteration (loss before the step, parameters after it) and a final
 JSON summary; ``--out`` writes the tuned ``{name: value}`` as YAML, ready for
@@ -24,8 +29,13 @@ def add_tune_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=positive_int_arg, default=16, help="randomised episodes per gradient")
     p.add_argument("--steps", type=positive_int_arg, default=50, help="control steps per episode")
     p.add_argument("--iters", type=positive_int_arg, default=20, help="Adam iterations")
-    p.add_argument("--lr", type=positive_float_arg, default=0.01, help="Adam learning rate")
+    p.add_argument("--lr", type=positive_float_arg, default=0.01, help="Adam step size, a share of each parameter's range")
     p.add_argument("--params", default=None, help="comma-separated parameters to tune (default: all tunable)")
+    p.add_argument("--estimator", choices=("analytic", "smoothed"), default="analytic",
+                   help="analytic: forward-mode gradient through MJX; smoothed: antithetic perturbations")
+    p.add_argument("--sigma", type=positive_float_arg, default=0.05,
+                   help="smoothed: perturbation scale, a share of each parameter's range, at most 0.5")
+    p.add_argument("--pairs", type=positive_int_arg, default=4, help="smoothed: antithetic pairs per gradient")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None, help="write the tuned parameters as YAML")
     p.set_defaults(func=run_tune)
@@ -39,13 +49,18 @@ def run_tune(args) -> int:
     env, ctrl = envs.make_with_controller(args.env, args.controller)
     names = sorted(ctrl.ranges) if args.params is None else [n.strip() for n in args.params.split(",")]
     check_params(ctrl, {n: ctrl.params.get(n) for n in names})  # unknown names, with a did-you-mean
+    if args.estimator == "smoothed" and args.sigma > 0.5:
+        raise ValueError(f"--sigma must be at most 0.5 (a share of each parameter's range), got {args.sigma!r}")
 
     import jax
     import yaml
 
-    from rpl_jax.controller_tuning import tune, value_and_grad_fn
+    from rpl_jax.controller_tuning import smoothed_value_and_grad_fn, tune, value_and_grad_fn
 
-    grad_fn = value_and_grad_fn(env, ctrl, args.steps, names)
+    if args.estimator == "smoothed":
+        grad_fn = smoothed_value_and_grad_fn(env, ctrl, args.steps, names, sigma=args.sigma, pairs=args.pairs)
+    else:
+        grad_fn = value_and_grad_fn(env, ctrl, args.steps, names)
 
     def log(i, loss, phi):
         print(json.dumps({"iter": i, "loss": loss, **{k: phi[k] for k in names}}), flush=True)
@@ -53,7 +68,7 @@ def run_tune(args) -> int:
     phi, history = tune(grad_fn, ctrl, episodes=args.episodes, iters=args.iters, lr=args.lr,
                         key=jax.random.key(args.seed), log=log)
     tuned = {k: phi[k] for k in names}
-    print(json.dumps({"env": args.env, "controller": args.controller, "first_loss": history[0],
+    print(json.dumps({"env": args.env, "controller": args.controller, "estimator": args.estimator, "first_loss": history[0],
                       "last_loss": history[-1], "params": tuned, "device": jax.devices()[0].platform}))
     if args.out:
         with open(args.out, "w") as f:

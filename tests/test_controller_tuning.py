@@ -15,7 +15,8 @@ from envs.pusher import spec as pusher_spec
 from envs.pusher.controllers import baseline_torque, feedback_torque
 from rpl_jax import cli, config
 from rpl_jax.controller_params import check_params, initial_phi, project, with_params
-from rpl_jax.controller_tuning import compare, finite_difference, tune, value_and_grad_fn
+from rpl_jax.controller_tuning import (compare, finite_difference, smoothed_value_and_grad_fn, tune,
+                                      value_and_grad_fn)
 
 ALL = [(e, c) for e in envs.names() for c in envs.controller_names(e)]
 
@@ -173,6 +174,36 @@ def test_tuning_lowers_the_reach_loss(reach):
     before = float(grad_fn(initial_phi(ctrl), keys)[0])
     after = float(grad_fn({"gain": jnp.float32(phi["gain"])}, keys)[0])
     assert after < 0.8 * before, (before, after, history)
+
+
+def test_smoothed_estimate_matches_the_smooth_gradient(reach):
+    # On the smooth reach loss the Gaussian-smoothed gradient at a small sigma is the analytic
+    # one times mean(u^2) over the pairs (~1 +- 0.18 at 64 pairs): a wrong scale (range, the 2
+    # of the central difference) or sign falls outside [0.6, 1.6]. Then it tunes like the
+    # analytic gradient does.
+    ctrl, grad_fn = reach
+    env = envs.make("FetchReach")
+    smoothed = smoothed_value_and_grad_fn(env, ctrl, 6, ["gain"], sigma=0.01, pairs=64)
+    keys = jax.random.split(jax.random.key(0), 4)
+    phi = initial_phi(ctrl)
+    value, grads = grad_fn(phi, keys)
+    s_value, s_grads = smoothed(phi, keys)
+    assert abs(float(s_value) - float(value)) < 1e-3 * float(value) + 1e-6  # the gates do not bind here
+    ratio = float(s_grads["gain"]) / float(grads["gain"])
+    assert 0.6 < ratio < 1.6, (s_grads, grads)
+    phi_t, history = tune(smoothed, ctrl, episodes=4, iters=4, lr=0.1, key=jax.random.key(1))
+    assert phi_t["gain"] > 0.4 and history[-1] < history[0], (phi_t, history)
+
+
+def test_smoothed_estimator_rejects_bad_settings(capsys):
+    env, ctrl = envs.make_with_controller("FetchReach", "p")
+    with pytest.raises(ValueError, match="sigma must be in"):
+        smoothed_value_and_grad_fn(env, ctrl, 6, sigma=0.8)
+    with pytest.raises(ValueError, match="pairs must be >= 1"):
+        smoothed_value_and_grad_fn(env, ctrl, 6, pairs=0)
+    assert cli.main(["tune", "--env", "FetchReach", "--controller", "p", "--estimator", "smoothed",
+                     "--sigma", "0.7"]) == 2
+    assert "--sigma must be at most 0.5" in capsys.readouterr().err
 
 
 def test_tune_cli_rejects_unknown_parameters(capsys):

@@ -74,13 +74,20 @@ from mujoco import mjx
 from mujoco.mjx._src import support  # contact_force: no public MJX equivalent yet
 
 from envs.fetch.base import build_config
-from envs.pusher import controllers, kinematics, spec, trajectory
+from envs.pusher import kinematics, spec, trajectory
 from rpl_jax import mjcf
 from rpl_jax.env import Env, EnvState
 from rpl_jax.validation import check_range
 
-# The controllers a masked joint can get (PusherConfig.masked_controller).
-MASKED_CONTROLLERS = {"baseline": controllers.pusher_baseline, "feedback": controllers.pusher_feedback}
+# A masked joint gets one of the pusher's registered controllers (PusherConfig.masked_controller),
+# looked up in the task registry (envs/__init__.py) rather than listed twice.
+_REGISTRY_NAME = "PusherPolicy1"  # both pusher tasks register the same controllers
+
+
+def _masked_controller_names() -> list[str]:
+    import envs  # the registry imports this module lazily, so importing it here is not circular
+
+    return envs.controller_names(_REGISTRY_NAME)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -159,8 +166,9 @@ class PusherConfig:
         ok = (isinstance(joints, (tuple, list)) and len(joints) > 0 and len(set(joints)) == len(joints)
               and all(isinstance(j, int) and not isinstance(j, bool) and 0 <= j < 3 for j in joints))
         check(ok, f"residual_joints must be distinct joint indices from (0, 1, 2), got {joints!r}")
-        check(self.masked_controller in MASKED_CONTROLLERS,
-              f"masked_controller must be one of {sorted(MASKED_CONTROLLERS)}, got {self.masked_controller!r}")
+        allowed = _masked_controller_names()
+        check(self.masked_controller in allowed,
+              f"masked_controller must be one of {allowed}, got {self.masked_controller!r}")
         if errors:
             raise ValueError("invalid task config: " + "; ".join(errors))
         return dataclasses.replace(
@@ -241,7 +249,12 @@ class PusherTask(Env):
             mid(cfg.mass_range), mid(cfg.friction_range), spec.HALF_SIZE, spec.TIP_RADIUS, spec.GRAVITY
         )
         self.residual_mask = np.isin(np.arange(3), cfg.residual_joints)
-        self._baseline = None if self.residual_mask.all() else MASKED_CONTROLLERS[cfg.masked_controller]()
+        if self.residual_mask.all():
+            self._baseline = None
+        else:
+            import envs
+
+            self._baseline = envs.make_controller(_REGISTRY_NAME, cfg.masked_controller)
         self._data0 = mjx.make_data(self.mjx_model)
         self._ncon = len(self._data0._impl.contact.efc_address)
 
