@@ -119,7 +119,8 @@ class AlgoConfig:
     """Residual mode: also learn the controller's tunable parameters through the actor loss
     (rpl_jax.controller_learning); needs a stateless controller with ranges."""
     controller_lr: float = 1e-3
-    """Adam learning rate of the controller parameters when train_controller (traced)."""
+    """Adam learning rate of the controller parameters when train_controller, a share of each
+    parameter's range per step (rpl_jax.controller_params.to_unit; traced)."""
     actor_warmup: float = 0.0
     """Updates over which the actor's (and a learned controller's) learning rate ramps up
     linearly from 0 once the actor starts (after burn-in); 0 = full rate at once (traced).

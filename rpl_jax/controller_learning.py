@@ -15,7 +15,10 @@ whose VALUE is ``r`` (the critic is queried where the actor acts) and whose deri
 residual (SAC: ``tanh(mean)``) of the actor after this step's update; the action L2 penalty
 acts on ``r`` alone and has no ``phi`` term. ``phi`` takes an Adam step with its own traced
 learning rate ``hp.controller_lr`` whenever the actor does (after burn-in; TD3: every
-``policy_delay`` updates), then is projected into the controller's ranges. Transitions
+``policy_delay`` updates), in each parameter's share of its range
+(:func:`rpl_jax.controller_params.to_unit`: ``controller_lr`` is a share of the range per
+step), then is projected into the controller's ranges; while the actor is frozen ``phi`` is
+left bit for bit as it was. Transitions
 collected under an older ``phi`` are treated as off-policy data for the current controller
 (the controller is part of the env, slowly changing at a small learning rate). Only stateless controllers are supported (the
 update batch has no controller state). With ``train_controller`` off nothing here runs:
@@ -32,7 +35,7 @@ from flax import struct
 
 from rpl_jax.algos.common import ADAM, Algo, AlgoState, HParams, gated_adam_step
 from rpl_jax.controller import Controller
-from rpl_jax.controller_params import bind, initial_phi, project
+from rpl_jax.controller_params import bind, from_unit, initial_phi, to_unit, unit_grads
 
 
 @struct.dataclass
@@ -65,8 +68,10 @@ def update(controller: Controller, algo: Algo, state: AlgoState, x: jax.Array, o
     """One projected Adam step of ``state.controller`` where ``on``; ``controller_loss`` metric."""
     cs: ControllerState = state.controller
     value, grads = jax.value_and_grad(loss)(cs.phi, controller, algo, state, x, obs, hp)
-    phi, opt = gated_adam_step(on, cs.phi, cs.opt, grads, hp.controller_lr)
-    return state.replace(controller=ControllerState(phi=project(phi, controller.ranges), opt=opt)), {
+    ranges = controller.ranges
+    unit, opt = gated_adam_step(on, to_unit(cs.phi, ranges), cs.opt, unit_grads(grads, ranges), hp.controller_lr)
+    phi = jax.tree_util.tree_map(lambda new, old: jnp.where(on, new, old), from_unit(unit, ranges), cs.phi)
+    return state.replace(controller=ControllerState(phi=phi, opt=opt)), {
         "controller_loss": value
     }
 

@@ -62,6 +62,23 @@ def project(phi: Mapping[str, Any], ranges: Mapping[str, tuple]) -> dict:
     return {k: jnp.clip(v, ranges[k][0], ranges[k][1]) for k, v in phi.items()}
 
 
+def to_unit(phi: Mapping[str, Any], ranges: Mapping[str, tuple]) -> dict:
+    """Each parameter's share of its range, ``(phi - low) / (high - low)``: the coordinates the
+    optimisers step in, so one learning rate suits a gain of range 2 and a distance of range
+    0.08 alike (a step of ``lr`` moves any parameter by ``lr`` of its range)."""
+    return {k: (v - ranges[k][0]) / (ranges[k][1] - ranges[k][0]) for k, v in phi.items()}
+
+
+def from_unit(unit: Mapping[str, Any], ranges: Mapping[str, tuple]) -> dict:
+    """The inverse of :func:`to_unit`, clipped into the ranges."""
+    return project({k: ranges[k][0] + v * (ranges[k][1] - ranges[k][0]) for k, v in unit.items()}, ranges)
+
+
+def unit_grads(grads: Mapping[str, Any], ranges: Mapping[str, tuple]) -> dict:
+    """Gradients in ``phi`` as gradients in :func:`to_unit` coordinates (chain rule: times the width)."""
+    return {k: g * (ranges[k][1] - ranges[k][0]) for k, g in grads.items()}
+
+
 def bind(controller: Controller, phi: Mapping[str, Any]) -> Controller:
     """``controller`` acting with ``phi`` (possibly traced) in place of its defaults."""
     return dataclasses.replace(controller, params={**controller.params, **phi})

@@ -27,7 +27,7 @@ import numpy as np
 import optax
 
 from rpl_jax.controller import Controller
-from rpl_jax.controller_params import bind, initial_phi, project
+from rpl_jax.controller_params import bind, from_unit, initial_phi, to_unit, unit_grads
 from rpl_jax.env import Env
 
 
@@ -153,18 +153,16 @@ def tune(grad_fn: Callable, controller: Controller, *, episodes: int, iters: int
     ``(phi - low) / (high - low)``, so ``lr`` is a share of the range per step whatever the
     units (a gain of range 2 and a distance of range 0.08 move alike). Returns
     ``(phi {name: float}, [loss of each iteration's phi, before its step])``."""
-    low = {k: float(controller.ranges[k][0]) for k in controller.ranges}
-    width = {k: float(controller.ranges[k][1] - controller.ranges[k][0]) for k in controller.ranges}
     opt = optax.adam(lr)
     phi = initial_phi(controller)
-    unit = {k: (v - low[k]) / width[k] for k, v in phi.items()}
+    unit = to_unit(phi, controller.ranges)
     opt_state = opt.init(unit)
     history = []
     for i in range(iters):
         value, grads = grad_fn(phi, jax.random.split(jax.random.fold_in(key, i), episodes))
-        updates, opt_state = opt.update({k: g * width[k] for k, g in grads.items()}, opt_state, unit)
-        unit = {k: jnp.clip(v, 0.0, 1.0) for k, v in optax.apply_updates(unit, updates).items()}
-        phi = project({k: low[k] + v * width[k] for k, v in unit.items()}, controller.ranges)
+        updates, opt_state = opt.update(unit_grads(grads, controller.ranges), opt_state, unit)
+        phi = from_unit(optax.apply_updates(unit, updates), controller.ranges)
+        unit = to_unit(phi, controller.ranges)
         history.append(float(value))
         if log is not None:
             log(i, float(value), {k: float(v) for k, v in phi.items()})

@@ -196,12 +196,12 @@ def run_train(args) -> int:
     finally:
         if ckpt is not None:
             ckpt.close()
+    if primary and done > start:  # a stopped run's policies too: usable now, replaced when resumed to the end
+        export_policies(run_dir, cfg, ts, seeds, done)
+        print(f"policy exported to {os.path.join(run_dir, 'policy')} (after epoch {done - 1})", flush=True)
     if interrupted:
         print(f"stopped after epoch {done - 1}; continue with: rpl-jax train --resume {run_dir}", flush=True)
         return runner.INTERRUPTED
-    if primary:
-        export_policies(run_dir, cfg, ts, seeds, done)
-        print(f"policy exported to {os.path.join(run_dir, 'policy')}")
     return 0
 
 

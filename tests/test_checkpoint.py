@@ -159,3 +159,8 @@ def test_sigterm_writes_a_final_checkpoint(runs):
     assert "continue with: rpl-jax train --resume" in out
     meta = checkpoint.latest_meta(run)
     assert 1 <= meta["epoch"] < 400 and meta["epoch"] == len(rows(run))
+    # The stopped run's policies are exported, stamped with the epochs they had.
+    from rpl_jax.export import find_policies, read_meta
+
+    policies = find_policies(str(run))
+    assert len(policies) == 1 and read_meta(policies[0])["epoch"] == meta["epoch"], (policies, out)
