@@ -21,30 +21,36 @@ import numpy as np
 
 import envs
 from rpl_jax.env import VecEnv
-from rpl_jax.export import find_policies, load_policy, read_meta
+from rpl_jax.export import config_key, find_policies, load_policy_apply, read_meta
 from rpl_jax.plots import plot_tracking_errors
 from rpl_jax.rollout import controller_policy
 
 
-def tracking_errors(env, policy, s0, episodes: int, key: jax.Array) -> tuple[np.ndarray, np.ndarray]:
-    """Per-step translation and rotation errors (percent), ``[episodes, T]`` each."""
+def tracking_fn(env, policy, s0, episodes: int):
+    """Jitted ``(key, params) -> (translation, rotation)`` errors (percent), ``[T, episodes]``
+    each, of ``policy(params, obs, state, key)``: one compile for every seed of a run."""
     venv = VecEnv(env, episodes)
 
     @jax.jit
-    def run(key):
+    def run(key, params):
         k0, k1 = jax.random.split(key)
         state = venv.reset(k0)
         pstate = jax.tree_util.tree_map(lambda x: np.broadcast_to(x, (episodes,) + np.shape(x)), s0)
 
         def body(carry, k):
             state, ps = carry
-            a, ps = jax.vmap(policy)(state.obs, ps, jax.random.split(k, episodes))
+            a, ps = jax.vmap(policy, in_axes=(None, 0, 0, 0))(params, state.obs, ps, jax.random.split(k, episodes))
             state = venv.step(state, a)
             return (state, ps), (state.metrics["translation_error_pct"], state.metrics["rotation_error_pct"])
 
         return jax.lax.scan(body, (state, pstate), jax.random.split(k1, venv.episode_length))[1]
 
-    trans, rot = jax.device_get(run(key))
+    return run
+
+
+def tracking_errors(run, key: jax.Array, params=()) -> tuple[np.ndarray, np.ndarray]:
+    """Per-step translation and rotation errors (percent), ``[episodes, T]`` each."""
+    trans, rot = jax.device_get(run(key, params))
     return np.asarray(trans).T, np.asarray(rot).T
 
 
@@ -65,16 +71,21 @@ def main() -> None:
     for name in controllers:
         env, ctrl = envs.make_with_controller(args.env, name, **angle)
         policy, s0 = controller_policy(ctrl)
-        curves[f"{name} alone"] = tracking_errors(env, policy, s0, args.episodes, key)
+        run = tracking_fn(env, lambda params, obs, s, k: policy(obs, s, k), s0, args.episodes)
+        curves[f"{name} alone"] = tracking_errors(run, key)
         dt = env.dt
     for run in args.policy:
         parts = []
+        compiled: dict = {}  # one program per config, shared by its seeds
         for path in find_policies(run):
             trained_on = read_meta(path)["env"]
             if trained_on != args.env:
                 raise SystemExit(f"--policy {path}: trained on {trained_on}, not --env {args.env}")
-            env, policy, s0 = load_policy(path, **angle)
-            parts.append(tracking_errors(env, policy, s0, args.episodes, key))
+            env, apply, params, s0 = load_policy_apply(path, **angle)
+            ck = config_key(path)
+            if ck not in compiled:
+                compiled[ck] = tracking_fn(env, apply, s0, args.episodes)
+            parts.append(tracking_errors(compiled[ck], key, params))
             dt = env.dt
         label = f"RPL {os.path.basename(os.path.normpath(run))} ({len(parts)} seed(s))"
         curves[label] = tuple(np.concatenate([part[i] for part in parts]) for i in range(2))

@@ -69,7 +69,26 @@ def read_meta(path: str) -> dict:
 
 
 def load_policy(path: str, **env_overrides: Any) -> tuple[Any, Callable, Any]:
-    """Rebuilds an exported policy.
+    """Rebuilds an exported policy: :func:`load_policy_apply` with its parameters bound.
+
+    Returns ``(env, policy_fn, cstate0)``, ``policy_fn(obs, cstate, key) -> (action, cstate)``.
+    """
+    env, apply, params, cstate0 = load_policy_apply(path, **env_overrides)
+    return env, (lambda obs, cstate, key: apply(params, obs, cstate, key)), cstate0
+
+
+def config_key(path: str) -> str:
+    """What decides an exported policy's compiled program: its resolved config (the seed aside,
+    which only picks the parameters). Policies with equal keys can share one
+    ``make_episode_fn(..., takes_params=True)``."""
+    import json
+
+    meta = read_meta(path)
+    return json.dumps({**meta["config"], "train": {**meta["config"]["train"], "seed": None}}, sort_keys=True)
+
+
+def load_policy_apply(path: str, **env_overrides: Any) -> tuple[Any, Callable, Any, Any]:
+    """Rebuilds an exported policy with its parameters as an argument.
 
     Args:
       path: a policy directory (see :func:`save_policy`).
@@ -77,10 +96,12 @@ def load_policy(path: str, **env_overrides: Any) -> tuple[Any, Callable, Any]:
         range, to test robustness).
 
     Returns:
-      ``(env, policy_fn, cstate0)`` with ``policy_fn(obs, cstate, key) -> (action, cstate)``
-      for ONE env (the :mod:`rpl_jax.rollout` convention; deterministic residual on top of
-      the controller, with the parameters it was trained with: see the module docstring)
-      and ``cstate0`` the controller's initial state.
+      ``(env, apply, params, cstate0)`` with ``apply(params, obs, cstate, key) -> (action,
+      cstate)`` for ONE env (the :mod:`rpl_jax.rollout` convention; deterministic residual on
+      top of the controller, with the parameters it was trained with: see the module
+      docstring), ``params`` this policy's (actor, normaliser and any learned controller
+      parameters) and ``cstate0`` the controller's initial state. ``apply`` does not depend
+      on ``params``' values, so one compile serves every seed of a run.
     """
     import envs
     import jax
@@ -116,17 +137,17 @@ def load_policy(path: str, **env_overrides: Any) -> tuple[Any, Callable, Any]:
         warnings.warn(f"{path}: no learned controller parameters saved (an older export); the controller acts "
                       "with the config's, the values training started from", stacklevel=2)
     params = from_host(nested, template)
-    if "controller" in params:
-        ctrl = bind(ctrl, params["controller"])
-    state = AlgoState(actor=params["actor"], critic=(), target_actor=(), target_critic=(), actor_opt=(),
-                      critic_opt=(), log_alpha=(), alpha_opt=(), step=jnp.zeros((), jnp.int32))
+    learned = "controller" in params
 
-    def policy_fn(obs, cstate, key):
+    def apply(params, obs, cstate, key):
+        state = AlgoState(actor=params["actor"], critic=(), target_actor=(), target_critic=(), actor_opt=(),
+                          critic_opt=(), log_alpha=(), alpha_opt=(), step=jnp.zeros((), jnp.int32))
         batched = jax.tree_util.tree_map(lambda x: x[None], obs)
         residual = setup.algo.act(state, policy_input(setup, params["norm"], hp, batched), key, hp, True)[0]
         if ctrl is None:
             return jnp.clip(residual, -1.0, 1.0), cstate
-        base, cstate = ctrl.step(obs, cstate, key)
+        acting = bind(ctrl, params["controller"]) if learned else ctrl
+        base, cstate = acting.step(obs, cstate, key)
         return jnp.clip(base + residual, -1.0, 1.0), cstate
 
-    return env, policy_fn, (ctrl.init_state() if ctrl else ())
+    return env, apply, params, (ctrl.init_state() if ctrl else ())

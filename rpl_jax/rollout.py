@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from typing import Any, Callable
@@ -26,15 +27,25 @@ def random_policy(action_size: int) -> tuple[PolicyFn, Any]:
     return (lambda obs, s, k: (jax.random.uniform(k, (action_size,), minval=-1.0, maxval=1.0), s)), ()
 
 
-def make_episode_fn(venv: VecEnv, policy: PolicyFn, pstate0: Any) -> Callable[[jax.Array], dict]:
+def make_episode_fn(venv: VecEnv, policy: Callable, pstate0: Any, *, takes_params: bool = False) -> Callable:
     """A jitted ``key -> stats`` running one episode in each of ``venv.num_envs`` envs.
 
     Stats per env: ``success`` (is_success at the final step, the Fetch convention),
     ``return`` (sum of rewards) and ``final_distance`` where the task reports it.
+
+    With ``takes_params`` the policy is ``policy(params, obs, pstate, key)`` and the result is
+    ``(key, params) -> stats``: one compile serves every ``params`` of the same shapes (e.g.
+    the seeds of one run, see :func:`rpl_jax.export.load_policy_apply`).
     """
     n, horizon = venv.num_envs, venv.episode_length
+    if takes_params:
+        return jax.jit(_episode_runner(venv, policy, pstate0, n, horizon))
+    run = _episode_runner(venv, lambda params, obs, s, k: policy(obs, s, k), pstate0, n, horizon)
+    return jax.jit(lambda key: run(key, ()))
 
-    def run(key):
+
+def _episode_runner(venv: VecEnv, policy: Callable, pstate0: Any, n: int, horizon: int) -> Callable:
+    def run(key, params):
         k_reset, k_act = jax.random.split(key)
         state = venv.reset(k_reset)
         pstate = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), pstate0)
@@ -42,7 +53,7 @@ def make_episode_fn(venv: VecEnv, policy: PolicyFn, pstate0: Any) -> Callable[[j
         def body(carry, k):
             state, pstate, ret = carry
             keys = jax.random.split(k, n)
-            action, pstate = jax.vmap(policy)(state.obs, pstate, keys)
+            action, pstate = jax.vmap(policy, in_axes=(None, 0, 0, 0))(params, state.obs, pstate, keys)
             state = venv.step(state, action)
             return (state, pstate, ret + state.reward), state.metrics
 
@@ -54,14 +65,25 @@ def make_episode_fn(venv: VecEnv, policy: PolicyFn, pstate0: Any) -> Callable[[j
             out["final_" + name if name != "is_success" else "success"] = values[-1]
         return out
 
-    return jax.jit(run)
+    return run
 
 
-def evaluate_episodes(venv: VecEnv, policy: PolicyFn, pstate0: Any, episodes: int, key: jax.Array) -> dict:
-    """Runs ``ceil(episodes / num_envs)`` batches and averages the first ``episodes``."""
+def _with_params(fn: Callable, params: Any, key: jax.Array) -> dict:
+    return fn(key, params)
+
+
+def evaluate_episodes(venv: VecEnv, policy: PolicyFn, pstate0: Any, episodes: int, key: jax.Array, *,
+                      episode_fn: Callable | None = None, params: Any = None) -> dict:
+    """Runs ``ceil(episodes / num_envs)`` batches and averages the first ``episodes``.
+
+    ``episode_fn``: an already compiled :func:`make_episode_fn` of ``venv`` to reuse (then
+    ``policy`` and ``pstate0`` are unused); with ``params`` it is the ``takes_params`` kind and
+    runs these parameters."""
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes <= 0:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
-    fn = make_episode_fn(venv, policy, pstate0)
+    fn = episode_fn or make_episode_fn(venv, policy, pstate0)
+    if params is not None:
+        fn = functools.partial(_with_params, fn, params)
     batches = math.ceil(episodes / venv.num_envs)
     t0 = time.perf_counter()
     first = jax.block_until_ready(fn(jax.random.fold_in(key, 0)))

@@ -214,16 +214,21 @@ def run_eval(args) -> int:
     import numpy as np
 
     from rpl_jax.env import VecEnv
-    from rpl_jax.export import load_policy
-    from rpl_jax.rollout import evaluate_episodes
+    from rpl_jax.export import config_key, load_policy_apply
+    from rpl_jax.rollout import evaluate_episodes, make_episode_fn
 
     results = []
+    compiled: dict = {}  # one episode program per config and batch size, shared by the seeds
     for path in paths:
         meta = read_meta(path)
-        env, policy, cstate0 = load_policy(path)
-        n = args.num_envs or meta["config"]["train"]["num_eval_envs"]
-        summary = evaluate_episodes(VecEnv(env, min(n, args.episodes)), policy, cstate0, args.episodes,
-                                    jax.random.key(args.seed))
+        env, apply, params, cstate0 = load_policy_apply(path)
+        n = min(args.num_envs or meta["config"]["train"]["num_eval_envs"], args.episodes)
+        venv = VecEnv(env, n)
+        key = (config_key(path), n)
+        if key not in compiled:
+            compiled[key] = make_episode_fn(venv, apply, cstate0, takes_params=True)
+        summary = evaluate_episodes(venv, None, cstate0, args.episodes, jax.random.key(args.seed),
+                                    episode_fn=compiled[key], params=params)
         summary.update(policy=path, seed=meta["seed"], env=meta["env"], controller=meta["controller"])
         results.append(summary)
         print(f"{path}: success {summary['success_rate']:.3f}  return {summary['return']:.4g}  "

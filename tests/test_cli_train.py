@@ -196,3 +196,25 @@ def test_progress_bar_redraws_one_line():
     quiet = io.StringIO()
     runner.Progress(10, stream=quiet).update(5, 4000, 1.0, 0.5)
     assert quiet.getvalue() == ""
+
+
+def test_eval_compiles_once_per_run_and_matches_each_seed_alone(run, capsys, monkeypatch):
+    # `rpl-jax eval` passes each seed's parameters to ONE compiled episode program; each
+    # seed's figures must equal that seed evaluated on its own (a program with its parameters
+    # baked in), so no seed is evaluated with another's parameters.
+    from rpl_jax import rollout
+    from rpl_jax.env import VecEnv
+
+    made = []
+    real = rollout.make_episode_fn
+    monkeypatch.setattr(rollout, "make_episode_fn", lambda *a, **k: made.append(k) or real(*a, **k))
+    assert main(["eval", str(run), "--episodes", "8", "--num-envs", "4"]) == 0
+    capsys.readouterr()
+    assert made == [{"takes_params": True}], made
+    report = yaml.safe_load((run / "eval.json").read_text())
+    for entry in report["policies"]:
+        env, policy_fn, cstate0 = export.load_policy(entry["policy"])
+        alone = real(VecEnv(env, 4), policy_fn, cstate0)
+        stats = [alone(jax.random.fold_in(jax.random.key(0), i)) for i in range(2)]
+        ret = float(np.mean(np.concatenate([np.asarray(s["return"]) for s in stats])))
+        assert entry["return"] == pytest.approx(ret, rel=1e-6, abs=1e-6), (entry, ret)
