@@ -15,6 +15,7 @@ import math
 from typing import Any, Mapping
 
 import jax.numpy as jnp
+import numpy as np
 
 from rpl_jax.controller import Controller
 from rpl_jax.validation import did_you_mean
@@ -34,17 +35,25 @@ def param_errors(controller: Controller, values: Mapping[str, Any]) -> list[str]
             errors.append(f"{name}: expected a finite number, got {value!r}")
             continue
         low, high = ranges[name]
-        if not low <= value <= high:
+        if not _f32(low) <= _f32(value) <= _f32(high):  # phi is float32: a bound read back from it is in range
             errors.append(f"{name}: {value!r} is outside its range [{low}, {high}]")
     return errors
 
 
+def _f32(x) -> float:
+    return float(np.float32(x))
+
+
 def check_params(controller: Controller, values: Mapping[str, Any]) -> dict[str, float]:
-    """``values`` as floats; ONE ``ValueError`` listing every problem otherwise."""
+    """``values`` as floats, clipped into their ranges (a learned or tuned ``phi`` is float32,
+    so a parameter at a bound comes back as e.g. 0.019999999552965164 for 0.02: equal in
+    float32, accepted, and returned as the bound); ONE ``ValueError`` listing every problem
+    otherwise."""
     errors = param_errors(controller, values)
     if errors:
         raise ValueError(f"{len(errors)} controller parameter error(s):\n  " + "\n  ".join(errors))
-    return {k: float(v) for k, v in values.items()}
+    ranges = controller.ranges
+    return {k: min(max(float(v), ranges[k][0]), ranges[k][1]) for k, v in values.items()}
 
 
 def with_params(controller: Controller, values: Mapping[str, Any]) -> Controller:

@@ -54,6 +54,19 @@ def test_ranges_name_scalar_params_and_contain_the_defaults(env_name, name):
         k: float(ctrl.params[k]) for k in ctrl.ranges}
 
 
+def test_a_float32_bound_read_back_is_in_range():
+    # Learned and tuned phi are float32: a parameter projected onto its bound 0.02 is exported
+    # (params.npz, `tune --out`) as 0.019999999552965164. Feeding it back must work and give
+    # the bound; a value truly outside still fails.
+    ctrl = envs.make_controller("FetchPush", "imperfect")
+    low = ctrl.ranges["approach_height"][0]
+    read_back = float(np.float32(low))
+    assert read_back < low
+    assert check_params(ctrl, {"approach_height": read_back}) == {"approach_height": low}
+    with pytest.raises(ValueError, match="outside its range"):
+        check_params(ctrl, {"approach_height": low * (1 - 1e-4)})
+
+
 def test_params_validation_lists_every_problem():
     ctrl = envs.make_controller("FetchPush", "imperfect")
     with pytest.raises(ValueError) as e:
