@@ -51,13 +51,16 @@ def save_policy(path: str, cfg: Config, actor: Any, norm: Any, *, controller: di
 
 
 def find_policies(path: str) -> list[str]:
-    """The policy directories at ``path``: itself, or a run directory's ``policy/seed_*``."""
+    """The policy directories at ``path``: itself, its ``seed_*`` (a run's ``policy`` folder,
+    or a copy of one), or a run directory's ``policy/seed_*``; seeds in numeric order."""
     if os.path.isfile(os.path.join(path, POLICY_FILE)):
         return [path]
-    found = sorted(glob.glob(os.path.join(path, "policy", "seed_*", POLICY_FILE)),
-                   key=lambda p: int(os.path.basename(os.path.dirname(p))[len("seed_"):]))
+    seed_of = lambda p: int(os.path.basename(os.path.dirname(p))[len("seed_"):])  # noqa: E731
+    found = (sorted(glob.glob(os.path.join(path, "seed_*", POLICY_FILE)), key=seed_of)
+             or sorted(glob.glob(os.path.join(path, "policy", "seed_*", POLICY_FILE)), key=seed_of))
     if not found:
-        raise ValueError(f"{path}: no exported policy (neither {POLICY_FILE} nor policy/seed_*/{POLICY_FILE})")
+        raise ValueError(f"{path}: no exported policy (neither {POLICY_FILE}, seed_*/{POLICY_FILE} nor "
+                         f"policy/seed_*/{POLICY_FILE})")
     return [os.path.dirname(p) for p in found]
 
 

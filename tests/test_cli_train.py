@@ -120,6 +120,13 @@ def test_exported_policy_acts_like_the_trained_one(run):
     np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-7)
 
 
+def test_find_policies_takes_a_run_its_policy_folder_or_one_seed(run):
+    seeds = export.find_policies(str(run))
+    assert [os.path.basename(p) for p in seeds] == ["seed_0", "seed_1"]
+    assert export.find_policies(str(run / "policy")) == seeds
+    assert export.find_policies(seeds[1]) == [seeds[1]]
+
+
 def test_eval_rollout_policy_and_plot(run, capsys):
     assert main(["eval", str(run), "--episodes", "8"]) == 0
     out = capsys.readouterr().out
