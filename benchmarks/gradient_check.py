@@ -64,8 +64,12 @@ def main() -> None:
                                          finite_difference(loss, phi, keys, rel, ctrl.ranges, names))
         s_value, s_grads = smoothed_fn(phi, keys)
         smoothed = {k: float(s_grads[k]) for k in names}
-        vs_fd = {str(rel): compare(smoothed, finite_difference(hard_loss, phi, keys, float(rel), ctrl.ranges, names))
-                 for rel in args.rel_steps.split(",")}
+        vs_fd = {}
+        for rel in args.rel_steps.split(","):
+            c = compare(smoothed, finite_difference(hard_loss, phi, keys, float(rel), ctrl.ranges, names))
+            for v in c["per_parameter"].values():
+                v["smoothed"] = v.pop("analytic")  # compare() names its first argument "analytic"
+            vs_fd[rel] = c
         batches.append({"batch": b, "loss": float(value), "by_fd_step": per_step,
                         "smoothed": {"loss_hard_gates": float(s_value), "grad": smoothed, "vs_fd": vs_fd}})
     print(json.dumps({
