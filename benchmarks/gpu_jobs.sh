@@ -11,6 +11,8 @@
 # results afterwards: `bash benchmarks/collect_runs.sh` (one tarball in $OUT).
 # Wall-clock figures of jobs that shared the GPU are not single-job figures: RESULTS.md says
 # which jobs ran together.
+# Sharing does not pay for training jobs: in session 8 six 5-seed jobs on one H100 each ran 7-8x
+# slower than alone (less total throughput than one after another). Give it one job per call.
 set -u
 jobfile=$1
 limit=${2:-540}
