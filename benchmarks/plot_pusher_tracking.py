@@ -82,7 +82,7 @@ def main() -> None:
             if trained_on != args.env:
                 raise SystemExit(f"--policy {path}: trained on {trained_on}, not --env {args.env}")
             env, apply, params, s0 = load_policy_apply(path, **angle)
-            ck = config_key(path)
+            ck = config_key(path, params, **angle)
             if ck not in compiled:
                 compiled[ck] = tracking_fn(env, apply, s0, args.episodes)
             parts.append(tracking_errors(compiled[ck], key, params))

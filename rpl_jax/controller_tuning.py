@@ -94,8 +94,8 @@ def smoothed_value_and_grad_fn(env: Env, controller: Controller, steps: int, nam
     Costs ``2 * pairs + 1`` batch rollouts, vmapped together."""
     if not 0 < sigma <= 0.5:
         raise ValueError(f"sigma must be in (0, 0.5] (a share of each parameter's range), got {sigma!r}")
-    if pairs < 1:
-        raise ValueError(f"pairs must be >= 1, got {pairs!r}")
+    if isinstance(pairs, bool) or not isinstance(pairs, int) or pairs < 1:
+        raise ValueError(f"pairs must be an integer >= 1, got {pairs!r}")
     loss = batch_loss_fn(env, controller, steps, differentiable=False)
     names = sorted(controller.ranges) if names is None else sorted(names)
     width = jnp.asarray([controller.ranges[k][1] - controller.ranges[k][0] for k in names], jnp.float32)
@@ -161,7 +161,10 @@ def tune(grad_fn: Callable, controller: Controller, *, episodes: int, iters: int
     for i in range(iters):
         value, grads = grad_fn(phi, jax.random.split(jax.random.fold_in(key, i), episodes))
         updates, opt_state = opt.update(unit_grads(grads, controller.ranges), opt_state, unit)
-        phi = from_unit(optax.apply_updates(unit, updates), controller.ranges)
+        moved = from_unit(optax.apply_updates(unit, updates), controller.ranges)
+        # Adam's step is exactly 0 where every gradient so far was 0 (the untuned names): keep
+        # those bit for bit instead of round-tripping them through the unit coordinates.
+        phi = {k: jnp.where(updates[k] == 0, phi[k], moved[k]) for k in phi}
         unit = to_unit(phi, controller.ranges)
         history.append(float(value))
         if log is not None:

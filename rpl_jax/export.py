@@ -80,14 +80,21 @@ def load_policy(path: str, **env_overrides: Any) -> tuple[Any, Callable, Any]:
     return env, (lambda obs, cstate, key: apply(params, obs, cstate, key)), cstate0
 
 
-def config_key(path: str) -> str:
+def config_key(path: str, params: Any = None, **env_overrides: Any) -> str:
     """What decides an exported policy's compiled program: its resolved config (the seed aside,
-    which only picks the parameters). Policies with equal keys can share one
-    ``make_episode_fn(..., takes_params=True)``."""
+    which only picks the parameters), the ``env_overrides`` it is loaded with, and the structure
+    and shapes of its ``params`` (e.g. whether learned controller parameters are present).
+    Policies with equal keys can share one ``make_episode_fn(..., takes_params=True)``."""
     import json
 
+    import jax
+
     meta = read_meta(path)
-    return json.dumps({**meta["config"], "train": {**meta["config"]["train"], "seed": None}}, sort_keys=True)
+    shapes = None
+    if params is not None:
+        shapes = str(jax.tree_util.tree_structure(params)) + str([np.shape(x) for x in jax.tree_util.tree_leaves(params)])
+    return json.dumps({**meta["config"], "train": {**meta["config"]["train"], "seed": None},
+                       "_env_overrides": repr(sorted(env_overrides.items())), "_params": shapes}, sort_keys=True)
 
 
 def load_policy_apply(path: str, **env_overrides: Any) -> tuple[Any, Callable, Any, Any]:

@@ -196,7 +196,7 @@ def run_train(args) -> int:
     finally:
         if ckpt is not None:
             ckpt.close()
-    if primary and done > start:  # a stopped run's policies too: usable now, replaced when resumed to the end
+    if primary and (done > start or not interrupted):  # a stopped run's too; a finished run re-exports on resume
         export_policies(run_dir, cfg, ts, seeds, done)
         print(f"policy exported to {os.path.join(run_dir, 'policy')} (after epoch {done - 1})", flush=True)
     if interrupted:
@@ -224,7 +224,7 @@ def run_eval(args) -> int:
         env, apply, params, cstate0 = load_policy_apply(path)
         n = min(args.num_envs or meta["config"]["train"]["num_eval_envs"], args.episodes)
         venv = VecEnv(env, n)
-        key = (config_key(path), n)
+        key = (config_key(path, params), n)
         if key not in compiled:
             compiled[key] = make_episode_fn(venv, apply, cstate0, takes_params=True)
         summary = evaluate_episodes(venv, None, cstate0, args.episodes, jax.random.key(args.seed),

@@ -33,9 +33,10 @@ def add_tune_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--params", default=None, help="comma-separated parameters to tune (default: all tunable)")
     p.add_argument("--estimator", choices=("analytic", "smoothed"), default="analytic",
                    help="analytic: forward-mode gradient through MJX; smoothed: antithetic perturbations")
-    p.add_argument("--sigma", type=positive_float_arg, default=0.05,
-                   help="smoothed: perturbation scale, a share of each parameter's range, at most 0.5")
-    p.add_argument("--pairs", type=positive_int_arg, default=4, help="smoothed: antithetic pairs per gradient")
+    p.add_argument("--sigma", type=positive_float_arg, default=None,
+                   help="smoothed: perturbation scale, a share of each parameter's range, at most 0.5 (default 0.05)")
+    p.add_argument("--pairs", type=positive_int_arg, default=None,
+                   help="smoothed: antithetic pairs per gradient (default 4)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None, help="write the tuned parameters as YAML")
     p.set_defaults(func=run_tune)
@@ -46,11 +47,16 @@ def run_tune(args) -> int:
     import envs
     from rpl_jax.controller_params import check_params
 
+    if args.estimator != "smoothed" and (args.sigma is not None or args.pairs is not None):
+        raise ValueError("--sigma and --pairs set the smoothed estimator: add --estimator smoothed")
+    sigma = 0.05 if args.sigma is None else args.sigma
+    pairs = 4 if args.pairs is None else args.pairs
+    if sigma > 0.5:
+        raise ValueError(f"--sigma must be at most 0.5 (a share of each parameter's range), got {sigma!r}")
     env, ctrl = envs.make_with_controller(args.env, args.controller)
     names = sorted(ctrl.ranges) if args.params is None else [n.strip() for n in args.params.split(",")]
     check_params(ctrl, {n: ctrl.params.get(n) for n in names})  # unknown names, with a did-you-mean
-    if args.estimator == "smoothed" and args.sigma > 0.5:
-        raise ValueError(f"--sigma must be at most 0.5 (a share of each parameter's range), got {args.sigma!r}")
+    names = list(dict.fromkeys(names))  # a name given twice is tuned once
 
     import jax
     import yaml
@@ -58,7 +64,7 @@ def run_tune(args) -> int:
     from rpl_jax.controller_tuning import smoothed_value_and_grad_fn, tune, value_and_grad_fn
 
     if args.estimator == "smoothed":
-        grad_fn = smoothed_value_and_grad_fn(env, ctrl, args.steps, names, sigma=args.sigma, pairs=args.pairs)
+        grad_fn = smoothed_value_and_grad_fn(env, ctrl, args.steps, names, sigma=sigma, pairs=pairs)
     else:
         grad_fn = value_and_grad_fn(env, ctrl, args.steps, names)
 

@@ -212,11 +212,13 @@ def test_smoothed_estimator_rejects_bad_settings(capsys):
     env, ctrl = envs.make_with_controller("FetchReach", "p")
     with pytest.raises(ValueError, match="sigma must be in"):
         smoothed_value_and_grad_fn(env, ctrl, 6, sigma=0.8)
-    with pytest.raises(ValueError, match="pairs must be >= 1"):
+    with pytest.raises(ValueError, match="pairs must be an integer >= 1"):
         smoothed_value_and_grad_fn(env, ctrl, 6, pairs=0)
     assert cli.main(["tune", "--env", "FetchReach", "--controller", "p", "--estimator", "smoothed",
                      "--sigma", "0.7"]) == 2
     assert "--sigma must be at most 0.5" in capsys.readouterr().err
+    assert cli.main(["tune", "--env", "FetchReach", "--controller", "p", "--pairs", "8"]) == 2
+    assert "add --estimator smoothed" in capsys.readouterr().err
 
 
 def test_tune_cli_rejects_unknown_parameters(capsys):
