@@ -23,35 +23,15 @@ import envs
 from rpl_jax.env import VecEnv
 from rpl_jax.export import config_key, find_policies, load_policy_apply, read_meta
 from rpl_jax.plots import plot_tracking_errors
-from rpl_jax.rollout import controller_policy
+from rpl_jax.rollout import controller_policy, make_episode_fn
 
 
-def tracking_fn(env, policy, s0, episodes: int):
-    """Jitted ``(key, params) -> (translation, rotation)`` errors (percent), ``[T, episodes]``
-    each, of ``policy(params, obs, state, key)``: one compile for every seed of a run."""
-    venv = VecEnv(env, episodes)
-
-    @jax.jit
-    def run(key, params):
-        k0, k1 = jax.random.split(key)
-        state = venv.reset(k0)
-        pstate = jax.tree_util.tree_map(lambda x: np.broadcast_to(x, (episodes,) + np.shape(x)), s0)
-
-        def body(carry, k):
-            state, ps = carry
-            a, ps = jax.vmap(policy, in_axes=(None, 0, 0, 0))(params, state.obs, ps, jax.random.split(k, episodes))
-            state = venv.step(state, a)
-            return (state, ps), (state.metrics["translation_error_pct"], state.metrics["rotation_error_pct"])
-
-        return jax.lax.scan(body, (state, pstate), jax.random.split(k1, venv.episode_length))[1]
-
-    return run
-
-
-def tracking_errors(run, key: jax.Array, params=()) -> tuple[np.ndarray, np.ndarray]:
-    """Per-step translation and rotation errors (percent), ``[episodes, T]`` each."""
-    trans, rot = jax.device_get(run(key, params))
-    return np.asarray(trans).T, np.asarray(rot).T
+def tracking_errors(run, key: jax.Array, params=None) -> tuple[np.ndarray, np.ndarray]:
+    """Per-step translation and rotation errors (percent), ``[episodes, T]`` each, from a
+    ``make_episode_fn(..., trace=True)`` program (with ``params``: a ``takes_params`` one, a
+    single compile for every seed of a run)."""
+    metrics = jax.device_get(run(key) if params is None else run(key, params))
+    return np.asarray(metrics["translation_error_pct"]).T, np.asarray(metrics["rotation_error_pct"]).T
 
 
 def main() -> None:
@@ -71,8 +51,8 @@ def main() -> None:
     for name in controllers:
         env, ctrl = envs.make_with_controller(args.env, name, **angle)
         policy, s0 = controller_policy(ctrl)
-        run = tracking_fn(env, lambda params, obs, s, k: policy(obs, s, k), s0, args.episodes)
-        curves[f"{name} alone"] = tracking_errors(run, key)
+        curves[f"{name} alone"] = tracking_errors(make_episode_fn(VecEnv(env, args.episodes), policy, s0, trace=True),
+                                                  key)
         dt = env.dt
     for run in args.policy:
         parts = []
@@ -84,7 +64,7 @@ def main() -> None:
             env, apply, params, s0 = load_policy_apply(path, **angle)
             ck = config_key(path, params, **angle)
             if ck not in compiled:
-                compiled[ck] = tracking_fn(env, apply, s0, args.episodes)
+                compiled[ck] = make_episode_fn(VecEnv(env, args.episodes), apply, s0, takes_params=True, trace=True)
             parts.append(tracking_errors(compiled[ck], key, params))
             dt = env.dt
         label = f"RPL {os.path.basename(os.path.normpath(run))} ({len(parts)} seed(s))"

@@ -90,9 +90,7 @@ def config_key(path: str, params: Any = None, **env_overrides: Any) -> str:
     import jax
 
     meta = read_meta(path)
-    shapes = None
-    if params is not None:
-        shapes = str(jax.tree_util.tree_structure(params)) + str([np.shape(x) for x in jax.tree_util.tree_leaves(params)])
+    shapes = None if params is None else repr(jax.tree_util.tree_map(np.shape, params))
     return json.dumps({**meta["config"], "train": {**meta["config"]["train"], "seed": None},
                        "_env_overrides": repr(sorted(env_overrides.items())), "_params": shapes}, sort_keys=True)
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 import math
 import time
 from typing import Any, Callable
@@ -27,11 +26,14 @@ def random_policy(action_size: int) -> tuple[PolicyFn, Any]:
     return (lambda obs, s, k: (jax.random.uniform(k, (action_size,), minval=-1.0, maxval=1.0), s)), ()
 
 
-def make_episode_fn(venv: VecEnv, policy: Callable, pstate0: Any, *, takes_params: bool = False) -> Callable:
+def make_episode_fn(venv: VecEnv, policy: Callable, pstate0: Any, *, takes_params: bool = False,
+                    trace: bool = False) -> Callable:
     """A jitted ``key -> stats`` running one episode in each of ``venv.num_envs`` envs.
 
     Stats per env: ``success`` (is_success at the final step, the Fetch convention),
-    ``return`` (sum of rewards) and ``final_distance`` where the task reports it.
+    ``return`` (sum of rewards) and ``final_<m>`` for each of the task's metrics ``m``
+    (e.g. ``final_distance``). With ``trace`` the stats are every metric at every control
+    step instead, ``{m: [T, num_envs]}``.
 
     With ``takes_params`` the policy is ``policy(params, obs, pstate, key)`` and the result is
     ``(key, params) -> stats``: one compile serves every ``params`` of the same shapes (e.g.
@@ -39,12 +41,12 @@ def make_episode_fn(venv: VecEnv, policy: Callable, pstate0: Any, *, takes_param
     """
     n, horizon = venv.num_envs, venv.episode_length
     if takes_params:
-        return jax.jit(_episode_runner(venv, policy, pstate0, n, horizon))
-    run = _episode_runner(venv, lambda params, obs, s, k: policy(obs, s, k), pstate0, n, horizon)
+        return jax.jit(_episode_runner(venv, policy, pstate0, n, horizon, trace))
+    run = _episode_runner(venv, lambda params, obs, s, k: policy(obs, s, k), pstate0, n, horizon, trace)
     return jax.jit(lambda key: run(key, ()))
 
 
-def _episode_runner(venv: VecEnv, policy: Callable, pstate0: Any, n: int, horizon: int) -> Callable:
+def _episode_runner(venv: VecEnv, policy: Callable, pstate0: Any, n: int, horizon: int, trace: bool) -> Callable:
     def run(key, params):
         k_reset, k_act = jax.random.split(key)
         state = venv.reset(k_reset)
@@ -60,16 +62,14 @@ def _episode_runner(venv: VecEnv, policy: Callable, pstate0: Any, n: int, horizo
         (state, _, ret), metrics = jax.lax.scan(
             body, (state, pstate, jnp.zeros((n,), jnp.float32)), jax.random.split(k_act, horizon)
         )
+        if trace:
+            return metrics
         out = {"return": ret}
         for name, values in metrics.items():
             out["final_" + name if name != "is_success" else "success"] = values[-1]
         return out
 
     return run
-
-
-def _with_params(fn: Callable, params: Any, key: jax.Array) -> dict:
-    return fn(key, params)
 
 
 def evaluate_episodes(venv: VecEnv, policy: PolicyFn, pstate0: Any, episodes: int, key: jax.Array, *,
@@ -81,9 +81,8 @@ def evaluate_episodes(venv: VecEnv, policy: PolicyFn, pstate0: Any, episodes: in
     runs these parameters."""
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes <= 0:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
-    fn = episode_fn or make_episode_fn(venv, policy, pstate0)
-    if params is not None:
-        fn = functools.partial(_with_params, fn, params)
+    run = episode_fn or make_episode_fn(venv, policy, pstate0)
+    fn = run if params is None else (lambda k: run(k, params))
     batches = math.ceil(episodes / venv.num_envs)
     t0 = time.perf_counter()
     first = jax.block_until_ready(fn(jax.random.fold_in(key, 0)))

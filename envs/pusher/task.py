@@ -84,10 +84,10 @@ from rpl_jax.validation import check_range
 _REGISTRY_NAME = "PusherPolicy1"  # both pusher tasks register the same controllers
 
 
-def _masked_controller_names() -> list[str]:
+def _registry():
     import envs  # the registry imports this module lazily, so importing it here is not circular
 
-    return envs.controller_names(_REGISTRY_NAME)
+    return envs
 
 
 @dataclasses.dataclass(frozen=True)
@@ -166,7 +166,7 @@ class PusherConfig:
         ok = (isinstance(joints, (tuple, list)) and len(joints) > 0 and len(set(joints)) == len(joints)
               and all(isinstance(j, int) and not isinstance(j, bool) and 0 <= j < 3 for j in joints))
         check(ok, f"residual_joints must be distinct joint indices from (0, 1, 2), got {joints!r}")
-        allowed = _masked_controller_names()
+        allowed = _registry().controller_names(_REGISTRY_NAME)
         check(self.masked_controller in allowed,
               f"masked_controller must be one of {allowed}, got {self.masked_controller!r}")
         if errors:
@@ -249,12 +249,8 @@ class PusherTask(Env):
             mid(cfg.mass_range), mid(cfg.friction_range), spec.HALF_SIZE, spec.TIP_RADIUS, spec.GRAVITY
         )
         self.residual_mask = np.isin(np.arange(3), cfg.residual_joints)
-        if self.residual_mask.all():
-            self._baseline = None
-        else:
-            import envs
-
-            self._baseline = envs.make_controller(_REGISTRY_NAME, cfg.masked_controller)
+        self._baseline = (None if self.residual_mask.all()
+                          else _registry().make_controller(_REGISTRY_NAME, cfg.masked_controller))
         self._data0 = mjx.make_data(self.mjx_model)
         self._ncon = len(self._data0._impl.contact.efc_address)
 
