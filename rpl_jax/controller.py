@@ -10,6 +10,7 @@ with memory (``init_state`` / ``step``). Stateless controllers have the empty st
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any, Callable
 
 import jax
@@ -42,6 +43,25 @@ class Controller:
     stateful: bool = False
     init_state_fn: Callable[[], Any] | None = None
     differentiable: bool = False
+
+    def __post_init__(self):
+        # A tunable parameter needs a range of positive width holding its default: the
+        # optimisers step in shares of the width (controller_params.to_unit), 0 would divide by 0.
+        errors = []
+        for k, r in self.ranges.items():
+            try:
+                low, high = (float(b) for b in r)
+            except (TypeError, ValueError):
+                errors.append(f"{k}: range {r!r} is not a pair (low, high) of numbers")
+                continue
+            if not (math.isfinite(low) and math.isfinite(high) and low < high):
+                errors.append(f"{k}: range {r!r} needs finite bounds with low < high")
+            elif not isinstance(self.params, dict) or k not in self.params:
+                errors.append(f"{k}: has a range but is not a top-level entry of params")
+            elif not low <= float(self.params[k]) <= high:
+                errors.append(f"{k}: default {self.params[k]!r} is outside its range [{low}, {high}]")
+        if errors:
+            raise ValueError(f"controller {self.name!r}: " + "; ".join(errors))
 
     def with_differentiable(self, flag: bool = True) -> "Controller":
         return dataclasses.replace(self, differentiable=bool(flag))

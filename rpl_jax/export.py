@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import glob
 import os
+import shutil
 import warnings
 from typing import Any, Callable
 
@@ -34,20 +35,52 @@ def save_policy(path: str, cfg: Config, actor: Any, norm: Any, *, controller: di
                 seed: int | None = None, epoch: int | None = None) -> str:
     """Writes one seed's policy (``actor`` params, ``norm`` statistics and, with joint
     training, the learned controller parameters ``controller`` = ``phi``; no leading seed
-    axis) to the directory ``path``; returns ``path``."""
+    axis) to the directory ``path``; returns ``path``.
+
+    The files are written to a hidden sibling directory that then takes ``path``'s place, so
+    a process killed while exporting (a SIGKILL after the SIGTERM grace) leaves either the
+    previous policy or the new one, never a ``params.npz`` of one epoch beside the
+    ``policy.yaml`` of another (a kill between the two renames leaves the previous one in
+    ``.NAME.old-PID``, which the next export of ``path`` puts back or clears)."""
     from rpl_jax.checkpoint import leaves_by_path
 
-    os.makedirs(path, exist_ok=True)
+    path = os.path.normpath(path)
+    parent, name = os.path.split(path)
+    os.makedirs(parent or ".", exist_ok=True)
+    _recover(path)
+    tmp = os.path.join(parent, f".{name}.tmp-{os.getpid()}")
+    os.makedirs(tmp)
     tree = {"actor": actor, "norm": norm}
     if controller is not None:
         tree["controller"] = controller
     arrays = {"/".join(k): np.asarray(v) for k, v in leaves_by_path(tree).items()}
-    np.savez(os.path.join(path, PARAMS_FILE), **arrays)
+    np.savez(os.path.join(tmp, PARAMS_FILE), **arrays)
     meta = {"format": FORMAT, "env": cfg.env.name, "controller": cfg.env.controller, "seed": seed, "epoch": epoch,
             "config": config_lib.to_nested(cfg)}
-    with open(os.path.join(path, POLICY_FILE), "w") as f:
+    with open(os.path.join(tmp, POLICY_FILE), "w") as f:
         yaml.safe_dump(meta, f, sort_keys=False)
+    if os.path.exists(path):  # a directory cannot replace a non-empty one: move it aside first
+        os.rename(path, os.path.join(parent, f".{name}.old-{os.getpid()}"))
+    os.rename(tmp, path)
+    _recover(path)  # other files of the old directory (an eval.json) move into the new one
     return path
+
+
+def _recover(path: str) -> None:
+    """Finishes or undoes an export of ``path`` that was killed: a half-written hidden
+    ``.NAME.tmp-*`` is deleted; an old directory moved aside (``.NAME.old-*``) is put back if
+    ``path`` is missing, otherwise its files other than the policy's own join ``path``."""
+    parent, name = os.path.split(path)
+    for stale in glob.glob(os.path.join(parent, f".{name}.tmp-*")):
+        shutil.rmtree(stale, ignore_errors=True)
+    for old in glob.glob(os.path.join(parent, f".{name}.old-*")):
+        if not os.path.exists(path):
+            os.rename(old, path)
+            continue
+        for entry in os.listdir(old):
+            if entry not in (POLICY_FILE, PARAMS_FILE) and not os.path.exists(os.path.join(path, entry)):
+                os.rename(os.path.join(old, entry), os.path.join(path, entry))
+        shutil.rmtree(old, ignore_errors=True)
 
 
 def find_policies(path: str) -> list[str]:

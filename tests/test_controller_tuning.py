@@ -243,3 +243,18 @@ def test_rollout_params_override_the_controller(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["final_distance"] == slow["final_distance"]
     assert cli.main(base + ["--params", "{gain: 7.0}"]) == 2
     assert "gain: 7.0 is outside its range [0.05, 2.0]" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("ranges,params,match", [
+    ({"gain": (0.5, 0.5)}, {"gain": 0.5}, "low < high"),
+    ({"gain": (0.0, float("inf"))}, {"gain": 0.5}, "low < high"),
+    ({"gain": (0.0, 1.0)}, {"gain": 2.0}, "outside its range"),
+    ({"gian": (0.0, 1.0)}, {"gain": 0.5}, "not a top-level entry"),
+    ({"gain": 1.0}, {"gain": 0.5}, "not a pair"),
+])
+def test_a_controller_with_a_bad_range_is_refused_when_built(ranges, params, match):
+    # A zero-width range would make the unit coordinates the optimisers step in divide by 0.
+    from rpl_jax.controller import Controller
+
+    with pytest.raises(ValueError, match=match):
+        Controller(name="toy", fn=lambda obs, p, d: obs, params=params, ranges=ranges)

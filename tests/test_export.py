@@ -62,3 +62,24 @@ def test_exported_policy_acts_with_the_learned_controller_params(tmp_path):
     start = ts.replace(algo=ts.algo.replace(controller=ts.algo.controller.replace(phi=initial_phi(setup.controller))))
     with pytest.warns(UserWarning, match="no learned controller parameters"):
         assert_acts_like(path, setup, start)
+
+
+def test_export_replaces_a_policy_whole_and_recovers_from_a_killed_one(tmp_path):
+    cfg, setup, ts = trained([])
+    path = str(tmp_path / "policy" / "seed_0")
+    export.save_policy(path, cfg, ts.algo.actor, ts.norm, seed=0, epoch=1)
+    with open(os.path.join(path, "eval.json"), "w") as f:  # `rpl-jax eval` on one policy writes here
+        f.write("{}")
+    # A killed export left a half-written new directory, and one killed between its renames
+    # left the previous policy aside: the next export clears the first and keeps eval.json.
+    os.makedirs(str(tmp_path / "policy" / ".seed_0.tmp-1"))
+    export.save_policy(path, cfg, ts.algo.actor, ts.norm, seed=0, epoch=2)
+    assert sorted(os.listdir(tmp_path / "policy")) == ["seed_0"]
+    assert sorted(os.listdir(path)) == ["eval.json", export.PARAMS_FILE, export.POLICY_FILE]
+    assert export.read_meta(path)["epoch"] == 2
+    os.rename(path, str(tmp_path / "policy" / ".seed_0.old-7"))
+    export.save_policy(str(tmp_path / "policy" / "seed_1"), cfg, ts.algo.actor, ts.norm, seed=1, epoch=2)
+    export.save_policy(path, cfg, ts.algo.actor, ts.norm, seed=0, epoch=3)
+    assert sorted(os.listdir(tmp_path / "policy")) == ["seed_0", "seed_1"]
+    assert "eval.json" in os.listdir(path) and export.read_meta(path)["epoch"] == 3
+    assert_acts_like(path, setup, ts)
