@@ -170,12 +170,15 @@ def run_sweep(args) -> int:
         finally:
             for log, _ in logs:
                 log.close()
-        if interrupted:
-            print(f"stopped in group {gi + 1} after epoch {done - 1} (sweeps are not checkpointed)")
-            return runner.INTERRUPTED
         for (log, part), p in zip(logs, group):
-            export_policies(log.run_dir, p.cfg, ts, seeds[part], done, part)
-            summary += [{"run": p.name, "seed": seed, **p.values} for seed in seeds[part]]
+            if done:  # a group stopped by SIGTERM / SIGINT exports what it has, as `train` does
+                export_policies(log.run_dir, p.cfg, ts, seeds[part], done, part)
+                summary += [{"run": p.name, "seed": seed, **p.values} for seed in seeds[part]]
+        if interrupted:
+            _write_summary(out, summary, [p.name for p in sweep.points])
+            print(f"stopped in group {gi + 1} after epoch {done - 1} (sweeps are not checkpointed); the runs so far "
+                  f"are exported and in {out}/summary.csv", flush=True)
+            return runner.INTERRUPTED
     _write_summary(out, summary, [p.name for p in sweep.points])
     print(f"sweep done: {len(sweep.points)} point(s) in {len(groups)} group(s); see {out}/summary.csv")
     return 0

@@ -178,6 +178,33 @@ def test_sweep_runs_a_group_in_one_vmapped_call(tmp_path, capsys):
         assert [(r["seed"], float(r["epoch"])) for r in csv.DictReader(f)] == [("0", 0), ("1", 0)]
 
 
+def test_an_interrupted_sweep_exports_and_summarises_what_it_ran(tmp_path, monkeypatch):
+    import contextlib
+
+    from rpl_jax import export, runner
+
+    class StopAfterOneEpoch:  # what a SIGTERM during the first epoch leaves in run_epochs' stop list
+        checks = 0
+
+        def __bool__(self):
+            self.checks += 1
+            return self.checks > 1
+
+    monkeypatch.setattr(runner, "stop_requests", lambda: contextlib.nullcontext(StopAfterOneEpoch()))
+    (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(TINY))
+    sweep_file = tmp_path / "sweep.yaml"
+    sweep_file.write_text(yaml.safe_dump({"base": "tiny.yaml", "seeds": 2, "set": {"train.epochs": 5},
+                                          "grid": {"algo.actor_lr": [0.001, 0.01]}}))
+    out = tmp_path / "sweep"
+    assert main(["sweep", str(sweep_file), "--out", str(out)]) == runner.INTERRUPTED
+    with open(out / "summary.csv", newline="") as f:
+        assert [(r["run"], r["seed"], r["epoch"]) for r in csv.DictReader(f)] == [
+            (f"actor_lr={lr}", s, "0.0") for lr in ("0.001", "0.01") for s in ("0", "1")]
+    for lr in ("0.001", "0.01"):
+        policies = export.find_policies(str(out / f"actor_lr={lr}"))
+        assert [export.read_meta(p)["epoch"] for p in policies] == [1, 1]
+
+
 def test_sweep_errors_are_all_reported(tmp_path, capsys):
     (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(TINY))
     sweep_file = tmp_path / "sweep.yaml"
