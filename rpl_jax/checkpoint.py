@@ -33,6 +33,9 @@ from rpl_jax.sharding import host_array
 DIRNAME = "checkpoints"
 KEEP = 2
 FORMAT = 1
+# Joint training's Adam steps phi in shares of each range (controller_params.to_unit); a
+# checkpoint without this marker stepped in raw units and cannot resume a joint-training run.
+CONTROLLER_STEPS = "unit"
 # Config keys a resumed run may change (a longer run, other save intervals, other devices: the
 # replay shard count they lead to is checked on its own, see Checkpointer.check).
 RESUMABLE_KEYS = ("train.epochs", "train.checkpoint_every") + config_lib.PLACEMENT_KEYS
@@ -190,6 +193,7 @@ class Checkpointer:
             "static_hash": config_lib.static_hash(self.cfg),
             "config": config_lib.to_nested(self.cfg),
             "leaves": _describe(ts),
+            "controller_steps": CONTROLLER_STEPS,
         }
         args = ocp.args.Composite(state=ocp.args.StandardSave(to_host(ts)), meta=ocp.args.JsonSave(meta))
         self.manager.save(int(epoch), args=args, force=True)
@@ -204,6 +208,10 @@ class Checkpointer:
             problems.append(f"checkpoint format {meta.get('format')!r}, this version reads {FORMAT}")
         if meta.get("seeds") != self.seeds:
             problems.append(f"seeds: {meta.get('seeds')} in the checkpoint, {self.seeds} now (--seeds / train.seed)")
+        if self.cfg.algo.train_controller and meta.get("controller_steps") != CONTROLLER_STEPS:
+            problems.append("joint training: the checkpoint's controller optimiser stepped in raw parameter units "
+                            "(written by an older rpl_jax); its Adam moments and algo.controller_lr mean something else now "
+                            "(shares of each parameter's range): start a new run")
         saved_shards = meta.get("replay_shards", 1)  # checkpoints from before sharding: one ring
         if saved_shards != self.replay_shards:
             problems.append(f"replay shards: {saved_shards} in the checkpoint, {self.replay_shards} now; set "

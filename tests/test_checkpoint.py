@@ -124,6 +124,24 @@ def test_uncommitted_checkpoint_is_never_trusted(runs, tmp_path):
         ckpt.close()
 
 
+def test_a_joint_training_checkpoint_with_raw_unit_controller_steps_is_refused(runs):
+    # Older checkpoints' controller Adam moments are in raw units; resuming would mis-scale them.
+    import dataclasses
+
+    cfg = config.load(str(runs["cfg"]), check_env=False)  # the probe has no controller: set the flag alone
+    cfg = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, train_controller=True))
+    ckpt = checkpoint.Checkpointer(str(runs["full"]), cfg, [0, 1])
+    try:
+        meta = ckpt.read_meta(ckpt.latest_epoch())
+        old = {k: v for k, v in meta.items() if k != "controller_steps"}
+        for m, refused in ((old, True), (meta, False)):
+            with pytest.raises(ValueError) as e:  # train_controller differs from the run's anyway
+                ckpt.check(m)
+            assert ("controller optimiser stepped in raw parameter units" in str(e.value)) == refused, str(e.value)
+    finally:
+        ckpt.close()
+
+
 def test_resume_with_incompatible_config_names_the_differences(runs, tmp_path, capsys):
     from rpl_jax.testing import probe_cli
     from rpl_jax.cli import main
