@@ -223,6 +223,16 @@ def test_bad_config_raises_one_clear_error(override, needle):
         envs.make("PusherPolicy1", **override)
 
 
+def test_a_stateful_controller_cannot_drive_the_masked_joints(monkeypatch):
+    # The masked joints' law is called without controller state: a stateful one is refused.
+    import envs as registry
+
+    table = dict(registry._CONTROLLERS["PusherPolicy1"], sticky="envs.fetch.controllers_slide_pick:pick_sticky")
+    monkeypatch.setitem(registry._CONTROLLERS, "PusherPolicy1", table)
+    with pytest.raises(ValueError, match=r"stateless controllers \['baseline', 'feedback'\], got 'sticky'"):
+        envs.make("PusherPolicy1", masked_controller="sticky")
+
+
 @pytest.mark.parametrize("policy", [1, 2])
 def test_seed_configs_load(policy):
     cfg = load(f"configs/pusher/policy{policy}_ddpg.yaml")

@@ -166,9 +166,13 @@ class PusherConfig:
         ok = (isinstance(joints, (tuple, list)) and len(joints) > 0 and len(set(joints)) == len(joints)
               and all(isinstance(j, int) and not isinstance(j, bool) and 0 <= j < 3 for j in joints))
         check(ok, f"residual_joints must be distinct joint indices from (0, 1, 2), got {joints!r}")
-        allowed = _registry().controller_names(_REGISTRY_NAME)
+        # The masked joints' law is called without controller state: stateless controllers only.
+        reg = _registry()
+        allowed = [n for n in reg.controller_names(_REGISTRY_NAME)
+                   if not reg.make_controller(_REGISTRY_NAME, n).stateful]
         check(self.masked_controller in allowed,
-              f"masked_controller must be one of {allowed}, got {self.masked_controller!r}")
+              f"masked_controller must be one of the pusher's stateless controllers {allowed}, "
+              f"got {self.masked_controller!r}")
         if errors:
             raise ValueError("invalid task config: " + "; ".join(errors))
         return dataclasses.replace(
