@@ -58,7 +58,7 @@ class Controller:
                 errors.append(f"{k}: range {r!r} needs finite bounds with low < high")
             elif not isinstance(self.params, dict) or k not in self.params:
                 errors.append(f"{k}: has a range but is not a top-level entry of params")
-            elif not low <= float(self.params[k]) <= high:
+            elif _concrete(self.params[k]) and not low <= float(self.params[k]) <= high:
                 errors.append(f"{k}: default {self.params[k]!r} is outside its range [{low}, {high}]")
         if errors:
             raise ValueError(f"controller {self.name!r}: " + "; ".join(errors))
@@ -81,6 +81,16 @@ class Controller:
         if self.stateful:
             return self.fn(obs, p, self.differentiable, cstate, key)
         return self.fn(obs, p, self.differentiable), cstate
+
+
+def _concrete(x: Any) -> bool:
+    """Whether ``x`` has a value now (a traced ``phi`` bound inside ``jit`` has none: it is
+    projected into its range by the learner, not checked here)."""
+    try:
+        float(x)
+    except (TypeError, jax.errors.ConcretizationTypeError):
+        return False
+    return True
 
 
 def gate(x: jax.Array, differentiable: bool, temperature: float = 0.005) -> jax.Array:

@@ -1,0 +1,63 @@
+format: 1
+env: PusherPolicy2
+controller: feedback
+seed: 1
+epoch: 12
+config:
+  env:
+    name: PusherPolicy2
+    controller: feedback
+    overrides:
+      reward_type: force
+    controller_params: {}
+  algo:
+    name: ddpg
+    hidden: 32
+    depth: 3
+    actor_lr: 0.0001
+    critic_lr: 0.001
+    alpha_lr: 0.0003
+    gamma: 0.98
+    polyak: 0.995
+    target_update: step
+    batch_size: 1024
+    action_l2: 100.0
+    random_eps: 0.0
+    noise_eps: 0.05
+    policy_noise: 0.2
+    noise_clip: 0.5
+    policy_delay: 2
+    init_alpha: 0.2
+    learn_alpha: true
+    target_entropy: null
+    log_std_min: -20.0
+    log_std_max: 2.0
+    obs_clip: 200.0
+    norm_clip: 5.0
+    norm_eps: 0.01
+    residual: true
+    burn_in: true
+    burn_in_beta: 0.005
+    burn_in_min_epochs: 3
+    burn_in_max_epochs: 0
+    burn_in_rule: seed
+    burn_in_monitor: critic
+    train_controller: false
+    controller_lr: 0.001
+    actor_warmup: 0.0
+    target_min: null
+    target_max: null
+  train:
+    num_envs: 128
+    num_eval_envs: 100
+    eval_every: 1
+    epochs: 12
+    cycles_per_epoch: 2
+    updates_per_cycle: 1000
+    buffer_size: 1600000
+    her_strategy: none
+    her_k: 4.0
+    seed: 0
+    checkpoint_every: 0
+    devices: 1
+    replay_shards: null
