@@ -72,6 +72,12 @@ class AlgoConfig:
     """DDPG/TD3 exploration: probability of a uniform random action."""
     noise_eps: float = 0.2
     """DDPG/TD3 exploration: std of the Gaussian action noise."""
+    noise_spread: float = 0.0
+    """DDPG/TD3 exploration spread over the training envs, in [0, 1] (traced): env i of N
+    explores with both noises scaled by ``1 - noise_spread * (1 - i / (N - 1))``, so 0 is the
+    same noise everywhere and 1 a linear ladder from a noise-free env to the full noise (Ape-X's
+    per-actor epsilons, made linear). The noise-free end keeps the deterministic policy's own
+    episodes in the buffer, which a grasp-and-carry controller loses under full noise."""
     policy_noise: float = 0.2
     """TD3: std of the target policy smoothing noise."""
     noise_clip: float = 0.5
@@ -197,7 +203,7 @@ _NON_NEGATIVE = ("algo.actor_lr", "algo.critic_lr", "algo.alpha_lr", "algo.actio
                  "algo.policy_noise", "algo.noise_clip", "algo.init_alpha", "algo.burn_in_beta", "train.her_k",
                  "train.checkpoint_every", "algo.controller_lr", "algo.actor_warmup",
                  "algo.burn_in_min_epochs", "algo.burn_in_max_epochs")
-_UNIT = ("algo.gamma", "algo.polyak", "algo.random_eps")
+_UNIT = ("algo.gamma", "algo.polyak", "algo.random_eps", "algo.noise_spread")
 
 
 def _coerce(key: str, value: Any, hint: Any, errors: list[str]) -> Any:
@@ -296,6 +302,9 @@ def _value_errors(cfg: Config) -> list[str]:
         errors.append(f"algo.target_min: must be < algo.target_max, got {a.target_min} >= {a.target_max}")
     if a.name == "sac" and a.learn_alpha is True and isinstance(a.init_alpha, float) and a.init_alpha <= 0:
         errors.append("algo.init_alpha: must be > 0 when algo.learn_alpha is true")
+    if a.name == "sac" and isinstance(a.noise_spread, float) and a.noise_spread != 0.0:
+        errors.append(f"algo.noise_spread: {a.noise_spread!r} needs algo.name ddpg or td3 (SAC explores by sampling "
+                      "its own policy and has no action noise to spread); use 0.0")
     if a.residual is True and cfg.env.controller is None:
         errors.append("algo.residual: true needs env.controller (the base policy)")
     if a.residual is False and cfg.env.controller is not None:
@@ -486,8 +495,8 @@ def dump(cfg: Config) -> str:
 
 # Config keys that only set traced coefficients (see :func:`hparams`): a sweep vmaps over them.
 TRACED_KEYS = ("algo.gamma", "algo.polyak", "algo.actor_lr", "algo.critic_lr", "algo.alpha_lr", "algo.action_l2",
-               "algo.random_eps", "algo.noise_eps", "algo.policy_noise", "algo.noise_clip", "algo.init_alpha",
-               "algo.target_entropy", "algo.burn_in_beta", "train.her_k", "algo.obs_clip", "algo.norm_clip",
+               "algo.random_eps", "algo.noise_eps", "algo.noise_spread", "algo.policy_noise", "algo.noise_clip",
+               "algo.init_alpha", "algo.target_entropy", "algo.burn_in_beta", "train.her_k", "algo.obs_clip", "algo.norm_clip",
                "algo.controller_lr", "algo.actor_warmup", "algo.target_min", "algo.target_max",
                "algo.burn_in_min_epochs")
 # Keys that change neither shapes, coefficients nor the training itself: how long a run is and
@@ -536,6 +545,7 @@ def hparams(cfg: Config, action_size: int) -> HParams:
         "action_l2": a.action_l2,
         "random_eps": a.random_eps,
         "noise_eps": a.noise_eps,
+        "noise_spread": a.noise_spread,
         "policy_noise": a.policy_noise,
         "noise_clip": a.noise_clip,
         "init_alpha": a.init_alpha,

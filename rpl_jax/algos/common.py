@@ -29,6 +29,7 @@ class HParams:
     action_l2: jax.Array
     random_eps: jax.Array
     noise_eps: jax.Array
+    noise_spread: jax.Array
     policy_noise: jax.Array
     noise_clip: jax.Array
     init_alpha: jax.Array
@@ -135,13 +136,26 @@ def update_targets(state: AlgoState, coef: jax.Array) -> AlgoState:
     )
 
 
+def noise_scale(shape: tuple[int, ...], spread: jax.Array) -> jax.Array:
+    """Per-env multiplier of the exploration noise for actions of ``shape`` (envs on axis 0),
+    broadcastable against them: ``1 - spread * (1 - i / (N - 1))`` for env ``i`` of ``N``.
+    Exactly 1 everywhere at ``spread`` 0; a single env (or an unbatched action) gets 1."""
+    if len(shape) < 2 or shape[0] < 2:
+        return jnp.ones((1,) * len(shape), jnp.float32)
+    n = shape[0]
+    frac = jnp.arange(n, dtype=jnp.float32) / (n - 1)
+    return jnp.reshape(1.0 - spread * (1.0 - frac), (n,) + (1,) * (len(shape) - 1))
+
+
 def explore(key: jax.Array, action: jax.Array, hp: HParams) -> jax.Array:
     """Seed 002 A.1 exploration: Gaussian noise (scale ``noise_eps``), clip to [-1, 1], then
-    a uniform random action with probability ``random_eps``."""
+    a uniform random action with probability ``random_eps``; both scaled per env by
+    :func:`noise_scale` (``noise_spread``)."""
     k_noise, k_rand, k_mask = jax.random.split(key, 3)
-    noisy = jnp.clip(action + hp.noise_eps * jax.random.normal(k_noise, action.shape), -1.0, 1.0)
+    scale = noise_scale(action.shape, hp.noise_spread)
+    noisy = jnp.clip(action + scale * hp.noise_eps * jax.random.normal(k_noise, action.shape), -1.0, 1.0)
     random = jax.random.uniform(k_rand, action.shape, minval=-1.0, maxval=1.0)
-    use_random = jax.random.uniform(k_mask, action.shape[:-1] + (1,)) < hp.random_eps
+    use_random = jax.random.uniform(k_mask, action.shape[:-1] + (1,)) < scale * hp.random_eps
     return jnp.where(use_random, random, noisy)
 
 
