@@ -10,6 +10,9 @@
 # epochs, with Q still far from its value, and the actor then wrecked the controller).
 # algo.actor_warmup (a learning-rate ramp after burn-in, seed 002 section 6's hypothesis for
 # the dip) is off: it did not soften the dip in two CPU comparisons (benchmarks/RESULTS.md).
+# algo.noise_spread 1.0 ladders the exploration noise over the envs, from none to A.1's: the
+# noise-free envs keep the controller's own grasps in the buffer. On the CPU it took the
+# exported policies from 0.40 (dip, no recovery in 80 epochs) to 0.99 (RESULTS.md, session 10).
 # The top level is sized for a CPU (minutes); `accelerator:` applies on a GPU.
 env:
   name: FetchPickAndPlace
@@ -29,6 +32,7 @@ algo:
   action_l2: 1.0
   random_eps: 0.3
   noise_eps: 0.2
+  noise_spread: 1.0
   residual: true
   burn_in: true
   burn_in_beta: 0.005
