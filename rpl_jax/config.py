@@ -121,6 +121,13 @@ class AlgoConfig:
     (benchmarks/NOTES.md section 6). Not traced."""
     burn_in_monitor: str = "critic"
     """Loss monitored by burn-in: 'critic' (seed 002) or 'actor' (RPL's code, C.1)."""
+    effective_residual: bool = False
+    """Residual mode: store and value the residual that acted, ``clip(f(s) + r, -1, 1) - f(s)``,
+    instead of the actor's r, and train the actor (and the critic's target action) through that
+    clip, with f recomputed on the sampled (HER-relabelled) observations. A dimension that the
+    controller saturates then has no critic gradient, and the L2 penalty pulls its residual back
+    (benchmarks/RESULTS.md, FetchPickAndPlace session 10). For a stateful controller, f at replay
+    is its fresh action (its initial state). Off: the classic RPL path, bit for bit."""
     train_controller: bool = False
     """Residual mode: also learn the controller's tunable parameters through the actor loss
     (rpl_jax.controller_learning); needs a stateless controller with ranges."""
@@ -311,6 +318,11 @@ def _value_errors(cfg: Config) -> list[str]:
         errors.append(f"env.controller: {cfg.env.controller!r} is set but algo.residual is false")
     if a.train_controller is True and a.residual is not True:
         errors.append("algo.train_controller: true needs algo.residual: true (and env.controller)")
+    if a.effective_residual is True and a.residual is not True:
+        errors.append("algo.effective_residual: true needs algo.residual: true (and env.controller)")
+    if a.effective_residual is True and a.train_controller is True:
+        errors.append("algo.effective_residual: not supported together with algo.train_controller (the controller "
+                      "loss has its own path through the clip); set one of them false")
     if cfg.env.controller_params and cfg.env.controller is None:
         errors.append("env.controller_params: set but env.controller is null")
     return errors + _placement_errors(cfg)

@@ -42,13 +42,15 @@ def reset_cstate(controller: Controller | None, cstate: Any, episode_end: jax.Ar
 
 
 def compose(
-    controller: Controller | None, residual_fn: Callable[[Any, jax.Array], jax.Array]
+    controller: Controller | None, residual_fn: Callable[[Any, jax.Array], jax.Array], effective: bool = False
 ) -> Callable[[Any, Any, jax.Array], tuple[jax.Array, jax.Array, Any]]:
     """A batched residual policy.
 
     Args:
       controller: base policy for one env (vmapped here), or None for from-scratch.
       residual_fn: ``(obs [N, ...], key) -> residual [N, A]`` in [-1, 1].
+      effective: return the residual that acted, ``action - base`` (what the buffer stores
+        with ``algo.effective_residual``), instead of the actor's.
 
     Returns:
       ``policy(obs, cstate, key) -> (action [N, A], residual [N, A], cstate)``.
@@ -61,7 +63,8 @@ def compose(
             return jnp.clip(residual, -1.0, 1.0), residual, cstate
         keys = jax.random.split(k_ctrl, residual.shape[0])
         base, cstate = jax.vmap(lambda o, c, k: controller.step(o, c, k))(obs, cstate, keys)
-        return jnp.clip(base + residual, -1.0, 1.0), residual, cstate
+        action = jnp.clip(base + residual, -1.0, 1.0)
+        return action, (action - base) if effective else residual, cstate
 
     return policy
 

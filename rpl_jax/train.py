@@ -206,7 +206,8 @@ def make_policy(setup: Setup, ts: TrainState, deterministic: bool | jax.Array) -
         exploring = setup.algo.act(ts.algo, x, key, ts.hp, False)
         return jnp.where(deterministic, greedy, exploring)
 
-    return compose(controller_learning.bound_controller(setup.controller, ts.algo), residual)
+    return compose(controller_learning.bound_controller(setup.controller, ts.algo), residual,
+                   effective=setup.cfg.algo.effective_residual)
 
 
 def init_train_state(setup: Setup, key: jax.Array, hp: HParams) -> TrainState:
@@ -263,13 +264,25 @@ def to_batch(setup: Setup, ts: TrainState, tr: dict) -> Batch:
         next_obs = dict(tr["next_obs"], desired_goal=tr["obs"]["desired_goal"])
     else:
         next_obs = tr["next_obs"]
+    base = next_base = None
+    if setup.cfg.algo.effective_residual:
+        base, next_base = replay_base(setup.controller, tr["obs"]), replay_base(setup.controller, next_obs)
     return Batch(
         x=policy_input(setup, ts.norm, ts.hp, tr["obs"]),
         action=tr["action"],
         reward=tr["reward"],
         terminated=tr["terminated"],
         next_x=policy_input(setup, ts.norm, ts.hp, next_obs),
+        base=base,
+        next_base=next_base,
     )
+
+
+def replay_base(controller: Any, obs: Any) -> jax.Array:
+    """The controller's action ``[B, A]`` on sampled raw observations (HER goals included); a
+    stateful controller acts from its initial state (its fresh action)."""
+    init = controller.init_state()
+    return jax.vmap(lambda o: controller.step(o, init, jax.random.key(0))[0])(obs)
 
 
 def actor_lr_ramp(setup: Setup, ts: TrainState) -> HParams:

@@ -48,13 +48,17 @@ class HParams:
 @struct.dataclass
 class Batch:
     """One update batch. ``x``/``next_x``: normalised policy inputs ``[B, x_dim]``;
-    ``action``: ``[B, A]`` (the residual in residual mode); ``reward``, ``terminated``: ``[B]``."""
+    ``action``: ``[B, A]`` (the residual in residual mode); ``reward``, ``terminated``: ``[B]``;
+    ``base``/``next_base``: the controller's actions ``[B, A]`` at ``x``/``next_x`` with
+    ``algo.effective_residual``, else None (see :func:`through_clip`)."""
 
     x: jax.Array
     action: jax.Array
     reward: jax.Array
     terminated: jax.Array
     next_x: jax.Array
+    base: Any = None
+    next_base: Any = None
 
 
 @struct.dataclass
@@ -157,6 +161,15 @@ def explore(key: jax.Array, action: jax.Array, hp: HParams) -> jax.Array:
     random = jax.random.uniform(k_rand, action.shape, minval=-1.0, maxval=1.0)
     use_random = jax.random.uniform(k_mask, action.shape[:-1] + (1,)) < scale * hp.random_eps
     return jnp.where(use_random, random, noisy)
+
+
+def through_clip(residual: jax.Array, base: Any) -> jax.Array:
+    """The residual that acts, ``clip(base + residual, -1, 1) - base`` (``algo.effective_residual``:
+    ``base`` is the controller's action on the same inputs); ``residual`` itself when ``base``
+    is None (the classic path)."""
+    if base is None:
+        return residual
+    return jnp.clip(base + residual, -1.0, 1.0) - base
 
 
 def td_target(batch: Batch, next_value: jax.Array, hp: HParams) -> jax.Array:
