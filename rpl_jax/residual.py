@@ -41,6 +41,13 @@ def reset_cstate(controller: Controller | None, cstate: Any, episode_end: jax.Ar
     )
 
 
+def fresh_base(controller: Controller, obs: Any) -> jax.Array:
+    """The controller's action ``[B, A]`` on a batch of raw observations, each from the
+    controller's initial state (a stateless controller's action; a stateful one's fresh action)."""
+    init = controller.init_state()
+    return jax.vmap(lambda o: controller.step(o, init, jax.random.key(0))[0])(obs)
+
+
 def compose(
     controller: Controller | None, residual_fn: Callable[[Any, jax.Array], jax.Array], effective: bool = False
 ) -> Callable[[Any, Any, jax.Array], tuple[jax.Array, jax.Array, Any]]:

@@ -43,7 +43,7 @@ from rpl_jax.controller_params import with_params
 from rpl_jax.env import Env, VecEnv
 from rpl_jax.evaluate import episode_stats, eval_values, rollout
 from rpl_jax.normalizer import RunningStats, init_stats, normalize, update_stats
-from rpl_jax.residual import BurnIn, burn_in_step, compose, init_burn_in
+from rpl_jax.residual import BurnIn, burn_in_step, compose, fresh_base, init_burn_in
 from rpl_jax.sharded_buffer import ShardedBuffer, draw_batch, make_sharded_buffer
 from rpl_jax.sharding import Placement
 
@@ -266,7 +266,7 @@ def to_batch(setup: Setup, ts: TrainState, tr: dict) -> Batch:
         next_obs = tr["next_obs"]
     base = next_base = None
     if setup.cfg.algo.effective_residual:
-        base, next_base = replay_base(setup.controller, tr["obs"]), replay_base(setup.controller, next_obs)
+        base, next_base = fresh_base(setup.controller, tr["obs"]), fresh_base(setup.controller, next_obs)
     return Batch(
         x=policy_input(setup, ts.norm, ts.hp, tr["obs"]),
         action=tr["action"],
@@ -276,13 +276,6 @@ def to_batch(setup: Setup, ts: TrainState, tr: dict) -> Batch:
         base=base,
         next_base=next_base,
     )
-
-
-def replay_base(controller: Any, obs: Any) -> jax.Array:
-    """The controller's action ``[B, A]`` on sampled raw observations (HER goals included); a
-    stateful controller acts from its initial state (its fresh action)."""
-    init = controller.init_state()
-    return jax.vmap(lambda o: controller.step(o, init, jax.random.key(0))[0])(obs)
 
 
 def actor_lr_ramp(setup: Setup, ts: TrainState) -> HParams:

@@ -11,7 +11,8 @@ from rpl_jax.algos.ddpg import actor_loss_fn
 from rpl_jax.controller import Controller
 from rpl_jax.networks import Critic, DeterministicActor
 from rpl_jax.testing.probe_envs import PointGoal
-from rpl_jax.train import init_train_state, make_policy, make_setup, make_train, replay_base
+from rpl_jax.residual import fresh_base
+from rpl_jax.train import init_train_state, make_policy, make_setup, make_train
 
 
 def sat_fn(obs, params, differentiable):
@@ -63,9 +64,9 @@ def test_the_exploring_policy_stores_the_residual_that_acted():
     assert wasted.any() and np.all(np.asarray(r1)[wasted] == 0.0) and np.all(np.asarray(r0)[wasted] != 0.0)
 
 
-def test_replay_base_is_the_controller_on_the_sampled_observations():
+def test_fresh_base_is_the_controller_on_the_sampled_observations():
     obs = random_obs(32, key=5)
-    np.testing.assert_array_equal(np.asarray(replay_base(SAT, obs)), np.asarray(jax.vmap(SAT)(obs)))
+    np.testing.assert_array_equal(np.asarray(fresh_base(SAT, obs)), np.asarray(jax.vmap(SAT)(obs)))
 
 
 def test_actor_gets_no_critic_gradient_where_the_controller_saturates():

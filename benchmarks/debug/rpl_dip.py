@@ -18,6 +18,7 @@ import numpy as np
 
 import envs
 from rpl_jax import config
+from rpl_jax.residual import fresh_base
 from rpl_jax.train import make_train, policy_input
 
 
@@ -26,7 +27,7 @@ def residual_stats(trainer, controller, ts) -> dict:
     obs = setup.eval_venv.reset(jax.random.key(7)).obs
     x = policy_input(setup, ts.norm, ts.hp, obs)
     residual = setup.algo.act(ts.algo, x, jax.random.key(0), ts.hp, True)
-    base = jax.vmap(lambda o: controller.step(o, controller.init_state(), jax.random.key(0))[0])(obs)
+    base = fresh_base(controller, obs)
     q1 = lambda xx, aa: setup.algo.q(ts.algo, xx[None], aa[None])[0, 0]  # noqa: E731
     grad = jax.vmap(jax.grad(q1, argnums=1))(x, residual)
     r3 = lambda a: np.round(np.asarray(a), 3).tolist()  # noqa: E731
