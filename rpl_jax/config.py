@@ -128,6 +128,13 @@ class AlgoConfig:
     controller saturates then has no critic gradient, and the L2 penalty pulls its residual back
     (benchmarks/RESULTS.md, FetchPickAndPlace session 10). For a stateful controller, f at replay
     is its fresh action (its initial state). Off: the classic RPL path, bit for bit."""
+    observe_base: bool = False
+    """Residual mode: the actor and the critic also see the controller's action f (the one it
+    drew this step, in [-1, 1], unnormalised), so Q(s, f, r) values the executed action
+    clip(f + r) and the residual can correct a stochastic or stateful controller's draw (e.g.
+    Sticky's repeat). The buffer stores f and the controller's state after the step; at replay
+    the next step's f is the controller on the next (relabelled) observation from that state.
+    Off: the classic RPL path, bit for bit (benchmarks/NOTES.md section 8)."""
     train_controller: bool = False
     """Residual mode: also learn the controller's tunable parameters through the actor loss
     (rpl_jax.controller_learning); needs a stateless controller with ranges."""
@@ -323,6 +330,11 @@ def _value_errors(cfg: Config) -> list[str]:
     if a.effective_residual is True and a.train_controller is True:
         errors.append("algo.effective_residual: not supported together with algo.train_controller (the controller "
                       "loss has its own path through the clip); set one of them false")
+    if a.observe_base is True and a.residual is not True:
+        errors.append("algo.observe_base: true needs algo.residual: true (and env.controller)")
+    if a.observe_base is True and a.train_controller is True:
+        errors.append("algo.observe_base: not supported together with algo.train_controller (the actor's input "
+                      "would depend on the learned parameters); set one of them false")
     if cfg.env.controller_params and cfg.env.controller is None:
         errors.append("env.controller_params: set but env.controller is null")
     return errors + _placement_errors(cfg)

@@ -19,12 +19,13 @@ from rpl_jax.residual import init_cstate, reset_cstate
 
 
 def rollout(venv: VecEnv, policy: Callable, controller: Any, key: jax.Array, goal: bool) -> dict:
-    """One episode per env with ``policy(obs, cstate, key) -> (action, residual, cstate)``.
+    """One episode per env with ``policy(obs, cstate, key) -> (action, record, cstate)``.
 
     Returns ``{"step": transitions, "valid", "is_success", "metrics", "diverged"}``, leaves
     ``[N, T, ...]`` where ``step`` holds ``obs``, ``action`` (the residual), ``reward``,
     ``terminated``, ``next_obs`` (for goal tasks only ``observation`` and ``achieved_goal``: the
-    goal is per episode); ``metrics`` holds the env's other per-env scalar metrics (e.g. the
+    goal is per episode), and the policy's ``record`` beyond its action when it is a dict (see
+    :func:`rpl_jax.residual.compose`); ``metrics`` holds the env's other per-env scalar metrics (e.g. the
     screw cap's ``mean_abs_torque``); ``step``, ``is_success`` and ``metrics`` are zero where
     not ``valid``; ``diverged`` flags every divergence reset (also in auto-reset tails).
     """
@@ -34,13 +35,13 @@ def rollout(venv: VecEnv, policy: Callable, controller: Any, key: jax.Array, goa
 
     def step(carry, k):
         state, cstate = carry
-        action, residual, cstate = policy(state.obs, cstate, k)
+        action, record, cstate = policy(state.obs, cstate, k)
         nxt = venv.step(state, action)
         final = nxt.info["final_obs"]
         next_obs = {"observation": final["observation"], "achieved_goal": final["achieved_goal"]} if goal else final
         out = {
             "obs": state.obs,
-            "action": residual,
+            **(record if isinstance(record, dict) else {"action": record}),
             "reward": nxt.reward,
             "terminated": nxt.done,
             "next_obs": next_obs,

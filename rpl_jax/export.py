@@ -184,11 +184,13 @@ def load_policy_apply(path: str, **env_overrides: Any) -> tuple[Any, Callable, A
         state = AlgoState(actor=params["actor"], critic=(), target_actor=(), target_critic=(), actor_opt=(),
                           critic_opt=(), log_alpha=(), alpha_opt=(), step=jnp.zeros((), jnp.int32))
         batched = jax.tree_util.tree_map(lambda x: x[None], obs)
-        residual = setup.algo.act(state, policy_input(setup, params["norm"], hp, batched), key, hp, True)[0]
         if ctrl is None:
+            residual = setup.algo.act(state, policy_input(setup, params["norm"], hp, batched), key, hp, True)[0]
             return jnp.clip(residual, -1.0, 1.0), cstate
         acting = bind(ctrl, params["controller"]) if learned else ctrl
         base, cstate = acting.step(obs, cstate, key)
+        x = policy_input(setup, params["norm"], hp, batched, base[None] if cfg.algo.observe_base else None)
+        residual = setup.algo.act(state, x, key, hp, True)[0]
         return jnp.clip(base + residual, -1.0, 1.0), cstate
 
     return env, apply, params, (ctrl.init_state() if ctrl else ())

@@ -49,31 +49,60 @@ def fresh_base(controller: Controller, obs: Any) -> jax.Array:
 
 
 def compose(
-    controller: Controller | None, residual_fn: Callable[[Any, jax.Array], jax.Array], effective: bool = False
-) -> Callable[[Any, Any, jax.Array], tuple[jax.Array, jax.Array, Any]]:
+    controller: Controller | None,
+    residual_fn: Callable[..., jax.Array],
+    effective: bool = False,
+    observe_base: bool = False,
+) -> Callable[[Any, Any, jax.Array], tuple[jax.Array, Any, Any]]:
     """A batched residual policy.
 
     Args:
       controller: base policy for one env (vmapped here), or None for from-scratch.
-      residual_fn: ``(obs [N, ...], key) -> residual [N, A]`` in [-1, 1].
+      residual_fn: ``(obs [N, ...], key) -> residual [N, A]`` in [-1, 1]; with
+        ``observe_base``, ``(obs, key, base [N, A]) -> residual``.
       effective: return the residual that acted, ``action - base`` (what the buffer stores
         with ``algo.effective_residual``), instead of the actor's.
+      observe_base: the controller acts first and the residual sees its action
+        (``algo.observe_base``); the step's record then also holds what replay needs.
 
     Returns:
-      ``policy(obs, cstate, key) -> (action [N, A], residual [N, A], cstate)``.
+      ``policy(obs, cstate, key) -> (action [N, A], record, cstate)``. ``record`` is what the
+      buffer stores as the step's action: the residual ``[N, A]``, or with ``observe_base`` a
+      dict ``{"action": residual, "base": f [N, A], "next_cstate": controller state after the
+      step}`` (``next_cstate`` only for a stateful controller).
     """
+    if observe_base and controller is None:
+        raise ValueError("observe_base needs a controller")
 
     def policy(obs: Any, cstate: Any, key: jax.Array):
         k_res, k_ctrl = jax.random.split(key)
-        residual = residual_fn(obs, k_res)
         if controller is None:
+            residual = residual_fn(obs, k_res)
             return jnp.clip(residual, -1.0, 1.0), residual, cstate
-        keys = jax.random.split(k_ctrl, residual.shape[0])
-        base, cstate = jax.vmap(lambda o, c, k: controller.step(o, c, k))(obs, cstate, keys)
+        keys = jax.random.split(k_ctrl, jax.tree_util.tree_leaves(obs)[0].shape[0])
+        if observe_base:
+            base, cstate = jax.vmap(lambda o, c, k: controller.step(o, c, k))(obs, cstate, keys)
+            residual = residual_fn(obs, k_res, base)
+        else:
+            residual = residual_fn(obs, k_res)
+            base, cstate = jax.vmap(lambda o, c, k: controller.step(o, c, k))(obs, cstate, keys)
         action = jnp.clip(base + residual, -1.0, 1.0)
-        return action, (action - base) if effective else residual, cstate
+        stored = (action - base) if effective else residual
+        if observe_base:
+            stored = {"action": stored, "base": base, **({"next_cstate": cstate} if controller.stateful else {})}
+        return action, stored, cstate
 
     return policy
+
+
+def next_base(controller: Controller, next_obs: Any, next_cstate: Any, key: jax.Array) -> jax.Array:
+    """The controller's action ``[B, A]`` at a batch of (possibly relabelled) next observations,
+    each from the stored state it would act from there (``next_cstate``; None for a stateless
+    controller), with one key per row (a stochastic controller draws afresh)."""
+    n = jax.tree_util.tree_leaves(next_obs)[0].shape[0]
+    if next_cstate is None:
+        next_cstate = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), controller.init_state())
+    return jax.vmap(lambda o, c, k: controller.step(o, c, k)[0])(next_obs, next_cstate, jax.random.split(key, n))
 
 
 @struct.dataclass

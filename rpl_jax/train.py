@@ -43,7 +43,7 @@ from rpl_jax.controller_params import with_params
 from rpl_jax.env import Env, VecEnv
 from rpl_jax.evaluate import episode_stats, eval_values, rollout
 from rpl_jax.normalizer import RunningStats, init_stats, normalize, update_stats
-from rpl_jax.residual import BurnIn, burn_in_step, compose, fresh_base, init_burn_in
+from rpl_jax.residual import BurnIn, burn_in_step, compose, fresh_base, init_burn_in, next_base
 from rpl_jax.sharded_buffer import ShardedBuffer, draw_batch, make_sharded_buffer
 from rpl_jax.sharding import Placement
 
@@ -127,6 +127,8 @@ def make_setup(cfg: Config, env: Env, controller: Controller | None = None) -> S
         controller = with_params(controller, cfg.env.controller_params)
     obs_shapes = jax.eval_shape(env.reset, jax.random.key(0)).obs
     x_dim = (obs_shapes["observation"].shape[-1] + obs_shapes["desired_goal"].shape[-1]) if goal else obs_shapes.shape[-1]
+    if a.observe_base:
+        x_dim += env.action_size  # the controller's action, appended to the policy input
     placement = sharding.make_placement(devices, shards)
     return Setup(
         cfg=cfg,
@@ -148,7 +150,12 @@ def example_step(setup: Setup) -> Any:
     f32 = lambda *s: jax.ShapeDtypeStruct(s, jnp.float32)  # noqa: E731
     obs = setup.obs_shapes
     next_obs = {"observation": obs["observation"], "achieved_goal": obs["achieved_goal"]} if setup.goal else obs
-    return {"obs": obs, "action": f32(setup.env.action_size), "reward": f32(), "terminated": f32(), "next_obs": next_obs}
+    step = {"obs": obs, "action": f32(setup.env.action_size), "reward": f32(), "terminated": f32(), "next_obs": next_obs}
+    if setup.cfg.algo.observe_base:  # what compose(observe_base=True) records
+        step["base"] = f32(setup.env.action_size)
+        if setup.controller.stateful:
+            step["next_cstate"] = jax.eval_shape(setup.controller.init_state)
+    return step
 
 
 def init_norm(setup: Setup) -> dict:
@@ -160,8 +167,18 @@ def init_norm(setup: Setup) -> dict:
     return {"obs": init_stats(setup.obs_shapes.shape[-1])}
 
 
-def policy_input(setup: Setup, norm: dict, hp: HParams, obs: Any) -> jax.Array:
-    """Clipped, normalised ``[observation, desired_goal]`` (or flat obs): ``[B, x_dim]``."""
+def policy_input(setup: Setup, norm: dict, hp: HParams, obs: Any, base: jax.Array | None = None) -> jax.Array:
+    """Clipped, normalised ``[observation, desired_goal]`` (or flat obs): ``[B, x_dim]``; with
+    ``algo.observe_base`` the controller's actions ``base`` ``[B, A]`` are appended as they are."""
+    if setup.cfg.algo.observe_base:
+        if base is None:
+            raise ValueError("algo.observe_base: policy_input needs the controller's actions (base)")
+        return jnp.concatenate([policy_input_obs(setup, norm, hp, obs), base], axis=-1)
+    return policy_input_obs(setup, norm, hp, obs)
+
+
+def policy_input_obs(setup: Setup, norm: dict, hp: HParams, obs: Any) -> jax.Array:
+    """The observation part of :func:`policy_input`."""
     eps = setup.cfg.algo.norm_eps
 
     def norm_one(stats: RunningStats, x):
@@ -198,8 +215,8 @@ def make_policy(setup: Setup, ts: TrainState, deterministic: bool | jax.Array) -
     (from the same actor forward, which XLA may compute once) and selected, so one traced
     rollout serves exploring and evaluating. The key use is the same either way (a deterministic residual ignores its key)."""
 
-    def residual(obs, key):
-        x = policy_input(setup, ts.norm, ts.hp, obs)
+    def residual(obs, key, base=None):
+        x = policy_input(setup, ts.norm, ts.hp, obs, base)
         if isinstance(deterministic, bool):
             return setup.algo.act(ts.algo, x, key, ts.hp, deterministic)
         greedy = setup.algo.act(ts.algo, x, key, ts.hp, True)
@@ -207,7 +224,7 @@ def make_policy(setup: Setup, ts: TrainState, deterministic: bool | jax.Array) -
         return jnp.where(deterministic, greedy, exploring)
 
     return compose(controller_learning.bound_controller(setup.controller, ts.algo), residual,
-                   effective=setup.cfg.algo.effective_residual)
+                   effective=setup.cfg.algo.effective_residual, observe_base=setup.cfg.algo.observe_base)
 
 
 def init_train_state(setup: Setup, key: jax.Array, hp: HParams) -> TrainState:
@@ -258,23 +275,31 @@ def sample_transitions(setup: Setup, ts: TrainState, key: jax.Array) -> dict:
     return setup.placement.constrain(draw_batch(setup.buffer, ts.buffer, key, setup.cfg.algo.batch_size, draw))
 
 
-def to_batch(setup: Setup, ts: TrainState, tr: dict) -> Batch:
-    """The learner's update :class:`Batch` of raw transitions ``tr`` (normalised inputs)."""
+def to_batch(setup: Setup, ts: TrainState, tr: dict, key: jax.Array | None = None) -> Batch:
+    """The learner's update :class:`Batch` of raw transitions ``tr`` (normalised inputs).
+
+    With ``algo.observe_base`` the stored base is the one the controller drew at the step, and
+    the next step's is :func:`rpl_jax.residual.next_base` on the (relabelled) next observation
+    from the stored state, drawn with ``key``; ``algo.effective_residual`` clips through those."""
+    a = setup.cfg.algo
     if setup.goal:
         next_obs = dict(tr["next_obs"], desired_goal=tr["obs"]["desired_goal"])
     else:
         next_obs = tr["next_obs"]
-    base = next_base = None
-    if setup.cfg.algo.effective_residual:
-        base, next_base = fresh_base(setup.controller, tr["obs"]), fresh_base(setup.controller, next_obs)
+    base = next_b = None
+    if a.observe_base:
+        base = tr["base"]
+        next_b = next_base(setup.controller, next_obs, tr.get("next_cstate"), key)
+    elif a.effective_residual:
+        base, next_b = fresh_base(setup.controller, tr["obs"]), fresh_base(setup.controller, next_obs)
     return Batch(
-        x=policy_input(setup, ts.norm, ts.hp, tr["obs"]),
+        x=policy_input(setup, ts.norm, ts.hp, tr["obs"], base),
         action=tr["action"],
         reward=tr["reward"],
         terminated=tr["terminated"],
-        next_x=policy_input(setup, ts.norm, ts.hp, next_obs),
-        base=base,
-        next_base=next_base,
+        next_x=policy_input(setup, ts.norm, ts.hp, next_obs, next_b),
+        base=base if a.effective_residual else None,
+        next_base=next_b if a.effective_residual else None,
     )
 
 
@@ -296,8 +321,11 @@ def update(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, dic
     """One gradient step of the learner on a fresh batch; skipped (state unchanged,
     ``skipped_updates`` = 1) when a loss or another update metric is not finite."""
     k_batch, k_update = jax.random.split(key)
+    k_base = None
+    if setup.cfg.algo.observe_base:  # static: the classic path keeps its keys
+        k_batch, k_base = jax.random.split(k_batch)
     tr = sample_transitions(setup, ts, k_batch)
-    batch = to_batch(setup, ts, tr)
+    batch = to_batch(setup, ts, tr, k_base)
     hp = actor_lr_ramp(setup, ts)
     algo, metrics = setup.algo.update(ts.algo, batch, k_update, hp, ts.burn_in.actor_on)
     if setup.cfg.algo.train_controller:
