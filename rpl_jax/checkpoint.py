@@ -216,22 +216,41 @@ class Checkpointer:
         if saved_shards != self.replay_shards:
             problems.append(f"replay shards: {saved_shards} in the checkpoint, {self.replay_shards} now; set "
                             f"train.replay_shards={saved_shards} (and train.devices to a divisor of it)")
-        if meta.get("static_hash") != config_lib.static_hash(self.cfg):
+        # The saved config re-read with today's defaults: an option added since (off by default,
+        # the old behaviour) is no difference; the hash stored then did not cover it.
+        saved_cfg = config_lib.from_dict(meta["config"], check_env=False)
+        if config_lib.static_hash(saved_cfg) != config_lib.static_hash(self.cfg):
             problems.append("static config hash differs (shapes or compiled structure changed)")
         problems += config_differences(meta["config"], self.cfg)
         if problems:
             raise ValueError(f"cannot resume from {self.directory}: the run differs from the checkpoint:\n  "
                              + "\n  ".join(problems))
 
-    def restore(self, template: Any) -> tuple[Any, int]:
+    def restore(self, template: Any, hp: Any = None) -> tuple[Any, int]:
         """``(state, epoch)`` of the newest committed checkpoint, checked against this run
-        (:meth:`check`) and shaped like ``template`` (e.g. ``jax.eval_shape`` of the init)."""
+        (:meth:`check`) and shaped like ``template`` (e.g. ``jax.eval_shape`` of the init).
+
+        ``hp``: this run's traced coefficients (the state's ``hp``, with its seed axis). A
+        coefficient the checkpoint lacks (added to rpl_jax after it was written) is taken from
+        ``hp``, with a warning: :meth:`check` has found the saved config, read with today's
+        defaults, equal to this run's, and a new option's default is the old behaviour."""
         epoch = self.latest_epoch()
         if epoch is None:
             raise ValueError(f"no committed checkpoint in {self.directory}")
         self.check(self.read_meta(epoch))
         saved = self.manager.restore(epoch, args=ocp.args.Composite(state=ocp.args.StandardRestore()))
-        return from_host(saved.state, template), epoch
+        state = dict(saved.state)
+        if hp is not None:
+            now = to_host(hp)
+            missing = sorted(set(now) - set(state.get("hp", {})))
+            if missing:
+                import warnings
+
+                warnings.warn(f"{self.directory} (epoch {epoch}) predates the coefficient(s) "
+                              f"{', '.join('hp/' + m for m in missing)}: resuming with this run's values "
+                              f"({', '.join(f'{m}={now[m].ravel()[0]:g}' for m in missing)})", stacklevel=2)
+                state["hp"] = {**state.get("hp", {}), **{m: now[m] for m in missing}}
+        return from_host(state, template), epoch
 
     def close(self) -> None:
         """Waits for pending saves, then releases the manager."""

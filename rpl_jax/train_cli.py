@@ -148,6 +148,7 @@ def run_train(args) -> int:
         stem = os.path.splitext(os.path.basename(path))[0]
         run_dir = os.path.join("runs", f"{stem}-{time.strftime('%Y%m%d-%H%M%S')}")
     import jax
+    import numpy as np
 
     from rpl_jax import runner
     from rpl_jax.checkpoint import DIRNAME, Checkpointer, latest_meta
@@ -169,7 +170,9 @@ def run_train(args) -> int:
         start = 0
         if args.resume:
             template = jax.eval_shape(lambda: trainer.init_seeds(seeds))
-            ts, start = ckpt.restore(template)
+            hp = jax.tree_util.tree_map(lambda x: np.broadcast_to(x, (n_seeds,) + x.shape),
+                                        config_lib.hparams(cfg, env.action_size))
+            ts, start = ckpt.restore(template, hp=hp)
             ts = trainer.place(ts)
             print(f"resumed {run_dir} at epoch {start}")
         else:

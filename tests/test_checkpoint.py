@@ -182,3 +182,35 @@ def test_sigterm_writes_a_final_checkpoint(runs):
 
     policies = find_policies(str(run))
     assert len(policies) == 1 and read_meta(policies[0])["epoch"] == meta["epoch"], (policies, out)
+
+
+def test_a_checkpoint_from_before_an_option_existed_resumes_with_its_default(runs, tmp_path, capsys):
+    # As a checkpoint written before algo.noise_spread and algo.observe_base existed: no
+    # hp/noise_spread leaf, neither key in its config, and a static hash that did not cover them.
+    import orbax.checkpoint as ocp
+
+    from rpl_jax.cli import main
+    from rpl_jax.testing import probe_cli
+
+    probe_cli.register()
+    run = tmp_path / "old"
+    shutil.copytree(runs["full"], run, ignore=shutil.ignore_patterns("checkpoints"))
+    state, meta = checkpoint.read_state(runs["full"])
+    del state["hp"]["noise_spread"]
+    for key in ("noise_spread", "observe_base", "effective_residual"):
+        del meta["config"]["algo"][key]
+    meta = dict(meta, static_hash="0123456789abcdef")
+    cfg = config.load(str(runs["cfg"]), check_env=False)
+    old = checkpoint.Checkpointer(str(run), cfg, [0, 1])
+    old.manager.save(meta["epoch"], args=ocp.args.Composite(state=ocp.args.StandardSave(state),
+                                                            meta=ocp.args.JsonSave(meta)), force=True)
+    old.close()
+    with pytest.warns(UserWarning, match=r"predates the coefficient\(s\) hp/noise_spread: resuming with this "
+                                         r"run's values \(noise_spread=0\)"):
+        rc = main(["train", "--resume", str(run), "--set", "train.epochs=11"])
+    assert rc == 0, capsys.readouterr().err
+    resumed, _ = checkpoint.read_state(run)
+    np.testing.assert_array_equal(resumed["hp"]["noise_spread"], [0.0, 0.0])
+    # A coefficient that a newer run sets is still a difference: the saved config reads as 0.
+    rc = main(["train", "--resume", str(run), "--set", "train.epochs=12", "--set", "algo.noise_spread=0.5"])
+    assert rc == 2 and "algo.noise_spread: 0.0 in the checkpoint, 0.5 now" in capsys.readouterr().err
