@@ -5,7 +5,10 @@
 Trains one seed epoch by epoch and prints, after each epoch, the eval success, the critic's
 mean Q, and on a fresh batch of eval states: the mean |deterministic residual| and mean
 |controller action| per action dimension, and the critic's action gradient dQ/da at the
-residual (its mean and mean |.|). A consistent gradient sign on an immature critic is what
+residual (its mean and mean |.|). With ``--buckets K`` it also prints, on the states of one
+deterministic rollout taken after the first epoch (the controller's own episodes while the
+actor is frozen, the same states every epoch), the mean |residual| per action dimension over
+each K-step window of the episode: which phase of the task the residual moves. A consistent gradient sign on an immature critic is what
 drives the residual away from the controller (benchmarks/RESULTS.md, FetchPush RPL on the CPU).
 """
 
@@ -25,14 +28,50 @@ from rpl_jax.train import make_train, policy_input
 def residual_stats(trainer, controller, ts) -> dict:
     setup = trainer.setup
     obs = setup.eval_venv.reset(jax.random.key(7)).obs
-    x = policy_input(setup, ts.norm, ts.hp, obs)
-    residual = setup.algo.act(ts.algo, x, jax.random.key(0), ts.hp, True)
     base = fresh_base(controller, obs)
+    x = policy_input(setup, ts.norm, ts.hp, obs, base if setup.cfg.algo.observe_base else None)
+    residual = setup.algo.act(ts.algo, x, jax.random.key(0), ts.hp, True)
     q1 = lambda xx, aa: setup.algo.q(ts.algo, xx[None], aa[None])[0, 0]  # noqa: E731
     grad = jax.vmap(jax.grad(q1, argnums=1))(x, residual)
-    r3 = lambda a: np.round(np.asarray(a), 3).tolist()  # noqa: E731
+    r3 = lambda a: np.round(np.asarray(a, np.float64), 3).tolist()  # noqa: E731
     return {"mean_abs_residual": r3(np.mean(np.abs(residual), 0)), "mean_abs_controller": r3(np.mean(np.abs(base), 0)),
             "mean_dq_da": r3(np.mean(grad, 0)), "mean_abs_dq_da": r3(np.mean(np.abs(grad), 0))}
+
+
+def bucket_stats(trainer, ts, states: dict, k: int) -> list:
+    """Mean |deterministic residual| per action dimension over each ``k``-step window of the
+    stored rollout ``states`` (``{"obs", "base", "valid"}``, leaves ``[N, T, ...]``)."""
+    setup = trainer.setup
+    n, t = states["valid"].shape
+    flat = jax.tree_util.tree_map(lambda v: v.reshape((n * t,) + v.shape[2:]), {"obs": states["obs"], "base": states["base"]})
+    x = policy_input(setup, ts.norm, ts.hp, flat["obs"], flat["base"] if setup.cfg.algo.observe_base else None)
+    r = np.abs(np.asarray(setup.algo.act(ts.algo, x, jax.random.key(0), ts.hp, True))).reshape(n, t, -1)
+    valid = np.asarray(states["valid"])[..., None]
+    out = []
+    for lo in range(0, t, k):
+        w = valid[:, lo:lo + k]
+        out.append(np.round(np.sum(r[:, lo:lo + k] * w, (0, 1), dtype=np.float64) / max(float(np.sum(w)), 1.0), 3).tolist())
+    return out
+
+
+def rollout_states(trainer, controller, ts) -> dict:
+    """One deterministic rollout of ``ts``'s policy on the eval envs: observations, the
+    controller's action at each step (recorded with ``algo.observe_base``, else recomputed
+    fresh) and the valid mask."""
+    from rpl_jax.evaluate import rollout
+    from rpl_jax.train import make_policy
+
+    setup = trainer.setup
+    traj = jax.jit(lambda s, k: rollout(setup.eval_venv, make_policy(setup, s, True), controller, k, setup.goal))(
+        ts, jax.random.key(11))
+    step = traj["step"]
+    if "base" in step:
+        base = step["base"]
+    else:
+        n, t = traj["valid"].shape
+        flat = jax.tree_util.tree_map(lambda v: v.reshape((n * t,) + v.shape[2:]), step["obs"])
+        base = fresh_base(controller, flat).reshape(n, t, -1)
+    return {"obs": step["obs"], "base": base, "valid": traj["valid"]}
 
 
 def main() -> None:
@@ -40,16 +79,23 @@ def main() -> None:
     p.add_argument("--config", default="configs/fetch_push/rpl_ddpg_her.yaml")
     p.add_argument("--seed", type=int, default=2)
     p.add_argument("--epochs", type=int, default=6)
+    p.add_argument("--buckets", type=int, default=0, help="also |residual| per K-step window of fixed rollout states")
     p.add_argument("overrides", nargs="*", metavar="KEY=VALUE")
     args = p.parse_args()
     cfg = config.load(args.config, args.overrides)
     env, controller = envs.make_with_controller(cfg.env.name, cfg.env.controller, **cfg.env.overrides)
     trainer = make_train(cfg, env, controller)
     ts = trainer.init(jax.random.key(args.seed))
+    states = None
     for epoch in range(args.epochs):
         ts, m = trainer.epoch(ts)
         shown = {k: round(float(m[k]), 4) for k in ("eval_success", "actor_on", "critic_loss", "q_mean")}
-        print(epoch, shown, residual_stats(trainer, controller, ts), flush=True)
+        stats = residual_stats(trainer, controller, ts)
+        if args.buckets:
+            if states is None:
+                states = rollout_states(trainer, controller, ts)
+            stats["abs_residual_by_window"] = bucket_stats(trainer, ts, states, args.buckets)
+        print(epoch, shown, stats, flush=True)
 
 
 if __name__ == "__main__":
