@@ -128,6 +128,12 @@ class AlgoConfig:
     controller saturates then has no critic gradient, and the L2 penalty pulls its residual back
     (benchmarks/RESULTS.md, FetchPickAndPlace session 10). For a stateful controller, f at replay
     is its fresh action (its initial state). Off: the classic RPL path, bit for bit."""
+    accept_actor: bool = False
+    """Keep an epoch's actor update only if that epoch's evaluation did not fall more than
+    ``accept_tol`` below the last accepted policy's; else revert the actor side (the critic keeps
+    learning). Needs train.eval_every 1 (rpl_jax.acceptance). Off: the classic path, bit for bit."""
+    accept_tol: float = 0.1
+    """Largest drop of eval success (a fraction, 0-1) that ``accept_actor`` lets through. Not traced."""
     observe_base: bool = False
     """Residual mode: the actor and the critic also see the controller's action f (the one it
     drew this step, in [-1, 1], unnormalised), so Q(s, f, r) values the executed action
@@ -217,7 +223,7 @@ _NON_NEGATIVE = ("algo.actor_lr", "algo.critic_lr", "algo.alpha_lr", "algo.actio
                  "algo.policy_noise", "algo.noise_clip", "algo.init_alpha", "algo.burn_in_beta", "train.her_k",
                  "train.checkpoint_every", "algo.controller_lr", "algo.actor_warmup",
                  "algo.burn_in_min_epochs", "algo.burn_in_max_epochs")
-_UNIT = ("algo.gamma", "algo.polyak", "algo.random_eps", "algo.noise_spread")
+_UNIT = ("algo.accept_tol", "algo.gamma", "algo.polyak", "algo.random_eps", "algo.noise_spread")
 
 
 def _coerce(key: str, value: Any, hint: Any, errors: list[str]) -> Any:
@@ -330,6 +336,9 @@ def _value_errors(cfg: Config) -> list[str]:
     if a.effective_residual is True and a.train_controller is True:
         errors.append("algo.effective_residual: not supported together with algo.train_controller (the controller "
                       "loss has its own path through the clip); set one of them false")
+    if a.accept_actor is True and t.eval_every != 1:
+        errors.append(f"algo.accept_actor: true needs train.eval_every 1 (every actor update is judged by "
+                      f"the evaluation that closes its epoch), got {t.eval_every!r}")
     if a.observe_base is True and a.residual is not True:
         errors.append("algo.observe_base: true needs algo.residual: true (and env.controller)")
     if a.observe_base is True and a.train_controller is True:

@@ -33,7 +33,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from rpl_jax import controller_learning, her, sharding
+from rpl_jax import acceptance, controller_learning, her, sharding
 from rpl_jax.algos import Algo, AlgoState, Batch, HParams, make_algo
 from rpl_jax.algos.common import actor_gate, update_targets, warmup_scale
 from rpl_jax.buffer import BufferState, EpisodeBuffer
@@ -60,6 +60,8 @@ class TrainState:
       hp: traced coefficients.
       key: PRNG key.
       epoch: int32, epochs completed.
+      accepted: the last accepted policy with ``algo.accept_actor``
+        (:class:`rpl_jax.acceptance.Accepted`), else ``()``.
     """
 
     algo: AlgoState
@@ -69,6 +71,7 @@ class TrainState:
     hp: HParams
     key: jax.Array
     epoch: jax.Array
+    accepted: Any = ()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -240,6 +243,7 @@ def init_train_state(setup: Setup, key: jax.Array, hp: HParams) -> TrainState:
         hp=hp,
         key=k_run,
         epoch=jnp.zeros((), jnp.int32),
+        accepted=acceptance.init_accepted(algo) if setup.cfg.algo.accept_actor else (),
     )
 
 
@@ -505,6 +509,11 @@ def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) ->
     ts, out = jax.lax.scan(phase, ts, xs)
     metrics = {k: jnp.sum(v[:C]) if k in COUNTS else jnp.mean(v[:C]) for k, v in out["train"].items()}
     metrics.update(eval_metrics(setup, jax.tree_util.tree_map(lambda v: v[C:], out["eval"])))
+    if setup.cfg.algo.accept_actor:  # judge this epoch's actor update by its evaluation
+        accepted, algo, accept_metrics = acceptance.accept_step(
+            ts.accepted, ts.algo, metrics["eval_success"], ts.burn_in.actor_on, setup.cfg.algo.accept_tol)
+        ts = ts.replace(algo=algo, accepted=accepted)
+        metrics.update(accept_metrics)
     monitored = metrics[f"{setup.cfg.algo.burn_in_monitor}_loss"]
     burn_in = burn_in_step(ts.burn_in, monitored, ts.epoch, ts.hp.burn_in_beta, ts.hp.burn_in_min_epochs,
                            setup.cfg.algo.burn_in_max_epochs, setup.cfg.algo.burn_in_rule)
@@ -564,7 +573,7 @@ def state_shardings(setup: Setup, runs: bool) -> Any:
     if p.mesh is None:
         return None
     rep = p.replicated()
-    return TrainState(algo=rep, norm=rep, buffer=p.split(runs), burn_in=rep, hp=rep, key=rep, epoch=rep)
+    return TrainState(algo=rep, norm=rep, buffer=p.split(runs), burn_in=rep, hp=rep, key=rep, epoch=rep, accepted=rep)
 
 
 def _jit(setup: Setup, fn: Callable, runs: bool, *, takes_state: bool) -> Callable:

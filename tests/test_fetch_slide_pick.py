@@ -221,6 +221,24 @@ def test_differentiable_controllers_have_finite_gradients(env_name, name):
             np.testing.assert_allclose(ctrl.step(obs, cstate, key)[0], hard.step(obs, cstate, key)[0], atol=2e-3)
 
 
+@pytest.mark.parametrize("env_name, name", list(GRAD_CASES))
+def test_controllers_are_finite_with_the_goal_at_the_object(env_name, name):
+    # HER's "future" goals are achieved goals: before the object moves, the goal is exactly
+    # where the object is (and where a slide controller latched it). Replay then calls the
+    # controller there (algo.observe_base, algo.effective_residual); it must stay finite.
+    key = jax.random.PRNGKey(0)
+    for ctrl in (envs.make_controller(env_name, name), envs.make_controller(env_name, name).with_differentiable()):
+        for obs, make_state in GRAD_CASES[(env_name, name)]:
+            cstate = make_state(ctrl) if make_state else ()
+            at = cstate["puck0"] if isinstance(cstate, dict) and "puck0" in cstate and cstate["latched"] > 0 \
+                else obs["achieved_goal"]
+            o = dict(obs, desired_goal=jnp.asarray(at))
+            action = ctrl.step(o, cstate, key)[0]
+            assert np.all(np.isfinite(np.asarray(action))), (name, np.asarray(action))
+            grad = jax.grad(lambda oo: jnp.sum(ctrl.step(oo, cstate, key)[0] ** 2))(o)
+            assert all(np.all(np.isfinite(np.asarray(g))) for g in jax.tree_util.tree_leaves(grad)), name
+
+
 def test_slap_strike_follows_the_trapezoid_profile():
     """Appendix B.1: per-step displacement (v_{t-1} + v_t)/2 dt, v_t = a t dt, a = v^2/(2 disp)."""
     ctrl = envs.make_controller("FetchSlide", "slap")

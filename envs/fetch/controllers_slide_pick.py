@@ -230,7 +230,10 @@ def slide_slap_tuned_fn(obs, params, differentiable, cstate, key):
     t = cstate["t"] + armed
     strike_now = armed * g(1.5 - t)
     hit = _latch(cstate["released"], armed * g(t - 1.5))
-    ratio = params["impact_ratio"] * e[0] ** 2 + params["impact_ratio_y"] * e[1] ** 2
+    # A goal at the latched puck (HER relabels with achieved goals, and before the strike the
+    # puck is where it started) leaves no direction: e = 0 and ratio = 0. The floor keeps the
+    # step finite (it is then 0); any real direction gives a ratio near impact_ratio (~1.8).
+    ratio = jnp.maximum(params["impact_ratio"] * e[0] ** 2 + params["impact_ratio_y"] * e[1] ** 2, 1e-6)
     step = speed * CONTROL_DT / ratio
     strike_xy = step * e + (start - grip[:2])
     strike = jnp.concatenate([strike_xy, _z(params["move_gain"] * (_strike_z(puck0, params) - grip[2]))])
