@@ -56,14 +56,23 @@ def load_checked(path: str | None, overrides):
     return cfg, env, ctrl
 
 
-def epoch_line(steps_per_epoch: int) -> Callable[[int, dict, float], None]:
-    """The per-epoch printer: mean over runs of :data:`SHOWN`."""
+def epoch_line(steps_per_epoch: int, updates_per_epoch: int = 0) -> Callable[[int, dict, float], None]:
+    """The per-epoch printer: mean over runs of :data:`SHOWN`; with ``updates_per_epoch``, a
+    warning on stderr when some run skipped every update of the epoch (non-finite losses)."""
+    import sys
+
     import numpy as np
 
     def line(epoch: int, metrics: dict, rate: float) -> None:
         shown = "  ".join(f"{k} {float(np.mean(metrics[k])):.4g}" for k in SHOWN if k in metrics)
         print(f"epoch {epoch:4d}  env_steps {(epoch + 1) * steps_per_epoch}  {shown}  ({rate:,.0f} env steps/s)",
               flush=True)
+        skipped = np.atleast_1d(np.asarray(metrics.get("skipped_updates", 0.0)))
+        stuck = np.flatnonzero(skipped >= updates_per_epoch) if updates_per_epoch else []
+        if len(stuck):
+            print(f"warning: epoch {epoch}: run(s) {stuck.tolist()} skipped all {updates_per_epoch} updates (a loss or "
+                  "metric was not finite), so their learner did not move; look for NaN in the controller's actions "
+                  "or the observations, e.g. at HER's relabelled goals", file=sys.stderr, flush=True)
 
     return line
 
@@ -184,6 +193,7 @@ def run_train(args) -> int:
               f"{per_seed / 2**20:.1f} MiB per seed, {n_seeds * per_seed / 2**20:.1f} MiB for {n_seeds} seed(s)")
         print(f"devices: {placement.describe()}; run dir: {run_dir}")
         steps = trainer.setup.steps_per_epoch
+        updates = cfg.train.cycles_per_epoch * cfg.train.updates_per_cycle
         log = runner.RunLog(run_dir, seeds, resume_epoch=start, steps_per_epoch=steps) if primary else None
         try:
             ts, done, interrupted = runner.run_epochs(
@@ -191,7 +201,7 @@ def run_train(args) -> int:
                 logs=[(log, slice(0, n_seeds))] if log else [],
                 steps_per_epoch=steps, progress=runner.Progress(cfg.train.epochs),
                 checkpoint=ckpt.save if ckpt and cfg.train.checkpoint_every else None,
-                every=cfg.train.checkpoint_every, line=epoch_line(steps) if primary else None,
+                every=cfg.train.checkpoint_every, line=epoch_line(steps, updates) if primary else None,
             )
         finally:
             if log:

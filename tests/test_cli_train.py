@@ -252,3 +252,15 @@ def test_eval_compiles_once_per_run_and_matches_each_seed_alone(run, capsys, mon
         stats = [alone(jax.random.fold_in(jax.random.key(0), i)) for i in range(2)]
         ret = float(np.mean(np.concatenate([np.asarray(s["return"]) for s in stats])))
         assert entry["return"] == pytest.approx(ret, rel=1e-6, abs=1e-6), (entry, ret)
+
+
+def test_epoch_line_warns_when_a_run_skipped_every_update(capsys):
+    from rpl_jax.train_cli import epoch_line
+
+    line = epoch_line(100, updates_per_epoch=40)
+    line(3, {"eval_success": np.array([0.5, 0.6]), "skipped_updates": np.array([0.0, 12.0])}, 10.0)
+    out = capsys.readouterr()
+    assert "epoch    3" in out.out and out.err == ""  # some skipped updates: no warning
+    line(4, {"eval_success": np.array([0.5, 0.6]), "skipped_updates": np.array([40.0, 3.0])}, 10.0)
+    err = capsys.readouterr().err
+    assert "warning: epoch 4: run(s) [0] skipped all 40 updates" in err, err
