@@ -137,7 +137,7 @@ def _pick_obs(grip, obj, goal, fingers=(0.05, 0.05)):
 def test_sticky_repeats_previous_action_at_its_rate_and_is_pure():
     ctrl = envs.make_controller("FetchPickAndPlace", "sticky")
     perfect = envs.make_controller("FetchPickAndPlace", "perfect")
-    steps = 2000
+    steps = 20000  # the rate's standard error is then 0.0035, a sixth of the +-0.02 band
     grips = jax.random.uniform(jax.random.PRNGKey(0), (steps, 3), minval=-0.3, maxval=0.3) + jnp.array([1.3, 0.75, 0.7])
     obj, goal = jnp.array([1.3, 0.75, 0.425]), jnp.array([1.35, 0.8, 0.6])
 
@@ -155,7 +155,11 @@ def test_sticky_repeats_previous_action_at_its_rate_and_is_pure():
     repeated = np.all(actions == prev, axis=1) & ~np.all(actions == fresh, axis=1)
     assert np.all(actions[0] == fresh[0])  # nothing to repeat at an episode's start
     assert np.all(np.all(actions == prev, axis=1) | np.all(actions == fresh, axis=1))
-    assert repeated[1:].mean() == pytest.approx(0.5, abs=0.04)
+    # Where the previous and the fresh action coincide a repeat cannot be seen; the draw does
+    # not depend on that, so the rate is measured over the steps where they differ.
+    visible = ~np.all(prev == fresh, axis=1)[1:]
+    assert visible.mean() > 0.5
+    assert repeated[1:][visible].mean() == pytest.approx(0.5, abs=0.02)
     again, _, _ = jax.device_get(run(jax.random.PRNGKey(1)))
     np.testing.assert_array_equal(actions, again)
     other, _, _ = jax.device_get(run(jax.random.PRNGKey(2)))
