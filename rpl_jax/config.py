@@ -129,9 +129,10 @@ class AlgoConfig:
     (benchmarks/RESULTS.md, FetchPickAndPlace session 10). For a stateful controller, f at replay
     is its fresh action (its initial state). Off: the classic RPL path, bit for bit."""
     accept_actor: bool = False
-    """Keep an epoch's actor update only if that epoch's evaluation did not fall more than
-    ``accept_tol`` below the last accepted policy's; else revert the actor side (the critic keeps
-    learning). Needs train.eval_every 1 (rpl_jax.acceptance). Off: the classic path, bit for bit."""
+    """Keep an epoch's actor update only if that epoch's evaluation is at least the frozen
+    policy's mean evaluation over burn-in (without burn-in: the last accepted one) less
+    ``accept_tol``; else revert the actor side (the critic keeps learning). Needs
+    train.eval_every 1 (rpl_jax.acceptance). Off: the classic path, bit for bit."""
     accept_tol: float = 0.1
     """Largest drop of eval success (a fraction, 0-1) that ``accept_actor`` lets through. Not traced."""
     observe_base: bool = False
