@@ -44,8 +44,7 @@ def reset_cstate(controller: Controller | None, cstate: Any, episode_end: jax.Ar
 def fresh_base(controller: Controller, obs: Any) -> jax.Array:
     """The controller's action ``[B, A]`` on a batch of raw observations, each from the
     controller's initial state (a stateless controller's action; a stateful one's fresh action)."""
-    init = controller.init_state()
-    return jax.vmap(lambda o: controller.step(o, init, jax.random.key(0))[0])(obs)
+    return next_base(controller, obs, None, jax.random.key(0))
 
 
 def compose(
@@ -80,12 +79,8 @@ def compose(
             residual = residual_fn(obs, k_res)
             return jnp.clip(residual, -1.0, 1.0), residual, cstate
         keys = jax.random.split(k_ctrl, jax.tree_util.tree_leaves(obs)[0].shape[0])
-        if observe_base:
-            base, cstate = jax.vmap(lambda o, c, k: controller.step(o, c, k))(obs, cstate, keys)
-            residual = residual_fn(obs, k_res, base)
-        else:
-            residual = residual_fn(obs, k_res)
-            base, cstate = jax.vmap(lambda o, c, k: controller.step(o, c, k))(obs, cstate, keys)
+        base, cstate = jax.vmap(lambda o, c, k: controller.step(o, c, k))(obs, cstate, keys)
+        residual = residual_fn(obs, k_res, base) if observe_base else residual_fn(obs, k_res)
         action = jnp.clip(base + residual, -1.0, 1.0)
         stored = (action - base) if effective else residual
         if observe_base:
@@ -101,7 +96,7 @@ def next_base(controller: Controller, next_obs: Any, next_cstate: Any, key: jax.
     controller), with one key per row (a stochastic controller draws afresh)."""
     n = jax.tree_util.tree_leaves(next_obs)[0].shape[0]
     if next_cstate is None:
-        next_cstate = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), controller.init_state())
+        next_cstate = init_cstate(controller, n)
     return jax.vmap(lambda o, c, k: controller.step(o, c, k)[0])(next_obs, next_cstate, jax.random.split(key, n))
 
 

@@ -166,7 +166,8 @@ def run_sweep(args) -> int:
         try:
             ts, done, interrupted = runner.run_epochs(
                 trainer.epoch_seeds, trainer.init_runs(seeds, hp), start=0, epochs=cfg.train.epochs, logs=logs,
-                steps_per_epoch=steps, progress=runner.Progress(cfg.train.epochs), line=epoch_line(steps, cfg.train.cycles_per_epoch * cfg.train.updates_per_cycle))
+                steps_per_epoch=steps, progress=runner.Progress(cfg.train.epochs),
+                line=epoch_line(steps, trainer.setup.updates_per_epoch))
         finally:
             for log, _ in logs:
                 log.close()

@@ -94,6 +94,10 @@ class Setup:
     def steps_per_epoch(self) -> int:
         return self.cfg.train.cycles_per_epoch * self.venv.num_envs * self.venv.episode_length
 
+    @property
+    def updates_per_epoch(self) -> int:
+        return self.cfg.train.cycles_per_epoch * self.cfg.train.updates_per_cycle
+
 
 def make_setup(cfg: Config, env: Env, controller: Controller | None = None) -> Setup:
     """Checks ``cfg`` against the task and builds the static pieces (nothing compiled)."""
@@ -311,8 +315,7 @@ def actor_lr_ramp(setup: Setup, ts: TrainState) -> HParams:
     """``ts.hp`` with the actor's and controller's learning rates scaled by the warm-up ramp
     (``algo.actor_warmup``). Updates since the actor started are counted from the learner's
     step counter and the start epoch (a skipped non-finite update shifts the ramp by one)."""
-    t = setup.cfg.train
-    since = ts.algo.step - jnp.maximum(ts.burn_in.start_epoch, 0) * (t.cycles_per_epoch * t.updates_per_cycle)
+    since = ts.algo.step - jnp.maximum(ts.burn_in.start_epoch, 0) * setup.updates_per_epoch
     scale = warmup_scale(since, ts.hp.actor_warmup)
     return ts.hp.replace(actor_lr=ts.hp.actor_lr * scale, controller_lr=ts.hp.controller_lr * scale)
 

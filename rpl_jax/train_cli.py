@@ -193,7 +193,6 @@ def run_train(args) -> int:
               f"{per_seed / 2**20:.1f} MiB per seed, {n_seeds * per_seed / 2**20:.1f} MiB for {n_seeds} seed(s)")
         print(f"devices: {placement.describe()}; run dir: {run_dir}")
         steps = trainer.setup.steps_per_epoch
-        updates = cfg.train.cycles_per_epoch * cfg.train.updates_per_cycle
         log = runner.RunLog(run_dir, seeds, resume_epoch=start, steps_per_epoch=steps) if primary else None
         try:
             ts, done, interrupted = runner.run_epochs(
@@ -201,7 +200,7 @@ def run_train(args) -> int:
                 logs=[(log, slice(0, n_seeds))] if log else [],
                 steps_per_epoch=steps, progress=runner.Progress(cfg.train.epochs),
                 checkpoint=ckpt.save if ckpt and cfg.train.checkpoint_every else None,
-                every=cfg.train.checkpoint_every, line=epoch_line(steps, updates) if primary else None,
+                every=cfg.train.checkpoint_every, line=epoch_line(steps, trainer.setup.updates_per_epoch) if primary else None,
             )
         finally:
             if log:

@@ -76,7 +76,7 @@ def test_the_stored_base_is_the_draw_that_acted(explored):
     # ... and the next step's draw is either a repeat of it or a fresh P step, about half each.
     repeated = np.all(np.asarray(base[:, 1:]) == np.asarray(base[:, :-1]), axis=-1)
     assert 0.3 < repeated.mean() < 0.7
-    # The policy input starts with the normalised observation and ends with the draw.
+    # The fixture's actor is not zero, so the stored residual is the actor's, not all zeros.
     assert np.any(np.asarray(residual) != 0.0)
 
 
