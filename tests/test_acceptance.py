@@ -5,10 +5,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rpl_jax import config
 from rpl_jax.acceptance import ACTOR_FIELDS, accept_step, init_accepted
 from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax.train import make_train
+from rpl_jax.testing.tiny import tiny_cfg
 
 
 def leaves_equal(a, b):
@@ -17,9 +17,7 @@ def leaves_equal(a, b):
 
 
 def cfg_for(**extra):
-    over = ["algo.hidden=16", "algo.depth=2", "algo.batch_size=32", "train.num_envs=4", "train.num_eval_envs=8",
-            "train.cycles_per_epoch=2", "train.updates_per_cycle=5", "train.buffer_size=400", "algo.accept_actor=true"]
-    return config.load(None, over + [f"{k}={v}" for k, v in extra.items()], check_env=False)
+    return tiny_cfg("train.num_eval_envs=8", "algo.accept_actor=true", **extra)
 
 
 @pytest.fixture(scope="module")

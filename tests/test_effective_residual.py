@@ -13,6 +13,7 @@ from rpl_jax.networks import Critic, DeterministicActor
 from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax.residual import fresh_base
 from rpl_jax.train import init_train_state, make_policy, make_setup, make_train
+from rpl_jax.testing.tiny import tiny_cfg
 
 
 def sat_fn(obs, params, differentiable):
@@ -24,10 +25,8 @@ SAT = Controller("sat", sat_fn, {"gain": jnp.float32(20.0)})
 
 
 def cfg_for(algo, effective=True, **extra):
-    over = [f"algo.name={algo}", "algo.hidden=16", "algo.depth=2", "algo.batch_size=32", "algo.residual=true",
-            "env.controller=sat", "train.num_envs=4", "train.num_eval_envs=4", "train.cycles_per_epoch=2",
-            "train.updates_per_cycle=5", "train.buffer_size=400", f"algo.effective_residual={str(effective).lower()}"]
-    return config.load(None, over + [f"{k}={v}" for k, v in extra.items()], check_env=False)
+    return tiny_cfg(f"algo.name={algo}", "algo.residual=true", "env.controller=sat",
+                    f"algo.effective_residual={str(effective).lower()}", **extra)
 
 
 def random_obs(n, key=1):

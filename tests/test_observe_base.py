@@ -12,6 +12,7 @@ from rpl_jax.residual import next_base
 from rpl_jax.testing import stateful_probe
 from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax.train import init_train_state, make_policy, make_setup, make_train, policy_input, to_batch
+from rpl_jax.testing.tiny import tiny_cfg
 
 
 STICKY, COUNT = stateful_probe.sticky_point(), stateful_probe.count_point()
@@ -26,10 +27,9 @@ def probe_task():
 
 
 def cfg_for(observe=True, **extra):
-    over = ["algo.name=ddpg", "algo.hidden=16", "algo.depth=2", "algo.batch_size=64", "algo.residual=true",
-            "env.controller=sticky_point", "train.num_envs=8", "train.num_eval_envs=8", "train.cycles_per_epoch=2",
-            "train.updates_per_cycle=5", "train.buffer_size=800", f"algo.observe_base={str(observe).lower()}"]
-    return config.load(None, over + [f"{k}={v}" for k, v in extra.items()], check_env=False)
+    return tiny_cfg("algo.name=ddpg", "algo.batch_size=64", "algo.residual=true", "env.controller=sticky_point",
+                    "train.num_envs=8", "train.num_eval_envs=8", "train.buffer_size=800",
+                    f"algo.observe_base={str(observe).lower()}", **extra)
 
 
 def test_observe_base_needs_a_residual_and_no_joint_training():

@@ -10,6 +10,7 @@ from rpl_jax.normalizer import update_stats
 from rpl_jax.residual import burn_in_step, init_burn_in, init_cstate, reset_cstate
 from rpl_jax.algos.common import warmup_scale
 from rpl_jax.train import actor_lr_ramp, init_train_state, make_policy, make_setup, make_train
+from rpl_jax.testing.tiny import tiny_cfg
 
 
 def toy_fn(obs, params, differentiable):
@@ -20,10 +21,7 @@ TOY = Controller("toy", toy_fn, {"gain": jnp.float32(3.7)})
 
 
 def residual_cfg(algo, **extra):
-    over = [f"algo.name={algo}", "algo.hidden=16", "algo.depth=2", "algo.batch_size=32", "algo.residual=true",
-            "env.controller=toy", "train.num_envs=4", "train.num_eval_envs=4", "train.cycles_per_epoch=2",
-            "train.updates_per_cycle=5", "train.buffer_size=400"]
-    return config.load(None, over + [f"{k}={v}" for k, v in extra.items()], check_env=False)
+    return tiny_cfg(f"algo.name={algo}", "algo.residual=true", "env.controller=toy", **extra)
 
 
 @pytest.mark.parametrize("algo", ["ddpg", "td3", "sac"])
