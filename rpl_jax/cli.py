@@ -41,7 +41,7 @@ def _add_rollout(sub) -> None:
     p.set_defaults(func=_run_rollout)
 
 
-def _controller_params(text: str) -> dict:
+def params_arg(text: str) -> dict:
     """``--params``: a YAML file's mapping, or an inline YAML mapping."""
     import os
 
@@ -82,7 +82,7 @@ def _run_rollout(args) -> int:
             if args.params is not None:
                 from rpl_jax.controller_params import with_params
 
-                ctrl = with_params(ctrl, _controller_params(args.params))
+                ctrl = with_params(ctrl, params_arg(args.params))
         env_name, label = args.env, args.controller or "random"
 
     import jax

@@ -84,29 +84,51 @@ def value_and_grad_fn(env: Env, controller: Controller, steps: int, names=None) 
 def smoothed_value_and_grad_fn(env: Env, controller: Controller, steps: int, names=None, *,
                                sigma: float = 0.05, pairs: int = 4) -> Callable:
     """Jitted ``(phi, keys [E]) -> (loss [], grads {name: []})``, like :func:`value_and_grad_fn`,
-    but the gradient is the zeroth-order estimate of ``grad E_u[L(phi + sigma * range * u)]``,
-    ``u ~ N(0, I)`` over ``names``, from ``pairs`` antithetic pairs:
-    ``mean_i (L(+u_i) - L(-u_i)) / (2 sigma range) * u_i``. Each ``L`` is the mean final distance
-    over the SAME episodes ``keys`` (common random numbers: the episodes' own spread cancels in
-    each difference) with the deployed controller; perturbed values are clipped into the ranges.
-    ``sigma`` is a share of each parameter's range. The directions ``u`` come from ``keys[0]``,
-    so a fresh batch of episodes gets fresh directions. ``loss`` is the unperturbed one.
-    Costs ``2 * pairs + 1`` batch rollouts, vmapped together."""
+    but the gradient is :func:`smoothed_estimator`'s zeroth-order estimate, where each ``L`` is
+    the mean final distance over the SAME episodes ``keys`` (common random numbers: the
+    episodes' own spread cancels in each difference) with the deployed controller."""
+    loss = batch_loss_fn(env, controller, steps, differentiable=False)
+    names = sorted(controller.ranges) if names is None else sorted(names)
+    return smoothed_estimator(loss, {k: controller.ranges[k] for k in names}, sigma=sigma, pairs=pairs)
+
+
+def reflect(x: jax.Array, low: jax.Array, high: jax.Array) -> jax.Array:
+    """``x`` mirrored back into ``[low, high]`` at the bound it crossed (then clipped, for a
+    step of more than one range)."""
+    x = jnp.where(x < low, 2.0 * low - x, x)
+    x = jnp.where(x > high, 2.0 * high - x, x)
+    return jnp.clip(x, low, high)
+
+
+def smoothed_estimator(loss: Callable[[dict, jax.Array], jax.Array], ranges: dict, *,
+                       sigma: float = 0.05, pairs: int = 4) -> Callable:
+    """Jitted ``(phi, keys) -> (loss(phi, keys), grads {name: []})``: the zeroth-order estimate
+    of ``grad E_u[L(phi + sigma * range * u)]``, ``u ~ N(0, I)`` over the names of ``ranges``,
+    from ``pairs`` antithetic pairs: ``mean_i (L(+u_i) - L(-u_i)) / (2 sigma range) * u_i``, all
+    ``L`` on the same ``keys``. ``sigma`` is a share of each parameter's range. A perturbed value
+    outside its range is MIRRORED back in (:func:`reflect`), not clipped: the smoothing is then
+    of the loss extended by symmetry across the bound. Every parameter's effect enters the other
+    parameters' estimates as cross-term noise (``diff * u_j``); for a parameter pinned on its
+    bound, mirrored pairs cancel that noise, where clipped ones (``+u`` moves it inward, ``-u``
+    leaves it on the bound, or the reverse) kept half of it, from the very direction the loss is
+    often steepest in (session 12, FetchPushSlippery: ``push_gain`` sat on its bound while
+    ``standoff`` walked from 0.05 to 0.095). The directions ``u`` come from
+    ``keys[0]``, so a fresh batch of episodes gets fresh directions. Names outside ``ranges``
+    get a 0 gradient. Costs ``2 * pairs + 1`` calls of ``loss``, vmapped together."""
     if not 0 < sigma <= 0.5:
         raise ValueError(f"sigma must be in (0, 0.5] (a share of each parameter's range), got {sigma!r}")
     if isinstance(pairs, bool) or not isinstance(pairs, int) or pairs < 1:
         raise ValueError(f"pairs must be an integer >= 1, got {pairs!r}")
-    loss = batch_loss_fn(env, controller, steps, differentiable=False)
-    names = sorted(controller.ranges) if names is None else sorted(names)
-    width = jnp.asarray([controller.ranges[k][1] - controller.ranges[k][0] for k in names], jnp.float32)
-    low = jnp.asarray([controller.ranges[k][0] for k in names], jnp.float32)
-    high = jnp.asarray([controller.ranges[k][1] for k in names], jnp.float32)
+    names = sorted(ranges)
+    width = jnp.asarray([ranges[k][1] - ranges[k][0] for k in names], jnp.float32)
+    low = jnp.asarray([ranges[k][0] for k in names], jnp.float32)
+    high = jnp.asarray([ranges[k][1] for k in names], jnp.float32)
 
     def value_and_grad(phi, keys):
         u = jax.random.normal(jax.random.fold_in(keys[0], 0x7E5), (pairs, len(names)))
         x = jnp.stack([phi[k] for k in names]).astype(jnp.float32)
         offsets = jnp.concatenate([jnp.zeros((1, len(names))), u, -u]) * (sigma * width)
-        points = jnp.clip(x + offsets, low, high)  # [1 + 2 pairs, P]
+        points = reflect(x + offsets, low, high)  # [1 + 2 pairs, P]
         batch = {**phi, **{k: points[:, j] for j, k in enumerate(names)}}
         axes = {k: (0 if k in names else None) for k in phi}
         losses = jax.vmap(loss, in_axes=(axes, None))(batch, keys)

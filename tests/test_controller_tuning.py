@@ -15,7 +15,8 @@ from envs.pusher import spec as pusher_spec
 from envs.pusher.controllers import baseline_torque, feedback_torque
 from rpl_jax import cli, config
 from rpl_jax.controller_params import check_params, initial_phi, project, with_params
-from rpl_jax.controller_tuning import (compare, finite_difference, smoothed_value_and_grad_fn, tune,
+from rpl_jax.controller_tuning import (compare, finite_difference, reflect, smoothed_estimator,
+                                      smoothed_value_and_grad_fn, tune,
                                       value_and_grad_fn)
 
 ALL = [(e, c) for e in envs.names() for c in envs.controller_names(e)]
@@ -206,6 +207,25 @@ def test_smoothed_estimate_matches_the_smooth_gradient(reach):
     assert 0.6 < ratio < 1.6, (s_grads, grads)
     phi_t, history = tune(smoothed, ctrl, episodes=4, iters=4, lr=0.1, key=jax.random.key(1))
     assert phi_t["gain"] > 0.4 and history[-1] < history[0], (phi_t, history)
+
+
+def test_a_parameter_on_its_bound_adds_no_noise_to_the_others_estimates():
+    # L depends on "a" only. Inside the range b's estimate is 3 mean(u_a u_b): the cross-term
+    # noise of any zeroth-order estimate. With "a" on its lower bound and clipped perturbations
+    # (+u moves "a" inward, -u leaves it on the bound, or the reverse) half of that noise stayed,
+    # 1.5 mean(u_a u_b) (~0.5 at 8 pairs), though a pinned parameter cannot move; mirrored
+    # perturbations give equal losses on both sides of every pair, so it is 0 (to rounding).
+    ranges = {"a": (0.0, 1.0), "b": (0.0, 1.0)}
+    est = smoothed_estimator(lambda phi, keys: 3.0 * phi["a"], ranges, sigma=0.2, pairs=8)
+    for seed in range(3):
+        _, g = est({"a": jnp.float32(0.0), "b": jnp.float32(0.5)}, jax.random.split(jax.random.key(seed), 2))
+        assert abs(float(g["b"])) < 1e-6, g
+    # Inside the range it estimates the slope: 3 for a, 0 for b (+- 3 / sqrt(pairs) each).
+    many = smoothed_estimator(lambda phi, keys: 3.0 * phi["a"], ranges, sigma=0.05, pairs=512)
+    _, g = many({"a": jnp.float32(0.5), "b": jnp.float32(0.5)}, jax.random.split(jax.random.key(0), 2))
+    assert abs(float(g["a"]) - 3.0) < 0.6 and abs(float(g["b"])) < 0.6, g
+    np.testing.assert_allclose(np.asarray(reflect(jnp.array([-0.2, 0.3, 1.1, 2.5]), 0.0, 1.0)), [0.2, 0.3, 0.9, 0.0],
+                               atol=1e-6)
 
 
 def test_smoothed_estimator_rejects_bad_settings(capsys):
