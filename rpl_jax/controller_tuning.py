@@ -110,9 +110,8 @@ def smoothed_estimator(loss: Callable[[dict, jax.Array], jax.Array], ranges: dic
     of the loss extended by symmetry across the bound. Every parameter's effect enters the other
     parameters' estimates as cross-term noise (``diff * u_j``); for a parameter pinned on its
     bound, mirrored pairs cancel that noise, where clipped ones (``+u`` moves it inward, ``-u``
-    leaves it on the bound, or the reverse) kept half of it, from the very direction the loss is
-    often steepest in (session 12, FetchPushSlippery: ``push_gain`` sat on its bound while
-    ``standoff`` walked from 0.05 to 0.095). The directions ``u`` come from
+    leaves it on the bound, or the reverse) kept half of it, though the parameter cannot move,
+    and often from the direction the loss is steepest in (FetchPushSlippery's ``push_gain``). The directions ``u`` come from
     ``keys[0]``, so a fresh batch of episodes gets fresh directions. Names outside ``ranges``
     get a 0 gradient. Costs ``2 * pairs + 1`` calls of ``loss``, vmapped together."""
     if not 0 < sigma <= 0.5:
