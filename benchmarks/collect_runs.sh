@@ -4,16 +4,32 @@
 # exported policies whose params.npz is under ${POLICY_KB:-512} KiB (the pusher's 32-unit
 # actors, for benchmarks/plot_pusher_tracking.py --policy; the 256-unit Fetch actors stay
 # behind, as do checkpoints and TensorBoard events). One file, because the device returns at
-# most 8 files per call. Unpack with `tar xzf runs.tgz`.
+# most 8 files per call. Unpack with `tar xzf runs.tgz`. Joint training's learned controller
+# parameters (``controller/*`` of every params.npz, big or small) are written beside it as
+# policy/seed_N/phi.json first. The tarball is written under a temporary name and renamed, so
+# a call cut by its limit while packing still returns the last complete one: run this in a
+# loop in the background during long jobs (`while sleep 60; do bash ... >/dev/null; done &`).
 src=${1:-/tmp/runs}
 dest=${2:-$OUT}
 kb=${POLICY_KB:-512}
 mkdir -p "$dest"
+find "$src" -path '*/policy/seed_*' -name params.npz -print0 | while IFS= read -r -d '' f; do
+  python3 - "$f" <<'PY' 2>/dev/null
+import json, os, sys
+import numpy as np
+with np.load(sys.argv[1]) as z:
+    phi = {k.split("/", 1)[1]: float(z[k]) for k in z.files if k.startswith("controller/")}
+if phi:
+    with open(os.path.join(os.path.dirname(sys.argv[1]), "phi.json"), "w") as out:
+        json.dump(phi, out, sort_keys=True)
+PY
+done
 (cd "$src" && {
   find . \( -name metrics.csv -o -name config.yaml -o -name summary.csv -o -name '*.log' -o -name '*.json' \) \
     -not -path '*/policy/*' -print0
+  find . -path '*/policy/seed_*' -name phi.json -print0
   find . -path '*/policy/seed_*' -name params.npz -size -"${kb}"k -print0 | while IFS= read -r -d '' f; do
     d=$(dirname "$f"); printf '%s\0%s\0' "$f" "$d/policy.yaml"
   done
-} | tar czf "$dest/runs.tgz" --null -T -)
+} | tar czf "$dest/runs.tgz.part" --null -T -) && mv -f "$dest/runs.tgz.part" "$dest/runs.tgz"
 tar tzf "$dest/runs.tgz" | head -n 60
