@@ -111,9 +111,10 @@ def smoothed_estimator(loss: Callable[[dict, jax.Array], jax.Array], ranges: dic
     parameters' estimates as cross-term noise (``diff * u_j``); for a parameter pinned on its
     bound, mirrored pairs cancel that noise, where clipped ones (``+u`` moves it inward, ``-u``
     leaves it on the bound, or the reverse) kept half of it, though the parameter cannot move,
-    and often from the direction the loss is steepest in (FetchPushSlippery's ``push_gain``). The directions ``u`` come from
-    ``keys[0]``, so a fresh batch of episodes gets fresh directions. Names outside ``ranges``
-    get a 0 gradient. Costs ``2 * pairs + 1`` calls of ``loss``, vmapped together."""
+    and often from the direction the loss is steepest in (FetchPushSlippery's ``push_gain``).
+    The directions ``u`` come from ``keys[0]``, so a fresh batch of episodes gets fresh
+    directions. Names outside ``ranges`` get a 0 gradient. Costs ``2 * pairs + 1`` calls of
+    ``loss``, vmapped together."""
     if not 0 < sigma <= 0.5:
         raise ValueError(f"sigma must be in (0, 0.5] (a share of each parameter's range), got {sigma!r}")
     if isinstance(pairs, bool) or not isinstance(pairs, int) or pairs < 1:
