@@ -6,7 +6,8 @@
 # behind, as do checkpoints and TensorBoard events). One file, because the device returns at
 # most 8 files per call. Unpack with `tar xzf runs.tgz`. Joint training's learned controller
 # parameters (``controller/*`` of every params.npz, big or small) are written beside it as
-# policy/seed_N/phi.json first. The tarball is written under a temporary name and renamed, so
+# policy/seed_N/phi.json first. The tarball is written under a name of its own (per process) and
+# renamed, so a snapshot loop and the final call never mix their files, and
 # a call cut by its limit while packing still returns the last complete one: run this in a
 # loop in the background during long jobs (`while sleep 60; do bash ... >/dev/null; done &`).
 src=${1:-/tmp/runs}
@@ -31,5 +32,5 @@ done
   find . -path '*/policy/seed_*' -name params.npz -size -"${kb}"k -print0 | while IFS= read -r -d '' f; do
     d=$(dirname "$f"); printf '%s\0%s\0' "$f" "$d/policy.yaml"
   done
-} | tar czf "$dest/runs.tgz.part" --null -T -) && mv -f "$dest/runs.tgz.part" "$dest/runs.tgz"
+} | tar czf "$dest/runs.tgz.part.$$" --null -T -) && mv -f "$dest/runs.tgz.part.$$" "$dest/runs.tgz"
 tar tzf "$dest/runs.tgz" | head -n 60
