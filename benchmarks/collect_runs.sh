@@ -14,17 +14,16 @@ src=${1:-/tmp/runs}
 dest=${2:-$OUT}
 kb=${POLICY_KB:-512}
 mkdir -p "$dest"
-find "$src" -path '*/policy/seed_*' -name params.npz -print0 | while IFS= read -r -d '' f; do
-  python3 - "$f" <<'PY' 2>/dev/null
+find "$src" -path '*/policy/seed_*' -name params.npz -print0 | xargs -0 -r python3 -c '
 import json, os, sys
 import numpy as np
-with np.load(sys.argv[1]) as z:
-    phi = {k.split("/", 1)[1]: float(z[k]) for k in z.files if k.startswith("controller/")}
-if phi:
-    with open(os.path.join(os.path.dirname(sys.argv[1]), "phi.json"), "w") as out:
-        json.dump(phi, out, sort_keys=True)
-PY
-done
+for path in sys.argv[1:]:
+    with np.load(path) as z:
+        phi = {k.split("/", 1)[1]: float(z[k]) for k in z.files if k.startswith("controller/")}
+    if phi:
+        with open(os.path.join(os.path.dirname(path), "phi.json"), "w") as out:
+            json.dump(phi, out, sort_keys=True)
+' 2>/dev/null
 (cd "$src" && {
   find . \( -name metrics.csv -o -name config.yaml -o -name summary.csv -o -name '*.log' -o -name '*.json' \) \
     -not -path '*/policy/*' -print0

@@ -41,6 +41,9 @@ def main() -> None:
     if args.episodes < 1 or args.steps < 1:
         raise SystemExit(f"--episodes and --steps must be >= 1, got {args.episodes} and {args.steps}")
     env, ctrl = envs.make_with_controller(args.env, args.controller)
+    radius = getattr(getattr(env.unwrapped, "cfg", None), "distance_threshold", None)
+    if radius is None:
+        raise SystemExit(f"--env {args.env}: no success radius (cfg.distance_threshold); the sweep needs a goal task")
     values = [float(v) for v in args.values.split(",")]
     if args.params:
         ctrl = with_params(ctrl, params_arg(args.params))
@@ -49,15 +52,14 @@ def main() -> None:
     phi0 = initial_phi(ctrl)
     one = episode_loss_fn(env, ctrl, args.steps, differentiable=False)
     keys = jax.random.split(jax.random.key(args.seed), args.episodes)
-    radius = float(getattr(env.unwrapped.cfg, "distance_threshold", 0.05))
     run = jax.jit(lambda x: jax.vmap(lambda k: one({**phi0, args.param: x}, k))(keys))
     for v in values:
         t = time.time()
         d = run(jnp.float32(v))
-        d.block_until_ready()
+        d.block_until_ready()  # fail below: not is_success's d < radius
         print(json.dumps({"env": args.env, "controller": args.controller, args.param: v, "episodes": args.episodes,
                           "mean_dist": float(d.mean()), "median_dist": float(jnp.median(d)),
-                          "p90_dist": float(jnp.quantile(d, 0.9)), "fail": float(jnp.mean(d > radius)),
+                          "p90_dist": float(jnp.quantile(d, 0.9)), "fail": float(jnp.mean(d >= radius)),
                           "wall_s": round(time.time() - t, 2), "device": jax.devices()[0].platform}), flush=True)
 
 

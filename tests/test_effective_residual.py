@@ -26,7 +26,7 @@ SAT = Controller("sat", sat_fn, {"gain": jnp.float32(20.0)})
 
 def cfg_for(algo, effective=True, **extra):
     return tiny_cfg(f"algo.name={algo}", "algo.residual=true", "env.controller=sat",
-                    f"algo.effective_residual={str(effective).lower()}", **extra)
+                    **{"algo.effective_residual": effective, **extra})
 
 
 def random_obs(n, key=1):

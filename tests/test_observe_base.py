@@ -29,7 +29,7 @@ def probe_task():
 def cfg_for(observe=True, **extra):
     return tiny_cfg("algo.name=ddpg", "algo.batch_size=64", "algo.residual=true", "env.controller=sticky_point",
                     "train.num_envs=8", "train.num_eval_envs=8", "train.buffer_size=800",
-                    f"algo.observe_base={str(observe).lower()}", **extra)
+                    **{"algo.observe_base": observe, **extra})
 
 
 def test_observe_base_needs_a_residual_and_no_joint_training():
