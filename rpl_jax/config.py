@@ -68,6 +68,13 @@ class AlgoConfig:
     """Transitions per gradient update; scale with num_envs (module docstring)."""
     action_l2: float = 1.0
     """Coefficient of mean(actor_output^2) in the actor loss (the residual in residual mode)."""
+    residual_scale: float = 1.0
+    """Residual mode: the env acts ``clip(f(s) + residual_scale * r, -1, 1)`` for the learner's
+    action ``r`` in [-1, 1], so the residual can move each action dimension by at most this much
+    (traced; in (0, 2]). The learner (actor, critic, exploration noise, the L2 penalty, SAC's
+    entropy) works in r's units, as if the env's action were rescaled. 1.0: the classic path,
+    bit for bit. A bound on what one epoch of an immature critic can do to the controller
+    (benchmarks/RESULTS.md, the first-epoch collapse)."""
     random_eps: float = 0.3
     """DDPG/TD3 exploration: probability of a uniform random action."""
     noise_eps: float = 0.2
@@ -330,6 +337,14 @@ def _value_errors(cfg: Config) -> list[str]:
         errors.append("algo.residual: true needs env.controller (the base policy)")
     if a.residual is False and cfg.env.controller is not None:
         errors.append(f"env.controller: {cfg.env.controller!r} is set but algo.residual is false")
+    scale = a.residual_scale
+    if isinstance(scale, (int, float)) and not isinstance(scale, bool):
+        if not (math.isfinite(scale) and 0 < scale <= 2):
+            errors.append(f"algo.residual_scale: must be in (0, 2] (the largest change the residual may make to an "
+                          f"action in [-1, 1]), got {scale!r}")
+        elif scale != 1 and a.residual is not True:
+            errors.append(f"algo.residual_scale: {scale!r} needs algo.residual: true (it scales the residual on "
+                          "the controller's action); use 1.0 for from-scratch training")
     if a.train_controller is True and a.residual is not True:
         errors.append("algo.train_controller: true needs algo.residual: true (and env.controller)")
     if a.effective_residual is True and a.residual is not True:
@@ -532,7 +547,7 @@ TRACED_KEYS = ("algo.gamma", "algo.polyak", "algo.actor_lr", "algo.critic_lr", "
                "algo.random_eps", "algo.noise_eps", "algo.noise_spread", "algo.policy_noise", "algo.noise_clip",
                "algo.init_alpha", "algo.target_entropy", "algo.burn_in_beta", "train.her_k", "algo.obs_clip", "algo.norm_clip",
                "algo.controller_lr", "algo.actor_warmup", "algo.target_min", "algo.target_max",
-               "algo.burn_in_min_epochs")
+               "algo.burn_in_min_epochs", "algo.residual_scale")
 # Keys that change neither shapes, coefficients nor the training itself: how long a run is and
 # how often it is saved and evaluated.
 RUN_KEYS = ("train.epochs", "train.checkpoint_every", "train.eval_every")
@@ -577,6 +592,7 @@ def hparams(cfg: Config, action_size: int) -> HParams:
         "critic_lr": a.critic_lr,
         "alpha_lr": a.alpha_lr,
         "action_l2": a.action_l2,
+        "residual_scale": a.residual_scale,
         "random_eps": a.random_eps,
         "noise_eps": a.noise_eps,
         "noise_spread": a.noise_spread,

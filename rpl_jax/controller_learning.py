@@ -8,10 +8,11 @@ deterministic policy gradient over the full policy ``mu(s) = clip(f(s; phi) + pi
 ``f`` moves the env action exactly like the same change of ``r``). The controller loss is
 therefore ``-mean_B min_i Q_i(x, r_eff)`` with the straight-through residual
 
-    g = clip(f(s; phi) + sg(r), -1, 1),   r_eff = sg(r) + g - sg(g)
+    g = clip(f(s; phi) + c * sg(r), -1, 1),   r_eff = sg(r) + (g - sg(g)) / c
 
-whose VALUE is ``r`` (the critic is queried where the actor acts) and whose derivative in
-``phi`` is ``dclip(f + r)/dphi`` (zero where the action saturates). ``r`` is the deterministic
+(``c``: ``algo.residual_scale``; the critic's action is in the learner's units) whose VALUE
+is ``r`` (the critic is queried where the actor acts) and whose derivative in ``phi`` is
+``dclip(f + c r)/dphi / c`` (zero where the action saturates). ``r`` is the deterministic
 residual (SAC: ``tanh(mean)``) of the actor after this step's update; the action L2 penalty
 acts on ``r`` alone and has no ``phi`` term. ``phi`` takes an Adam step with its own traced
 learning rate ``hp.controller_lr`` whenever the actor does (after burn-in; TD3: every
@@ -33,7 +34,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from rpl_jax.algos.common import ADAM, Algo, AlgoState, HParams, gated_adam_step
+from rpl_jax.algos.common import ADAM, Algo, AlgoState, HParams, gated_adam_step, residual_action
 from rpl_jax.controller import Controller
 from rpl_jax.controller_params import bind, from_unit, initial_phi, to_unit, unit_grads
 
@@ -58,8 +59,8 @@ def loss(phi: dict, controller: Controller, algo: Algo, state: AlgoState, x: jax
     the same transitions' raw observations (leaves ``[B, ...]``, HER goals included)."""
     r = jax.lax.stop_gradient(algo.act(state, x, jax.random.key(0), hp, True))
     base = jax.vmap(lambda o: bind(controller, phi)(o))(obs)
-    g = jnp.clip(base + r, -1.0, 1.0)
-    r_eff = r + g - jax.lax.stop_gradient(g)
+    g = residual_action(base, r, hp.residual_scale)
+    r_eff = r + (g - jax.lax.stop_gradient(g)) / hp.residual_scale
     return -jnp.mean(jnp.min(algo.q(state, x, r_eff), axis=0))
 
 

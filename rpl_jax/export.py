@@ -149,6 +149,7 @@ def load_policy_apply(path: str, **env_overrides: Any) -> tuple[Any, Callable, A
     import jax.numpy as jnp
 
     from rpl_jax.algos import AlgoState
+    from rpl_jax.algos.common import residual_action
     from rpl_jax.checkpoint import from_host
     from rpl_jax.controller_params import bind, initial_phi
     from rpl_jax.train import init_norm, make_setup, policy_input
@@ -191,6 +192,6 @@ def load_policy_apply(path: str, **env_overrides: Any) -> tuple[Any, Callable, A
         base, cstate = acting.step(obs, cstate, key)
         x = policy_input(setup, params["norm"], hp, batched, base[None] if cfg.algo.observe_base else None)
         residual = setup.algo.act(state, x, key, hp, True)[0]
-        return jnp.clip(base + residual, -1.0, 1.0), cstate
+        return residual_action(base, residual, hp.residual_scale), cstate
 
     return env, apply, params, (ctrl.init_state() if ctrl else ())

@@ -1,11 +1,12 @@
-"""Residual composition ``action = clip(f(s) + residual(s), -1, 1)`` and the critic burn-in.
+"""Residual composition ``action = clip(f(s) + scale * residual(s), -1, 1)`` and the critic burn-in.
 
 The base controller ``f`` (a :class:`~rpl_jax.controller.Controller`) sees the raw
 observation of each env; the learner's actor sees the normalised one and outputs the
 residual. The critic is trained on the residual: the controller is part of the environment
 (Silver et al.'s view), so the buffer stores residuals and the action L2 penalty keeps the
 policy near ``f``. From-scratch training is the same code with ``controller=None`` (f = 0,
-and ``clip(0 + r) = r`` for ``r`` in [-1, 1]).
+and ``clip(0 + r) = r`` for ``r`` in [-1, 1]). ``scale`` is ``algo.residual_scale`` (1 by
+default): the residual is in the learner's units, and what the buffer stores is too.
 
 SAC: the squashed Gaussian sample ``tanh(u)`` is the residual; deterministic (evaluation)
 actions use ``tanh(mean)``. With the zero-initialised last layer the deterministic residual is
@@ -20,6 +21,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from rpl_jax.algos.common import residual_action
 from rpl_jax.controller import Controller
 
 
@@ -52,6 +54,7 @@ def compose(
     residual_fn: Callable[..., jax.Array],
     effective: bool = False,
     observe_base: bool = False,
+    scale: Any = 1.0,
 ) -> Callable[[Any, Any, jax.Array], tuple[jax.Array, Any, Any]]:
     """A batched residual policy.
 
@@ -63,6 +66,8 @@ def compose(
         with ``algo.effective_residual``), instead of the actor's.
       observe_base: the controller acts first and the residual sees its action
         (``algo.observe_base``); the step's record then also holds what replay needs.
+      scale: ``algo.residual_scale`` (a float or a traced scalar): the env acts
+        ``clip(f + scale * residual)``; an effective residual is ``(action - f) / scale``.
 
     Returns:
       ``policy(obs, cstate, key) -> (action [N, A], record, cstate)``. ``record`` is what the
@@ -81,8 +86,8 @@ def compose(
         keys = jax.random.split(k_ctrl, jax.tree_util.tree_leaves(obs)[0].shape[0])
         base, cstate = jax.vmap(lambda o, c, k: controller.step(o, c, k))(obs, cstate, keys)
         residual = residual_fn(obs, k_res, base) if observe_base else residual_fn(obs, k_res)
-        action = jnp.clip(base + residual, -1.0, 1.0)
-        stored = (action - base) if effective else residual
+        action = residual_action(base, residual, scale)
+        stored = (action - base) / scale if effective else residual
         if observe_base:
             stored = {"action": stored, "base": base, **({"next_cstate": cstate} if controller.stateful else {})}
         return action, stored, cstate

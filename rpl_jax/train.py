@@ -231,7 +231,8 @@ def make_policy(setup: Setup, ts: TrainState, deterministic: bool | jax.Array) -
         return jnp.where(deterministic, greedy, exploring)
 
     return compose(controller_learning.bound_controller(setup.controller, ts.algo), residual,
-                   effective=setup.cfg.algo.effective_residual, observe_base=setup.cfg.algo.observe_base)
+                   effective=setup.cfg.algo.effective_residual, observe_base=setup.cfg.algo.observe_base,
+                   scale=ts.hp.residual_scale)
 
 
 def init_train_state(setup: Setup, key: jax.Array, hp: HParams) -> TrainState:

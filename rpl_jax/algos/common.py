@@ -27,6 +27,7 @@ class HParams:
     critic_lr: jax.Array
     alpha_lr: jax.Array
     action_l2: jax.Array
+    residual_scale: jax.Array
     random_eps: jax.Array
     noise_eps: jax.Array
     noise_spread: jax.Array
@@ -163,13 +164,19 @@ def explore(key: jax.Array, action: jax.Array, hp: HParams) -> jax.Array:
     return jnp.where(use_random, random, noisy)
 
 
-def through_clip(residual: jax.Array, base: Any) -> jax.Array:
-    """The residual that acts, ``clip(base + residual, -1, 1) - base`` (``algo.effective_residual``:
-    ``base`` is the controller's action on the same inputs); ``residual`` itself when ``base``
-    is None (the classic path)."""
+def residual_action(base: jax.Array, residual: jax.Array, scale: Any = 1.0) -> jax.Array:
+    """The env action ``clip(base + scale * residual, -1, 1)`` of a learner's residual (in the
+    learner's units, ``algo.residual_scale``). The one place a residual meets the controller."""
+    return jnp.clip(base + scale * residual, -1.0, 1.0)
+
+
+def through_clip(residual: jax.Array, base: Any, scale: Any = 1.0) -> jax.Array:
+    """The residual that acts, in the learner's units, ``(clip(base + scale * residual, -1, 1) -
+    base) / scale`` (``algo.effective_residual``: ``base`` is the controller's action on the
+    same inputs); ``residual`` itself when ``base`` is None (the classic path)."""
     if base is None:
         return residual
-    return jnp.clip(base + residual, -1.0, 1.0) - base
+    return (residual_action(base, residual, scale) - base) / scale
 
 
 def td_target(batch: Batch, next_value: jax.Array, hp: HParams) -> jax.Array:

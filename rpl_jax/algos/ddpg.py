@@ -61,7 +61,7 @@ def actor_loss_fn(actor: DeterministicActor, critic: Critic):
 
     def loss(actor_params, critic_params, batch: Batch, hp: HParams):
         pi = actor.apply(actor_params, batch.x)
-        q = critic.apply(critic_params, batch.x, through_clip(pi, batch.base))[0]
+        q = critic.apply(critic_params, batch.x, through_clip(pi, batch.base, hp.residual_scale))[0]
         return -jnp.mean(q) + hp.action_l2 * jnp.mean(jnp.square(pi))
 
     return loss
@@ -81,7 +81,7 @@ def make_deterministic(name: str, hidden, action_size: int, zero_last: bool, num
         if smoothing:
             noise = jnp.clip(hp.policy_noise * jax.random.normal(key, next_a.shape), -hp.noise_clip, hp.noise_clip)
             next_a = jnp.clip(next_a + noise, -1.0, 1.0)
-        next_a = through_clip(next_a, batch.next_base)
+        next_a = through_clip(next_a, batch.next_base, hp.residual_scale)
         next_q = jnp.min(critic.apply(state.target_critic, batch.next_x, next_a), axis=0)
         target = jax.lax.stop_gradient(td_target(batch, next_q, hp))
         q = critic.apply(critic_params, batch.x, batch.action)

@@ -47,7 +47,8 @@ def make_sac(
 
     def critic_loss(critic_params, state: AlgoState, batch: Batch, key: jax.Array, hp: HParams):
         next_a, next_logp = tanh_gaussian_sample(key, *actor.apply(state.actor, batch.next_x))
-        next_q = jnp.min(critic.apply(state.target_critic, batch.next_x, through_clip(next_a, batch.next_base)), axis=0)
+        next_a = through_clip(next_a, batch.next_base, hp.residual_scale)
+        next_q = jnp.min(critic.apply(state.target_critic, batch.next_x, next_a), axis=0)
         alpha = jnp.exp(state.log_alpha)
         target = jax.lax.stop_gradient(td_target(batch, next_q - alpha * next_logp, hp))
         q = critic.apply(critic_params, batch.x, batch.action)
@@ -55,7 +56,7 @@ def make_sac(
 
     def actor_loss(actor_params, critic_params, log_alpha, batch: Batch, key: jax.Array, hp: HParams):
         a, logp = tanh_gaussian_sample(key, *actor.apply(actor_params, batch.x))
-        q = jnp.min(critic.apply(critic_params, batch.x, through_clip(a, batch.base)), axis=0)
+        q = jnp.min(critic.apply(critic_params, batch.x, through_clip(a, batch.base, hp.residual_scale)), axis=0)
         loss = jnp.mean(jnp.exp(log_alpha) * logp - q) + hp.action_l2 * jnp.mean(jnp.square(a))
         return loss, logp
 
