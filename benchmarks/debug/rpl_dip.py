@@ -3,13 +3,15 @@
     PYTHONPATH=. python benchmarks/debug/rpl_dip.py [--config CONFIG] [--seed 2] [--epochs 6] [KEY=VALUE ...]
 
 Trains one seed epoch by epoch and prints, after each epoch, the eval success, the critic's
-mean Q, and on a fresh batch of eval states: the mean |deterministic residual| and mean
-|controller action| per action dimension, and the critic's action gradient dQ/da at the
-residual (its mean and mean |.|). With ``--buckets K`` it also prints, on the states of one
-deterministic rollout taken after the first epoch (the controller's own episodes while the
-actor is frozen, the same states every epoch), the mean |residual| per action dimension over
-each K-step window of the episode: which phase of the task the residual moves. A consistent gradient sign on an immature critic is what
-drives the residual away from the controller (benchmarks/RESULTS.md, FetchPush RPL on the CPU).
+mean Q, and on a fresh batch of eval states: the mean |deterministic residual| (in action
+units, i.e. times ``algo.residual_scale``) and mean |controller action| per action dimension,
+and the critic's action gradient dQ/da at the residual (its mean and mean |.|, in the
+learner's units). With ``--buckets K`` it also prints, on the states of one deterministic
+rollout taken after the first epoch (the controller's own episodes while the actor is frozen,
+the same states every epoch), the mean |residual| per action dimension over each K-step window
+of the episode: which phase of the task the residual moves. A consistent gradient sign on an
+immature critic is what drives the residual away from the controller (benchmarks/RESULTS.md,
+FetchPush RPL on the CPU).
 """
 
 from __future__ import annotations
@@ -34,7 +36,8 @@ def residual_stats(trainer, controller, ts) -> dict:
     q1 = lambda xx, aa: setup.algo.q(ts.algo, xx[None], aa[None])[0, 0]  # noqa: E731
     grad = jax.vmap(jax.grad(q1, argnums=1))(x, residual)
     r3 = lambda a: np.round(np.asarray(a, np.float64), 3).tolist()  # noqa: E731
-    return {"mean_abs_residual": r3(np.mean(np.abs(residual), 0)), "mean_abs_controller": r3(np.mean(np.abs(base), 0)),
+    acting = float(ts.hp.residual_scale) * np.abs(np.asarray(residual))  # in action units
+    return {"mean_abs_residual": r3(np.mean(acting, 0)), "mean_abs_controller": r3(np.mean(np.abs(base), 0)),
             "mean_dq_da": r3(np.mean(grad, 0)), "mean_abs_dq_da": r3(np.mean(np.abs(grad), 0))}
 
 
@@ -46,6 +49,7 @@ def bucket_stats(trainer, ts, states: dict, k: int) -> list:
     flat = jax.tree_util.tree_map(lambda v: v.reshape((n * t,) + v.shape[2:]), {"obs": states["obs"], "base": states["base"]})
     x = policy_input(setup, ts.norm, ts.hp, flat["obs"], flat["base"] if setup.cfg.algo.observe_base else None)
     r = np.abs(np.asarray(setup.algo.act(ts.algo, x, jax.random.key(0), ts.hp, True))).reshape(n, t, -1)
+    r = float(ts.hp.residual_scale) * r  # in action units (algo.residual_scale)
     valid = np.asarray(states["valid"])[..., None]
     out = []
     for lo in range(0, t, k):
