@@ -101,3 +101,19 @@ def test_residual_scale_needs_a_residual():
     with pytest.raises(ValueError, match=r"algo.residual_scale: 0.5 needs algo.residual: true"):
         tiny_cfg(**{"algo.residual_scale": 0.5})
     assert config.hparams(tiny_cfg(), 2).residual_scale == 1.0  # from-scratch keeps the default
+
+
+@pytest.mark.parametrize("algo,extra", [("td3", {"algo.effective_residual": True}),
+                                        ("sac", {"algo.observe_base": True})])
+def test_training_with_a_scaled_residual_runs_and_moves_the_actor(algo, extra):
+    from rpl_jax.train import make_train
+
+    cfg = scaled_cfg(0.3, **{"algo.name": algo, "algo.burn_in": False, **extra})
+    trainer = make_train(cfg, PointGoal(), LIN)
+    ts0 = trainer.init(jax.random.key(0))
+    before = jax.tree_util.tree_map(np.asarray, ts0.algo.actor)  # the epoch donates its input
+    ts, m = trainer.epoch(ts0)
+    assert np.isfinite(float(m["critic_loss"])) and np.isfinite(float(m["actor_loss"]))
+    assert float(m["skipped_updates"]) == 0.0
+    moved = jax.tree_util.tree_map(lambda a, b: float(np.max(np.abs(np.asarray(a) - b))), ts.algo.actor, before)
+    assert max(jax.tree_util.tree_leaves(moved)) > 0.0
