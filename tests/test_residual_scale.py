@@ -103,12 +103,13 @@ def test_residual_scale_needs_a_residual():
     assert config.hparams(tiny_cfg(), 2).residual_scale == 1.0  # from-scratch keeps the default
 
 
-@pytest.mark.parametrize("algo,extra", [("td3", {"algo.effective_residual": True}),
-                                        ("sac", {"algo.observe_base": True})])
-def test_training_with_a_scaled_residual_runs_and_moves_the_actor(algo, extra):
+def test_training_with_a_scaled_residual_runs_and_moves_the_actor():
+    # TD3 through the effective residual's clip, with the controller's action observed: the
+    # paths that carry the scale into the losses (one compile; the plain path is the default).
     from rpl_jax.train import make_train
 
-    cfg = scaled_cfg(0.3, **{"algo.name": algo, "algo.burn_in": False, **extra})
+    cfg = scaled_cfg(0.3, **{"algo.name": "td3", "algo.burn_in": False, "algo.effective_residual": True,
+                             "algo.observe_base": True})
     trainer = make_train(cfg, PointGoal(), LIN)
     ts0 = trainer.init(jax.random.key(0))
     before = jax.tree_util.tree_map(np.asarray, ts0.algo.actor)  # the epoch donates its input
