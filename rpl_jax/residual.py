@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from rpl_jax.algos.common import residual_action
+from rpl_jax.algos.common import residual_action, through_clip
 from rpl_jax.controller import Controller
 
 
@@ -87,7 +87,7 @@ def compose(
         base, cstate = jax.vmap(lambda o, c, k: controller.step(o, c, k))(obs, cstate, keys)
         residual = residual_fn(obs, k_res, base) if observe_base else residual_fn(obs, k_res)
         action = residual_action(base, residual, scale)
-        stored = (action - base) / scale if effective else residual
+        stored = through_clip(residual, base, scale) if effective else residual
         if observe_base:
             stored = {"action": stored, "base": base, **({"next_cstate": cstate} if controller.stateful else {})}
         return action, stored, cstate

@@ -49,7 +49,7 @@ def test_exported_policy_acts_with_the_configured_controller_params(tmp_path):
 def test_exported_policy_acts_with_the_residual_scale_it_was_trained_with(tmp_path):
     cfg, setup, ts = trained(["algo.residual_scale=0.3"])
     obs = setup.eval_venv.reset(jax.random.key(5)).obs
-    action, residual, _ = make_policy(setup, ts, True)(obs, (), jax.random.key(0))
+    _, residual, _ = make_policy(setup, ts, True)(obs, (), jax.random.key(0))
     assert np.abs(np.asarray(residual)).max() > 1e-3  # the actor has moved: the scale matters
     export.save_policy(str(tmp_path), cfg, ts.algo.actor, ts.norm, seed=0, epoch=1)
     assert_acts_like(str(tmp_path), setup, ts)
