@@ -130,7 +130,9 @@ def test_fetch_reach_dense_reaches_90_percent(path, tmp_path):
     trainer = make_train(cfg, env)
     ts = trainer.init(jax.random.key(cfg.train.seed))
     best = 0.0
-    for _ in range(cfg.train.epochs):
+    for _ in range(cfg.train.epochs):  # the best epoch counts: stop at the first one at 0.9
         ts, m = trainer.epoch(ts)
         best = max(best, float(m["eval_success"]))
+        if best >= 0.9:
+            break
     assert best >= 0.9
