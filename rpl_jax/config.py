@@ -195,6 +195,11 @@ class TrainConfig:
     checkpoint_every: int = 10
     """Epochs between full-state checkpoints in RUN_DIR/checkpoints (the last epoch is always
     saved too); 0 disables checkpoints."""
+    keep_best: bool = False
+    """Also export each run's best-evaluated policy so far to RUN_DIR/policy_best/seed_<s>/
+    (rpl_jax.best_policy): after every evaluated epoch whose eval_success beats the run's best,
+    the end-of-epoch policy, its epoch and score. The score picked it, so it is optimistic:
+    judge the policy by `rpl-jax eval RUN_DIR/policy_best`."""
     devices: int | str = 1
     """Devices the run is data-parallel over (rpl_jax.sharding): 1, N (the first N of
     jax.devices(), every host's after jax.distributed.initialize) or 'all'. num_envs,
@@ -549,8 +554,8 @@ TRACED_KEYS = ("algo.gamma", "algo.polyak", "algo.actor_lr", "algo.critic_lr", "
                "algo.controller_lr", "algo.actor_warmup", "algo.target_min", "algo.target_max",
                "algo.burn_in_min_epochs", "algo.residual_scale")
 # Keys that change neither shapes, coefficients nor the training itself: how long a run is and
-# how often it is saved and evaluated.
-RUN_KEYS = ("train.epochs", "train.checkpoint_every", "train.eval_every")
+# how often it is saved and evaluated, and what it exports.
+RUN_KEYS = ("train.epochs", "train.checkpoint_every", "train.eval_every", "train.keep_best")
 # Keys that say how a run is spread over devices. What they change in the state (the replay
 # shard count) is checked from the resolved layout (rpl_jax.checkpoint), not the static hash,
 # so a run with pinned replay_shards resumes on another device count.

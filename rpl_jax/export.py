@@ -32,7 +32,7 @@ FORMAT = 1
 
 
 def save_policy(path: str, cfg: Config, actor: Any, norm: Any, *, controller: dict | None = None,
-                seed: int | None = None, epoch: int | None = None) -> str:
+                seed: int | None = None, epoch: int | None = None, eval_success: float | None = None) -> str:
     """Writes one seed's policy (``actor`` params, ``norm`` statistics and, with joint
     training, the learned controller parameters ``controller`` = ``phi``; no leading seed
     axis) to the directory ``path``; returns ``path``.
@@ -57,6 +57,8 @@ def save_policy(path: str, cfg: Config, actor: Any, norm: Any, *, controller: di
     np.savez(os.path.join(tmp, PARAMS_FILE), **arrays)
     meta = {"format": FORMAT, "env": cfg.env.name, "controller": cfg.env.controller, "seed": seed, "epoch": epoch,
             "config": config_lib.to_nested(cfg)}
+    if eval_success is not None:  # the training evaluation that chose it (rpl_jax.best_policy)
+        meta["eval_success"] = float(eval_success)
     with open(os.path.join(tmp, POLICY_FILE), "w") as f:
         yaml.safe_dump(meta, f, sort_keys=False)
     if os.path.exists(path):  # a directory cannot replace a non-empty one: move it aside first

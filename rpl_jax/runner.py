@@ -154,12 +154,14 @@ def run_epochs(
     checkpoint: Callable[[int, Any], None] | None = None,
     every: int = 0,
     line: Callable[[int, dict, float], None] | None = None,
+    after_epoch: Callable[[int, Any, dict], None] | None = None,
 ) -> tuple[Any, int, bool]:
     """Runs epochs ``start .. epochs - 1`` of the vmapped ``epoch_fn``.
 
     Each log receives its slice of the run axis; ``checkpoint(epochs_done, ts)`` runs every
     ``every`` epochs and after the last one (and after the current epoch on SIGTERM/SIGINT);
-    ``line(epoch, metrics, steps_per_s)`` prints a per-epoch line.
+    ``line(epoch, metrics, steps_per_s)`` prints a per-epoch line; ``after_epoch(epochs_done,
+    ts, metrics)`` sees each epoch's state and host metrics (e.g. :mod:`rpl_jax.best_policy`).
 
     Returns ``(ts, epochs_done, interrupted)``.
     """
@@ -185,6 +187,8 @@ def run_epochs(
             if not np.isnan(success):  # an epoch that train.eval_every skipped keeps the last figure
                 shown = success
             progress.update(done, done * steps_per_epoch, rate, shown)
+            if after_epoch is not None:
+                after_epoch(done, ts, metrics)
             if checkpoint is not None and every and done % every == 0:
                 checkpoint(done, ts)
                 saved = done

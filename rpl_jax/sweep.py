@@ -141,6 +141,7 @@ def run_sweep(args) -> int:
     import jax
 
     from rpl_jax.train import make_train
+    from rpl_jax.best_policy import BestPolicies
     from rpl_jax.train_cli import epoch_line, export_policies
 
     out = args.out or os.path.join(
@@ -156,18 +157,21 @@ def run_sweep(args) -> int:
         hp = jax.tree_util.tree_map(lambda *x: jax.numpy.stack(x), *hps)
         print(f"group {gi + 1}/{len(groups)}: {len(group)} point(s) x {sweep.seeds} seed(s) = {len(seeds)} runs "
               f"in one call: {', '.join(p.name for p in group)}", flush=True)
-        logs = []
+        logs, keepers = [], []
         for pi, p in enumerate(group):
             run_dir = os.path.join(out, p.name)
             runner.write_config(run_dir, p.cfg)
             part = slice(pi * sweep.seeds, (pi + 1) * sweep.seeds)
             logs.append((runner.RunLog(run_dir, seeds[part]), part))
+            if p.cfg.train.keep_best:
+                keepers.append(BestPolicies(run_dir, p.cfg, seeds[part], part))
         steps = trainer.setup.steps_per_epoch
         try:
             ts, done, interrupted = runner.run_epochs(
                 trainer.epoch_seeds, trainer.init_runs(seeds, hp), start=0, epochs=cfg.train.epochs, logs=logs,
                 steps_per_epoch=steps, progress=runner.Progress(cfg.train.epochs),
-                line=epoch_line(steps, trainer.setup.updates_per_epoch))
+                line=epoch_line(steps, trainer.setup.updates_per_epoch),
+                after_epoch=(lambda done, ts, m: [keep(done, ts, m) for keep in keepers]) if keepers else None)
         finally:
             for log, _ in logs:
                 log.close()

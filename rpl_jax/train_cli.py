@@ -77,8 +77,10 @@ def epoch_line(steps_per_epoch: int, updates_per_epoch: int = 0) -> Callable[[in
     return line
 
 
-def export_policies(run_dir: str, cfg, ts, seeds, epoch: int, part: slice | None = None) -> None:
-    """Writes ``run_dir/policy/seed_<s>/`` for each seed (``part`` of the run axis)."""
+def export_policies(run_dir: str, cfg, ts, seeds, epoch: int, part: slice | None = None, *,
+                    folder: str = "policy", scores: dict | None = None) -> None:
+    """Writes ``run_dir/<folder>/seed_<s>/`` for each seed (``part`` of the run axis); with
+    ``scores`` (``{j: eval_success}``, j indexing ``seeds``) only those seeds, with their score."""
     import jax
 
     from rpl_jax.export import save_policy
@@ -88,10 +90,12 @@ def export_policies(run_dir: str, cfg, ts, seeds, epoch: int, part: slice | None
 
     phi = ts.algo.controller.phi if cfg.algo.train_controller else None  # learned controller parameters
     actor, norm, phi = fetch((ts.algo.actor, ts.norm, phi))
-    for i, seed in zip(range(part.start, part.stop), seeds):
+    for j, (i, seed) in enumerate(zip(range(part.start, part.stop), seeds)):
+        if scores is not None and j not in scores:
+            continue
         actor_i, norm_i, phi_i = jax.tree_util.tree_map(lambda x: x[i], (actor, norm, phi))
-        save_policy(os.path.join(run_dir, "policy", f"seed_{seed}"), cfg, actor_i, norm_i, controller=phi_i,
-                    seed=seed, epoch=epoch)
+        save_policy(os.path.join(run_dir, folder, f"seed_{seed}"), cfg, actor_i, norm_i, controller=phi_i,
+                    seed=seed, epoch=epoch, eval_success=None if scores is None else scores[j])
 
 
 def add_train_parser(subparsers) -> argparse.ArgumentParser:
@@ -194,6 +198,9 @@ def run_train(args) -> int:
         print(f"devices: {placement.describe()}; run dir: {run_dir}")
         steps = trainer.setup.steps_per_epoch
         log = runner.RunLog(run_dir, seeds, resume_epoch=start, steps_per_epoch=steps) if primary else None
+        from rpl_jax.best_policy import BestPolicies
+
+        best = BestPolicies(run_dir, cfg, seeds, resume=bool(args.resume)) if primary and cfg.train.keep_best else None
         try:
             ts, done, interrupted = runner.run_epochs(
                 trainer.epoch_seeds, ts, start=start, epochs=cfg.train.epochs,
@@ -201,6 +208,7 @@ def run_train(args) -> int:
                 steps_per_epoch=steps, progress=runner.Progress(cfg.train.epochs),
                 checkpoint=ckpt.save if ckpt and cfg.train.checkpoint_every else None,
                 every=cfg.train.checkpoint_every, line=epoch_line(steps, trainer.setup.updates_per_epoch) if primary else None,
+                after_epoch=best,
             )
         finally:
             if log:
