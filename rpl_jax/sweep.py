@@ -140,8 +140,8 @@ def run_sweep(args) -> int:
 
     import jax
 
-    from rpl_jax.train import make_train
     from rpl_jax.best_policy import BestPolicies
+    from rpl_jax.train import make_train
     from rpl_jax.train_cli import epoch_line, export_policies
 
     out = args.out or os.path.join(
