@@ -36,10 +36,14 @@ class Rollout:
                 return s2, out
 
             _, traj = jax.lax.scan(body, s0, jax.random.split(k1, STEPS))
-            return s0, traj
+            # What env.reset gives for the keys the first auto-reset must use (split(rng)[1]):
+            # in the same program, which compiles faster than a second one (FetchPush on 2 CPU cores:
+            # 22 s against 19 + 9 s).
+            reset_keys = jax.vmap(lambda r: jax.random.split(r)[1])(traj["rng_before"][HORIZON - 1])
+            return s0, traj, jax.vmap(self.env.reset)(reset_keys).obs
 
         self.run = jax.jit(run)
-        self.s0, self.traj = jax.device_get(self.run(jax.random.PRNGKey(0)))
+        self.s0, self.traj, self.fresh_obs = jax.device_get(self.run(jax.random.PRNGKey(0)))
 
 
 _CACHE = {}
@@ -89,10 +93,10 @@ def test_batched_compute_reward_shape(rollout):
 
 
 def test_same_key_gives_identical_rollout(rollout):
-    _, again = jax.device_get(rollout.run(jax.random.PRNGKey(0)))
+    _, again, _ = jax.device_get(rollout.run(jax.random.PRNGKey(0)))
     for a, b in zip(jax.tree_util.tree_leaves(rollout.traj), jax.tree_util.tree_leaves(again)):
         np.testing.assert_array_equal(a, b)
-    _, other = jax.device_get(rollout.run(jax.random.PRNGKey(1)))
+    _, other, _ = jax.device_get(rollout.run(jax.random.PRNGKey(1)))
     assert not np.array_equal(other["obs"]["desired_goal"], rollout.traj["obs"]["desired_goal"])
 
 
@@ -109,18 +113,17 @@ def test_time_limit_truncates_and_counts(rollout):
 
 
 def test_auto_reset_keeps_final_obs_and_starts_new_episode(rollout):
-    traj, env = rollout.traj, rollout.env
+    traj = rollout.traj
     k = HORIZON - 1  # first boundary
     # Off the boundary the next obs is the acted-on obs.
     for key in traj["obs"]:
         np.testing.assert_array_equal(traj["obs"][key][k - 1], traj["final_obs"][key][k - 1])
     # On it, final_obs continues the old episode (same goal) and obs is a fresh reset.
     np.testing.assert_array_equal(traj["final_obs"]["desired_goal"][k], traj["obs"]["desired_goal"][k - 1])
-    reset_keys = jax.vmap(lambda r: jax.random.split(r)[1])(traj["rng_before"][k])
-    fresh = jax.jit(jax.vmap(env.reset))(reset_keys)
-    # Separately compiled resets may differ in the last bits (e.g. an IK solve): 1e-6.
+    # rollout.fresh_obs: env.reset of split(rng)[1] for the rng each env held before step k.
+    # A reset fused differently by XLA may differ in the last bits (e.g. an IK solve): 1e-6.
     for key in traj["obs"]:
-        np.testing.assert_allclose(traj["obs"][key][k], np.asarray(fresh.obs[key]), rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(traj["obs"][key][k], rollout.fresh_obs[key], rtol=1e-6, atol=1e-6)
     assert not np.allclose(traj["obs"]["desired_goal"][k], traj["final_obs"]["desired_goal"][k])
     # The step after the boundary continues the new episode.
     np.testing.assert_array_equal(traj["final_obs"]["desired_goal"][k + 1], traj["obs"]["desired_goal"][k])
