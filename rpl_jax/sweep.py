@@ -166,12 +166,17 @@ def run_sweep(args) -> int:
             if p.cfg.train.keep_best:
                 keepers.append(BestPolicies(run_dir, p.cfg, seeds[part], part))
         steps = trainer.setup.steps_per_epoch
+
+        def keep_best(done, ts, metrics):
+            for keep in keepers:
+                keep(done, ts, metrics)
+
         try:
             ts, done, interrupted = runner.run_epochs(
                 trainer.epoch_seeds, trainer.init_runs(seeds, hp), start=0, epochs=cfg.train.epochs, logs=logs,
                 steps_per_epoch=steps, progress=runner.Progress(cfg.train.epochs),
                 line=epoch_line(steps, trainer.setup.updates_per_epoch),
-                after_epoch=(lambda done, ts, m: [keep(done, ts, m) for keep in keepers]) if keepers else None)
+                after_epoch=keep_best if keepers else None)
         finally:
             for log, _ in logs:
                 log.close()

@@ -50,12 +50,7 @@ def test_the_best_epoch_is_kept_and_skipped_or_rejected_epochs_are_not(tmp_path)
     assert saved(tmp_path / "b", 9) == (1, 0.1) and saved_marker(tmp_path / "b", 9) == 1
 
 
-TINY = {
-    "env": {"name": "PointGoal"},
-    "algo": {"hidden": 16, "depth": 1, "batch_size": 32, "target_update": "step", "action_l2": 0.05},
-    "train": {"num_envs": 4, "num_eval_envs": 4, "epochs": 4, "cycles_per_epoch": 2, "updates_per_cycle": 5,
-              "buffer_size": 200, "checkpoint_every": 0, "keep_best": True},
-}
+TINY = probe_cli.tiny_config(epochs=4, checkpoint_every=0, keep_best=True)
 
 
 @pytest.fixture(scope="module", autouse=True)

@@ -13,14 +13,10 @@ import pytest
 import yaml
 
 from rpl_jax import checkpoint, config
+from rpl_jax.testing import probe_cli
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-TINY = {
-    "env": {"name": "PointGoal"},
-    "algo": {"hidden": 16, "depth": 1, "batch_size": 32, "target_update": "step", "action_l2": 0.05},
-    "train": {"num_envs": 4, "num_eval_envs": 4, "epochs": 10, "cycles_per_epoch": 2, "updates_per_cycle": 5,
-              "buffer_size": 200, "checkpoint_every": 1},
-}
+TINY = probe_cli.tiny_config(epochs=10)
 
 
 def launch(tmp, *args):
@@ -143,7 +139,6 @@ def test_a_joint_training_checkpoint_with_raw_unit_controller_steps_is_refused(r
 
 
 def test_resume_with_incompatible_config_names_the_differences(runs, tmp_path, capsys):
-    from rpl_jax.testing import probe_cli
     from rpl_jax.cli import main
 
     probe_cli.register()
@@ -190,7 +185,6 @@ def test_a_checkpoint_from_before_an_option_existed_resumes_with_its_default(run
     import orbax.checkpoint as ocp
 
     from rpl_jax.cli import main
-    from rpl_jax.testing import probe_cli
 
     probe_cli.register()
     run = tmp_path / "old"

@@ -17,12 +17,7 @@ from rpl_jax.testing import probe_cli
 from rpl_jax import config, export, runner
 from rpl_jax.cli import main
 
-TINY = {
-    "env": {"name": "PointGoal"},
-    "algo": {"hidden": 16, "depth": 1, "batch_size": 32, "target_update": "step", "action_l2": 0.05},
-    "train": {"num_envs": 4, "num_eval_envs": 4, "epochs": 2, "cycles_per_epoch": 2, "updates_per_cycle": 5,
-              "buffer_size": 200, "checkpoint_every": 1},
-}
+TINY = probe_cli.tiny_config()
 
 
 @pytest.fixture(scope="module", autouse=True)
