@@ -19,6 +19,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import os
 import types
 import typing
 from typing import TYPE_CHECKING, Any, Callable, Iterable
@@ -511,13 +512,43 @@ def read_yaml(path: str) -> Any:
 ACCELERATOR = "accelerator"
 
 
-def load(path: str | None, overrides: Iterable[str] = (), *, check_env: bool = True,
-         check_task: Callable[[EnvConfig], str | None] | None = None) -> Config:
-    """Reads a YAML file (or defaults when ``path`` is None), applies overrides, validates
-    (see :func:`from_dict`)."""
-    raw = {} if path is None else (read_yaml(path) or {})
+# Optional top-level key of a config file: the path (relative to the file) of a config it
+# extends. The file's own sections and ``accelerator:`` entries win key by key over the base's.
+BASE = "base"
+
+
+def _merge(base: dict, child: dict) -> dict:
+    """``child`` over ``base``: mappings (sections, ``accelerator:``, ``env.overrides``...)
+    merge key by key, anything else is replaced."""
+    out = dict(base)
+    for k, v in child.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def read_config(path: str, _chain: tuple[str, ...] = ()) -> dict:
+    """A config file's content with its ``base:`` chain merged in (no validation yet)."""
+    real = os.path.realpath(path)
+    if real in _chain:
+        cycle = " -> ".join(list(_chain[_chain.index(real):]) + [real])
+        raise ValueError(f"{path}: base: configs extend each other in a cycle: {cycle}")
+    raw = read_yaml(path) or {}
     if not isinstance(raw, dict):
         raise ValueError(f"{path}: a config must be a mapping, got {type(raw).__name__}")
+    if BASE not in raw:
+        return raw
+    raw = dict(raw)
+    base = raw.pop(BASE)
+    if not isinstance(base, str) or not base:
+        raise ValueError(f"{path}: base: expected the path of a config file (relative to {path}), got {base!r}")
+    return _merge(read_config(os.path.join(os.path.dirname(path), base), _chain + (real,)), raw)
+
+
+def load(path: str | None, overrides: Iterable[str] = (), *, check_env: bool = True,
+         check_task: Callable[[EnvConfig], str | None] | None = None) -> Config:
+    """Reads a YAML file (or defaults when ``path`` is None) with its ``base:`` chain,
+    applies overrides, validates (see :func:`from_dict`)."""
+    raw = {} if path is None else read_config(path)
     return resolve(raw, overrides, check_env=check_env, check_task=check_task)
 
 

@@ -87,12 +87,9 @@ def load_sweep(path: str) -> Sweep:
         errors.append(f"base: expected a config path, got {base!r}")
     elif base is not None:
         try:
-            base_raw = config_lib.read_yaml(os.path.join(os.path.dirname(path), base)) or {}
+            base_raw = config_lib.read_config(os.path.join(os.path.dirname(path), base))
         except ValueError as e:
             errors.append(f"base: {e}")
-        if not isinstance(base_raw, dict):
-            errors.append(f"base: {base} must hold a mapping, got {type(base_raw).__name__}")
-            base_raw = {}
     overrides = raw.get("set") or {}
     if not isinstance(overrides, dict):
         errors.append(f"set: expected a mapping of dotted keys to values, got {overrides!r}")

@@ -11,6 +11,13 @@
 # algo.actor_warmup (a learning-rate ramp after burn-in, seed 002 section 6's hypothesis for
 # the dip) is off: it did not soften the dip in two CPU comparisons (benchmarks/RESULTS.md).
 # The top level is sized for a CPU (minutes); `accelerator:` applies on a GPU.
+# The residual sees the controller's drawn action (observe_base), is bounded to 0.3 of the
+# action range (residual_scale) and explores over a per-env noise ladder (noise_spread): on one
+# H100 (session 15, 5 seeds, benchmarks/RESULTS.md) this recipe had no post-burn-in dip and
+# its exported policies succeeded 0.961-0.984 over 1,024 episodes (the controller alone 0.69).
+# The classic RPL setting (--set algo.residual_scale=1.0 algo.observe_base=false
+# algo.noise_spread=0.0) fell to ~0.2 after burn-in on the CPU and stayed below 0.8 on an H200.
+# keep_best also exports each seed's best-evaluated policy (policy_best/; DDPG swings between epochs).
 env:
   name: FetchPickAndPlace
   controller: sticky
@@ -34,6 +41,9 @@ algo:
   burn_in_beta: 0.005
   burn_in_monitor: critic
   burn_in_min_epochs: 3  # the critic loss can settle by chance before Q has propagated
+  observe_base: true    # the actor and critic see the sticky controller's action of the step
+  residual_scale: 0.3   # the env acts clip(f + 0.3 r)
+  noise_spread: 1.0     # exploration noise from none (first env) to the full A.1 noise (last)
 train:
   num_envs: 16
   num_eval_envs: 64
@@ -43,6 +53,7 @@ train:
   buffer_size: 200000
   her_strategy: future
   her_k: 4
+  keep_best: true
 # Applied when JAX runs on a GPU (rpl_jax.config.ACCELERATOR); --set still wins.
 accelerator:
   train.num_envs: 512

@@ -12,6 +12,11 @@
 # algo.actor_warmup (a learning-rate ramp after burn-in, seed 002 section 6's hypothesis for
 # the dip) is off: it did not soften the dip in two CPU comparisons (benchmarks/RESULTS.md).
 # The top level is sized for a CPU (minutes); `accelerator:` applies on a GPU.
+# The burn-in ends after 8 epochs at the latest: the slippery controller succeeds on ~0 of its
+# episodes, so the frozen actor protects nothing, and the seed's rule alone held it 13-24
+# epochs on an H100 (the critic loss plateaus with epoch-to-epoch noise above beta). With the
+# cap, 5 seeds ended at 0.70-0.87 after 25 epochs, against 0.20-0.70 without (benchmarks/RESULTS.md).
+# rpl_ddpg_her_slippery_tuned.yaml extends this file with the tuned controller.
 env:
   name: FetchPush
   controller: slippery
@@ -35,6 +40,7 @@ algo:
   burn_in_beta: 0.005
   burn_in_monitor: critic
   burn_in_min_epochs: 3  # the critic loss can settle by chance before Q has propagated
+  burn_in_max_epochs: 8
 train:
   num_envs: 16
   num_eval_envs: 64

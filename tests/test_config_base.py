@@ -1,0 +1,68 @@
+"""``base:`` in a config file: a config that extends another, key by key."""
+
+import jax
+import pytest
+import yaml
+
+from rpl_jax import config
+
+
+def _write(path, text):
+    path.write_text(text)
+    return str(path)
+
+
+def test_child_wins_key_by_key_over_its_base_and_the_base_chain(tmp_path, monkeypatch):
+    _write(tmp_path / "root.yaml", "env: {name: FetchPush, controller: slippery, controller_params: {push_gain: 0.4, standoff: 0.06}}\n"
+           "algo: {residual: true, batch_size: 256, actor_lr: 0.002}\ntrain: {num_envs: 16}\n"
+           "accelerator: {train.num_envs: 512, algo.batch_size: 1024}\n")
+    _write(tmp_path / "mid.yaml", "base: root.yaml\nalgo: {actor_lr: 0.0005}\n")
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    child = _write(sub / "child.yaml", "base: ../mid.yaml\nenv: {controller_params: {push_gain: 0.05}}\n"
+                   "accelerator: {train.num_envs: 256}\n")
+    cfg = config.load(child)
+    assert cfg.env.controller_params == {"push_gain": 0.05, "standoff": 0.06}
+    assert (cfg.env.controller, cfg.algo.actor_lr, cfg.algo.batch_size, cfg.train.num_envs) == ("slippery", 0.0005, 256, 16)
+    monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
+    cfg = config.load(child, ["algo.actor_lr=0.003"])
+    assert (cfg.train.num_envs, cfg.algo.batch_size, cfg.algo.actor_lr) == (256, 1024, 0.003)
+
+
+def test_a_cycle_a_missing_base_and_a_bad_base_value_are_clear_errors(tmp_path):
+    a = _write(tmp_path / "a.yaml", "base: b.yaml\n")
+    _write(tmp_path / "b.yaml", "base: a.yaml\n")
+    with pytest.raises(ValueError, match=r"cycle: .*a\.yaml -> .*b\.yaml -> .*a\.yaml"):
+        config.load(a)
+    missing = _write(tmp_path / "m.yaml", "base: nowhere.yaml\n")
+    with pytest.raises(ValueError, match="cannot read .*nowhere.yaml"):
+        config.load(missing)
+    bad = _write(tmp_path / "n.yaml", "base: [a.yaml]\n")
+    with pytest.raises(ValueError, match=r"base: expected the path of a config file .*\['a.yaml'\]"):
+        config.load(bad)
+
+
+# The shipped configs that RESULTS.md reports GPU runs of, and the resolved config those runs
+# saved: if a shipped file changes, its measured result no longer describes it.
+MEASURED = {
+    "configs/fetch_push/rpl_ddpg_her_slippery_tuned.yaml": "benchmarks/results/h100/s15_slippery_tuned_cap8_scale03_config.yaml",
+    "configs/fetch_pick_and_place/rpl_ddpg_her_sticky.yaml": "benchmarks/results/h100/s15_pick_sticky_obs_scale03_config.yaml",
+    "configs/fetch_push/rpl_ddpg_her_slippery.yaml": "benchmarks/results/h100/s15_push_slippery_cap8_config.yaml",
+}
+
+
+@pytest.mark.parametrize("path", sorted(MEASURED))
+def test_shipped_config_on_a_gpu_is_the_one_measured(path, monkeypatch):
+    monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
+    got = yaml.safe_load(config.dump(config.load(path)))
+    ran = yaml.safe_load(open(MEASURED[path]))
+    ran["train"].pop("checkpoint_every")  # the GPU jobs do not checkpoint
+    diffs = {f"{s}.{k}": (v, got[s][k]) for s in ran for k, v in ran[s].items()
+             if yaml.safe_load(yaml.safe_dump(got[s][k])) != v and not _close(v, got[s][k])}
+    assert not diffs
+
+
+def _close(a, b):
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_close(a[k], b[k]) for k in a)
+    return isinstance(a, float) and isinstance(b, float) and abs(a - b) <= 1e-6 * max(1.0, abs(a))
