@@ -2,6 +2,13 @@
 # suggestion). The squashed Gaussian sample is the residual: action = clip(f(s) + tanh(u)).
 # A.2's temperature 0.2 would swamp dense rewards of ~0.1 per step: start at 0.01 and learn it.
 # GPU sizes (`accelerator:`) as in rpl_ddpg_her.yaml.
+# The residual is bounded (residual_scale 0.3: the env acts clip(f + 0.3 tanh(u))) and anchored
+# to 0 (action_l2 0.3 on tanh(u)). At init the Gaussian's std is 1 (log_std's layer starts at
+# 0), so during burn-in the frozen actor explores with |tanh(u)| ~ 0.6 around the controller.
+# On the CPU (2 seeds, benchmarks/RESULTS.md) the classic setting (residual_scale 1.0,
+# action_l2 0) fell from 0.81-0.89 to 0.02-0.06 in the actor's first epoch and was at 0.2-0.3
+# after 40; the bound alone fell to 0.17-0.39, the anchor alone to 0.06-0.11; both together
+# stayed at >= 0.75 and passed 0.95 by epoch 9.
 env:
   name: FetchPush
   controller: imperfect
@@ -19,7 +26,8 @@ algo:
   target_update: step
   init_alpha: 0.01
   learn_alpha: true
-  action_l2: 0.0
+  action_l2: 0.3       # with residual_scale, keeps the first actor epochs near the controller
+  residual_scale: 0.3
   residual: true
   burn_in: true
   burn_in_beta: 0.005
