@@ -513,7 +513,8 @@ ACCELERATOR = "accelerator"
 
 
 # Optional top-level key of a config file: the path (relative to the file) of a config it
-# extends. The file's own sections and ``accelerator:`` entries win key by key over the base's.
+# extends. The file's own sections and ``accelerator:`` entries win key by key over the base's;
+# the merged ``accelerator:`` block then applies on an accelerator as for any file.
 BASE = "base"
 
 
