@@ -102,6 +102,9 @@ class AlgoConfig:
     """SAC: lower clip of the actor's log std (A.2)."""
     log_std_max: float = 2.0
     """SAC: upper clip of the actor's log std (A.2)."""
+    init_log_std: float = 0.0
+    """SAC: offset added to the actor's log std output, so at initialisation (last layer zero
+    in residual mode) the Gaussian's std is exp(init_log_std) (0: std 1 before tanh)."""
     obs_clip: float = 200.0
     """Raw observations and goals are clipped to [-obs_clip, obs_clip] before normalising."""
     norm_clip: float = 5.0
@@ -328,6 +331,10 @@ def _value_errors(cfg: Config) -> list[str]:
         errors.append(f"algo.batch_size: {a.batch_size} is larger than the buffer (train.buffer_size={t.buffer_size})")
     if isinstance(a.log_std_min, float) and isinstance(a.log_std_max, float) and a.log_std_min >= a.log_std_max:
         errors.append(f"algo.log_std_min: must be < algo.log_std_max, got {a.log_std_min} >= {a.log_std_max}")
+    if (all(isinstance(v, float) for v in (a.log_std_min, a.log_std_max, a.init_log_std))
+            and not a.log_std_min <= a.init_log_std <= a.log_std_max):
+        errors.append(f"algo.init_log_std: must be in [algo.log_std_min, algo.log_std_max] = "
+                      f"[{a.log_std_min}, {a.log_std_max}], got {a.init_log_std}")
     ints = all(isinstance(v, int) and not isinstance(v, bool) for v in (a.burn_in_max_epochs, a.burn_in_min_epochs))
     if ints and a.burn_in_max_epochs and a.burn_in_max_epochs < a.burn_in_min_epochs:
         errors.append(f"algo.burn_in_max_epochs: must be 0 (no cap) or >= algo.burn_in_min_epochs, "

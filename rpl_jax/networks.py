@@ -49,7 +49,9 @@ class DeterministicActor(nn.Module):
 class GaussianActor(nn.Module):
     """``x [B, x_dim] -> (mean, log_std)``, each ``[B, action_size]``, pre-tanh (SAC).
 
-    ``log_std`` is clipped to ``[log_std_min, log_std_max]`` (seed 002 A.2: [-20, 2]).
+    ``log_std`` is the network's output plus ``init_log_std`` (so a zero-initialised last layer
+    starts at std ``exp(init_log_std)``), clipped to ``[log_std_min, log_std_max]`` (seed 002
+    A.2: [-20, 2]).
     """
 
     hidden: Sequence[int]
@@ -57,11 +59,14 @@ class GaussianActor(nn.Module):
     zero_last: bool = False
     log_std_min: float = -20.0
     log_std_max: float = 2.0
+    init_log_std: float = 0.0
 
     @nn.compact
     def __call__(self, x: jax.Array) -> tuple[jax.Array, jax.Array]:
         out = MLP(self.hidden, 2 * self.action_size, self.zero_last)(x)
         mean, log_std = jnp.split(out, 2, axis=-1)
+        if self.init_log_std:  # 0 adds nothing, so the default program is unchanged
+            log_std = log_std + self.init_log_std
         return mean, jnp.clip(log_std, self.log_std_min, self.log_std_max)
 
 

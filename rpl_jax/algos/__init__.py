@@ -21,7 +21,8 @@ def make_algo(cfg, action_size: int) -> Algo:
     if cfg.name == "td3":
         return make_td3(hidden, action_size, cfg.residual, cfg.policy_delay)
     if cfg.name == "sac":
-        return make_sac(hidden, action_size, cfg.residual, cfg.learn_alpha, cfg.log_std_min, cfg.log_std_max)
+        return make_sac(hidden, action_size, cfg.residual, cfg.learn_alpha, cfg.log_std_min, cfg.log_std_max,
+                        cfg.init_log_std)
     raise ValueError(f"unknown algo {cfg.name!r}; valid: {', '.join(NAMES)}")
 
 

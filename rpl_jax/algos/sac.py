@@ -16,9 +16,10 @@ from rpl_jax.networks import Critic, GaussianActor, tanh_gaussian_sample
 
 
 def make_sac(
-    hidden, action_size: int, zero_last: bool, learn_alpha: bool, log_std_min: float, log_std_max: float
+    hidden, action_size: int, zero_last: bool, learn_alpha: bool, log_std_min: float, log_std_max: float,
+    init_log_std: float = 0.0,
 ) -> Algo:
-    actor = GaussianActor(hidden, action_size, zero_last, log_std_min, log_std_max)
+    actor = GaussianActor(hidden, action_size, zero_last, log_std_min, log_std_max, init_log_std)
     critic = Critic(hidden, num_critics=2)
 
     def init(key: jax.Array, x_dim: int, hp: HParams) -> AlgoState:
