@@ -57,12 +57,14 @@ def test_shipped_config_on_a_gpu_is_the_one_measured(path, monkeypatch):
     got = yaml.safe_load(config.dump(config.load(path)))
     ran = yaml.safe_load(open(MEASURED[path]))
     ran["train"].pop("checkpoint_every")  # the GPU jobs do not checkpoint
-    diffs = {f"{s}.{k}": (v, got[s][k]) for s in ran for k, v in ran[s].items()
-             if yaml.safe_load(yaml.safe_dump(got[s][k])) != v and not _close(v, got[s][k])}
+    diffs = {f"{s}.{k}": (v, got[s][k]) for s in ran for k, v in ran[s].items() if not _same(v, got[s][k])}
     assert not diffs
 
 
-def _close(a, b):
+def _same(a, b):
+    """Equal, or floats equal to float32 rounding (the runs saved 0.05 as 0.05000000074505806)."""
     if isinstance(a, dict) and isinstance(b, dict):
-        return a.keys() == b.keys() and all(_close(a[k], b[k]) for k in a)
-    return isinstance(a, float) and isinstance(b, float) and abs(a - b) <= 1e-6 * max(1.0, abs(a))
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, float) and isinstance(b, float):
+        return abs(a - b) <= 1e-6 * max(1.0, abs(a))
+    return a == b
