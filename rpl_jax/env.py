@@ -81,8 +81,10 @@ class Env(abc.ABC):
       episode_length: fixed horizon T applied by VecEnv (truncation, not termination).
       goal_conditioned: whether ``obs`` is the goal dict and ``compute_reward`` exists.
       relabelable: whether the stored reward's goal part is ``compute_reward(achieved,
-        desired)`` of that step alone, so HER may relabel it; False where it depends on the
-        episode's history (training then requires ``train.her_strategy: none``).
+        desired)`` of that step alone and the episode never terminates on the goal, so HER may
+        relabel it (HER recomputes the reward, not ``terminated``); False where the reward
+        depends on the episode's history or a goal's success ends the episode (training then
+        requires ``train.her_strategy: none``).
     """
 
     action_size: int

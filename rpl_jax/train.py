@@ -114,7 +114,8 @@ def make_setup(cfg: Config, env: Env, controller: Controller | None = None) -> S
         errors.append(f"train.her_strategy={t.her_strategy!r} needs a goal-conditioned task; use 'none'")
     elif t.her_strategy != "none" and not env.unwrapped.relabelable:
         errors.append(f"train.her_strategy={t.her_strategy!r}: this task's reward depends on the episode's "
-                      "history (e.g. a success bonus paid once), so HER cannot relabel it; use 'none'")
+                      "history (e.g. a success bonus paid once) or its episodes end at the goal's success "
+                      "(HER would keep that termination for the new goal), so HER cannot relabel it; use 'none'")
     if capacity < t.num_envs:
         errors.append(
             f"train.buffer_size={t.buffer_size} holds {capacity} episodes of T={T}, fewer than "

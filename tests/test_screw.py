@@ -173,6 +173,18 @@ def test_success_paid_once_sums_to_the_bonus_and_blocks_her():
         train.make_setup(cfg, env, envs.make_controller("ScrewCap", "pd"))
 
 
+def test_terminating_on_success_is_not_relabelable():
+    """HER recomputes rewards, not ``terminated``: a relabelled transition would stay terminal
+    at the original goal's success, a goal it may never have reached, so HER is refused."""
+    from rpl_jax import config, train
+    env = envs.make("ScrewCap", terminate_on_success=True)
+    assert not env.relabelable
+    cfg = config.load("configs/screw/rpl_td3.yaml", ["env.overrides.terminate_on_success=true",
+                                                     "train.her_strategy=future"])
+    with pytest.raises(ValueError, match="her_strategy='future'.*end at the goal"):
+        train.make_setup(cfg, env, envs.make_controller("ScrewCap", "pd"))
+
+
 def test_randomised_axis_is_unit_and_cap_rises_along_it():
     env, s0, traj = controllers_episode("ScrewCap", **TILTED)
     h = traj["obs"]["observation"][-1, :, 0:3]

@@ -61,7 +61,8 @@ turn at torque T take D = 2 pi c / (T - f) against friction f, so its torque-tim
 as T rises, and full torque up to the goal, then none, is both the fastest and the cheapest
 (0.691 N m mean against the PD law's 0.775, benchmarks/RESULTS.md "Screw cap: the thread
 fixed"). Once-paid terms depend on the episode's history, so the task is not
-``relabelable`` (HER off); the observation does not carry the latches (the progress
+``relabelable`` (HER off), nor is ``terminate_on_success`` (HER would keep the original
+goal's termination); the observation does not carry the latches (the progress
 ``p . h`` and the goal show them as long as the cap does not turn back), and nothing pays
 for staying at the goal: pair ``once`` with ``terminate_on_success``.
 
@@ -232,7 +233,9 @@ class ScrewCap(Env):
     def __init__(self, **overrides):
         cfg = build_config(ScrewConfig, self.DEFAULTS, overrides)
         self.cfg = cfg
-        self.relabelable = cfg.success_reward == "every_step"
+        # HER recomputes the reward, not the termination: ending at the original goal's success
+        # would mark relabelled transitions terminal at a goal they never reached.
+        self.relabelable = cfg.success_reward == "every_step" and not cfg.terminate_on_success
         self.episode_length = cfg.episode_length
         self.dt = cfg.n_substeps * cfg.timestep
         self.mj_model = load_model(cfg)
