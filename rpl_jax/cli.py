@@ -18,9 +18,12 @@ def _override(text: str) -> tuple:
     if "=" not in text:
         raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
     key, value = text.split("=", 1)
-    import yaml
+    from rpl_jax.config import yaml_value
 
-    return key.strip(), yaml.safe_load(value)
+    try:
+        return key.strip(), yaml_value(value, f"--set {key.strip()}")
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def _add_rollout(sub) -> None:
@@ -28,7 +31,8 @@ def _add_rollout(sub) -> None:
     p.add_argument("--env", default=None, help="task name (see `rpl-jax envs`); required unless --policy")
     p.add_argument("--controller", default=None, help="baseline controller of the task; 'random' for random actions")
     p.add_argument("--policy", default=None, metavar="DIR",
-                   help="exported policy directory (RUN_DIR/policy/seed_<s>): its env, controller and residual")
+                   help="a trained run (its first exported seed) or one policy directory (RUN_DIR/policy/seed_<s>): "
+                        "its env, controller and residual")
     p.add_argument("--episodes", type=positive_int_arg, default=1000)
     p.add_argument("--num-envs", type=positive_int_arg, default=256)
     p.add_argument("--seed", type=int, default=0)
@@ -45,11 +49,15 @@ def params_arg(text: str) -> dict:
     """``--params``: a YAML file's mapping, or an inline YAML mapping."""
     import os
 
-    import yaml
+    from rpl_jax.config import read_yaml, yaml_value
 
-    from rpl_jax.config import read_yaml
-
-    values = read_yaml(text) if os.path.isfile(text) else yaml.safe_load(text)
+    if os.path.isfile(text):
+        values = read_yaml(text)
+    elif text.endswith((".yaml", ".yml")) or os.path.isdir(text):
+        raise ValueError(f"--params {text}: no such file (a YAML file written by `rpl-jax tune --out`, or an inline "
+                         "mapping such as '{push_gain: 0.3}')")
+    else:
+        values = yaml_value(text, "--params")
     if not isinstance(values, dict):
         raise ValueError(f"--params: expected a mapping of parameter names to numbers (or a YAML file of one), got {text!r}")
     return values
@@ -60,15 +68,16 @@ def _run_rollout(args) -> int:
 
     overrides = dict(args.overrides)
     if args.policy is not None:
-        from rpl_jax.export import load_policy, read_meta
+        from rpl_jax.export import find_policies, load_policy, read_meta
 
         if args.controller is not None or args.params is not None:
             raise ValueError("--policy brings its own controller: drop --controller and --params")
-        meta = read_meta(args.policy)
+        path = find_policies(args.policy)[0]
+        meta = read_meta(path)
         if args.env is not None and args.env != meta["env"]:
             raise ValueError(f"--env {args.env} differs from the policy's env {meta['env']}")
-        env_name, label = meta["env"], f"policy {args.policy}"
-        env, policy, pstate = load_policy(args.policy, **overrides)
+        env_name, label = meta["env"], f"policy {path}"
+        env, policy, pstate = load_policy(path, **overrides)
     else:
         if args.env is None:
             raise ValueError("--env is required (or --policy DIR)")

@@ -490,7 +490,10 @@ def apply_overrides(raw: dict, overrides: Iterable[str]) -> dict:
                 break
             node = child
         else:
-            node[keys[-1]] = yaml.safe_load(text)
+            try:
+                node[keys[-1]] = yaml_value(text, f"--set {path.strip()}")
+            except ValueError as e:
+                errors.append(str(e))
     if errors:
         raise ValueError(f"{len(errors)} override error(s):\n  " + "\n  ".join(errors))
     return raw
@@ -501,6 +504,16 @@ def to_nested(cfg: Config | dict) -> dict:
     if isinstance(cfg, Config):
         return dataclasses.asdict(cfg)
     return {k: to_nested(v) if isinstance(v, dict) else v for k, v in cfg.items()}
+
+
+def yaml_value(text: str, what: str) -> Any:
+    """``text`` parsed as YAML (a ``--set`` value, an inline mapping); a syntax error is a
+    ``ValueError`` naming ``what`` and the text."""
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+        raise ValueError(f"{what}: {text!r} is not valid YAML ({problem})") from None
 
 
 def read_yaml(path: str) -> Any:
@@ -540,7 +553,9 @@ def read_config(path: str, _chain: tuple[str, ...] = ()) -> dict:
     if real in _chain:
         cycle = " -> ".join(list(_chain[_chain.index(real):]) + [real])
         raise ValueError(f"{path}: base: configs extend each other in a cycle: {cycle}")
-    raw = read_yaml(path) or {}
+    raw = read_yaml(path)
+    if raw is None:
+        raise ValueError(f"{path}: the config file is empty (a config names at least its env; see configs/)")
     if not isinstance(raw, dict):
         raise ValueError(f"{path}: a config must be a mapping, got {type(raw).__name__}")
     if BASE not in raw:

@@ -18,6 +18,7 @@ import glob
 import os
 import shutil
 import warnings
+import zipfile
 from typing import Any, Callable
 
 import numpy as np
@@ -167,14 +168,18 @@ def load_policy_apply(path: str, **env_overrides: Any) -> tuple[Any, Callable, A
         "actor": jax.eval_shape(lambda k: setup.algo.init(k, setup.x_dim, hp), jax.random.key(0)).actor,
         "norm": init_norm(setup),
     }
-    with np.load(os.path.join(path, PARAMS_FILE)) as f:
-        nested: dict = {}
-        for name in f.files:
-            node = nested
-            *parents, leaf = name.split("/")
-            for p in parents:
-                node = node.setdefault(p, {})
-            node[leaf] = f[name]
+    nested: dict = {}
+    try:
+        with np.load(os.path.join(path, PARAMS_FILE)) as f:
+            for name in f.files:
+                node = nested
+                *parents, leaf = name.split("/")
+                for p in parents:
+                    node = node.setdefault(p, {})
+                node[leaf] = f[name]
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
+        raise ValueError(f"{os.path.join(path, PARAMS_FILE)}: not a readable policy file ({type(e).__name__}); "
+                         "export it again (rpl-jax train --resume RUN re-exports a finished run)") from None
     if "controller" in nested:
         template["controller"] = initial_phi(ctrl)
     elif cfg.algo.train_controller:

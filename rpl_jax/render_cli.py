@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import math
 import pathlib
 
 from rpl_jax.cli import _override
@@ -50,8 +51,8 @@ def run_render(args) -> int:
         raise ValueError("give --env NAME (with a --controller, or random actions) or --policy RUN_DIR")
     if args.policy is not None and importlib.util.find_spec("rpl_jax.export") is None:
         raise ValueError(f"--policy {args.policy}: policy export is not available (no rpl_jax.export)")
-    if args.fps is not None and not args.fps > 0:
-        raise ValueError(f"--fps must be > 0, got {args.fps}")
+    if args.fps is not None and not (args.fps > 0 and math.isfinite(args.fps)):
+        raise ValueError(f"--fps must be a finite number > 0, got {args.fps}")
     headless_gl.check_backend()
     from rpl_jax import render
 

@@ -34,7 +34,7 @@ import numpy as np
 from rpl_jax import config as config_lib
 from rpl_jax import runner
 from rpl_jax.config import Config
-from rpl_jax.validation import did_you_mean
+from rpl_jax.validation import check_new_dir, did_you_mean
 
 FIELDS = ("base", "set", "seeds", "grid")
 
@@ -114,6 +114,10 @@ def load_sweep(path: str) -> Sweep:
                 if msg not in seen:
                     seen.add(msg)
                     errors.append(f"{name}: {msg}")
+    names = [p.name for p in points]
+    for name in sorted({n for n in names if names.count(n) > 1}):
+        errors.append(f"grid: {names.count(name)} points are named {name!r} (equal values written differently, "
+                      "e.g. 0.001 and 1.0e-3) and would share one run directory; list each value once")
     if errors:
         raise ValueError(f"{len(errors)} sweep error(s) in {path}:\n  " + "\n  ".join(errors))
     return Sweep(points=points, seeds=seeds)
@@ -122,6 +126,8 @@ def load_sweep(path: str) -> Sweep:
 def run_sweep(args) -> int:
     """Runs the ``sweep`` command (see the module docstring)."""
     sweep = load_sweep(args.sweep_file)
+    if args.out:
+        check_new_dir(args.out)
     from rpl_jax.train_cli import make_task
 
     groups = sweep.groups()

@@ -25,7 +25,7 @@ import time
 from typing import Callable
 
 from rpl_jax import config as config_lib
-from rpl_jax.validation import positive_int_arg
+from rpl_jax.validation import check_new_dir, check_out_file, positive_int_arg
 
 # Metrics printed on the per-epoch line (mean over seeds), in this order.
 SHOWN = ("eval_success", "eval_return", "train_success", "critic_loss", "actor_loss", "q_mean", "actor_on",
@@ -142,10 +142,19 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
 
 def run_train(args) -> int:
     """Runs the ``train`` command; config errors raise one ``ValueError`` before compiling."""
+    given = [f for f, v in (("--coordinator", getattr(args, "coordinator", None)),
+                            ("--num-processes", getattr(args, "num_processes", None)),
+                            ("--process-id", getattr(args, "process_id", None))) if v is not None]
+    if given and not getattr(args, "distributed", False):
+        raise ValueError(f"{', '.join(given)} only apply to a multi-host run: add --distributed")
     if getattr(args, "distributed", False):  # before anything initialises a JAX backend
         import jax
 
-        jax.distributed.initialize(args.coordinator, args.num_processes, args.process_id)
+        try:
+            jax.distributed.initialize(args.coordinator, args.num_processes, args.process_id)
+        except (ValueError, RuntimeError) as e:
+            raise ValueError(f"--distributed: {e}; outside Slurm / Open MPI give --coordinator HOST:PORT "
+                             "--num-processes N --process-id I") from None
     run_dir = args.resume or args.out
     if args.resume:
         if not os.path.isdir(args.resume):
@@ -167,13 +176,20 @@ def run_train(args) -> int:
     from rpl_jax.checkpoint import DIRNAME, Checkpointer, latest_meta
     from rpl_jax.train import make_train
 
-    if args.resume and args.seeds is None:
-        seeds = latest_meta(run_dir)["seeds"]
+    saved = latest_meta(run_dir) if args.resume else None
+    if saved is not None and args.seeds is None:
+        seeds = saved["seeds"]
     else:
         seeds = [cfg.train.seed + i for i in range(args.seeds or 1)]
     n_seeds = len(seeds)
-    if not args.resume and os.path.isdir(os.path.join(run_dir, DIRNAME)):
-        raise ValueError(f"{run_dir} already holds checkpoints: continue it with --resume {run_dir}, or choose --out")
+    if saved is not None:
+        done = saved.get("epoch")
+        if done is not None and cfg.train.epochs < done:
+            raise ValueError(f"train.epochs={cfg.train.epochs}: {run_dir} has already trained {done} epochs; give "
+                             f"--set train.epochs={done} or more (a larger value continues the run)")
+    elif jax.process_index() == 0:
+        hint = f" (continue its training with --resume {run_dir})" if os.path.isdir(os.path.join(run_dir, DIRNAME)) else ""
+        check_new_dir(run_dir, hint=hint)
     trainer = make_train(cfg, env, ctrl)
     placement = trainer.setup.placement
     primary = jax.process_index() == 0
@@ -239,9 +255,8 @@ def run_eval(args) -> int:
 
     results = []
     compiled: dict = {}  # one episode program per config and batch size, shared by the seeds
-    for path in paths:
-        meta = read_meta(path)
-        env, apply, params, cstate0 = load_policy_apply(path)
+    loaded = [(path, read_meta(path), *load_policy_apply(path)) for path in paths]  # every file read before compiling
+    for path, meta, env, apply, params, cstate0 in loaded:
         n = min(args.num_envs or meta["config"]["train"]["num_eval_envs"], args.episodes)
         venv = VecEnv(env, n)
         key = (config_key(path, params), n)
@@ -273,6 +288,7 @@ def run_plot(args) -> int:
     labels = {label: os.path.join(d, "metrics.csv") for label, d in zip(plots.run_labels(args.run_dirs), args.run_dirs)}
     curves = plots.curves_from_csvs(labels, args.metric)
     out = args.out or os.path.join(args.run_dirs[0], "plots", args.metric)
+    check_out_file(out + ".png")
     if args.metric.endswith("success"):
         paths = plots.plot_success(curves, out)
     else:

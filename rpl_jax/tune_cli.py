@@ -17,8 +17,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 
-from rpl_jax.validation import positive_int_arg, positive_float_arg
+from rpl_jax.validation import check_out_file, positive_int_arg, positive_float_arg
 
 
 def add_tune_parser(subparsers) -> argparse.ArgumentParser:
@@ -53,6 +54,8 @@ def run_tune(args) -> int:
     pairs = 4 if args.pairs is None else args.pairs
     if sigma > 0.5:
         raise ValueError(f"--sigma must be at most 0.5 (a share of each parameter's range), got {sigma!r}")
+    if args.out:
+        check_out_file(args.out)  # before the tuning, which may take minutes
     env, ctrl = envs.make_with_controller(args.env, args.controller)
     names = sorted(ctrl.ranges) if args.params is None else [n.strip() for n in args.params.split(",")]
     check_params(ctrl, {n: ctrl.params.get(n) for n in names})  # unknown names, with a did-you-mean
@@ -77,6 +80,7 @@ def run_tune(args) -> int:
     print(json.dumps({"env": args.env, "controller": args.controller, "estimator": args.estimator, "first_loss": history[0],
                       "last_loss": history[-1], "params": tuned, "device": jax.devices()[0].platform}))
     if args.out:
+        os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
         with open(args.out, "w") as f:
             yaml.safe_dump(tuned, f, sort_keys=True)
     return 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import difflib
 import math
+import os
 from typing import Any, Iterable
 
 
@@ -55,11 +56,41 @@ def positive_int_arg(text: str) -> int:
 
 
 def positive_float_arg(text: str) -> float:
-    """argparse ``type=`` for numbers > 0."""
+    """argparse ``type=`` for finite numbers > 0."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {value}")
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {value}")
     return value
+
+
+def _check_parents(path: str, flag: str) -> None:
+    """The nearest existing ancestor of ``path`` must be a directory (the rest can be made)."""
+    parent = os.path.dirname(os.path.abspath(path))
+    while not os.path.lexists(parent):
+        parent = os.path.dirname(parent)
+    if not os.path.isdir(parent):
+        raise ValueError(f"{flag} {path}: {parent} is not a directory")
+
+
+def check_new_dir(path: str, flag: str = "--out", hint: str = "") -> None:
+    """Refuses, before any work, an output directory that would overwrite results or cannot be
+    one: ``path`` must not exist, or be an empty directory whose parents are directories."""
+    if os.path.isdir(path):
+        if os.listdir(path):
+            raise ValueError(f"{flag} {path}: the directory exists and is not empty (it would overwrite what is "
+                             f"there){hint}; choose a new directory")
+        return
+    if os.path.lexists(path):
+        raise ValueError(f"{flag} {path}: exists and is not a directory")
+    _check_parents(path, flag)
+
+
+def check_out_file(path: str, flag: str = "--out") -> None:
+    """Refuses, before any work, an output file path that is a directory or lies under a file
+    (missing parent directories are made when it is written)."""
+    if os.path.isdir(path):
+        raise ValueError(f"{flag} {path}: is a directory; give a file name")
+    _check_parents(path, flag)

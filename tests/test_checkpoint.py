@@ -154,7 +154,8 @@ def test_resume_with_incompatible_config_names_the_differences(runs, tmp_path, c
     rc = main(["train", "--resume", str(run), "--seeds", "3"])
     assert rc == 2 and "seeds: [0, 1] in the checkpoint, [0, 1, 2] now" in capsys.readouterr().err
     rc = main(["train", str(runs["cfg"]), "--out", str(run)])
-    assert rc == 2 and "already holds checkpoints" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert rc == 2 and "exists and is not empty" in err and f"continue its training with --resume {run}" in err
 
 
 def test_sigterm_writes_a_final_checkpoint(runs):

@@ -1,5 +1,6 @@
 """``rpl-jax train | sweep | eval | plot`` and ``rollout --policy`` on the probe task."""
 
+import argparse
 import csv
 import io
 import os
@@ -259,3 +260,90 @@ def test_epoch_line_warns_when_a_run_skipped_every_update(capsys):
     line(4, {"eval_success": np.array([0.5, 0.6]), "skipped_updates": np.array([40.0, 3.0])}, 10.0)
     err = capsys.readouterr().err
     assert "warning: epoch 4: run(s) [0] skipped all 40 updates" in err, err
+
+
+def _snapshot(path):
+    """``{relative path: bytes}`` of every file under ``path``."""
+    return {str(p.relative_to(path)): p.read_bytes() for p in sorted(path.rglob("*")) if p.is_file()}
+
+
+def test_bad_outputs_are_refused_before_any_work_and_nothing_written_is_lost(run, tmp_path, capsys):
+    import shutil
+
+    cfg_file = tmp_path / "tiny.yaml"
+    cfg_file.write_text(yaml.safe_dump(TINY))
+    # A finished run without checkpoints (a sweep point, checkpoint_every 0): refused, kept byte for byte.
+    done = tmp_path / "done"
+    shutil.copytree(run, done, ignore=shutil.ignore_patterns("checkpoints"))
+    before = _snapshot(done)
+    assert main(["train", str(cfg_file), "--out", str(done)]) == 2
+    assert "exists and is not empty" in capsys.readouterr().err
+    assert _snapshot(done) == before
+    # With checkpoints the message says how to continue it.
+    assert main(["train", str(cfg_file), "--out", str(run)]) == 2
+    assert f"--resume {run}" in capsys.readouterr().err
+    # A file, or a path under a file.
+    (tmp_path / "afile").write_text("keep")
+    assert main(["train", str(cfg_file), "--out", str(tmp_path / "afile")]) == 2
+    assert "exists and is not a directory" in capsys.readouterr().err
+    assert main(["plot", str(run), "--out", str(tmp_path / "afile" / "x")]) == 2
+    assert "is not a directory" in capsys.readouterr().err
+    assert (tmp_path / "afile").read_text() == "keep"
+    # A sweep into a directory that holds results, and grid values that name one point twice.
+    sweep_file = tmp_path / "sweep.yaml"
+    sweep_file.write_text(yaml.safe_dump({"base": "tiny.yaml", "grid": {"algo.actor_lr": [0.001]}}))
+    assert main(["sweep", str(sweep_file), "--out", str(done)]) == 2
+    assert "exists and is not empty" in capsys.readouterr().err
+    assert _snapshot(done) == before
+    sweep_file.write_text("base: tiny.yaml\ngrid: {algo.actor_lr: [0.001, 1.0e-3]}\n")
+    assert main(["sweep", str(sweep_file), "--out", str(tmp_path / "never")]) == 2
+    assert "2 points are named 'actor_lr=0.001'" in capsys.readouterr().err
+    assert not (tmp_path / "never").exists()
+
+
+def test_resume_refuses_fewer_epochs_than_done_and_keeps_the_run(run, tmp_path, capsys):
+    import shutil
+
+    copy = tmp_path / "run"
+    shutil.copytree(run, copy)
+    before = _snapshot(copy)
+    assert main(["train", "--resume", str(copy), "--set", "train.epochs=1"]) == 2
+    assert "has already trained 2 epochs" in capsys.readouterr().err
+    assert _snapshot(copy) == before
+
+
+def test_unreadable_policy_is_named_before_any_seed_is_evaluated(run, tmp_path, capsys):
+    import shutil
+
+    copy = tmp_path / "run"
+    shutil.copytree(run, copy, ignore=shutil.ignore_patterns("checkpoints", "tb"))
+    (copy / "policy" / "seed_1" / "params.npz").write_bytes(b"not a zip file")
+    before = _snapshot(copy)  # an earlier eval.json included
+    assert main(["eval", str(copy), "--episodes", "4"]) == 2
+    out, err = capsys.readouterr()
+    assert f"{copy / 'policy' / 'seed_1' / 'params.npz'}: not a readable policy file" in err
+    assert "seed_0: success" not in out and _snapshot(copy) == before
+
+
+def test_argument_mistakes_get_one_clear_error(run, tmp_path, capsys):
+    from rpl_jax.validation import positive_float_arg
+
+    cfg_file = tmp_path / "tiny.yaml"
+    cfg_file.write_text(yaml.safe_dump(TINY))
+    with pytest.raises(SystemExit) as e:  # argparse's exit
+        main(["rollout", "--env", "PointGoal", "--set", "gain=[0.5,"])
+    assert e.value.code == 2 and "--set gain: '[0.5,' is not valid YAML" in capsys.readouterr().err
+    assert main(["train", str(cfg_file), "--set", "algo.hidden=[64,", "--out", str(tmp_path / "x")]) == 2
+    assert "--set algo.hidden: '[64,' is not valid YAML" in capsys.readouterr().err
+    assert main(["train", str(cfg_file), "--process-id", "1", "--out", str(tmp_path / "x")]) == 2
+    assert "--process-id only apply to a multi-host run: add --distributed" in capsys.readouterr().err
+    (tmp_path / "empty.yaml").write_text("")
+    assert main(["train", str(tmp_path / "empty.yaml"), "--out", str(tmp_path / "x")]) == 2
+    assert "the config file is empty" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+    for bad in ("inf", "nan", "0", "-1"):
+        with pytest.raises(argparse.ArgumentTypeError, match="finite number > 0"):
+            positive_float_arg(bad)
+    # rollout --policy takes a run directory (its first exported seed), as eval and render do.
+    assert main(["rollout", "--policy", str(run), "--episodes", "4", "--num-envs", "4", "--json"]) == 0
+    assert str(run / "policy" / "seed_0") in capsys.readouterr().out

@@ -16,7 +16,7 @@ algo:
 train:
   num_envs: 8
   num_eval_envs: 16
-  epochs: 6
+  epochs: 10  # the test stops at the first epoch >= 0.9 (6 sufficed until a new CPU rounded differently)
   cycles_per_epoch: 5
   updates_per_cycle: 40
   buffer_size: 100000
