@@ -20,6 +20,7 @@ Sweeps write no checkpoints.
 
 from __future__ import annotations
 
+import collections
 import csv
 import dataclasses
 import itertools
@@ -114,10 +115,10 @@ def load_sweep(path: str) -> Sweep:
                 if msg not in seen:
                     seen.add(msg)
                     errors.append(f"{name}: {msg}")
-    names = [p.name for p in points]
-    for name in sorted({n for n in names if names.count(n) > 1}):
-        errors.append(f"grid: {names.count(name)} points are named {name!r} (equal values written differently, "
-                      "e.g. 0.001 and 1.0e-3) and would share one run directory; list each value once")
+    for name, count in sorted(collections.Counter(p.name for p in points).items()):
+        if count > 1:
+            errors.append(f"grid: {count} points are named {name!r} (equal values written differently, "
+                          "e.g. 0.001 and 1.0e-3) and would share one run directory; list each value once")
     if errors:
         raise ValueError(f"{len(errors)} sweep error(s) in {path}:\n  " + "\n  ".join(errors))
     return Sweep(points=points, seeds=seeds)

@@ -183,8 +183,8 @@ def run_train(args) -> int:
         seeds = [cfg.train.seed + i for i in range(args.seeds or 1)]
     n_seeds = len(seeds)
     if saved is not None:
-        done = saved.get("epoch")
-        if done is not None and cfg.train.epochs < done:
+        done = saved["epoch"]  # every checkpoint's meta has it
+        if cfg.train.epochs < done:
             raise ValueError(f"train.epochs={cfg.train.epochs}: {run_dir} has already trained {done} epochs; give "
                              f"--set train.epochs={done} or more (a larger value continues the run)")
     elif jax.process_index() == 0:
