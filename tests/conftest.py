@@ -4,7 +4,15 @@ import os
 
 # Tests run on the CPU whatever accelerators the machine has (set before jax is imported).
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
-os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=true")
+# Compile-time flags for XLA:CPU (jax 0.10.2, 2-core AMD EPYC, measured on tests/test_train.py +
+# tests/test_fetch.py with -n 2: 240 s -> 157 s, every test passing; a FetchPush rollout compiles in
+# 10.5 s instead of 18.3 s and runs as fast). The classic loop emitters compile MJX's many small
+# fusions faster than the newer fusion emitters, and LLVM at -O1 instead of -O2. Results may differ
+# from the defaults in the last bits; tests that compare two runs compare runs under the same flags.
+# XLA_FLAGS set by the caller replace these.
+os.environ.setdefault(
+    "XLA_FLAGS",
+    "--xla_cpu_multi_thread_eigen=true --xla_cpu_use_fusion_emitters=false --xla_backend_optimization_level=1")
 # One persistent XLA cache per test session: test files that build the same program (the same
 # env rollout, the same training epoch) compile it once. A fresh folder each session, so no
 # entry survives from another version of the code; RPL_JAX_TEST_CACHE names a folder to keep.

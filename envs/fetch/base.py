@@ -250,7 +250,11 @@ class FetchBase(Env):
         if not self.cfg.block_gripper:
             ctrl = ctrl.at[3:5].set(0.0)
         data = self._data0.replace(qpos=qpos, qvel=jnp.zeros_like(self._data0.qvel), ctrl=ctrl)
-        data = mjx.forward(model, data)
+        # Kinematics only, not mjx.forward: the observation reads qpos, qvel and site_xpos, and
+        # mjx.step recomputes every other derived field from the state (qacc_warmstart included,
+        # which forward leaves alone), so the episode is the same. The reset also sits in every
+        # step's auto-reset branch, where collision and the constraint solve cost compile time.
+        data = mjx.kinematics(model, data)
         goal = self._sample_goal(kg, params)
         info = {"goal": goal, "params": params}
         obs = self._obs(data, goal)

@@ -296,7 +296,8 @@ class ScrewCap(Env):
     # ---- Env API -------------------------------------------------------------------------
     def reset(self, key: jax.Array) -> EnvState:
         params = self._sample_params(key)
-        data = mjx.forward(self.model_for(params), self._data0)
+        # Kinematics only (xaxis, site_xpos): mjx.step recomputes every other derived field.
+        data = mjx.kinematics(self.model_for(params), self._data0)
         zero = jnp.zeros((), jnp.float32)
         goal = jnp.reshape(self.cfg.turns * 2 * math.pi * params["pitch"], (1,)).astype(jnp.float32)
         info = {
