@@ -41,7 +41,12 @@ def cpu_devices_flags(n):
 @pytest.fixture(scope="module")
 def probe():
     env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONPATH=os.path.dirname(HERE),
-               XLA_FLAGS=cpu_devices_flags(4))
+               # XLA's default CPU flags, not the session's faster-compiling ones (conftest.py): the
+               # tolerances above were measured under them. Under either of the session's flags,
+               # seed 0 of this probe parts from its 1-device run already in the first evaluation
+               # (eval_return 2e-5 relative; the parameters end 2e-3 apart) while seed 1 still agrees
+               # to 1e-7: a rounding difference amplified on one seed, not a sharding error.
+               XLA_FLAGS="--xla_force_host_platform_device_count=4")
     done = subprocess.run([sys.executable, "-m", "rpl_jax.testing.sharding_probe"], env=env, capture_output=True,
                           text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
