@@ -8,8 +8,9 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 # tests/test_fetch.py with -n 2: 240 s -> 157 s, every test passing; a FetchPush rollout compiles in
 # 10.5 s instead of 18.3 s and runs as fast). The classic loop emitters compile MJX's many small
 # fusions faster than the newer fusion emitters, and LLVM at -O1 instead of -O2. Results may differ
-# from the defaults in the last bits; tests that compare two runs compare runs under the same flags.
-# XLA_FLAGS set by the caller replace these.
+# from the defaults in the last bits; tests that compare two runs compare runs under the same flags
+# (the four-device sharding probe keeps the defaults, tests/test_sharding.py says why). Both flags
+# are also in jaxlib 0.11.2. XLA_FLAGS set by the caller replace these.
 os.environ.setdefault(
     "XLA_FLAGS",
     "--xla_cpu_multi_thread_eigen=true --xla_cpu_use_fusion_emitters=false --xla_backend_optimization_level=1")
