@@ -4,6 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from mujoco import mjx
 
 import envs
 from rpl_jax.env import VecEnv, flatten_obs
@@ -133,3 +134,29 @@ def test_flatten_obs_is_observation_then_goal(rollout):
     flat = flatten_obs(rollout.s0.obs)
     spec = rollout.env.observation_spec()
     assert flat.shape == (N, spec["observation"][0] + spec["desired_goal"][0])
+
+
+# Per task: make() arguments, and what its observation reads from the data given the reset's state.
+# The resets skip mjx.forward (Fetch and screw run mjx.kinematics, the pusher nothing): a term that
+# needs more (a sensor, a contact force, a bias force off rest) would be stale in the reset's
+# observation. PickAndPlace has every Fetch term (object, free fingers); the screw's axis is tilted.
+READ_OBS = {
+    "FetchPickAndPlace": ({}, lambda env, s, d: env._obs(d, s.info["goal"])),
+    "ScrewCap": ({"axis": (1.0, 0.0, 1.0), "axis_tilt_range": (0.2, 0.6)},
+                 lambda env, s, d: (env._obs(d, dict(s.info, contact0=d.site_xpos[env._site])), d.site_xpos[env._site])),
+    "PusherPolicy1": ({}, lambda env, s, d: env._obs(d, s.info["goal"], s.info["step"], jnp.zeros(2, jnp.float32))),
+}
+
+
+@pytest.mark.parametrize("name", sorted(READ_OBS))
+def test_reset_observation_equals_one_read_after_a_full_forward(name):
+    kwargs, read = READ_OBS[name]
+    env = envs.make(name, **kwargs)
+
+    def both(key):
+        s = env.reset(key)
+        return read(env, s, s.data), read(env, s, mjx.forward(env.model_for(s.info["params"]), s.data))
+
+    reset, full = jax.device_get(jax.jit(jax.vmap(both))(jax.random.split(jax.random.PRNGKey(2), 8)))
+    for a, b in zip(jax.tree_util.tree_leaves(reset), jax.tree_util.tree_leaves(full)):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-6)

@@ -101,22 +101,6 @@ def test_goal_and_object_sampling_follow_fetch():
     np.testing.assert_allclose(np.asarray(states.obs["observation"][:, 0:3]), np.broadcast_to(grip, (256, 3)), atol=2e-3)
 
 
-def test_reset_observation_equals_one_read_after_a_full_forward():
-    # The reset runs mjx.kinematics only (envs/fetch/base.py): a term that needed more of
-    # mjx.forward (a sensor, a contact force, a velocity-derived field) would be stale here.
-    # PickAndPlace: the object and the free fingers, every term of the 25-d observation.
-    env = envs.make("FetchPickAndPlace")
-
-    def both(key):
-        s = env.reset(key)
-        full = mjx.forward(env.model_for(s.info["params"]), s.data)
-        return s.obs, env._obs(full, s.info["goal"])
-
-    obs, again = jax.jit(jax.vmap(both))(jax.random.split(jax.random.PRNGKey(2), 8))
-    for k in obs:
-        np.testing.assert_allclose(np.asarray(obs[k]), np.asarray(again[k]), rtol=0, atol=1e-6, err_msg=k)
-
-
 @pytest.mark.parametrize(
     "gap_y, ctrl_dy, atol",
     [

@@ -5,7 +5,6 @@ import math
 import jax
 import jax.numpy as jnp
 import mujoco
-from mujoco import mjx
 import numpy as np
 import pytest
 
@@ -184,23 +183,6 @@ def test_terminating_on_success_is_not_relabelable():
                                                      "train.her_strategy=future"])
     with pytest.raises(ValueError, match="her_strategy='future'.*end at the goal"):
         train.make_setup(cfg, env, envs.make_controller("ScrewCap", "pd"))
-
-
-def test_reset_observation_equals_one_read_after_a_full_forward():
-    # The reset runs mjx.kinematics only (envs/screw/task.py): the observation and the contact
-    # point must be those a full mjx.forward gives (a tilted, randomised axis).
-    env = envs.make("ScrewCap", **TILTED)
-
-    def both(key):
-        s = env.reset(key)
-        full = mjx.forward(env.model_for(s.info["params"]), s.data)
-        info = dict(s.info, contact0=full.site_xpos[env._site])
-        return (s.obs, s.info["contact0"]), (env._obs(full, info), info["contact0"])
-
-    (obs, c0), (again, c0_again) = jax.jit(jax.vmap(both))(jax.random.split(jax.random.PRNGKey(2), 8))
-    np.testing.assert_allclose(np.asarray(c0), np.asarray(c0_again), rtol=0, atol=1e-6)
-    for k in obs:
-        np.testing.assert_allclose(np.asarray(obs[k]), np.asarray(again[k]), rtol=0, atol=1e-6, err_msg=k)
 
 
 def test_randomised_axis_is_unit_and_cap_rises_along_it():

@@ -33,11 +33,6 @@ EXACT = ("actor_on", "actor_start_epoch", "buffer_episodes", "env_steps", "epoch
          "skipped_updates", "train_success")
 
 
-def cpu_devices_flags(n):
-    """The test session's XLA flags (conftest.py) plus ``n`` host-platform devices."""
-    return f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count={n}".strip()
-
-
 @pytest.fixture(scope="module")
 def probe():
     env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONPATH=os.path.dirname(HERE),
@@ -187,7 +182,8 @@ def launch_hosts(tmp, *args):
         sock.bind(("localhost", 0))
         port = sock.getsockname()[1]
     env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONPATH=os.path.dirname(HERE),
-               XLA_FLAGS=cpu_devices_flags(2), JAX_CPU_COLLECTIVES_IMPLEMENTATION="gloo",
+               XLA_FLAGS=f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=2",  # conftest's flags kept
+               JAX_CPU_COLLECTIVES_IMPLEMENTATION="gloo",
                JAX_COMPILATION_CACHE_DIR=str(tmp / "jax-cache"), JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0")
     procs = [subprocess.Popen([sys.executable, "-m", "rpl_jax.testing.probe_cli", "train", *map(str, args),
                                "--devices", "all", "--distributed", "--coordinator", f"localhost:{port}",
