@@ -16,6 +16,7 @@ import jax.numpy as jnp
 
 from rpl_jax.env import VecEnv
 from rpl_jax.residual import init_cstate, reset_cstate
+from rpl_jax.tracing import batched_like
 
 
 def rollout(venv: VecEnv, policy: Callable, controller: Any, key: jax.Array, goal: bool) -> dict:
@@ -30,8 +31,8 @@ def rollout(venv: VecEnv, policy: Callable, controller: Any, key: jax.Array, goa
     not ``valid``; ``diverged`` flags every divergence reset (also in auto-reset tails).
     """
     k_reset, k_steps = jax.random.split(key)
-    state = venv.reset(k_reset)
-    cstate = init_cstate(controller, venv.num_envs)
+    # Batched from the start under a vmap over runs, so the scan batches its body once.
+    state, cstate = batched_like((venv.reset(k_reset), init_cstate(controller, venv.num_envs)), key)
 
     def step(carry, k):
         state, cstate = carry
