@@ -16,7 +16,7 @@ def batched_like(tree: Any, key: jax.Array) -> Any:
     promotes the leaves whose output came out batched, and batches the body again. A rollout's
     carry starts with leaves that do not depend on the run (the reset's constant MJX fields), so
     the body, MJX step and all, was batched twice. With every leaf batched from the start it is
-    batched once (FetchPush RPL's epoch traces in 12.4 s instead of 16.5 s on a 2-core CPU).
+    batched once (FetchPush RPL's epoch traced in 12.1 s instead of 16.2 s on a 2-core CPU).
     The compiled program is the same: the scan broadcast those leaves on the run axis anyway.
 
     Each leaf passes through ``lax.select(p, x, x)`` with ``p`` computed from ``key``: exact for
