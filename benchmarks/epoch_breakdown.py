@@ -6,10 +6,10 @@ Phases, each jitted on its own over the seed axis (the pieces of ``rpl_jax.train
 ``collect`` (one exploring episode per env, buffer insert, normaliser update), ``updates``
 (one cycle's ``updates_per_cycle`` gradient updates, a ``lax.scan``), ``evaluate`` (the
 deterministic episodes: ``eval_chunks`` rollouts of the training envs, the first
-``num_eval_envs`` counted) and the whole ``epoch``. Per phase: compile seconds (lower +
-compile, no execution) and the best of ``--repeats`` timed calls. The per-epoch estimate is
-``cycles x (collect + updates) + evaluate``; its gap to the measured epoch is what the fused
-epoch saves or loses. The epoch traces the rollout once for collection and evaluation
+``num_eval_envs`` counted) and the whole ``epoch``. Per phase: compile seconds (trace +
+lower + compile, no execution; ``*_trace_s``: the tracing alone) and the best of
+``--repeats`` timed calls. The per-epoch estimate is ``cycles x (collect + updates) +
+evaluate``; its gap to the measured epoch is what the fused epoch saves or loses. The epoch traces the rollout once for collection and evaluation
 alike, so its compile is about collect + updates, not the sum of the three. ``--trace DIR``
 also writes a JAX profiler trace of two whole epochs (open with TensorBoard's profile plugin
 or Perfetto).
@@ -34,11 +34,14 @@ except ImportError:  # pragma: no cover
     from benchmarks.train_throughput import write_rows
 
 
-def timed(fn, *args, repeats: int) -> tuple[float, float, object]:
-    """(compile s, best run s, last output) of ``jax.jit(fn)(*args)``; no donation, so the
-    same inputs can be replayed."""
+def timed(fn, *args, repeats: int) -> tuple[float, float, object, float]:
+    """(compile s, best run s, last output, trace s) of ``jax.jit(fn)(*args)``; compile s is
+    trace + lower + compile, trace s its Python tracing alone. No donation, so the same inputs
+    can be replayed."""
     t0 = time.perf_counter()
-    compiled = jax.jit(fn).lower(*args).compile()
+    traced = jax.jit(fn).trace(*args)
+    trace_s = time.perf_counter() - t0
+    compiled = traced.lower().compile()
     compile_s = time.perf_counter() - t0
     best, out = float("inf"), None
     for _ in range(repeats):
@@ -46,7 +49,7 @@ def timed(fn, *args, repeats: int) -> tuple[float, float, object]:
         out = compiled(*args)
         jax.block_until_ready(out)
         best = min(best, time.perf_counter() - t0)
-    return compile_s, best, out
+    return compile_s, best, out, trace_s
 
 
 def phases(cfg, n_seeds: int, repeats: int, trace: str | None) -> dict:
@@ -65,18 +68,18 @@ def phases(cfg, n_seeds: int, repeats: int, trace: str | None) -> dict:
            "eval_chunks": eval_chunks(setup), "seeds": n_seeds,
            "cycles_per_epoch": cfg.train.cycles_per_epoch, "updates_per_cycle": cfg.train.updates_per_cycle,
            "batch_size": cfg.algo.batch_size, "env_steps_per_epoch_per_seed": setup.steps_per_epoch}
-    c, r, (ts_filled, _) = timed(collect_fn, ts, keys, repeats=repeats)
-    row.update(collect_compile_s=c, collect_s=r)
+    c, r, (ts_filled, _), tr = timed(collect_fn, ts, keys, repeats=repeats)
+    row.update(collect_compile_s=c, collect_trace_s=tr, collect_s=r)
     ts = ts_filled  # a buffer with one episode per env, so the updates sample real data
-    c, r, _ = timed(updates_fn, ts, keys, repeats=repeats)
-    row.update(updates_compile_s=c, updates_s=r, per_update_us=1e6 * r / cfg.train.updates_per_cycle)
-    c, r, _ = timed(eval_fn, ts, keys, repeats=repeats)
-    row.update(evaluate_compile_s=c, evaluate_s=r)
+    c, r, _, tr = timed(updates_fn, ts, keys, repeats=repeats)
+    row.update(updates_compile_s=c, updates_trace_s=tr, updates_s=r, per_update_us=1e6 * r / cfg.train.updates_per_cycle)
+    c, r, _, tr = timed(eval_fn, ts, keys, repeats=repeats)
+    row.update(evaluate_compile_s=c, evaluate_trace_s=tr, evaluate_s=r)
     def epoch_fn(ts):  # trainer.epoch_seeds without the donation (the inputs are replayed)
         return train_runs_epoch(setup, ts)
 
-    c, r, _ = timed(epoch_fn, ts, repeats=repeats)
-    row.update(epoch_compile_s=c, epoch_s=r)
+    c, r, _, tr = timed(epoch_fn, ts, repeats=repeats)
+    row.update(epoch_compile_s=c, epoch_trace_s=tr, epoch_s=r)
     row["epoch_estimate_s"] = cfg.train.cycles_per_epoch * (row["collect_s"] + row["updates_s"]) + row["evaluate_s"]
     est = row["epoch_estimate_s"]
     row["share"] = {"collect": cfg.train.cycles_per_epoch * row["collect_s"] / est,
