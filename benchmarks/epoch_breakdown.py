@@ -9,8 +9,9 @@ deterministic episodes: ``eval_chunks`` rollouts of the training envs, the first
 ``num_eval_envs`` counted) and the whole ``epoch``. Per phase: compile seconds (trace +
 lower + compile, no execution; ``*_trace_s``: the tracing alone) and the best of
 ``--repeats`` timed calls. The per-epoch estimate is ``cycles x (collect + updates) +
-evaluate``; its gap to the measured epoch is what the fused epoch saves or loses. The epoch traces the rollout once for collection and evaluation
-alike, so its compile is about collect + updates, not the sum of the three. ``--trace DIR``
+evaluate``; its gap to the measured epoch is what the fused epoch saves or loses. The epoch
+traces the rollout once for collection and evaluation alike, so its compile is about
+collect + updates, not the sum of the three. ``--trace DIR``
 also writes a JAX profiler trace of two whole epochs (open with TensorBoard's profile plugin
 or Perfetto).
 """

@@ -13,10 +13,9 @@ out=$1
 epochs=${2:-3}
 config=${3:-configs/fetch_push/rpl_ddpg_her.yaml}
 mkdir -p "$out"
-flags_default=${XLA_FLAGS:-}
-flags_det="${XLA_FLAGS:-} --xla_gpu_deterministic_ops=true --xla_gpu_autotune_level=0"
 for mode in default det; do
-  [ "$mode" = default ] && flags=$flags_default || flags=$flags_det
+  flags=${XLA_FLAGS:-}
+  [ "$mode" = det ] && flags="$flags --xla_gpu_deterministic_ops=true --xla_gpu_autotune_level=0"
   for rep in a b; do
     XLA_FLAGS=$flags JAX_COMPILATION_CACHE_DIR= RPL_JAX_XLA_CACHE=off \
       python3 -m rpl_jax train "$config" --seeds 2 --out "$out/${mode}_$rep" \

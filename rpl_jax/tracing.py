@@ -25,5 +25,6 @@ def batched_like(tree: Any, key: jax.Array) -> Any:
     ``jnp.where``, which returns an empty array as it is, unbatched (MJX's data has many).
     """
     bits = jax.random.key_data(key) if jnp.issubdtype(key.dtype, jax.dtypes.prng_key) else key
-    p = jnp.ravel(bits)[0] == jnp.ravel(bits)[0]
+    first = jnp.ravel(bits)[0]
+    p = first == first  # True; only its batching matters
     return jax.tree_util.tree_map(lambda x: jax.lax.select(jnp.broadcast_to(p, jnp.shape(x)), x, x), tree)
