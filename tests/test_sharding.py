@@ -6,9 +6,13 @@ layout rules and the sharded replay run here, on one device.
 
 Tolerance of 4 devices against 1 (same config, 4 replay shards, 2 epochs x 4 cycles x 20
 updates): the only difference is the order of floating-point sums, measured at 2.2e-7 for the
-largest parameter difference (parameters up to 1.1) and 1e-6 for the largest metric difference;
-the test allows 1e-5 for parameters and rtol 1e-5 / atol 1e-5 for metrics, with counts and
-success rates equal. Two processes of two CPU devices each stand in for two hosts.
+largest parameter difference (parameters up to 1.1) and 1e-6 for the largest metric difference
+(1.8e-7 and 1.9e-6 on an AVX-512 AMD EPYC); the test allows 1e-5 for parameters and rtol 1e-5 /
+atol 1e-5 for metrics, with counts and success rates equal. The probe trains with Adam's epsilon
+at 1e-4: at its default 1e-8 Adam scales the last-bit differences of near-zero gradients up to
+steps of the learning rate's size, and on the AVX-512 CPU seed 0's actor ended the first epoch
+3.8e-4 apart (rpl_jax/testing/sharding_probe.py). Two processes of two CPU devices each stand
+in for two hosts.
 """
 
 import csv

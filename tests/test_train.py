@@ -63,20 +63,37 @@ def test_stored_reward_is_compute_reward_on_the_original_goal(trainer):
     assert not np.any(np.asarray(data["terminated"][:n]))
 
 
+def host_leaves(tree):
+    """Leaves as NumPy arrays, PRNG keys as their key data."""
+    def one(x):
+        return np.asarray(jax.random.key_data(x) if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key) else x)
+    return [one(x) for x in jax.tree_util.tree_leaves(tree)]
+
+
 def test_vmapped_seeds_equal_single_runs(trainer):
+    """Each vmapped epoch, sliced to one seed, is that seed's single-run epoch from the same state.
+
+    Every epoch starts both from the same state (the vmapped one's slice), so the comparison sees
+    one epoch's rounding (measured up to 1.2e-6 relative on the metrics and 2.4e-7 on the actor,
+    2-core AMD EPYC with AVX-512, jax 0.10.2). Two runs compared only at the end of two epochs
+    differ by far more on some CPUs and not on others (seed 0: eval_return 6e-3 relative, actor
+    4.5e-3 apart): training amplifies the first epoch's last-bit differences.
+    """
     ts = trainer.init_seeds([0, 1, 2])
-    for _ in range(2):
-        ts, m = trainer.epoch_seeds(ts)
-    critic_loss = np.asarray(m["critic_loss"])
-    assert len(set(critic_loss.tolist())) == 3  # three different runs
     for seed in (0, 2):
-        alone = trainer.init(jax.random.key(seed))
-        for _ in range(2):
-            alone, m_alone = trainer.epoch(alone)
-        for k, v in m_alone.items():
-            np.testing.assert_allclose(m[k][seed], v, rtol=1e-4, atol=1e-5, err_msg=k)
-        jax.tree_util.tree_map(lambda a, b: np.testing.assert_allclose(a[seed], b, rtol=1e-3, atol=1e-4),
-                               ts.algo.actor, alone.algo.actor)
+        for a, b in zip(host_leaves(jax.tree_util.tree_map(lambda x: x[seed], ts)),
+                        host_leaves(trainer.init(jax.random.key(seed)))):
+            np.testing.assert_array_equal(a, b)  # the same initial state, bit for bit
+    for _ in range(2):
+        starts = {seed: jax.tree_util.tree_map(lambda x: x[seed], ts) for seed in (0, 2)}
+        ts, m = trainer.epoch_seeds(ts)
+        assert len(set(np.asarray(m["critic_loss"]).tolist())) == 3  # three different runs
+        for seed, start in starts.items():
+            alone, m_alone = trainer.epoch(start)
+            for k, v in m_alone.items():
+                np.testing.assert_allclose(m[k][seed], v, rtol=1e-5, atol=1e-6, err_msg=k)
+            for a, b in zip(host_leaves(jax.tree_util.tree_map(lambda x: x[seed], ts)), host_leaves(alone)):
+                np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-5)  # params, optimiser, replay, keys
 
 
 def test_make_train_rejects_mismatched_task():

@@ -15,9 +15,11 @@ import re
 
 import jax
 import numpy as np
+import optax
 
 from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax import checkpoint, config
+from rpl_jax.algos import common
 from rpl_jax.train import make_train
 
 SMALL = ["algo.hidden=32", "algo.depth=2", "algo.batch_size=64", "algo.target_update=step", "algo.action_l2=0.05",
@@ -75,6 +77,12 @@ def layout_error(overrides):
 
 
 def main():
+    # Adam with a larger epsilon (1e-4, not 1e-8) for this comparison only. With 1e-8 Adam turns
+    # the last-bit differences of near-zero gradients (the actor's hidden layers early on) into
+    # steps of the learning rate's size: on an AVX-512 AMD EPYC seed 0's actor ended the first
+    # epoch 3.8e-4 apart on 1 and on 4 devices (critic and replay 1e-7 apart); with 1e-4, 1e-7.
+    # The sharding's mathematics is the same under either; the test checks it, not Adam.
+    common.ADAM = optax.scale_by_adam(eps=1e-4)
     out = {"devices_visible": jax.device_count()}
     one, four = trainer(1), trainer(4)
     ts1, hist1 = train(one)
