@@ -4,15 +4,19 @@ Four CPU devices need ``XLA_FLAGS=--xla_force_host_platform_device_count=4`` bef
 starts, so those checks run rpl_jax/testing/sharding_probe.py in a subprocess and read its JSON. The
 layout rules and the sharded replay run here, on one device.
 
-Tolerance of 4 devices against 1 (same config, 4 replay shards, 2 epochs x 4 cycles x 20
-updates): the only difference is the order of floating-point sums, measured at 2.2e-7 for the
-largest parameter difference (parameters up to 1.1) and 1e-6 for the largest metric difference
-(1.8e-7 and 1.9e-6 on an AVX-512 AMD EPYC); the test allows 1e-5 for parameters and rtol 1e-5 /
-atol 1e-5 for metrics, with counts and success rates equal. The probe trains with Adam's epsilon
-at 1e-4: at its default 1e-8 Adam scales the last-bit differences of near-zero gradients up to
-steps of the learning rate's size, and on the AVX-512 CPU seed 0's actor ended the first epoch
-3.8e-4 apart (rpl_jax/testing/sharding_probe.py). Two processes of two CPU devices each stand
-in for two hosts.
+Tolerance of 4 devices against 1 (same config, 4 replay shards, 2 epochs x 2 cycles x 10
+updates): the only difference is the order of floating-point sums, measured at 6e-8 for the
+largest parameter difference (parameters up to 1.14), 2.6e-7 relative for the metrics and
+3.6e-7 for the replay (2-core AMD EPYC with AVX-512, jax 0.10.2); the test allows 1e-5 for
+parameters and rtol 1e-5 / atol 1e-5 for metrics, with counts and success rates equal.
+Training moved the parameters by up to 0.044, over 1e3 times the tolerance (asserted). The probe trained 4 cycles x 20
+updates per epoch until session 23: on that CPU seed 0's actor then ended the first epoch
+3.8e-4 apart on 1 and on 4 devices (critic and replay 1e-7 apart), where another CPU had
+measured 2.2e-7. Over many updates small-batch training amplifies last-bit differences (Adam's
+steps on near-zero gradients are one way in: with its epsilon at 1e-4 that seed agreed, but in
+tests/test_train.py's vmapped-seeds check another seed then diverged), so the probe keeps each
+comparison short. Two processes of two CPU devices
+each stand in for two hosts.
 """
 
 import csv
@@ -42,9 +46,9 @@ def probe():
     env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONPATH=os.path.dirname(HERE),
                # XLA's default CPU flags, not the session's faster-compiling ones (conftest.py): the
                # tolerances above were measured under them. Under either of the session's flags,
-               # seed 0 of this probe parts from its 1-device run already in the first evaluation
-               # (eval_return 2e-5 relative; the parameters end 2e-3 apart) while seed 1 still agrees
-               # to 1e-7: a rounding difference amplified on one seed, not a sharding error.
+               # seed 0 of the earlier 4 x 20-update probe parted from its 1-device run already in the
+               # first evaluation (eval_return 2e-5 relative; the parameters ended 2e-3 apart) while
+               # seed 1 still agreed to 1e-7: a rounding difference amplified on one seed.
                XLA_FLAGS="--xla_force_host_platform_device_count=4")
     done = subprocess.run([sys.executable, "-m", "rpl_jax.testing.sharding_probe"], env=env, capture_output=True,
                           text=True, timeout=600)
@@ -69,7 +73,7 @@ def test_four_devices_compute_what_one_does(probe):
         assert_metrics_close(one, four)
     assert probe["param_max_abs_diff"] < 1e-5 < probe["param_max_abs"]
     assert probe["replay_max_abs_diff"] < 1e-5
-    assert np.mean(probe["metrics_4"][-1]["eval_return"]) > np.mean(probe["metrics_4"][0]["eval_return"])
+    assert probe["param_max_moved"] > 1e3 * 1e-5  # the runs agree on a training that went somewhere
 
 
 def test_each_device_holds_its_replay_shard_and_only_all_reduces(probe):

@@ -70,15 +70,21 @@ def host_leaves(tree):
     return [one(x) for x in jax.tree_util.tree_leaves(tree)]
 
 
-def test_vmapped_seeds_equal_single_runs(trainer):
+def test_vmapped_seeds_equal_single_runs():
     """Each vmapped epoch, sliced to one seed, is that seed's single-run epoch from the same state.
 
-    Every epoch starts both from the same state (the vmapped one's slice), so the comparison sees
-    one epoch's rounding (measured up to 1.2e-6 relative on the metrics and 2.4e-7 on the actor,
-    2-core AMD EPYC with AVX-512, jax 0.10.2). Two runs compared only at the end of two epochs
-    differ by far more on some CPUs and not on others (seed 0: eval_return 6e-3 relative, actor
-    4.5e-3 apart): training amplifies the first epoch's last-bit differences.
+    Both start every epoch from the same state (the vmapped one's slice) and an epoch is 2 cycles
+    x 10 updates, so the comparison sees the rounding of 20 updates: measured up to 6e-8 on the
+    parameters and 2.9e-6 relative on the metrics (5 seeds x 3 epochs, 2-core AMD EPYC with
+    AVX-512, jax 0.10.2). With this file's 4 x 40 updates per epoch, 2 of those 15 epochs ended
+    ~3e-4 apart: small-batch training amplifies last-bit differences over many updates, on some
+    CPUs and seeds and not others.
     """
+    cfg = config.load(None, SMALL + ["train.cycles_per_epoch=2", "train.updates_per_cycle=10"], check_env=False)
+    vmapped_seeds_equal_single_runs(make_train(cfg, PointGoal()))
+
+
+def vmapped_seeds_equal_single_runs(trainer):
     ts = trainer.init_seeds([0, 1, 2])
     for seed in (0, 2):
         for a, b in zip(host_leaves(jax.tree_util.tree_map(lambda x: x[seed], ts)),

@@ -15,15 +15,15 @@ import re
 
 import jax
 import numpy as np
-import optax
 
 from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax import checkpoint, config
-from rpl_jax.algos import common
 from rpl_jax.train import make_train
 
+# 2 cycles x 10 updates per epoch: over many more updates small-batch training amplifies the
+# last-bit differences of the two layouts' sums (tests/test_sharding.py gives the figures).
 SMALL = ["algo.hidden=32", "algo.depth=2", "algo.batch_size=64", "algo.target_update=step", "algo.action_l2=0.05",
-         "train.num_envs=8", "train.num_eval_envs=16", "train.cycles_per_epoch=4", "train.updates_per_cycle=20",
+         "train.num_envs=8", "train.num_eval_envs=16", "train.cycles_per_epoch=2", "train.updates_per_cycle=10",
          "train.buffer_size=4000", "train.replay_shards=4"]
 SEEDS = [0, 1]
 EPOCHS = 2
@@ -77,16 +77,11 @@ def layout_error(overrides):
 
 
 def main():
-    # Adam with a larger epsilon (1e-4, not 1e-8) for this comparison only. With 1e-8 Adam turns
-    # the last-bit differences of near-zero gradients (the actor's hidden layers early on) into
-    # steps of the learning rate's size: on an AVX-512 AMD EPYC seed 0's actor ended the first
-    # epoch 3.8e-4 apart on 1 and on 4 devices (critic and replay 1e-7 apart); with 1e-4, 1e-7.
-    # The sharding's mathematics is the same under either; the test checks it, not Adam.
-    common.ADAM = optax.scale_by_adam(eps=1e-4)
     out = {"devices_visible": jax.device_count()}
     one, four = trainer(1), trainer(4)
     ts1, hist1 = train(one)
     ts4 = four.init_seeds(SEEDS)
+    params0 = host((ts4.algo.actor, ts4.algo.critic))
     out["collectives"] = collectives(four.epoch_seeds.lower(ts4).compile().as_text())
     ts4, hist4 = train(four, ts=ts4)
     out["metrics_1"], out["metrics_4"] = hist1, hist4
@@ -94,6 +89,7 @@ def main():
     params4 = host((ts4.algo.actor, ts4.algo.critic))
     out["param_max_abs_diff"], out["param_max_rel_diff"] = max_diffs(params1, params4)
     out["param_max_abs"] = max(float(np.max(np.abs(x))) for x in jax.tree_util.tree_leaves(params1))
+    out["param_max_moved"], _ = max_diffs(params0, params4)  # how far training took the parameters
     out["replay_max_abs_diff"], _ = max_diffs(host(ts1.buffer.data), host(ts4.buffer.data))
 
     storage = ts4.buffer.data["action"]  # [seeds, shards, capacity / shards, T, A]
