@@ -30,25 +30,24 @@ def state_hash(tree) -> str:
     import jax
     import numpy as np
 
+    from rpl_jax import checkpoint
+
     h = hashlib.sha256()
-    for x in jax.tree_util.tree_leaves(jax.device_get(tree)):
-        if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key):
-            x = jax.random.key_data(x)
-        h.update(np.ascontiguousarray(np.asarray(x)).tobytes())
+    for x in jax.tree_util.tree_leaves(checkpoint.to_host(tree)):  # host copies, PRNG keys as key data
+        h.update(np.ascontiguousarray(x).tobytes())
     return h.hexdigest()
 
 
 def child(args) -> dict:
     import jax
 
-    import envs
     from epoch_breakdown import timed
     from rpl_jax import config as config_lib
-    from rpl_jax.train import make_train, train_runs_epoch
+    from rpl_jax.train import train_runs_epoch
+    from train_throughput import trainer_for
 
     cfg = config_lib.load(args.config, list(args.set))
-    env, ctrl = envs.make_with_controller(cfg.env.name, cfg.env.controller, **cfg.env.overrides)
-    trainer = make_train(cfg, env, ctrl if cfg.algo.residual else None)
+    trainer = trainer_for(cfg)
     ts = trainer.init_seeds(list(range(args.seeds)))
     compile_s, epoch_s, (new_ts, _), trace_s = timed(lambda s: train_runs_epoch(trainer.setup, s), ts,
                                                      repeats=args.repeats)

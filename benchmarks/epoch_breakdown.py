@@ -25,14 +25,13 @@ import time
 import jax
 import jax.numpy as jnp
 
-import envs
 from rpl_jax import config as config_lib
-from rpl_jax.train import collect, eval_chunks, evaluation, make_train, train_runs_epoch, updates
+from rpl_jax.train import collect, eval_chunks, evaluation, train_runs_epoch, updates
 
 try:  # run as a script (benchmarks/ on sys.path) or as a module
-    from train_throughput import write_rows
+    from train_throughput import trainer_for, write_rows
 except ImportError:  # pragma: no cover
-    from benchmarks.train_throughput import write_rows
+    from benchmarks.train_throughput import trainer_for, write_rows
 
 
 def timed(fn, *args, repeats: int) -> tuple[float, float, object, float]:
@@ -54,8 +53,7 @@ def timed(fn, *args, repeats: int) -> tuple[float, float, object, float]:
 
 
 def phases(cfg, n_seeds: int, repeats: int, trace: str | None) -> dict:
-    env, ctrl = envs.make_with_controller(cfg.env.name, cfg.env.controller, **cfg.env.overrides)
-    trainer = make_train(cfg, env, ctrl if cfg.algo.residual else None)
+    trainer = trainer_for(cfg)
     setup = trainer.setup
     ts = trainer.init_seeds(list(range(n_seeds)))
     keys = jax.vmap(jax.random.key)(jnp.arange(n_seeds))

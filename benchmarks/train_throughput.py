@@ -22,9 +22,14 @@ from rpl_jax import config as config_lib
 from rpl_jax.train import make_train
 
 
-def measure(cfg, epochs: int) -> dict:
+def trainer_for(cfg):
+    """The trainer of a config: its task, and its controller when the policy is residual."""
     env, ctrl = envs.make_with_controller(cfg.env.name, cfg.env.controller, **cfg.env.overrides)
-    trainer = make_train(cfg, env, ctrl if cfg.algo.residual else None)
+    return make_train(cfg, env, ctrl if cfg.algo.residual else None)
+
+
+def measure(cfg, epochs: int) -> dict:
+    trainer = trainer_for(cfg)
     ts = trainer.init(jax.random.key(cfg.train.seed))
     t0 = time.perf_counter()
     ts, m = trainer.epoch(ts)

@@ -9,14 +9,14 @@ updates): the only difference is the order of floating-point sums, measured at 6
 largest parameter difference (parameters up to 1.14), 2.6e-7 relative for the metrics and
 3.6e-7 for the replay (2-core AMD EPYC with AVX-512, jax 0.10.2); the test allows 1e-5 for
 parameters and rtol 1e-5 / atol 1e-5 for metrics, with counts and success rates equal.
-Training moved the parameters by up to 0.044, over 1e3 times the tolerance (asserted). The probe trained 4 cycles x 20
-updates per epoch until session 23: on that CPU seed 0's actor then ended the first epoch
-3.8e-4 apart on 1 and on 4 devices (critic and replay 1e-7 apart), where another CPU had
-measured 2.2e-7. Over many updates small-batch training amplifies last-bit differences (Adam's
-steps on near-zero gradients are one way in: with its epsilon at 1e-4 that seed agreed, but in
-tests/test_train.py's vmapped-seeds check another seed then diverged), so the probe keeps each
-comparison short. Two processes of two CPU devices
-each stand in for two hosts.
+Training moved the parameters by up to 0.044, over 1e3 times the tolerance (asserted). The
+probe trained 4 cycles x 20 updates per epoch until session 23: on that CPU seed 0's actor then
+ended the first epoch 3.8e-4 apart on 1 and on 4 devices (critic and replay 1e-7 apart), where
+another CPU had measured 2.2e-7. Over many updates small-batch training amplifies last-bit
+differences (Adam's steps on near-zero gradients are one way in: with its epsilon at 1e-4 that
+seed agreed, but in tests/test_train.py's vmapped-seeds check another seed then diverged), so
+the probe keeps each comparison short. Two processes of two CPU devices each stand in for two
+hosts.
 """
 
 import csv

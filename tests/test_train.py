@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from rpl_jax.testing.probe_envs import PointGoal
-from rpl_jax import config
+from rpl_jax import checkpoint, config
 from rpl_jax.train import make_train
 
 SMALL = ["algo.hidden=32", "algo.depth=2", "algo.batch_size=64", "algo.target_update=step", "algo.action_l2=0.05",
@@ -63,11 +63,10 @@ def test_stored_reward_is_compute_reward_on_the_original_goal(trainer):
     assert not np.any(np.asarray(data["terminated"][:n]))
 
 
-def host_leaves(tree):
-    """Leaves as NumPy arrays, PRNG keys as their key data."""
-    def one(x):
-        return np.asarray(jax.random.key_data(x) if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key) else x)
-    return [one(x) for x in jax.tree_util.tree_leaves(tree)]
+def host_leaves(tree, run=None):
+    """Host copies of every leaf (of run ``run`` of a vmapped state), PRNG keys as their key data."""
+    leaves = jax.tree_util.tree_leaves(checkpoint.to_host(tree))
+    return leaves if run is None else [x[run] for x in leaves]
 
 
 def test_vmapped_seeds_equal_single_runs():
@@ -81,14 +80,10 @@ def test_vmapped_seeds_equal_single_runs():
     CPUs and seeds and not others.
     """
     cfg = config.load(None, SMALL + ["train.cycles_per_epoch=2", "train.updates_per_cycle=10"], check_env=False)
-    vmapped_seeds_equal_single_runs(make_train(cfg, PointGoal()))
-
-
-def vmapped_seeds_equal_single_runs(trainer):
+    trainer = make_train(cfg, PointGoal())
     ts = trainer.init_seeds([0, 1, 2])
     for seed in (0, 2):
-        for a, b in zip(host_leaves(jax.tree_util.tree_map(lambda x: x[seed], ts)),
-                        host_leaves(trainer.init(jax.random.key(seed)))):
+        for a, b in zip(host_leaves(ts, seed), host_leaves(trainer.init(jax.random.key(seed)))):
             np.testing.assert_array_equal(a, b)  # the same initial state, bit for bit
     for _ in range(2):
         starts = {seed: jax.tree_util.tree_map(lambda x: x[seed], ts) for seed in (0, 2)}
@@ -98,7 +93,7 @@ def vmapped_seeds_equal_single_runs(trainer):
             alone, m_alone = trainer.epoch(start)
             for k, v in m_alone.items():
                 np.testing.assert_allclose(m[k][seed], v, rtol=1e-5, atol=1e-6, err_msg=k)
-            for a, b in zip(host_leaves(jax.tree_util.tree_map(lambda x: x[seed], ts)), host_leaves(alone)):
+            for a, b in zip(host_leaves(ts, seed), host_leaves(alone)):
                 np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-5)  # params, optimiser, replay, keys
 
 
