@@ -42,20 +42,24 @@ def test_a_cycle_a_missing_base_and_a_bad_base_value_are_clear_errors(tmp_path):
         config.load(bad)
 
 
-# The shipped configs that RESULTS.md reports GPU runs of, and the resolved config those runs
-# saved: if a shipped file changes, its measured result no longer describes it.
+# The shipped configs that RESULTS.md reports GPU runs of, the resolved config those runs
+# saved, and the `--set` overrides their jobs added (benchmarks/jobs/): if a shipped file
+# changes, its measured result no longer describes it.
 MEASURED = {
-    "configs/fetch_push/rpl_ddpg_her_slippery_tuned.yaml": "benchmarks/results/h100/s15_slippery_tuned_cap8_scale03_config.yaml",
-    "configs/fetch_pick_and_place/rpl_ddpg_her_sticky.yaml": "benchmarks/results/h100/s15_pick_sticky_obs_scale03_config.yaml",
-    "configs/fetch_push/rpl_ddpg_her_slippery.yaml": "benchmarks/results/h100/s15_push_slippery_cap8_config.yaml",
+    "configs/fetch_push/rpl_ddpg_her.yaml": ("benchmarks/results/h200/s24_push_rpl_notrising_config.yaml", ["train.epochs=16"]),
+    "configs/fetch_push/rpl_sac_dense.yaml": ("benchmarks/results/h200/s24_push_sac_dense_wide_config.yaml", ["train.epochs=16"]),
+    "configs/fetch_push/rpl_ddpg_her_slippery_tuned.yaml": ("benchmarks/results/h100/s15_slippery_tuned_cap8_scale03_config.yaml", []),
+    "configs/fetch_pick_and_place/rpl_ddpg_her_sticky.yaml": ("benchmarks/results/h100/s15_pick_sticky_obs_scale03_config.yaml", []),
+    "configs/fetch_push/rpl_ddpg_her_slippery.yaml": ("benchmarks/results/h100/s15_push_slippery_cap8_config.yaml", []),
 }
 
 
 @pytest.mark.parametrize("path", sorted(MEASURED))
 def test_shipped_config_on_a_gpu_is_the_one_measured(path, monkeypatch):
     monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
-    got = yaml.safe_load(config.dump(config.load(path)))
-    ran = yaml.safe_load(open(MEASURED[path]))
+    saved, job_sets = MEASURED[path]
+    got = yaml.safe_load(config.dump(config.load(path, job_sets)))
+    ran = yaml.safe_load(open(saved))
     ran["train"].pop("checkpoint_every")  # the GPU jobs do not checkpoint
     diffs = {f"{s}.{k}": (v, got[s][k]) for s in ran for k, v in ran[s].items() if not _same(v, got[s][k])}
     assert not diffs

@@ -13,6 +13,12 @@
 # epochs, with Q still far from its value, and the actor then wrecked the controller).
 # algo.actor_warmup (a learning-rate ramp after burn-in, seed 002 section 6's hypothesis for
 # the dip) is off: it did not soften the dip in two CPU comparisons (benchmarks/RESULTS.md).
+# The gate opens once the critic loss stops rising (burn_in_rule not_rising: loss(e) - loss(e-1)
+# < beta) instead of the seed's |loss(e) - loss(e-1)| < beta, which fires only when the loss
+# happens to change by less than beta, near its peak or on a plateau: on GPUs the seed's rule
+# opened anywhere from epoch 5 to never within 16, between runs differing only in float rounding.
+# Cold on one H200 (session 24) not_rising opened at epochs 5-6 on all 5 seeds and reached
+# 0.95 at epoch 6, 75.1 s with compiles (the seed's rule on an H100: 133.5 s cold).
 # The top level is sized for a CPU (minutes); `accelerator:` applies on a GPU.
 env:
   name: FetchPush
@@ -37,6 +43,7 @@ algo:
   burn_in_beta: 0.005
   burn_in_monitor: critic
   burn_in_min_epochs: 3  # the critic loss can settle by chance before Q has propagated
+  burn_in_rule: not_rising
 train:
   num_envs: 16
   num_eval_envs: 64

@@ -1,7 +1,11 @@
 # RPL: SAC residual over FetchPushImperfect with the dense reward -d (seed 002 A.2, section 6.1's
 # suggestion). The squashed Gaussian sample is the residual: action = clip(f(s) + tanh(u)).
 # A.2's temperature 0.2 would swamp dense rewards of ~0.1 per step: start at 0.01 and learn it.
-# GPU sizes (`accelerator:`) as in rpl_ddpg_her.yaml.
+# GPU sizes (`accelerator:`) as in rpl_ddpg_her.yaml: one wide cycle of 2,048 envs and 2,000
+# updates of 1,024 per epoch. So run on one H200 (session 24), 5 seeds passed 0.95 at 92.6 s
+# with compiles, no epoch after any actor's start below 0.95 (benchmarks/RESULTS.md).
+# The seed's burn-in rule is kept here: its critic loss rises steadily until it settles, so
+# not_rising would have opened on the same epochs (replayed on that run).
 # The residual is bounded (residual_scale 0.3: the env acts clip(f + 0.3 tanh(u))) and anchored
 # to 0 (action_l2 0.3 on tanh(u)). At init the Gaussian's std is 1 (log_std's layer starts at
 # 0), so during burn-in the frozen actor explores with |tanh(u)| ~ 0.6 around the controller.
@@ -44,10 +48,10 @@ train:
   her_k: 4
 # Applied when JAX runs on a GPU (rpl_jax.config.ACCELERATOR); --set still wins.
 accelerator:
-  train.num_envs: 512
+  train.num_envs: 2048
   train.num_eval_envs: 256
   train.epochs: 25
-  train.cycles_per_epoch: 4
-  train.updates_per_cycle: 500
+  train.cycles_per_epoch: 1
+  train.updates_per_cycle: 2000
   train.buffer_size: 2600000
   algo.batch_size: 1024
