@@ -3,9 +3,16 @@
   python benchmarks/env_throughput.py --env FetchPush --num-envs 1024 4096 --out push.json
 
 ``raw``: the task's MJX model stepped ``n_substeps`` times per control step with zero
-control, vmapped, no task logic (the ceiling). ``env+controller``: ``VecEnv.step`` with the
-baseline controller's actions (observation, reward, auto-reset included). Figures are
-control steps per second (one control step = ``n_substeps`` physics steps).
+control, vmapped, no task logic, from one reset state copied to every env (the ceiling).
+``raw_full_solver``: the same with ``opt.tolerance`` 0, so every substep runs all
+``solver_iterations`` Newton iterations and every line search all ``ls_iterations``. MJX's
+solver stops early once it has converged, and a scene at rest converges almost at once, while
+a controller pushing the object keeps it near its full count (vmapped, the loop runs until the
+slowest env converges): ``raw`` is a ceiling for less solver work than the task does, and
+``raw_full_solver`` one for at least as much (benchmarks/NOTES.md section 12).
+``env+controller``: ``VecEnv.step`` with the baseline controller's actions (observation,
+reward, auto-reset included). Figures are control steps per second (one control step =
+``n_substeps`` physics steps).
 """
 
 from __future__ import annotations
@@ -36,10 +43,12 @@ def _time(fn, *args, repeats: int):
     return out, compile_s, best
 
 
-def raw_physics(env, num_envs: int, steps: int, repeats: int) -> dict:
+def raw_physics(env, num_envs: int, steps: int, repeats: int, full_solver: bool = False) -> dict:
     from mujoco import mjx
 
     model = env.mjx_model
+    if full_solver:
+        model = model.replace(opt=model.opt.replace(tolerance=0.0))
     d0 = env.reset(jax.random.PRNGKey(0)).data
     batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (num_envs,) + x.shape), d0)
     n_sub = env.cfg.n_substeps
@@ -53,7 +62,8 @@ def raw_physics(env, num_envs: int, steps: int, repeats: int) -> dict:
         return jax.lax.scan(control_step, d, None, length=steps)[0].qpos
 
     _, compile_s, best = _time(run, batch, repeats=repeats)
-    return {"kind": "raw", "num_envs": num_envs, "steps_per_second": num_envs * steps / best,
+    return {"kind": "raw_full_solver" if full_solver else "raw", "num_envs": num_envs,
+            "steps_per_second": num_envs * steps / best,
             "compile_seconds": compile_s, "seconds": best, "steps": steps}
 
 
@@ -84,7 +94,10 @@ def main() -> None:
     env, ctrl = envs.make_with_controller(args.env, args.controller, **overrides)
     rows = []
     for n in args.num_envs:
-        for row in (raw_physics(env, n, args.raw_steps, args.repeats), env_controller(env, ctrl, n, args.repeats)):
+        measured = (raw_physics(env, n, args.raw_steps, args.repeats),
+                    raw_physics(env, n, args.raw_steps, args.repeats, full_solver=True),
+                    env_controller(env, ctrl, n, args.repeats))
+        for row in measured:
             row.update(env=args.env, controller=args.controller, overrides=overrides)
             rows.append(row)
             print(json.dumps(row), flush=True)

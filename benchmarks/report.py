@@ -5,7 +5,7 @@
   python benchmarks/report.py --time-to runs/push_rpl runs/push_scratch peer_sac.json
 
 Throughput mode reads every ``*.json`` under the given files / folders and recognises the
-formats of ``env_throughput.py`` (rows ``kind`` raw / env+controller), ``train_throughput.py``
+formats of ``env_throughput.py`` (rows ``kind`` raw / raw_full_solver / env+controller), ``train_throughput.py``
 (rows with ``utd`` and ``env_steps_per_second``), ``her_throughput.py`` (rows ``kind``
 her_sample / her_sample_normalise / update) and ``peer_brax.py`` (``summary`` + ``evals``);
 other JSON files are listed as skipped. It prints markdown tables (throughput against
@@ -93,7 +93,7 @@ def classify(doc) -> str | None:
     if not isinstance(rows, list) or not rows or not all(isinstance(r, dict) for r in rows):
         return None
     kinds = {r.get("kind") for r in rows}
-    if kinds <= {"raw", "env+controller"}:
+    if kinds <= {"raw", "raw_full_solver", "env+controller"}:
         return "env"
     if kinds <= set(HER_KINDS):
         return "her"
@@ -156,12 +156,14 @@ def env_table(idx) -> str:
     for (device, env, n), kinds in sorted(idx.items()):
         raw, ec = kinds.get("raw"), kinds.get("env+controller")
         raw_s = raw["steps_per_second"] if raw else None
+        full_s = _lookup(idx, device, env, n, "raw_full_solver")
         ec_s = ec["steps_per_second"] if ec else None
         comp = f"{fmt(raw.get('compile_seconds') if raw else None, 1)} / {fmt(ec.get('compile_seconds') if ec else None, 1)}"
         src = ", ".join(sorted({k["source"] for k in kinds.values()}))
-        rows.append([device, env, fmt_int(n), fmt_int(raw_s), fmt_int(ec_s), fmt(ratio(ec_s, raw_s)), comp, src])
-    return table(["device", "env", "num_envs", "raw physics steps/s", "env + controller steps/s", "env/raw",
-                  "compile s (raw / env)", "source"], rows)
+        rows.append([device, env, fmt_int(n), fmt_int(raw_s), fmt_int(full_s), fmt_int(ec_s), fmt(ratio(ec_s, raw_s)),
+                     fmt(ratio(ec_s, full_s)), comp, src])
+    return table(["device", "env", "num_envs", "raw physics steps/s", "raw, full solver steps/s",
+                  "env + controller steps/s", "env/raw", "env/raw full solver", "compile s (raw / env)", "source"], rows)
 
 
 def _lookup(idx, device, env, n, kind):
@@ -174,13 +176,15 @@ def train_table(train_rows, idx) -> str:
     for r in sorted(train_rows, key=lambda r: (r["device"], r.get("env", ""), r.get("algo", ""), r["num_envs"])):
         s = r["env_steps_per_second"]
         raw = _lookup(idx, r["device"], r.get("env"), r["num_envs"], "raw")
+        full = _lookup(idx, r["device"], r.get("env"), r["num_envs"], "raw_full_solver")
         ec = _lookup(idx, r["device"], r.get("env"), r["num_envs"], "env+controller")
         label = f"{r.get('algo', '?')}{' residual' if r.get('residual') else ''}"
         rows.append([r["device"], r.get("env", "?"), label, fmt_int(r["num_envs"]), fmt(r.get("utd"), 1),
-                     fmt_int(r.get("batch_size")), fmt_int(s), fmt(ratio(s, ec)), fmt(ratio(s, raw)),
+                     fmt_int(r.get("batch_size")), fmt_int(s), fmt(ratio(s, ec)), fmt(ratio(s, raw)), fmt(ratio(s, full)),
                      fmt(r.get("first_epoch_seconds_with_compile"), 1), fmt(r.get("eval_success")), r["source"]])
     return table(["device", "env", "learner", "num_envs", "UTD", "batch", "training env steps/s",
-                  "/ env+controller", "/ raw", "first epoch s (with compile)", "eval success", "source"], rows)
+                  "/ env+controller", "/ raw", "/ raw full solver", "first epoch s (with compile)", "eval success",
+                  "source"], rows)
 
 
 def peer_table(peer_rows, idx) -> str:
@@ -244,7 +248,8 @@ def plot(data, idx, path: str) -> None:
     series = defaultdict(list)
     for (device, env, n), kinds in idx.items():
         for kind, r in kinds.items():
-            series[(device, env, "raw physics" if kind == "raw" else "env + controller")].append((n, r["steps_per_second"]))
+            label = {"raw": "raw physics", "raw_full_solver": "raw physics, full solver"}.get(kind, "env + controller")
+            series[(device, env, label)].append((n, r["steps_per_second"]))
     for r in data.get("train", []):
         label = f"training {r.get('algo', '?')}{' residual' if r.get('residual') else ''} (UTD {fmt(r.get('utd'), 0)})"
         series[(r["device"], r.get("env", "?"), label)].append((r["num_envs"], r["env_steps_per_second"]))
@@ -255,7 +260,7 @@ def plot(data, idx, path: str) -> None:
     if not series:
         raise ValueError("no throughput rows to plot")
     fig, ax = plt.subplots(figsize=(7.5, 5))
-    styles = {"raw physics": "o-", "env + controller": "s-"}
+    styles = {"raw physics": "o-", "raw physics, full solver": "o:", "env + controller": "s-"}
     for (device, env, label), pts in sorted(series.items()):
         best = {}
         for n, s in pts:
