@@ -182,6 +182,15 @@ class TrainConfig:
     """Evaluate after every this many epochs and after the last one; the other epochs log
     eval_success / eval_return as NaN and skip the evaluation's env steps (a ``lax.cond``).
     Training does not depend on it: the same seeds give the same parameters whatever it is."""
+    eval_mode: str = "phase"
+    """Where the evaluation episodes run. 'phase': after the epoch's cycles, as rollouts of the
+    training envs (its own chain of episode_length control steps, scoring the epoch's final
+    policy). 'ride': as num_eval_envs extra envs of each cycle's collection rollout, acting
+    deterministically and never stored; the first cycle's score the policy the epoch STARTED
+    with (the previous epoch's result, one epoch late) and add no chained steps, which is what
+    a latency-bound GPU epoch pays for (benchmarks/NOTES.md section 13). Needs eval_every 1,
+    train.devices 1, and neither algo.accept_actor nor keep_best (they judge the epoch's own
+    update). Training episodes differ from 'phase' (the rollout is wider)."""
     epochs: int = 50
     """Epochs (one jitted call each)."""
     cycles_per_epoch: int = 40
@@ -231,6 +240,7 @@ CHOICES = {
     "algo.burn_in_monitor": ("critic", "actor"),
     "algo.burn_in_rule": ("seed", "not_rising"),
     "train.her_strategy": ("future", "final", "episode", "none"),
+    "train.eval_mode": ("phase", "ride"),
 }
 _POSITIVE = ("algo.hidden", "algo.depth", "algo.batch_size", "algo.policy_delay", "algo.obs_clip",
              "algo.norm_clip", "algo.norm_eps", "train.num_envs", "train.num_eval_envs", "train.epochs",
@@ -368,6 +378,17 @@ def _value_errors(cfg: Config) -> list[str]:
     if a.accept_actor is True and t.eval_every != 1:
         errors.append(f"algo.accept_actor: true needs train.eval_every 1 (every actor update is judged by "
                       f"the evaluation that closes its epoch), got {t.eval_every!r}")
+    if t.eval_mode == "ride":
+        ride = "train.eval_mode: 'ride' scores the policy an epoch started with"
+        if t.eval_every != 1:
+            errors.append(f"{ride} at no extra chained steps, so it needs train.eval_every 1, got {t.eval_every!r}")
+        if a.accept_actor is True:
+            errors.append(f"{ride}, not the epoch's update that algo.accept_actor judges; use eval_mode 'phase'")
+        if t.keep_best is True:
+            errors.append(f"{ride}, not the end-of-epoch policy that train.keep_best exports; use eval_mode 'phase'")
+        if t.devices != 1:
+            errors.append(f"train.eval_mode: 'ride' is not supported with train.devices {t.devices!r} yet (the riding "
+                          "envs would break the env axis's split over devices); use 1 or eval_mode 'phase'")
     if a.observe_base is True and a.residual is not True:
         errors.append("algo.observe_base: true needs algo.residual: true (and env.controller)")
     if a.observe_base is True and a.train_controller is True:

@@ -89,6 +89,8 @@ class Setup:
     obs_shapes: Any
     x_dim: int
     placement: Placement
+    ride_venv: VecEnv | None = None
+    """``train.eval_mode: ride``: the collection's VecEnv, ``num_envs + num_eval_envs`` envs."""
 
     @property
     def steps_per_epoch(self) -> int:
@@ -150,6 +152,7 @@ def make_setup(cfg: Config, env: Env, controller: Controller | None = None) -> S
         obs_shapes=obs_shapes,
         x_dim=int(x_dim),
         placement=placement,
+        ride_venv=placement.vec_env(env, t.num_envs + t.num_eval_envs) if t.eval_mode == "ride" else None,
     )
 
 
@@ -216,15 +219,23 @@ def update_norm(setup: Setup, norm: dict, hp: HParams, traj: dict) -> dict:
     }
 
 
-def make_policy(setup: Setup, ts: TrainState, deterministic: bool | jax.Array) -> Callable:
+def make_policy(setup: Setup, ts: TrainState, deterministic: bool | jax.Array,
+                explore_rows: int | None = None) -> Callable:
     """The batched env policy of the current parameters (see :func:`rpl_jax.residual.compose`).
 
     ``deterministic``: a Python bool, or a traced bool scalar: then both residuals are computed
     (from the same actor forward, which XLA may compute once) and selected, so one traced
-    rollout serves exploring and evaluating. The key use is the same either way (a deterministic residual ignores its key)."""
+    rollout serves exploring and evaluating. The key use is the same either way (a deterministic residual ignores its key).
+    ``explore_rows`` (``train.eval_mode: ride``; ``deterministic`` is then ignored): the first
+    ``explore_rows`` envs explore, with the noise of a batch of exactly that many envs (so the
+    same key gives them the same noise, per-env ladder included, as a rollout of those envs
+    alone), and the rest act deterministically."""
 
     def residual(obs, key, base=None):
         x = policy_input(setup, ts.norm, ts.hp, obs, base)
+        if explore_rows is not None:
+            exploring = setup.algo.act(ts.algo, x[:explore_rows], key, ts.hp, False)
+            return jnp.concatenate([exploring, setup.algo.act(ts.algo, x[explore_rows:], key, ts.hp, True)])
         if isinstance(deterministic, bool):
             return setup.algo.act(ts.algo, x, key, ts.hp, deterministic)
         greedy = setup.algo.act(ts.algo, x, key, ts.hp, True)
@@ -459,7 +470,10 @@ def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) ->
     phase acts deterministically, stores nothing and updates nothing, and its per-env
     success and return make the evaluation metrics (:func:`evaluation` computes the same).
     The phase index is unbatched, so the ``lax.cond`` between the two stays a conditional
-    under a vmap over runs. ``epoch``: see :func:`evaluation` (whose keys this uses)."""
+    under a vmap over runs. ``epoch``: see :func:`evaluation` (whose keys this uses).
+    ``train.eval_mode: ride`` runs :func:`ride_epoch` instead."""
+    if setup.ride_venv is not None:
+        return ride_epoch(setup, ts)
     C = setup.cfg.train.cycles_per_epoch
     key, k_cycles, k_eval = jax.random.split(ts.key, 3)
     ts = ts.replace(key=key)
@@ -512,8 +526,39 @@ def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) ->
 
     xs = (jnp.arange(C + k_eval_rollouts.shape[0]), rollout_keys, update_keys)
     ts, out = jax.lax.scan(phase, ts, xs)
-    metrics = {k: jnp.sum(v[:C]) if k in COUNTS else jnp.mean(v[:C]) for k, v in out["train"].items()}
-    metrics.update(eval_metrics(setup, jax.tree_util.tree_map(lambda v: v[C:], out["eval"])))
+    return close_epoch(setup, ts, out["train"], jax.tree_util.tree_map(lambda v: v[C:], out["eval"]))
+
+
+def ride_epoch(setup: Setup, ts: TrainState) -> tuple[TrainState, dict]:
+    """:func:`train_epoch` with ``train.eval_mode: ride``: a ``lax.scan`` over the cycles, each
+    one rollout of ``setup.ride_venv``. Its first ``num_envs`` envs explore and make the
+    cycle's episodes (:func:`cycle_after_rollout`; keys, resets and exploration noise as in
+    :func:`train_epoch`, since a key split over more envs starts with its split over fewer);
+    the last ``num_eval_envs`` act deterministically and are never stored. The first cycle's
+    riding episodes are the epoch's evaluation: the policy the epoch started with."""
+    C, N = setup.cfg.train.cycles_per_epoch, setup.cfg.train.num_envs
+    key, k_cycles, _ = jax.random.split(ts.key, 3)
+    ts = ts.replace(key=key)
+    pairs = jax.vmap(jax.random.split)(jax.random.split(k_cycles, C))
+
+    def phase(ts, keys):
+        k_rollout, k = keys
+        policy = make_policy(setup, ts, False, explore_rows=N)
+        traj = rollout(setup.ride_venv, policy, setup.controller, k_rollout, setup.goal)
+        ts, metrics = cycle_after_rollout(setup, ts, jax.tree_util.tree_map(lambda x: x[:N], traj), k)
+        return ts, (metrics, eval_values(jax.tree_util.tree_map(lambda x: x[N:], traj)))
+
+    ts, (train_out, values) = jax.lax.scan(phase, ts, (pairs[:, 0], pairs[:, 1]))
+    return close_epoch(setup, ts, train_out, jax.tree_util.tree_map(lambda v: v[:1], values))
+
+
+def close_epoch(setup: Setup, ts: TrainState, train_out: dict, eval_out: dict) -> tuple[TrainState, dict]:
+    """The end of an epoch: the cycles' metrics (``train_out``, leaves ``[C]``) and the
+    evaluation's (``eval_out``, per-env leaves ``[chunks, n]``), then acceptance and the
+    burn-in gate; the epoch counter advances."""
+    C = setup.cfg.train.cycles_per_epoch
+    metrics = {k: jnp.sum(v[:C]) if k in COUNTS else jnp.mean(v[:C]) for k, v in train_out.items()}
+    metrics.update(eval_metrics(setup, eval_out))
     if setup.cfg.algo.accept_actor:  # judge this epoch's actor update by its evaluation
         accepted, algo, accept_metrics = acceptance.accept_step(
             ts.accepted, ts.algo, metrics["eval_success"], ts.burn_in.actor_on, setup.cfg.algo.accept_tol)

@@ -1,0 +1,89 @@
+"""``train.eval_mode: ride``: the evaluation envs ride along each cycle's collection rollout.
+
+Checked here: training is the same as with the evaluation phase (the riding envs change no
+training episode: resets, exploration noise and the controller's draws of the first num_envs
+envs are those of a rollout of them alone); the riding episodes score the policy the epoch
+started with and never reach the buffer; the lowered epoch still calls the physics from one
+place; the options that judge an epoch's own update are refused before any compile.
+"""
+
+import jax
+import numpy as np
+import pytest
+from test_shared_rollout import STICKY, MarkedPointGoal, physics_call_paths
+
+from rpl_jax import checkpoint, config, train
+from rpl_jax.evaluate import eval_values, rollout
+from rpl_jax.testing.probe_envs import PointGoal
+
+N, E = 8, 4
+BASE = ["algo.hidden=16", "algo.depth=1", "algo.batch_size=32", "algo.target_update=step", "algo.action_l2=0.05",
+        f"train.num_envs={N}", f"train.num_eval_envs={E}", "train.updates_per_cycle=5", "train.buffer_size=800",
+        "train.epochs=4", "algo.noise_spread=0.5"]
+
+
+def make(mode, cycles, sticky, env=None):
+    sets = BASE + [f"train.eval_mode={mode}", f"train.cycles_per_epoch={cycles}"]
+    if sticky:
+        sets += ["algo.residual=true", "env.controller=sticky_toy"]
+    cfg = config.load(None, sets, check_env=False)
+    return train.make_train(cfg, env or PointGoal(reward_type="sparse"), STICKY if sticky else None)
+
+
+@pytest.mark.parametrize("cycles", [1, 2])
+@pytest.mark.parametrize("sticky", [False, True], ids=["scratch", "sticky_controller"])
+def test_training_is_the_phase_modes(cycles, sticky):
+    phase, ride = make("phase", cycles, sticky), make("ride", cycles, sticky)
+    assert ride.setup.ride_venv.num_envs == N + E and phase.setup.ride_venv is None
+    a, b = phase.init(jax.random.key(3)), ride.init(jax.random.key(3))
+    for epoch in range(2):  # short: small-batch training amplifies last-bit differences
+        a, ma = phase.epoch(a)
+        b, mb = ride.epoch(b)
+        for k in ("train_success", "train_return", "critic_loss", "actor_loss", "buffer_episodes"):
+            np.testing.assert_allclose(mb[k], ma[k], rtol=1e-5, err_msg=f"epoch {epoch}: {k}")
+    assert float(mb["buffer_episodes"]) == 2 * cycles * N  # the riding episodes are not stored
+    ha, hb = checkpoint.to_host(a), checkpoint.to_host(b)
+    flat_a, flat_b = jax.tree_util.tree_leaves_with_path(ha), jax.tree_util.tree_leaves(hb)
+    for (path, x), y in zip(flat_a, flat_b):
+        np.testing.assert_allclose(y, x, rtol=1e-5, atol=1e-6, err_msg=jax.tree_util.keystr(path))
+
+
+@pytest.mark.parametrize("sticky", [False, True], ids=["scratch", "sticky_controller"])
+def test_riding_episodes_score_the_policy_the_epoch_started_with(sticky):
+    trainer = make("ride", 2, sticky, env=PointGoal(reward_type="dense"))  # a return that sees any change
+    setup = trainer.setup
+    ts, _ = trainer.epoch(trainer.init(jax.random.key(5)))  # a trained actor and normaliser
+    # ride_epoch's keys: (next key, cycles, unused) = split(ts.key, 3); the first cycle's
+    # rollout key is the first of split(split(k_cycles, C)[0]).
+    k_cycles = jax.random.split(ts.key, 3)[1]
+    k_rollout = jax.random.split(jax.random.split(k_cycles, 2)[0])[0]
+    greedy = jax.jit(lambda s, k: eval_values(jax.tree_util.tree_map(
+        lambda x: x[N:], rollout(setup.ride_venv, train.make_policy(setup, s, True), setup.controller, k, True))))
+    ref = greedy(ts, k_rollout)
+    before = checkpoint.to_host(ts.algo.actor)
+    new, metrics = trainer.epoch(ts)
+    np.testing.assert_array_equal(metrics["eval_success"], np.mean(ref["success"]))
+    np.testing.assert_allclose(metrics["eval_return"], np.mean(ref["return"]), rtol=1e-6)
+    # The policy the epoch ends with is another one: the actor learned during the epoch.
+    moved = [np.max(np.abs(x - y)) for x, y in zip(jax.tree_util.tree_leaves(before),
+                                                    jax.tree_util.tree_leaves(checkpoint.to_host(new.algo.actor)))]
+    assert max(moved) > 1e-3
+
+
+def test_the_lowered_ride_epoch_calls_the_physics_from_one_place():
+    env = MarkedPointGoal()
+    trainer = make("ride", 2, False, env=env)
+    ts = jax.eval_shape(lambda: trainer.init_seeds([0, 1]))
+    assert physics_call_paths(trainer.epoch_seeds.lower(ts).as_text()) == 1
+
+
+def test_options_that_judge_the_epochs_own_update_are_refused():
+    sets = BASE + ["train.eval_mode=ride", "train.eval_every=2", "algo.accept_actor=true", "train.keep_best=true",
+                   "train.devices=2"]
+    with pytest.raises(ValueError) as err:
+        config.load(None, sets, check_env=False)
+    msg = str(err.value)
+    for needle in ("needs train.eval_every 1, got 2", "algo.accept_actor", "train.keep_best", "train.devices 2"):
+        assert needle in msg, needle
+    with pytest.raises(ValueError, match="train.eval_mode: 'riding' is not one of phase, ride"):
+        config.load(None, BASE + ["train.eval_mode=riding"], check_env=False)
