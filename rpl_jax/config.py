@@ -190,7 +190,8 @@ class TrainConfig:
     with (the previous epoch's result, one epoch late) and add no chained steps, which is what
     a latency-bound GPU epoch pays for (benchmarks/NOTES.md section 13). Needs eval_every 1,
     train.devices 1, and neither algo.accept_actor nor keep_best (they judge the epoch's own
-    update). Training episodes differ from 'phase' (the rollout is wider)."""
+    update). Training is the same as with 'phase': the exploring envs' resets, noise and
+    controller draws are those of a rollout of them alone (tests/test_eval_ride.py)."""
     epochs: int = 50
     """Epochs (one jitted call each)."""
     cycles_per_epoch: int = 40
