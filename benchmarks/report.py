@@ -154,9 +154,9 @@ def env_index(env_rows):
 def env_table(idx) -> str:
     rows = []
     for (device, env, n), kinds in sorted(idx.items()):
-        raw, ec = kinds.get("raw"), kinds.get("env+controller")
+        raw, full, ec = kinds.get("raw"), kinds.get("raw_full_solver"), kinds.get("env+controller")
         raw_s = raw["steps_per_second"] if raw else None
-        full_s = _lookup(idx, device, env, n, "raw_full_solver")
+        full_s = full["steps_per_second"] if full else None
         ec_s = ec["steps_per_second"] if ec else None
         comp = f"{fmt(raw.get('compile_seconds') if raw else None, 1)} / {fmt(ec.get('compile_seconds') if ec else None, 1)}"
         src = ", ".join(sorted({k["source"] for k in kinds.values()}))

@@ -461,6 +461,15 @@ def nans(tree: Any) -> Any:
     return jax.tree_util.tree_map(lambda s: jnp.full(s.shape, jnp.nan, s.dtype), tree)
 
 
+def epoch_keys(setup: Setup, ts: TrainState) -> tuple[TrainState, jax.Array, jax.Array, jax.Array]:
+    """An epoch's keys from ``ts.key``: the state holding the next epoch's key, the cycles'
+    collect and update keys ``[C]`` (per cycle, ``split`` of the cycle's key, as :func:`cycle`
+    splits it) and the evaluation's key."""
+    key, k_cycles, k_eval = jax.random.split(ts.key, 3)
+    pairs = jax.vmap(jax.random.split)(jax.random.split(k_cycles, setup.cfg.train.cycles_per_epoch))
+    return ts.replace(key=key), pairs[:, 0], pairs[:, 1], k_eval
+
+
 def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) -> tuple[TrainState, dict]:
     """One epoch (pure; jit / vmap it). Returns the new state and scalar metrics.
 
@@ -475,11 +484,7 @@ def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) ->
     if setup.ride_venv is not None:
         return ride_epoch(setup, ts)
     C = setup.cfg.train.cycles_per_epoch
-    key, k_cycles, k_eval = jax.random.split(ts.key, 3)
-    ts = ts.replace(key=key)
-    # Per cycle, (collect, updates) = split(key of the cycle), as cycle() splits them.
-    pairs = jax.vmap(jax.random.split)(jax.random.split(k_cycles, C))
-    k_collect, k_updates = pairs[:, 0], pairs[:, 1]
+    ts, k_collect, k_updates, k_eval = epoch_keys(setup, ts)
     k_eval_rollouts = eval_keys(setup, k_eval)
     rollout_keys = jnp.concatenate([k_collect, k_eval_rollouts])
     update_keys = jnp.concatenate([k_updates, k_eval_rollouts])  # unused by evaluation phases
@@ -536,10 +541,8 @@ def ride_epoch(setup: Setup, ts: TrainState) -> tuple[TrainState, dict]:
     :func:`train_epoch`, since a key split over more envs starts with its split over fewer);
     the last ``num_eval_envs`` act deterministically and are never stored. The first cycle's
     riding episodes are the epoch's evaluation: the policy the epoch started with."""
-    C, N = setup.cfg.train.cycles_per_epoch, setup.cfg.train.num_envs
-    key, k_cycles, _ = jax.random.split(ts.key, 3)
-    ts = ts.replace(key=key)
-    pairs = jax.vmap(jax.random.split)(jax.random.split(k_cycles, C))
+    N = setup.cfg.train.num_envs
+    ts, k_collect, k_updates, _ = epoch_keys(setup, ts)
 
     def phase(ts, keys):
         k_rollout, k = keys
@@ -548,7 +551,7 @@ def ride_epoch(setup: Setup, ts: TrainState) -> tuple[TrainState, dict]:
         ts, metrics = cycle_after_rollout(setup, ts, jax.tree_util.tree_map(lambda x: x[:N], traj), k)
         return ts, (metrics, eval_values(jax.tree_util.tree_map(lambda x: x[N:], traj)))
 
-    ts, (train_out, values) = jax.lax.scan(phase, ts, (pairs[:, 0], pairs[:, 1]))
+    ts, (train_out, values) = jax.lax.scan(phase, ts, (k_collect, k_updates))
     return close_epoch(setup, ts, train_out, jax.tree_util.tree_map(lambda v: v[:1], values))
 
 

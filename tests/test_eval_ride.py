@@ -53,10 +53,7 @@ def test_riding_episodes_score_the_policy_the_epoch_started_with(sticky):
     trainer = make("ride", 2, sticky, env=PointGoal(reward_type="dense"))  # a return that sees any change
     setup = trainer.setup
     ts, _ = trainer.epoch(trainer.init(jax.random.key(5)))  # a trained actor and normaliser
-    # ride_epoch's keys: (next key, cycles, unused) = split(ts.key, 3); the first cycle's
-    # rollout key is the first of split(split(k_cycles, C)[0]).
-    k_cycles = jax.random.split(ts.key, 3)[1]
-    k_rollout = jax.random.split(jax.random.split(k_cycles, 2)[0])[0]
+    k_rollout = train.epoch_keys(setup, ts)[1][0]  # the first cycle's rollout key
     greedy = jax.jit(lambda s, k: eval_values(jax.tree_util.tree_map(
         lambda x: x[N:], rollout(setup.ride_venv, train.make_policy(setup, s, True), setup.controller, k, True))))
     ref = greedy(ts, k_rollout)
