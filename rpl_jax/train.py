@@ -233,9 +233,8 @@ def make_policy(setup: Setup, ts: TrainState, deterministic: bool | jax.Array,
 
     def residual(obs, key, base=None):
         x = policy_input(setup, ts.norm, ts.hp, obs, base)
-        if explore_rows is not None:
-            exploring = setup.algo.act(ts.algo, x[:explore_rows], key, ts.hp, False)
-            return jnp.concatenate([exploring, setup.algo.act(ts.algo, x[explore_rows:], key, ts.hp, True)])
+        if explore_rows is not None:  # one actor forward over all rows (Algo.act_rows)
+            return setup.algo.act_rows(ts.algo, x, key, ts.hp, explore_rows)
         if isinstance(deterministic, bool):
             return setup.algo.act(ts.algo, x, key, ts.hp, deterministic)
         greedy = setup.algo.act(ts.algo, x, key, ts.hp, True)

@@ -4,8 +4,12 @@ Checked here: training is the same as with the evaluation phase (the riding envs
 training episode: resets, exploration noise and the controller's draws of the first num_envs
 envs are those of a rollout of them alone); the riding episodes score the policy the epoch
 started with and never reach the buffer; the lowered epoch still calls the physics from one
-place; the options that judge an epoch's own update are refused before any compile.
+place and runs the actor once per step over all envs (``Algo.act_rows``: one matmul shape,
+equal to exploring and greedy actions of the two parts); the options that judge an epoch's
+own update are refused before any compile.
 """
+
+import re
 
 import jax
 import numpy as np
@@ -72,6 +76,29 @@ def test_the_lowered_ride_epoch_calls_the_physics_from_one_place():
     trainer = make("ride", 2, False, env=env)
     ts = jax.eval_shape(lambda: trainer.init_seeds([0, 1]))
     assert physics_call_paths(trainer.epoch_seeds.lower(ts).as_text()) == 1
+
+
+@pytest.mark.parametrize("algo", ["ddpg", "td3", "sac"])
+def test_act_rows_explores_the_head_and_is_greedy_on_the_tail(algo):
+    extra = ["algo.noise_spread=0.0"] if algo == "sac" else []
+    cfg = config.load(None, BASE + [f"algo.name={algo}"] + extra, check_env=False)
+    trainer = train.make_train(cfg, PointGoal(reward_type="sparse"))
+    setup, ts = trainer.setup, trainer.init(jax.random.key(0))
+    x = jax.random.normal(jax.random.key(1), (N + E, setup.x_dim))
+    key = jax.random.key(2)
+    rows = setup.algo.act_rows(ts.algo, x, key, ts.hp, N)
+    np.testing.assert_allclose(rows[:N], setup.algo.act(ts.algo, x[:N], key, ts.hp, False), rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(rows[N:], setup.algo.act(ts.algo, x[N:], key, ts.hp, True), rtol=1e-6, atol=1e-7)
+    assert not np.allclose(rows[:N], setup.algo.act(ts.algo, x[:N], key, ts.hp, True))  # the head explores
+
+
+def test_the_ride_rollout_runs_the_actor_once_over_all_envs():
+    trainer = make("ride", 2, False, env=MarkedPointGoal())
+    ts = jax.eval_shape(lambda: trainer.init_seeds([0, 1]))
+    text = trainer.epoch_seeds.lower(ts).as_text()
+    rows = {int(m) for m in re.findall(r"stablehlo\.dot_general.*?: \(tensor<2x(\d+)x\d+xf32>", text)}
+    assert N + E in rows  # the rollout's actor forward, 2 seeds x (N + E) envs
+    assert not rows & {N, E}, f"separate actor passes over the exploring or the riding envs: rows {sorted(rows)}"
 
 
 def test_options_that_judge_the_epochs_own_update_are_refused():

@@ -88,6 +88,10 @@ class Algo(NamedTuple):
       init: ``(key, x_dim, hp) -> AlgoState``.
       act: ``(state, x [B, x_dim], key, hp, deterministic: bool (static)) -> action [B, A]``
         in [-1, 1]; exploration included when not deterministic.
+      act_rows: ``(state, x [B, x_dim], key, hp, explore_rows: int (static)) -> action [B, A]``
+        from ONE forward pass of the actor over all ``B`` rows: the first ``explore_rows``
+        explore exactly as ``act(state, x[:explore_rows], key, hp, False)`` would, the rest
+        act deterministically (``train.eval_mode: ride``). Built by :func:`split_act`.
       update: ``(state, Batch, key, hp, actor_on: bool scalar) -> (state, metrics)``; one
         gradient step; the actor (and SAC's temperature) only moves where
         ``actor_gate(actor_on, state.step, policy_delay)``.
@@ -98,9 +102,29 @@ class Algo(NamedTuple):
     name: str
     init: Callable[..., AlgoState]
     act: Callable[..., jax.Array]
+    act_rows: Callable[..., jax.Array]
     update: Callable[..., tuple[AlgoState, dict]]
     q: Callable[..., jax.Array]
     policy_delay: int = 1
+
+
+def split_act(forward: Callable, sample: Callable) -> tuple[Callable, Callable]:
+    """``(act, act_rows)`` of an :class:`Algo` from its actor's forward pass ``forward(state, x)
+    -> out`` (a pytree, rows on axis 0) and ``sample(out, key, hp, deterministic) -> action``,
+    the exploration (or its absence) applied to that output. ``act_rows`` slices the one
+    forward pass, so a batch of exploring and deterministic rows costs one set of matmuls of
+    one shape (each distinct shape is another kernel to autotune on a GPU)."""
+
+    def act(state, x, key, hp, deterministic):
+        return sample(forward(state, x), key, hp, deterministic)
+
+    def act_rows(state, x, key, hp, explore_rows):
+        out = forward(state, x)
+        head = jax.tree_util.tree_map(lambda o: o[:explore_rows], out)
+        tail = jax.tree_util.tree_map(lambda o: o[explore_rows:], out)
+        return jnp.concatenate([sample(head, key, hp, False), sample(tail, key, hp, True)])
+
+    return act, act_rows
 
 
 def actor_gate(actor_on: jax.Array, step: jax.Array, policy_delay: int) -> jax.Array:

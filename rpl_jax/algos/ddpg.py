@@ -15,6 +15,7 @@ from rpl_jax.algos.common import (
     adam_step,
     explore,
     gated_adam_step,
+    split_act,
     td_target,
     through_clip,
 )
@@ -46,12 +47,17 @@ def init_deterministic(actor: DeterministicActor, critic: Critic, action_size: i
     return init
 
 
-def deterministic_act(actor: DeterministicActor):
-    def act(state: AlgoState, x: jax.Array, key: jax.Array, hp: HParams, deterministic: bool) -> jax.Array:
-        action = actor.apply(state.actor, x)
+def deterministic_act(actor: DeterministicActor) -> tuple:
+    """``(act, act_rows)`` (:func:`split_act`): the actor's tanh output, plus the A.1
+    exploration (:func:`explore`) when not deterministic."""
+
+    def forward(state: AlgoState, x: jax.Array) -> jax.Array:
+        return actor.apply(state.actor, x)
+
+    def sample(action: jax.Array, key: jax.Array, hp: HParams, deterministic: bool) -> jax.Array:
         return action if deterministic else explore(key, action, hp)
 
-    return act
+    return split_act(forward, sample)
 
 
 def actor_loss_fn(actor: DeterministicActor, critic: Critic):
@@ -98,10 +104,12 @@ def make_deterministic(name: str, hidden, action_size: int, zero_last: bool, num
         )
         return state, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q)}
 
+    act, act_rows = deterministic_act(actor)
     return Algo(
         name=name,
         init=init_deterministic(actor, critic, action_size),
-        act=deterministic_act(actor),
+        act=act,
+        act_rows=act_rows,
         update=update,
         q=lambda state, x, a: critic.apply(state.critic, x, a),
         policy_delay=policy_delay,

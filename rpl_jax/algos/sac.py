@@ -10,8 +10,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from rpl_jax.algos.common import (ADAM, Algo, AlgoState, Batch, HParams, adam_step, gated_adam_step, td_target,
-                                  through_clip)
+from rpl_jax.algos.common import (ADAM, Algo, AlgoState, Batch, HParams, adam_step, gated_adam_step, split_act,
+                                  td_target, through_clip)
 from rpl_jax.networks import Critic, GaussianActor, tanh_gaussian_sample
 
 
@@ -40,11 +40,13 @@ def make_sac(
             step=jnp.zeros((), jnp.int32),
         )
 
-    def act(state: AlgoState, x: jax.Array, key: jax.Array, hp: HParams, deterministic: bool) -> jax.Array:
-        mean, log_std = actor.apply(state.actor, x)
+    def sample(out, key: jax.Array, hp: HParams, deterministic: bool) -> jax.Array:
+        mean, log_std = out
         if deterministic:
             return jnp.tanh(mean)
         return tanh_gaussian_sample(key, mean, log_std)[0]
+
+    act, act_rows = split_act(lambda state, x: actor.apply(state.actor, x), sample)
 
     def critic_loss(critic_params, state: AlgoState, batch: Batch, key: jax.Array, hp: HParams):
         next_a, next_logp = tanh_gaussian_sample(key, *actor.apply(state.actor, batch.next_x))
@@ -88,4 +90,5 @@ def make_sac(
         metrics = {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q), "alpha": jnp.exp(log_alpha)}
         return state, metrics
 
-    return Algo(name="sac", init=init, act=act, update=update, q=lambda state, x, a: critic.apply(state.critic, x, a))
+    return Algo(name="sac", init=init, act=act, act_rows=act_rows, update=update,
+                q=lambda state, x, a: critic.apply(state.critic, x, a))
