@@ -224,7 +224,7 @@ def make_policy(setup: Setup, ts: TrainState, deterministic: bool | jax.Array,
     """The batched env policy of the current parameters (see :func:`rpl_jax.residual.compose`).
 
     ``deterministic``: a Python bool, or a traced bool scalar: then both residuals are computed
-    (from the same actor forward, which XLA may compute once) and selected, so one traced
+    from one actor forward (:func:`rpl_jax.algos.common.split_act`) and selected, so one traced
     rollout serves exploring and evaluating. The key use is the same either way (a deterministic residual ignores its key).
     ``explore_rows`` (``train.eval_mode: ride``; ``deterministic`` is then ignored): the first
     ``explore_rows`` envs explore, with the noise of a batch of exactly that many envs (so the
@@ -235,11 +235,7 @@ def make_policy(setup: Setup, ts: TrainState, deterministic: bool | jax.Array,
         x = policy_input(setup, ts.norm, ts.hp, obs, base)
         if explore_rows is not None:  # one actor forward over all rows (Algo.act_rows)
             return setup.algo.act_rows(ts.algo, x, key, ts.hp, explore_rows)
-        if isinstance(deterministic, bool):
-            return setup.algo.act(ts.algo, x, key, ts.hp, deterministic)
-        greedy = setup.algo.act(ts.algo, x, key, ts.hp, True)
-        exploring = setup.algo.act(ts.algo, x, key, ts.hp, False)
-        return jnp.where(deterministic, greedy, exploring)
+        return setup.algo.act(ts.algo, x, key, ts.hp, deterministic)  # a traced bool: one forward too
 
     return compose(controller_learning.bound_controller(setup.controller, ts.algo), residual,
                    effective=setup.cfg.algo.effective_residual, observe_base=setup.cfg.algo.observe_base,

@@ -92,13 +92,21 @@ def test_act_rows_explores_the_head_and_is_greedy_on_the_tail(algo):
     assert not np.allclose(rows[:N], setup.algo.act(ts.algo, x[:N], key, ts.hp, True))  # the head explores
 
 
-def test_the_ride_rollout_runs_the_actor_once_over_all_envs():
-    trainer = make("ride", 2, False, env=MarkedPointGoal())
+@pytest.mark.parametrize("mode,rows", [("phase", N), ("ride", N + E)])
+def test_each_rollout_step_runs_the_actor_once_over_all_its_envs(mode, rows):
+    """One forward pass per control step in the lowered epoch: the phase mode's traced exploring /
+    greedy switch and the ride mode's two kinds of env both sample from it. The ride mode's two
+    passes over different rows were the bug (two matmul shapes that no compiler pass merges; on
+    a GPU each shape is another autotuned kernel); the phase mode's two identical passes were
+    merged by XLA on the CPU anyway."""
+    trainer = make(mode, 2, False, env=MarkedPointGoal())
     ts = jax.eval_shape(lambda: trainer.init_seeds([0, 1]))
     text = trainer.epoch_seeds.lower(ts).as_text()
-    rows = {int(m) for m in re.findall(r"stablehlo\.dot_general.*?: \(tensor<2x(\d+)x\d+xf32>", text)}
-    assert N + E in rows  # the rollout's actor forward, 2 seeds x (N + E) envs
-    assert not rows & {N, E}, f"separate actor passes over the exploring or the riding envs: rows {sorted(rows)}"
+    d = trainer.setup.x_dim
+    first_layer = re.findall(rf"stablehlo\.dot_general.*?: \(tensor<2x(\d+)x{d}xf32>, tensor<2x{d}x16xf32>\)", text)
+    counts = {int(r): first_layer.count(r) for r in set(first_layer)}
+    assert counts.pop(trainer.setup.cfg.algo.batch_size, None)  # the updates' actor passes
+    assert counts == {rows: 1}, f"actor first-layer passes by rows: {counts}"
 
 
 def test_options_that_judge_the_epochs_own_update_are_refused():

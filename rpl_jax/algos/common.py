@@ -86,8 +86,9 @@ class Algo(NamedTuple):
     Attributes:
       name: ``ddpg`` | ``td3`` | ``sac``.
       init: ``(key, x_dim, hp) -> AlgoState``.
-      act: ``(state, x [B, x_dim], key, hp, deterministic: bool (static)) -> action [B, A]``
-        in [-1, 1]; exploration included when not deterministic.
+      act: ``(state, x [B, x_dim], key, hp, deterministic) -> action [B, A]`` in [-1, 1];
+        exploration included when not deterministic. ``deterministic``: a Python bool, or a
+        traced bool scalar (both actions from ONE forward pass, selected).
       act_rows: ``(state, x [B, x_dim], key, hp, explore_rows: int (static)) -> action [B, A]``
         from ONE forward pass of the actor over all ``B`` rows: the first ``explore_rows``
         explore exactly as ``act(state, x[:explore_rows], key, hp, False)`` would, the rest
@@ -111,12 +112,18 @@ class Algo(NamedTuple):
 def split_act(forward: Callable, sample: Callable) -> tuple[Callable, Callable]:
     """``(act, act_rows)`` of an :class:`Algo` from its actor's forward pass ``forward(state, x)
     -> out`` (a pytree, rows on axis 0) and ``sample(out, key, hp, deterministic) -> action``,
-    the exploration (or its absence) applied to that output. ``act_rows`` slices the one
-    forward pass, so a batch of exploring and deterministic rows costs one set of matmuls of
-    one shape (each distinct shape is another kernel to autotune on a GPU)."""
+    the exploration (or its absence) applied to that output. Every action comes from one
+    forward pass: ``act`` with a traced ``deterministic`` samples both ways from it and
+    selects (XLA's common-subexpression pass merged two identical passes on the CPU, but the
+    lowered program no longer relies on it), and ``act_rows`` slices it, so
+    a batch of exploring and deterministic rows costs one set of matmuls of one shape (each
+    distinct shape is another kernel to autotune on a GPU)."""
 
     def act(state, x, key, hp, deterministic):
-        return sample(forward(state, x), key, hp, deterministic)
+        out = forward(state, x)
+        if isinstance(deterministic, bool):
+            return sample(out, key, hp, deterministic)
+        return jnp.where(deterministic, sample(out, key, hp, True), sample(out, key, hp, False))
 
     def act_rows(state, x, key, hp, explore_rows):
         out = forward(state, x)
