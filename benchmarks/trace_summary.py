@@ -50,7 +50,7 @@ def newest_xplane(trace_dir: str) -> str:
 
 def summarise_line(events, top: int) -> dict:
     """The figures of one trace line from its ``(name, start_ns, duration_ns)`` events."""
-    by_name: dict[str, list[float]] = collections.defaultdict(lambda: [0, 0.0])
+    by_name: dict[str, list] = collections.defaultdict(lambda: [0, 0.0])  # name -> [count, total ns]
     intervals = []
     for name, start, duration in events:
         entry = by_name[name]
@@ -63,7 +63,7 @@ def summarise_line(events, top: int) -> dict:
         "events": len(intervals),
         "span_s": span * 1e-9,
         "busy_s": union_ns(intervals) * 1e-9,
-        "mean_event_us": sum(d for _, _, d in events) / len(intervals) * 1e-3,
+        "mean_event_us": sum(t for _, t in by_name.values()) / len(intervals) * 1e-3,
         "top": [{"name": n, "count": c, "total_s": t * 1e-9, "mean_us": t / c * 1e-3} for n, (c, t) in ranked],
     }
 
