@@ -1,0 +1,126 @@
+"""What MJX's batched Cholesky costs the FetchPush physics, and what an entry-wise one would save.
+
+  python benchmarks/cholesky_cost.py --env FetchPush --num-envs 4096 --raw-steps 20 --repeats 2 --out f.json
+
+Three measurements, each with JAX's ``jax.scipy.linalg.cho_factor`` / ``cho_solve`` ("stock")
+and with ``fused_cholesky.py``'s entry-wise versions ("fused"), one JSON row each:
+
+- ``micro``: ``--calls`` chained factor + solve calls of ``num_envs`` random SPD ``nv x nv``
+  matrices (``nv`` of the task's model) inside one jitted loop: microseconds per batched call.
+- ``raw_full_solver``: ``env_throughput.py``'s raw physics with every solver iteration, the
+  ceiling the training runs at (RESULTS "FetchPush on the H200, session 25").
+- ``env+controller``: ``env_throughput.py``'s controller episodes, with their success rate.
+
+The fused rows record how many times the physics traced through the replacements
+(``fused_calls_traced``; a row with none is an error: the physics did not use them), and the
+``agreement`` row the largest difference in ``qpos`` after one control step from the same state.
+The library keeps stock MJX; this says whether an entry-wise small-matrix Cholesky is worth
+proposing to MJX (NOTES.md section 14).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import platform
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import env_throughput  # noqa: E402
+import envs  # noqa: E402
+import fused_cholesky  # noqa: E402
+
+
+def micro(n: int, batch: int, calls: int, repeats: int, variant: str) -> dict:
+    mod = fused_cholesky if variant == "fused" else jax.scipy.linalg
+    k1, k2 = jax.random.split(jax.random.PRNGKey(0))
+    x = jax.random.normal(k1, (batch, n, n), jnp.float32)
+    a = x @ jnp.swapaxes(x, -1, -2) / n + jnp.eye(n, dtype=jnp.float32)
+    b = jax.random.normal(k2, (batch, n), jnp.float32)
+    one = jax.vmap(lambda a, b: mod.cho_solve(mod.cho_factor(a), b))
+
+    @jax.jit
+    def run(a, b):
+        # Each call's right-hand side depends on the last solution, so the calls stay chained.
+        return jax.lax.fori_loop(0, calls, lambda _, v: one(a, b + 1e-3 * v), jnp.zeros_like(b))
+
+    _, compile_s, best = env_throughput._time(run, a, b, repeats=repeats)
+    return {"kind": "micro", "variant": variant, "n": n, "num_envs": batch, "calls": calls,
+            "us_per_call": 1e6 * best / calls, "compile_seconds": compile_s}
+
+
+def first_step_qpos(env, num_envs: int) -> np.ndarray:
+    from mujoco import mjx
+
+    model = env.mjx_model.replace(opt=env.mjx_model.opt.replace(tolerance=0.0))
+    keys = jax.random.split(jax.random.PRNGKey(2), num_envs)
+    d = jax.vmap(env.reset)(keys).data
+    # A fixed push on every actuator, so that contacts and the full solver are exercised.
+    d = d.replace(ctrl=jnp.full_like(d.ctrl, 0.5))
+
+    @jax.jit
+    def step(d):
+        return jax.lax.fori_loop(0, env.cfg.n_substeps, lambda _, x: jax.vmap(mjx.step, in_axes=(None, 0))(model, x), d).qpos
+
+    return np.asarray(step(d))
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--env", default="FetchPush")
+    p.add_argument("--controller", default="imperfect")
+    p.add_argument("--num-envs", type=int, default=4096)
+    p.add_argument("--raw-steps", type=int, default=20)
+    p.add_argument("--calls", type=int, default=200)
+    p.add_argument("--repeats", type=int, default=2)
+    p.add_argument("--out", default=None)
+    args = p.parse_args()
+    for name in ("num_envs", "raw_steps", "calls", "repeats"):
+        if getattr(args, name) < 1:
+            p.error(f"--{name.replace('_', '-')} must be a positive integer, got {getattr(args, name)}")
+    env, ctrl = envs.make_with_controller(args.env, args.controller)
+    rows = []
+
+    def emit(row):
+        row.update(env=args.env, controller=args.controller)
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+
+    n = int(env.mjx_model.nv)
+    qpos = {}
+    for variant in ("stock", "fused"):
+        with (fused_cholesky.patched() if variant == "fused" else contextlib.nullcontext()) as counts:
+            emit(micro(n, args.num_envs, args.calls, args.repeats, variant))
+            measured = [env_throughput.raw_physics(env, args.num_envs, args.raw_steps, args.repeats, full_solver=True),
+                        env_throughput.env_controller(env, ctrl, args.num_envs, args.repeats)]
+            qpos[variant] = first_step_qpos(env, args.num_envs)
+        traced = None if counts is None else counts["cho_factor"] + counts["cho_solve"]
+        if traced == 0:
+            raise RuntimeError("the fused variant's physics never traced through fused_cholesky: nothing was measured")
+        for row in measured:
+            row.update(variant=variant, fused_calls_traced=traced)
+            emit(row)
+    diff = np.abs(qpos["stock"] - qpos["fused"])
+    emit({"kind": "agreement", "num_envs": args.num_envs, "max_abs_qpos_diff": float(diff.max()),
+          "mean_abs_qpos_diff": float(diff.mean())})
+    import mujoco
+
+    meta = {"device": str(jax.devices()[0].device_kind), "platform": jax.devices()[0].platform,
+            "jax": jax.__version__, "mujoco": mujoco.__version__, "python": platform.python_version(), "nv": n,
+            "n_substeps": env.cfg.n_substeps, "solver_iterations": env.cfg.solver_iterations,
+            "ls_iterations": env.cfg.ls_iterations}
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump({"meta": meta, "rows": rows}, f, indent=1)
+    print(json.dumps(meta))
+
+
+if __name__ == "__main__":
+    main()

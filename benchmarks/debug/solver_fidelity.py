@@ -1,0 +1,47 @@
+"""FetchPushImperfect's success under another MJX solver type: does a solver setting keep the task?
+
+    python benchmarks/debug/solver_fidelity.py cg 8 8 > row.json   # SOLVER ITERATIONS LS_ITERATIONS
+
+Same protocol as RESULTS "The cheaper settings change the task": 1,024 controller episodes on
+256 envs from seed 0. The Fetch tasks have no solver-type option (the asset's Newton solver), so
+this script sets ``opt.solver`` on the loaded model before MJX sees it; a debugging aid, not a
+task option.
+"""
+
+import json
+import sys
+import time
+
+import jax
+import mujoco
+
+import envs
+import envs.fetch.base as base
+from rpl_jax.env import VecEnv
+from rpl_jax.rollout import controller_policy, evaluate_episodes
+
+SOLVERS = {"cg": mujoco.mjtSolver.mjSOL_CG, "newton": mujoco.mjtSolver.mjSOL_NEWTON}
+
+
+def main() -> None:
+    if len(sys.argv) != 4 or sys.argv[1] not in SOLVERS:
+        sys.exit(f"usage: {sys.argv[0]} {{{','.join(SOLVERS)}}} ITERATIONS LS_ITERATIONS, got {sys.argv[1:]}")
+    solver, its, ls = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+    load = base.load_model
+
+    def load_with_solver(asset, cfg):
+        model = load(asset, cfg)
+        model.opt.solver = SOLVERS[solver]
+        return model
+
+    base.load_model = load_with_solver
+    env, ctrl = envs.make_with_controller("FetchPush", "imperfect", solver_iterations=its, ls_iterations=ls)
+    policy, pstate = controller_policy(ctrl)
+    t0 = time.perf_counter()
+    row = evaluate_episodes(VecEnv(env, 256), policy, pstate, 1024, jax.random.PRNGKey(0))
+    row.update(solver=solver, iterations=its, ls_iterations=ls, wall_s=time.perf_counter() - t0)
+    print(json.dumps(row))
+
+
+if __name__ == "__main__":
+    main()
