@@ -6,7 +6,8 @@ Three measurements, each with JAX's ``jax.scipy.linalg.cho_factor`` / ``cho_solv
 and with ``fused_cholesky.py``'s entry-wise versions ("fused"), one JSON row each:
 
 - ``micro``: ``--calls`` chained factor + solve calls of ``num_envs`` random SPD ``nv x nv``
-  matrices (``nv`` of the task's model) inside one jitted loop: microseconds per batched call.
+  matrices (``nv`` of the task's model) inside one jitted loop: microseconds per batched call,
+  and the fusions (about the kernels) and instructions of one compiled pair on this backend.
 - ``raw_full_solver``: ``env_throughput.py``'s raw physics with every solver iteration, the
   ceiling the training runs at (RESULTS "FetchPush on the H200, session 25").
 - ``env+controller``: ``env_throughput.py``'s controller episodes, with their success rate.
@@ -52,8 +53,11 @@ def micro(n: int, batch: int, calls: int, repeats: int, variant: str) -> dict:
         return jax.lax.fori_loop(0, calls, lambda _, v: one(a, b + 1e-3 * v), jnp.zeros_like(b))
 
     _, compile_s, best = env_throughput._time(run, a, b, repeats=repeats)
+    # Kernels per pair on this backend: the fusions of one compiled vmapped pair.
+    hlo = jax.jit(one).lower(a, b).compile().as_text()
     return {"kind": "micro", "variant": variant, "n": n, "num_envs": batch, "calls": calls,
-            "us_per_call": 1e6 * best / calls, "compile_seconds": compile_s}
+            "us_per_call": 1e6 * best / calls, "compile_seconds": compile_s,
+            "fusions_per_pair": hlo.count(" fusion("), "hlo_instructions_per_pair": sum(" = " in l for l in hlo.splitlines())}
 
 
 def first_step_qpos(env, num_envs: int) -> np.ndarray:
