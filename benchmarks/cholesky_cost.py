@@ -25,7 +25,6 @@ import argparse
 import contextlib
 import json
 import os
-import platform
 import sys
 
 import jax
@@ -114,17 +113,7 @@ def main() -> None:
     diff = np.abs(qpos["stock"] - qpos["fused"])
     emit({"kind": "agreement", "num_envs": args.num_envs, "max_abs_qpos_diff": float(diff.max()),
           "mean_abs_qpos_diff": float(diff.mean())})
-    import mujoco
-
-    meta = {"device": str(jax.devices()[0].device_kind), "platform": jax.devices()[0].platform,
-            "jax": jax.__version__, "mujoco": mujoco.__version__, "python": platform.python_version(), "nv": n,
-            "n_substeps": env.cfg.n_substeps, "solver_iterations": env.cfg.solver_iterations,
-            "ls_iterations": env.cfg.ls_iterations}
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump({"meta": meta, "rows": rows}, f, indent=1)
-    print(json.dumps(meta))
-
+    env_throughput.write_results(args.out, env_throughput.physics_meta(env), rows)
 
 if __name__ == "__main__":
     main()

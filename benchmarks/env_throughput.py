@@ -101,14 +101,23 @@ def main() -> None:
             row.update(env=args.env, controller=args.controller, overrides=overrides)
             rows.append(row)
             print(json.dumps(row), flush=True)
+    write_results(args.out, physics_meta(env), rows)
+
+
+def physics_meta(env) -> dict:
+    """The device, versions and solver settings a physics figure is measured under."""
     import mujoco
 
-    meta = {"device": str(jax.devices()[0].device_kind), "platform": jax.devices()[0].platform,
+    return {"device": str(jax.devices()[0].device_kind), "platform": jax.devices()[0].platform,
             "jax": jax.__version__, "mujoco": mujoco.__version__, "python": platform.python_version(),
-            "n_substeps": env.cfg.n_substeps, "timestep": env.cfg.timestep,
+            "nv": int(env.mjx_model.nv), "n_substeps": env.cfg.n_substeps, "timestep": env.cfg.timestep,
             "solver_iterations": env.cfg.solver_iterations, "ls_iterations": env.cfg.ls_iterations}
-    if args.out:
-        with open(args.out, "w") as f:
+
+
+def write_results(out: str | None, meta: dict, rows: list) -> None:
+    """``{"meta", "rows"}`` to ``out`` (if given); the meta line to stdout."""
+    if out:
+        with open(out, "w") as f:
             json.dump({"meta": meta, "rows": rows}, f, indent=1)
     print(json.dumps(meta))
 
