@@ -60,19 +60,12 @@ def micro(n: int, batch: int, calls: int, repeats: int, variant: str) -> dict:
 
 
 def first_step_qpos(env, num_envs: int) -> np.ndarray:
-    from mujoco import mjx
-
-    model = env.mjx_model.replace(opt=env.mjx_model.opt.replace(tolerance=0.0))
     keys = jax.random.split(jax.random.PRNGKey(2), num_envs)
     d = jax.vmap(env.reset)(keys).data
     # A fixed push on every actuator, so that contacts and the full solver are exercised.
     d = d.replace(ctrl=jnp.full_like(d.ctrl, 0.5))
-
-    @jax.jit
-    def step(d):
-        return jax.lax.fori_loop(0, env.cfg.n_substeps, lambda _, x: jax.vmap(mjx.step, in_axes=(None, 0))(model, x), d).qpos
-
-    return np.asarray(step(d))
+    step = env_throughput.control_step_fn(env, full_solver=True)
+    return np.asarray(jax.jit(lambda d: step(d).qpos)(d))
 
 
 def main() -> None:

@@ -43,23 +43,27 @@ def _time(fn, *args, repeats: int):
     return out, compile_s, best
 
 
-def raw_physics(env, num_envs: int, steps: int, repeats: int, full_solver: bool = False) -> dict:
+def control_step_fn(env, full_solver: bool = False):
+    """``d -> d``: one control step of env-batched MJX data, ``n_substeps`` vmapped ``mjx.step``
+    calls of the task's model; ``full_solver``: with ``opt.tolerance`` 0, so every solver
+    iteration runs (NOTES.md section 12)."""
     from mujoco import mjx
 
     model = env.mjx_model
     if full_solver:
         model = model.replace(opt=model.opt.replace(tolerance=0.0))
+    n_sub = env.cfg.n_substeps
+    return lambda d: jax.lax.fori_loop(0, n_sub, lambda _, x: jax.vmap(mjx.step, in_axes=(None, 0))(model, x), d)
+
+
+def raw_physics(env, num_envs: int, steps: int, repeats: int, full_solver: bool = False) -> dict:
     d0 = env.reset(jax.random.PRNGKey(0)).data
     batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (num_envs,) + x.shape), d0)
-    n_sub = env.cfg.n_substeps
+    control_step = control_step_fn(env, full_solver)
 
     @jax.jit
     def run(d):
-        def control_step(d, _):
-            d = jax.lax.fori_loop(0, n_sub, lambda _, x: jax.vmap(mjx.step, in_axes=(None, 0))(model, x), d)
-            return d, ()
-
-        return jax.lax.scan(control_step, d, None, length=steps)[0].qpos
+        return jax.lax.scan(lambda d, _: (control_step(d), ()), d, None, length=steps)[0].qpos
 
     _, compile_s, best = _time(run, batch, repeats=repeats)
     return {"kind": "raw_full_solver" if full_solver else "raw", "num_envs": num_envs,
