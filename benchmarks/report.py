@@ -10,8 +10,16 @@ formats of ``env_throughput.py`` (rows ``kind`` raw / raw_full_solver / env+cont
 her_sample / her_sample_normalise / update) and ``peer_brax.py`` (``summary`` + ``evals``);
 other JSON files are listed as skipped. It prints markdown tables (throughput against
 num_envs: raw physics, env + controller, full training and the peer, with their ratios at
-the same device, task and num_envs; HER sampling; the update step) and writes a PNG of env
+the same device, task, num_envs and solver settings; HER sampling; the update step) and writes a PNG of env
 steps/s against num_envs (matplotlib: ``pip install '.[plot]'``; ``--plot ''`` skips it).
+
+Solver settings (``physics``: substeps, timestep, Newton and line-search iterations) key every
+ceiling, so a training row is divided only by ceilings of the physics it ran. ``env_throughput.py``
+writes them in its meta; ``train_throughput.py`` in each row since session 27. For an older
+training or peer file they are inferred: the settings of the ceilings measured at the task's
+defaults at the same device, task and num_envs, with the file's ``env.overrides`` applied. When
+those defaults are not one setting (files from before and after a default changed), the row
+gets no ratio rather than a wrong one.
 
 ``--time-to`` mode reads run directories (their ``metrics.csv``, searched recursively, so a
 sweep folder gives one line per run), ``metrics.csv`` files, or ``peer_brax.py`` JSON files,
@@ -39,6 +47,8 @@ from collections import defaultdict
 DEFAULT_RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
 DEFAULT_PLOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "throughput_vs_num_envs.png")
 HER_KINDS = ("her_sample", "her_sample_normalise", "update")
+PHYSICS_KEYS = ("n_substeps", "timestep", "solver_iterations", "ls_iterations")
+UNKNOWN = "unknown"  # physics of a legacy row that its folder cannot settle: no ratio
 
 
 # ---------------------------------------------------------------------------------------------
@@ -130,21 +140,89 @@ def load(paths: list[str]):
         if kind == "peer":
             s = doc["summary"]
             data["peer"].append(dict(s, device=device, source=source, evals=doc.get("evals", []),
-                                     error=doc.get("error")))
+                                     error=doc.get("error"), physics=None,
+                                     env_overrides=dict(meta.get("env_overrides") or {})))
             continue
         for r in doc["rows"]:
-            data[kind].append(dict(r, device=device, source=source, meta=meta))
+            row = dict(r, device=device, source=source, meta=meta)
+            if kind == "env":
+                row["physics"] = physics_key(meta)
+            elif kind == "train":
+                row["physics"] = physics_key(r.get("physics") or {})
+                row["env_overrides"] = set_overrides(meta.get("set") or [])
+            data[kind].append(row)
+    settle_physics(data)
     return data, skipped
+
+
+def physics_key(d: dict):
+    """``(n_substeps, timestep, solver_iterations, ls_iterations)``, or None when ``d`` lacks one."""
+    if not all(k in d for k in PHYSICS_KEYS):
+        return None
+    return tuple(float(d[k]) if k == "timestep" else int(d[k]) for k in PHYSICS_KEYS)
+
+
+def _value(text: str):
+    for cast in (int, float):
+        try:
+            return cast(text)
+        except ValueError:
+            pass
+    return text
+
+
+def set_overrides(entries: list[str]) -> dict:
+    """The ``env.overrides.KEY=VALUE`` entries of a ``--set`` list, as ``{KEY: value}``."""
+    out = {}
+    for e in entries:
+        key, sep, value = str(e).partition("=")
+        if sep and key.startswith("env.overrides."):
+            out[key[len("env.overrides."):]] = _value(value.strip())
+    return out
+
+
+def settle_physics(data) -> None:
+    """Infers the physics of training and peer rows that do not record it (see the module
+    docstring): the one setting of the default-settings ceilings at the same point, with the
+    row's overrides applied, else ``UNKNOWN``."""
+    defaults = defaultdict(set)
+    for r in data.get("env", []):
+        if not r.get("overrides"):
+            defaults[(r["device"], r.get("env", "?"), int(r["num_envs"]))].add(r["physics"])
+    for kind in ("train", "peer"):
+        for r in data.get(kind, []):
+            if r.get("physics") is not None:
+                continue
+            found = defaults.get((r["device"], r.get("env", "?"), int(r.get("num_envs", 0))), set())
+            if len(found) != 1:
+                r["physics"] = UNKNOWN
+                continue
+            (base,) = found
+            over = {k: v for k, v in r.get("env_overrides", {}).items() if k in PHYSICS_KEYS}
+            if base is None:
+                r["physics"] = None if not over else UNKNOWN
+                continue
+            settings = dict(zip(PHYSICS_KEYS, base), **over)
+            r["physics"] = physics_key(settings)
+
+
+def physics_label(p) -> str:
+    """"4 / 8" (Newton / line-search iterations), with the substeps when not 20 x 2 ms."""
+    if p is None or p == UNKNOWN:
+        return "?"
+    n, dt, it, ls = p
+    step = "" if (n, round(dt, 6)) == (20, 0.002) else f", {n} x {dt * 1000:g} ms"
+    return f"{it} / {ls}{step}"
 
 
 # ---------------------------------------------------------------------------------------------
 # Tables
 def env_index(env_rows):
-    """``(device, env, num_envs) -> {"raw": row, "env+controller": row}`` (the fastest row
-    of each kind when several files measured the same point)."""
+    """``(device, env, num_envs, physics) -> {"raw": row, "env+controller": row}`` (the fastest
+    row of each kind when several files measured the same point)."""
     idx = defaultdict(dict)
     for r in env_rows:
-        key = (r["device"], r.get("env", "?"), int(r["num_envs"]))
+        key = (r["device"], r.get("env", "?"), int(r["num_envs"]), r.get("physics"))
         old = idx[key].get(r["kind"])
         if old is None or r["steps_per_second"] > old["steps_per_second"]:
             idx[key][r["kind"]] = r
@@ -153,21 +231,25 @@ def env_index(env_rows):
 
 def env_table(idx) -> str:
     rows = []
-    for (device, env, n), kinds in sorted(idx.items()):
+    for (device, env, n, physics), kinds in sorted(idx.items(), key=lambda kv: (kv[0][:3], str(kv[0][3]))):
         raw, full, ec = kinds.get("raw"), kinds.get("raw_full_solver"), kinds.get("env+controller")
         raw_s = raw["steps_per_second"] if raw else None
         full_s = full["steps_per_second"] if full else None
         ec_s = ec["steps_per_second"] if ec else None
         comp = f"{fmt(raw.get('compile_seconds') if raw else None, 1)} / {fmt(ec.get('compile_seconds') if ec else None, 1)}"
         src = ", ".join(sorted({k["source"] for k in kinds.values()}))
-        rows.append([device, env, fmt_int(n), fmt_int(raw_s), fmt_int(full_s), fmt_int(ec_s), fmt(ratio(ec_s, raw_s)),
-                     fmt(ratio(ec_s, full_s)), comp, src])
-    return table(["device", "env", "num_envs", "raw physics steps/s", "raw, full solver steps/s",
+        rows.append([device, env, fmt_int(n), physics_label(physics), fmt_int(raw_s), fmt_int(full_s), fmt_int(ec_s),
+                     fmt(ratio(ec_s, raw_s)), fmt(ratio(ec_s, full_s)), comp, src])
+    return table(["device", "env", "num_envs", "solver iterations / ls", "raw physics steps/s", "raw, full solver steps/s",
                   "env + controller steps/s", "env/raw", "env/raw full solver", "compile s (raw / env)", "source"], rows)
 
 
-def _lookup(idx, device, env, n, kind):
-    r = idx.get((device, env, int(n)), {}).get(kind)
+def _lookup(idx, row, kind):
+    """The ceiling ``kind`` at ``row``'s device, task, num_envs and physics (None if unmeasured)."""
+    if row.get("physics") == UNKNOWN:
+        return None
+    key = (row["device"], row.get("env"), int(row.get("num_envs", 0)), row.get("physics"))
+    r = idx.get(key, {}).get(kind)
     return r["steps_per_second"] if r else None
 
 
@@ -175,14 +257,13 @@ def train_table(train_rows, idx) -> str:
     rows = []
     for r in sorted(train_rows, key=lambda r: (r["device"], r.get("env", ""), r.get("algo", ""), r["num_envs"])):
         s = r["env_steps_per_second"]
-        raw = _lookup(idx, r["device"], r.get("env"), r["num_envs"], "raw")
-        full = _lookup(idx, r["device"], r.get("env"), r["num_envs"], "raw_full_solver")
-        ec = _lookup(idx, r["device"], r.get("env"), r["num_envs"], "env+controller")
+        raw, full, ec = (_lookup(idx, r, k) for k in ("raw", "raw_full_solver", "env+controller"))
         label = f"{r.get('algo', '?')}{' residual' if r.get('residual') else ''}"
-        rows.append([r["device"], r.get("env", "?"), label, fmt_int(r["num_envs"]), fmt(r.get("utd"), 1),
+        rows.append([r["device"], r.get("env", "?"), label, fmt_int(r["num_envs"]), physics_label(r.get("physics")),
+                     fmt(r.get("utd"), 1),
                      fmt_int(r.get("batch_size")), fmt_int(s), fmt(ratio(s, ec)), fmt(ratio(s, raw)), fmt(ratio(s, full)),
                      fmt(r.get("first_epoch_seconds_with_compile"), 1), fmt(r.get("eval_success")), r["source"]])
-    return table(["device", "env", "learner", "num_envs", "UTD", "batch", "training env steps/s",
+    return table(["device", "env", "learner", "num_envs", "solver iterations / ls", "UTD", "batch", "training env steps/s",
                   "/ env+controller", "/ raw", "/ raw full solver", "first epoch s (with compile)", "eval success",
                   "source"], rows)
 
@@ -192,8 +273,7 @@ def peer_table(peer_rows, idx) -> str:
     for r in sorted(peer_rows, key=lambda r: (r["device"], r.get("env", ""), r.get("algo", ""), r.get("num_envs", 0))):
         s = r.get("env_steps_per_second")
         n = r.get("num_envs", 0)
-        raw = _lookup(idx, r["device"], r.get("env"), n, "raw")
-        ec = _lookup(idx, r["device"], r.get("env"), n, "env+controller")
+        raw, ec = _lookup(idx, r, "raw"), _lookup(idx, r, "env+controller")
         status = r.get("stopped", "?") + (" (error)" if r.get("error") else "")
         rows.append([r["device"], r.get("env", "?"), r.get("algo", "?"), fmt_int(n), fmt(r.get("utd"), 1),
                      fmt_int(s), fmt(ratio(s, ec)), fmt(ratio(s, raw)), fmt_int(r.get("env_steps")),
@@ -246,27 +326,29 @@ def plot(data, idx, path: str) -> None:
     import matplotlib.pyplot as plt
 
     series = defaultdict(list)
-    for (device, env, n), kinds in idx.items():
+    for (device, env, n, physics), kinds in idx.items():
         for kind, r in kinds.items():
             label = {"raw": "raw physics", "raw_full_solver": "raw physics, full solver"}.get(kind, "env + controller")
-            series[(device, env, label)].append((n, r["steps_per_second"]))
+            series[(device, env, label, physics_label(physics))].append((n, r["steps_per_second"]))
     for r in data.get("train", []):
         label = f"training {r.get('algo', '?')}{' residual' if r.get('residual') else ''} (UTD {fmt(r.get('utd'), 0)})"
-        series[(r["device"], r.get("env", "?"), label)].append((r["num_envs"], r["env_steps_per_second"]))
+        series[(r["device"], r.get("env", "?"), label, physics_label(r.get("physics")))].append(
+            (r["num_envs"], r["env_steps_per_second"]))
     for r in data.get("peer", []):
         if r.get("env_steps_per_second"):
             label = f"peer {r.get('algo', '?')} (UTD {fmt(r.get('utd'), 0)})"
-            series[(r["device"], r.get("env", "?"), label)].append((r["num_envs"], r["env_steps_per_second"]))
+            series[(r["device"], r.get("env", "?"), label, physics_label(r.get("physics")))].append(
+                (r["num_envs"], r["env_steps_per_second"]))
     if not series:
         raise ValueError("no throughput rows to plot")
     fig, ax = plt.subplots(figsize=(7.5, 5))
     styles = {"raw physics": "o-", "raw physics, full solver": "o:", "env + controller": "s-"}
-    for (device, env, label), pts in sorted(series.items()):
+    for (device, env, label, solver), pts in sorted(series.items()):
         best = {}
         for n, s in pts:
             best[n] = max(best.get(n, 0.0), s)
         xs = sorted(best)
-        ax.plot(xs, [best[x] for x in xs], styles.get(label, "^--"), label=f"{device} {env}: {label}")
+        ax.plot(xs, [best[x] for x in xs], styles.get(label, "^--"), label=f"{device} {env} [{solver}]: {label}")
     ax.set_xscale("log", base=2)
     ax.set_yscale("log")
     ax.set_xlabel("num_envs")

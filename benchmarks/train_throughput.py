@@ -4,8 +4,8 @@
       --set train.updates_per_cycle=50 --out sac.json
 
 Each row: env steps/s of whole jitted epochs (collection, buffer insert, HER sampling,
-gradient updates and the end-of-epoch evaluation), compile seconds, and the update-to-data
-ratio (gradient updates x batch size / env steps).
+gradient updates and the end-of-epoch evaluation), compile seconds, the update-to-data
+ratio (gradient updates x batch size / env steps) and the task's solver settings (``physics``).
 """
 
 from __future__ import annotations
@@ -53,7 +53,19 @@ def measure(cfg, epochs: int) -> dict:
         "first_epoch_seconds_with_compile": compile_and_first,
         "eval_success": float(m["eval_success"]),
         "buffer_bytes": trainer.buffer_nbytes,
+        "physics": physics_settings(trainer.setup.env),
     }
+
+
+PHYSICS_KEYS = ("n_substeps", "timestep", "solver_iterations", "ls_iterations")
+
+
+def physics_settings(env) -> dict:
+    """The solver settings the epoch ran (what ``env_throughput.py`` writes in its meta), so a
+    report divides by the ceiling of the same physics."""
+    cfg = getattr(env, "cfg", None)
+    found = {k: getattr(cfg, k) for k in PHYSICS_KEYS if hasattr(cfg, k)}
+    return found or None
 
 
 def main() -> None:

@@ -1,4 +1,5 @@
-"""benchmarks/report.py throughput tables: the full-solver raw ceiling beside the raw one."""
+"""benchmarks/report.py throughput tables: the full-solver raw ceiling beside the raw one, and
+each training row divided by the ceiling of the solver settings it ran."""
 
 import importlib.util
 import json
@@ -31,11 +32,11 @@ def test_env_and_training_rows_are_divided_by_both_ceilings(tmp_path):
     env_line = [line for line in report.env_table(idx).splitlines() if "4,096" in line][0]
     cells = [c.strip() for c in env_line.strip("|").split("|")]
     # raw, raw full solver, env + controller, env/raw, env/raw full solver
-    assert cells[3:8] == ["200,000", "125,000", "100,000", "0.50", "0.80"]
+    assert cells[4:9] == ["200,000", "125,000", "100,000", "0.50", "0.80"]
     train_line = [line for line in report.train_table(data["train"], idx).splitlines() if "4,096" in line][0]
     cells = [c.strip() for c in train_line.strip("|").split("|")]
     # / env+controller, / raw, / raw full solver
-    assert cells[7:10] == ["0.50", "0.25", "0.40"]
+    assert cells[8:11] == ["0.50", "0.25", "0.40"]
 
 
 def test_a_file_without_the_full_solver_row_still_reads(tmp_path):
@@ -45,4 +46,55 @@ def test_a_file_without_the_full_solver_row_still_reads(tmp_path):
     data, _ = report.load([str(tmp_path)])
     line = [line for line in report.env_table(report.env_index(data["env"])).splitlines() if "1,024" in line][0]
     cells = [c.strip() for c in line.strip("|").split("|")]
-    assert cells[3:8] == ["60,000", "-", "30,000", "0.50", "-"]
+    assert cells[4:9] == ["60,000", "-", "30,000", "0.50", "-"]
+
+
+PHYSICS8 = {"n_substeps": 20, "timestep": 0.002, "solver_iterations": 4, "ls_iterations": 8}
+PHYSICS4 = dict(PHYSICS8, ls_iterations=4)
+
+
+def _ceiling(tmp_path, name, physics, overrides, raw, full, ec):
+    rows = [dict(kind=k, num_envs=4096, steps_per_second=v, env="FetchPush", overrides=overrides)
+            for k, v in (("raw", raw), ("raw_full_solver", full), ("env+controller", ec))]
+    _write(tmp_path / name, {"meta": dict(physics, device="NVIDIA H200"), "rows": rows})
+
+
+def _train_cells(data, idx, source_end):
+    line = [ln for ln in report.train_table(data["train"], idx).splitlines() if source_end in ln][0]
+    return [c.strip() for c in line.strip("|").split("|")]
+
+
+def test_training_is_divided_by_the_ceiling_of_its_own_line_search(tmp_path):
+    # The faster ls-4 ceiling must not become the ls-8 training row's ceiling (the fastest row
+    # of a point wins only among files of the same solver settings).
+    _ceiling(tmp_path, "env8.json", PHYSICS8, {}, 200000.0, 125000.0, 120000.0)
+    _ceiling(tmp_path, "env4.json", PHYSICS4, {"ls_iterations": 4}, 230000.0, 156000.0, 150000.0)
+    base = {"algo": "ddpg", "env": "FetchPush", "residual": True, "num_envs": 4096, "utd": 10.0, "batch_size": 1024}
+    _write(tmp_path / "t8.json", {"meta": {"device": "NVIDIA H200"},
+                                  "rows": [dict(base, env_steps_per_second=80000.0, physics=PHYSICS8)]})
+    _write(tmp_path / "t4.json", {"meta": {"device": "NVIDIA H200"},
+                                  "rows": [dict(base, env_steps_per_second=92000.0, physics=PHYSICS4)]})
+    # An older file without ``physics``: its ls-4 override applied to the default ceilings' 8.
+    _write(tmp_path / "t4_legacy.json", {"meta": {"device": "NVIDIA H200", "set": ["env.overrides.ls_iterations=4"]},
+                                         "rows": [dict(base, env_steps_per_second=92000.0)]})
+    data, skipped = report.load([str(tmp_path)])
+    assert not skipped
+    idx = report.env_index(data["env"])
+    assert len(idx) == 2
+    # solver label, then / env+controller, / raw, / raw full solver
+    assert [_train_cells(data, idx, "t8.json")[i] for i in (4, 8, 9, 10)] == ["4 / 8", "0.67", "0.40", "0.64"]
+    assert [_train_cells(data, idx, "t4.json")[i] for i in (4, 8, 9, 10)] == ["4 / 4", "0.61", "0.40", "0.59"]
+    assert [_train_cells(data, idx, "t4_legacy.json")[i] for i in (4, 8, 9, 10)] == ["4 / 4", "0.61", "0.40", "0.59"]
+
+
+def test_a_legacy_row_gets_no_ratio_when_the_defaults_changed(tmp_path):
+    # Default-settings ceilings at ls 8 and ls 4 (before and after a default changed): an older
+    # training file without ``physics`` cannot say which it ran, so it gets no ratio.
+    _ceiling(tmp_path, "old.json", PHYSICS8, {}, 200000.0, 125000.0, 120000.0)
+    _ceiling(tmp_path, "new.json", PHYSICS4, {}, 230000.0, 156000.0, 150000.0)
+    row = {"algo": "ddpg", "env": "FetchPush", "residual": True, "num_envs": 4096, "utd": 10.0,
+           "batch_size": 1024, "env_steps_per_second": 80000.0}
+    _write(tmp_path / "t.json", {"meta": {"device": "NVIDIA H200"}, "rows": [row]})
+    data, _ = report.load([str(tmp_path)])
+    cells = _train_cells(data, report.env_index(data["env"]), "t.json")
+    assert [cells[i] for i in (4, 8, 9, 10)] == ["?", "-", "-", "-"]

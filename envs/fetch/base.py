@@ -54,7 +54,10 @@ class FetchConfig:
       n_substeps: physics steps per control step.
       timestep: physics step in seconds (control dt = n_substeps * timestep).
       solver_iterations: MJX Newton iterations (opt.iterations).
-      ls_iterations: MJX line-search iterations (opt.ls_iterations).
+      ls_iterations: MJX line-search iterations (opt.ls_iterations). 4, not MuJoCo's usual 8:
+        under ``vmap`` the line search runs all of them at every Newton iteration, and every
+        Fetch controller keeps its success at 4 (benchmarks/NOTES.md section 15; 8 until
+        session 27). FetchPush's riding 4k epoch is ~15 % shorter on an H200 at 4.
       block_gripper: keep the fingers closed and ignore the grip action.
       gripper_extra_height: added to the initial gripper height.
       obj_range: half-width of the object's initial xy box around the gripper.
@@ -73,7 +76,7 @@ class FetchConfig:
     n_substeps: int = 20
     timestep: float = 0.002
     solver_iterations: int = 4
-    ls_iterations: int = 8
+    ls_iterations: int = 4
     block_gripper: bool = True
     gripper_extra_height: float = 0.0
     obj_range: float = 0.15

@@ -10,7 +10,7 @@
      goals (x up to 2.04): like Fetch, the puck must be slid there. -->
 <mujoco model="fetch_slide">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.002" iterations="4" ls_iterations="8" cone="pyramidal" integrator="Euler"/>
+  <option timestep="0.002" iterations="4" ls_iterations="4" cone="pyramidal" integrator="Euler"/>
   <visual><global offwidth="640" offheight="480"/></visual>
   <asset>
     <texture name="grid" type="2d" builtin="checker" rgb1=".45 .45 .45" rgb2=".55 .55 .55" width="256" height="256"/>
