@@ -17,7 +17,7 @@ Solver settings (``physics``: substeps, timestep, Newton and line-search iterati
 ceiling, so a training row is divided only by ceilings of the physics it ran. ``env_throughput.py``
 writes them in its meta; ``train_throughput.py`` in each row since session 27. For an older
 training or peer file they are inferred: the settings of the ceilings measured at the task's
-defaults at the same device, task and num_envs, with the file's ``env.overrides`` applied. When
+defaults on the same device and task, with the file's ``env.overrides`` applied. When
 those defaults are not one setting (files from before and after a default changed), the row
 gets no ratio rather than a wrong one.
 
@@ -150,6 +150,7 @@ def load(paths: list[str]):
             elif kind == "train":
                 row["physics"] = physics_key(r.get("physics") or {})
                 row["env_overrides"] = set_overrides(meta.get("set") or [])
+                row.setdefault("eval_mode", set_value(meta.get("set") or [], "train.eval_mode", "phase"))
             data[kind].append(row)
     settle_physics(data)
     return data, skipped
@@ -181,19 +182,29 @@ def set_overrides(entries: list[str]) -> dict:
     return out
 
 
+def set_value(entries: list[str], key: str, default):
+    """The value a ``--set`` list gives ``key`` (the last one wins), else ``default``."""
+    out = default
+    for e in entries:
+        k, sep, value = str(e).partition("=")
+        if sep and k == key:
+            out = _value(value.strip())
+    return out
+
+
 def settle_physics(data) -> None:
     """Infers the physics of training and peer rows that do not record it (see the module
-    docstring): the one setting of the default-settings ceilings at the same point, with the
+    docstring): the one setting of the default-settings ceilings of the device and task, with the
     row's overrides applied, else ``UNKNOWN``."""
     defaults = defaultdict(set)
     for r in data.get("env", []):
         if not r.get("overrides"):
-            defaults[(r["device"], r.get("env", "?"), int(r["num_envs"]))].add(r["physics"])
+            defaults[(r["device"], r.get("env", "?"))].add(r["physics"])
     for kind in ("train", "peer"):
         for r in data.get(kind, []):
             if r.get("physics") is not None:
                 continue
-            found = defaults.get((r["device"], r.get("env", "?"), int(r.get("num_envs", 0))), set())
+            found = defaults.get((r["device"], r.get("env", "?")), set())
             if len(found) != 1:
                 r["physics"] = UNKNOWN
                 continue
@@ -253,12 +264,18 @@ def _lookup(idx, row, kind):
     return r["steps_per_second"] if r else None
 
 
+def train_label(r) -> str:
+    """``ddpg residual``, with ``, ride`` for the riding evaluation (``train.eval_mode``)."""
+    mode = r.get("eval_mode", "phase")
+    return f"{r.get('algo', '?')}{' residual' if r.get('residual') else ''}{'' if mode == 'phase' else f', {mode}'}"
+
+
 def train_table(train_rows, idx) -> str:
     rows = []
     for r in sorted(train_rows, key=lambda r: (r["device"], r.get("env", ""), r.get("algo", ""), r["num_envs"])):
         s = r["env_steps_per_second"]
         raw, full, ec = (_lookup(idx, r, k) for k in ("raw", "raw_full_solver", "env+controller"))
-        label = f"{r.get('algo', '?')}{' residual' if r.get('residual') else ''}"
+        label = train_label(r)
         rows.append([r["device"], r.get("env", "?"), label, fmt_int(r["num_envs"]), physics_label(r.get("physics")),
                      fmt(r.get("utd"), 1),
                      fmt_int(r.get("batch_size")), fmt_int(s), fmt(ratio(s, ec)), fmt(ratio(s, raw)), fmt(ratio(s, full)),
@@ -331,24 +348,26 @@ def plot(data, idx, path: str) -> None:
             label = {"raw": "raw physics", "raw_full_solver": "raw physics, full solver"}.get(kind, "env + controller")
             series[(device, env, label, physics_label(physics))].append((n, r["steps_per_second"]))
     for r in data.get("train", []):
-        label = f"training {r.get('algo', '?')}{' residual' if r.get('residual') else ''} (UTD {fmt(r.get('utd'), 0)})"
-        series[(r["device"], r.get("env", "?"), label, physics_label(r.get("physics")))].append(
-            (r["num_envs"], r["env_steps_per_second"]))
+        series[(r["device"], r.get("env", "?"), f"training {train_label(r)}", physics_label(r.get("physics")))].append(
+            (r["num_envs"], r["env_steps_per_second"], r.get("utd")))
     for r in data.get("peer", []):
         if r.get("env_steps_per_second"):
-            label = f"peer {r.get('algo', '?')} (UTD {fmt(r.get('utd'), 0)})"
-            series[(r["device"], r.get("env", "?"), label, physics_label(r.get("physics")))].append(
-                (r["num_envs"], r["env_steps_per_second"]))
+            series[(r["device"], r.get("env", "?"), f"peer {r.get('algo', '?')}", physics_label(r.get("physics")))].append(
+                (r["num_envs"], r["env_steps_per_second"], r.get("utd")))
     if not series:
         raise ValueError("no throughput rows to plot")
     fig, ax = plt.subplots(figsize=(7.5, 5))
     styles = {"raw physics": "o-", "raw physics, full solver": "o:", "env + controller": "s-"}
     for (device, env, label, solver), pts in sorted(series.items()):
-        best = {}
-        for n, s in pts:
-            best[n] = max(best.get(n, 0.0), s)
+        best, utd = {}, {}
+        for n, s, *rest in pts:
+            if s > best.get(n, 0.0):
+                best[n], utd[n] = s, (rest[0] if rest else None)
         xs = sorted(best)
         ax.plot(xs, [best[x] for x in xs], styles.get(label, "^--"), label=f"{device} {env} [{solver}]: {label}")
+        for x in xs:  # training rows: the UTD each point ran (it falls with num_envs at fixed updates)
+            if utd[x] is not None:
+                ax.annotate(f"UTD {fmt(utd[x], 1)}", (x, best[x]), textcoords="offset points", xytext=(4, -10), fontsize=6)
     ax.set_xscale("log", base=2)
     ax.set_yscale("log")
     ax.set_xlabel("num_envs")

@@ -75,7 +75,8 @@ def test_training_is_divided_by_the_ceiling_of_its_own_line_search(tmp_path):
     _write(tmp_path / "t4.json", {"meta": {"device": "NVIDIA H200"},
                                   "rows": [dict(base, env_steps_per_second=92000.0, physics=PHYSICS4)]})
     # An older file without ``physics``: its ls-4 override applied to the default ceilings' 8.
-    _write(tmp_path / "t4_legacy.json", {"meta": {"device": "NVIDIA H200", "set": ["env.overrides.ls_iterations=4"]},
+    _write(tmp_path / "t4_legacy.json", {"meta": {"device": "NVIDIA H200",
+                                                  "set": ["train.eval_mode=ride", "env.overrides.ls_iterations=4"]},
                                          "rows": [dict(base, env_steps_per_second=92000.0)]})
     data, skipped = report.load([str(tmp_path)])
     assert not skipped
@@ -84,7 +85,9 @@ def test_training_is_divided_by_the_ceiling_of_its_own_line_search(tmp_path):
     # solver label, then / env+controller, / raw, / raw full solver
     assert [_train_cells(data, idx, "t8.json")[i] for i in (4, 8, 9, 10)] == ["4 / 8", "0.67", "0.40", "0.64"]
     assert [_train_cells(data, idx, "t4.json")[i] for i in (4, 8, 9, 10)] == ["4 / 4", "0.61", "0.40", "0.59"]
-    assert [_train_cells(data, idx, "t4_legacy.json")[i] for i in (4, 8, 9, 10)] == ["4 / 4", "0.61", "0.40", "0.59"]
+    assert [_train_cells(data, idx, "t4_legacy.json")[i] for i in (2, 4, 8, 9, 10)] == [
+        "ddpg residual, ride", "4 / 4", "0.61", "0.40", "0.59"]
+    assert _train_cells(data, idx, "t4.json")[2] == "ddpg residual"
 
 
 def test_a_legacy_row_gets_no_ratio_when_the_defaults_changed(tmp_path):
