@@ -150,12 +150,15 @@ def adam_step(params: Any, opt_state: Any, grads: Any, lr: jax.Array):
 
 
 def gated_adam_step(on: jax.Array, params: Any, opt_state: Any, grads: Any, lr: jax.Array):
-    """``adam_step`` where ``on``, else params and optimiser state unchanged (``lax.cond``)."""
-    return jax.lax.cond(
-        on,
-        lambda: adam_step(params, opt_state, grads, lr),
-        lambda: (params, opt_state),
-    )
+    """``adam_step`` where ``on``, else params and optimiser state unchanged.
+
+    A select, not a ``lax.cond``: inside the update scan of an unbatched run (one seed, not
+    vmapped) a cond is a GPU conditional, which copies its predicate to the host and waits for
+    the stream to drain at every update. The Adam step is elementwise and cheap; a seed-vmapped
+    run turned the cond into this select anyway."""
+    new_params, new_state = adam_step(params, opt_state, grads, lr)
+    keep = lambda new, old: jnp.where(on, new, old)  # noqa: E731
+    return jax.tree_util.tree_map(keep, new_params, params), jax.tree_util.tree_map(keep, new_state, opt_state)
 
 
 def polyak(target: Any, online: Any, coef: jax.Array) -> Any:

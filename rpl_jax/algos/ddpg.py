@@ -77,7 +77,7 @@ def make_deterministic(name: str, hidden, action_size: int, zero_last: bool, num
                        smoothing: bool, policy_delay: int) -> Algo:
     """The DDPG family: a deterministic tanh actor, ``num_critics`` critics whose minimum forms
     the target, optional target policy smoothing, and actor updates every ``policy_delay``
-    critic updates (gated with ``lax.cond``). DDPG is (1, False, 1), TD3 (2, True, delay)."""
+    critic updates (gated by a select). DDPG is (1, False, 1), TD3 (2, True, delay)."""
     actor = DeterministicActor(hidden, action_size, zero_last)
     critic = Critic(hidden, num_critics=num_critics)
     actor_loss = actor_loss_fn(actor, critic)

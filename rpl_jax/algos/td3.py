@@ -1,5 +1,5 @@
 """TD3: DDPG's actor and exploration, plus clipped double Q, target policy smoothing and
-delayed actor updates (every ``policy_delay`` gradient steps, gated with ``lax.cond``)."""
+delayed actor updates (every ``policy_delay`` gradient steps, gated by a select)."""
 
 from __future__ import annotations
 

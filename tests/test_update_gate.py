@@ -1,0 +1,52 @@
+"""The learners' actor gate is a select: no conditional (a host round trip per update on a GPU)
+inside the update of an unbatched run, and the gated step moves exactly when it is on."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from rpl_jax import config
+from rpl_jax.algos.common import adam_step, gated_adam_step, ADAM
+from rpl_jax.testing import probe_envs
+from rpl_jax.train import make_train, update
+
+
+def _primitives(jaxpr, found):
+    for eqn in jaxpr.eqns:
+        found.add(eqn.primitive.name)
+        for value in eqn.params.values():
+            for sub in value if isinstance(value, (list, tuple)) else [value]:
+                inner = getattr(sub, "jaxpr", sub)
+                if hasattr(inner, "eqns"):
+                    _primitives(inner, found)
+    return found
+
+
+@pytest.mark.parametrize("algo", ["ddpg", "td3", "sac"])
+def test_one_update_of_an_unbatched_run_has_no_conditional(algo):
+    overrides = [f"algo.name={algo}", "algo.hidden=16", "algo.depth=1", "algo.batch_size=8", "train.num_envs=4",
+                 "train.num_eval_envs=2", "train.buffer_size=200", "train.her_strategy=none"]
+    if algo == "sac":
+        overrides.append("algo.learn_alpha=true")  # its temperature step is gated too
+    trainer = make_train(config.load(None, overrides, check_env=False), probe_envs.ConstantReward())
+    ts = trainer.init(jax.random.key(0))
+    jaxpr = jax.make_jaxpr(lambda s, k: update(trainer.setup, s, k))(ts, jax.random.key(1)).jaxpr
+    found = _primitives(jaxpr, set())
+    assert "dot_general" in found  # the walk sees the networks
+    assert not found & {"cond", "while"}, sorted(found & {"cond", "while"})
+
+
+def test_the_gated_step_is_adam_when_on_and_the_identity_when_off():
+    params = {"w": jnp.arange(6.0).reshape(2, 3), "b": jnp.ones(3)}
+    grads = jax.tree_util.tree_map(lambda p: 0.1 * p + 0.5, params)
+    state = ADAM.init(params)
+    lr = jnp.float32(1e-2)
+    want = adam_step(params, state, grads, lr)
+    got_on = gated_adam_step(jnp.bool_(True), params, state, grads, lr)
+    got_off = gated_adam_step(jnp.bool_(False), params, state, grads, lr)
+    for g, w in zip(jax.tree_util.tree_leaves(got_on), jax.tree_util.tree_leaves(want)):
+        np.testing.assert_allclose(g, w, rtol=1e-6)  # a compiled branch may round an ulp apart
+    for g, w in zip(jax.tree_util.tree_leaves(got_off), jax.tree_util.tree_leaves((params, state))):
+        np.testing.assert_array_equal(g, w)
+    assert not np.array_equal(got_on[0]["w"], params["w"])  # on really moves
