@@ -29,6 +29,12 @@ ones, so a learner must drop it (``rpl_jax.evaluate.rollout`` does).
 
 Tasks are vmapped with the axis name :data:`ENV_AXIS`: ``jax.lax.axis_index(ENV_AXIS)`` is an
 env's index in its batch (tests use it to inject faults into chosen envs).
+
+The auto-reset is a ``lax.cond`` on "some env ended", so the batched reset runs only at the
+steps where one did (once an episode). Under a ``jax.vmap`` of whole runs (the seeds of
+``rpl_jax.train``) that predicate is batched and the cond would become a select, resetting
+every env at every step: so when the axis :data:`RUN_AXIS` is bound, the predicate is taken
+over all runs of the call, which keeps the cond (a run with no ended env keeps its state).
 """
 
 from __future__ import annotations
@@ -46,6 +52,17 @@ from rpl_jax.validation import check_positive_int
 WRAPPER_INFO_KEYS = ("t", "rng", "final_obs", "episode_end", "diverged")
 # vmap axis name of the env batch (see the module docstring).
 ENV_AXIS = "env"
+# vmap axis name of the runs (seeds, sweep points) that one training call steps together.
+RUN_AXIS = "runs"
+
+
+def any_over_runs(pred: jax.Array) -> jax.Array:
+    """``pred`` (a boolean scalar) or-ed over :data:`RUN_AXIS` when that axis is bound (the
+    result is then unbatched, so a ``lax.cond`` on it stays a cond), else ``pred`` itself."""
+    try:
+        return jax.lax.pmax(pred.astype(jnp.int32), RUN_AXIS) > 0
+    except NameError:  # not under the runs' vmap
+        return pred
 
 
 @struct.dataclass
@@ -213,8 +230,9 @@ class VecEnv:
         def keep(_):
             return nxt.data, nxt.obs, nxt.info
 
-        # Resets are rare (once per episode): skip the whole batched reset when no env ended.
-        data, obs, info = jax.lax.cond(jnp.any(end), do_reset, keep, None)
+        # Resets are rare (once per episode): skip the whole batched reset when no env ended
+        # (in any run of the call: see the module docstring).
+        data, obs, info = jax.lax.cond(any_over_runs(jnp.any(end)), do_reset, keep, None)
         info = dict(info)
         info["t"] = jnp.where(end, 0, t).astype(jnp.int32)
         info["rng"] = stream

@@ -40,7 +40,7 @@ from rpl_jax.buffer import BufferState, EpisodeBuffer
 from rpl_jax.config import Config, hparams
 from rpl_jax.controller import Controller
 from rpl_jax.controller_params import with_params
-from rpl_jax.env import Env, VecEnv
+from rpl_jax.env import RUN_AXIS, Env, VecEnv
 from rpl_jax.evaluate import episode_stats, eval_values, rollout
 from rpl_jax.normalizer import RunningStats, init_stats, normalize, update_stats
 from rpl_jax.residual import BurnIn, burn_in_step, compose, fresh_base, init_burn_in, next_base
@@ -580,7 +580,7 @@ def train_runs_epoch(setup: Setup, ts: TrainState) -> tuple[TrainState, dict]:
     """:func:`train_epoch` vmapped over the leading run axis of ``ts``. Every run of a call is
     at the same epoch: one unbatched index keeps the ``eval_every`` cond a cond."""
     epoch = ts.epoch[0]
-    return jax.vmap(lambda s: train_epoch(setup, s, epoch))(ts)
+    return jax.vmap(lambda s: train_epoch(setup, s, epoch), axis_name=RUN_AXIS)(ts)
 
 
 class Trainer(NamedTuple):

@@ -1,0 +1,62 @@
+"""VecEnv's auto-reset under the runs' vmap (rpl_jax.train vmaps its seeds with RUN_AXIS): the
+reset stays a ``lax.cond`` taken over all runs, and the trajectories equal those of a plain
+vmap, where the cond becomes a select that resets every env at every step."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from rpl_jax.env import RUN_AXIS, VecEnv, any_over_runs
+from rpl_jax.testing import probe_envs
+
+T, N, STEPS = 4, 3, 11
+
+
+def _staggered_runs():
+    """Two runs of N envs, the second one step ahead, so their episodes end at different steps."""
+    venv = VecEnv(probe_envs.PointGoal(episode_length=T), N)
+    a = venv.reset(jax.random.key(0))
+    b = venv.step(venv.reset(jax.random.key(1)), jnp.full((N, 2), 0.3))
+    return venv, jax.tree_util.tree_map(lambda x, y: jnp.stack([x, y]), a, b)
+
+
+def _rollout(venv):
+    def run(state):
+        def body(s, i):
+            s = venv.step(s, jnp.full((N, 2), 0.1) * jnp.cos(i))
+            return s, (s.obs["observation"], s.reward, s.info["episode_end"], s.info["t"])
+        return jax.lax.scan(body, state, jnp.arange(STEPS, dtype=jnp.float32))[1]
+    return run
+
+
+def _has(jaxpr, name):
+    for eqn in jaxpr.eqns:
+        if eqn.primitive.name == name:
+            return True
+        for value in eqn.params.values():
+            for sub in value if isinstance(value, (list, tuple)) else [value]:
+                inner = getattr(sub, "jaxpr", sub)
+                if hasattr(inner, "eqns") and _has(inner, name):
+                    return True
+    return False
+
+
+def test_named_runs_keep_the_reset_a_cond_and_match_the_select():
+    venv, state = _staggered_runs()
+    named = jax.vmap(_rollout(venv), axis_name=RUN_AXIS)
+    plain = jax.vmap(_rollout(venv))
+    assert _has(jax.make_jaxpr(named)(state).jaxpr, "cond")
+    assert not _has(jax.make_jaxpr(plain)(state).jaxpr, "cond")  # batched predicate: a select
+    got, want = jax.jit(named)(state), jax.jit(plain)(state)
+    ends = np.asarray(got[2])
+    # The runs' episodes end at different steps, and each env resets when its own episode ends.
+    assert ends[0].any(axis=1).tolist() != ends[1].any(axis=1).tolist()
+    for g, w in zip(got, want):
+        np.testing.assert_allclose(np.asarray(g), np.asarray(w), rtol=1e-6, atol=0)
+    np.testing.assert_array_equal(np.asarray(got[3]).max(), T - 1)
+
+
+def test_any_over_runs_is_the_identity_outside_the_runs_vmap():
+    assert bool(any_over_runs(jnp.bool_(True))) and not bool(any_over_runs(jnp.bool_(False)))
+    both = jax.vmap(any_over_runs, axis_name=RUN_AXIS)(jnp.array([False, True]))
+    np.testing.assert_array_equal(np.asarray(both), [True, True])
