@@ -1,22 +1,25 @@
-"""What MJX's batched Cholesky costs the FetchPush physics, and what an entry-wise one would save.
+"""What MJX's solver internals cost the FetchPush physics: the batched Cholesky and the Newton loop.
 
   python benchmarks/cholesky_cost.py --env FetchPush --num-envs 4096 --raw-steps 20 --repeats 2 --out f.json
+  python benchmarks/cholesky_cost.py --variants stock fixed fused+fixed ...
 
-Three measurements, each with JAX's ``jax.scipy.linalg.cho_factor`` / ``cho_solve`` ("stock")
-and with ``fused_cholesky.py``'s entry-wise versions ("fused"), one JSON row each:
+Each variant patches MJX while the physics is traced: "stock" (nothing), "fused"
+(``fused_cholesky.py``'s entry-wise ``cho_factor`` / ``cho_solve`` in place of JAX's), "fixed"
+(``fixed_newton.py``: the Newton ``while_loop`` as a scan of ``opt.iterations`` steps, no host
+round trip per iteration), or both ("fused+fixed"). Measurements, one JSON row each:
 
-- ``micro``: ``--calls`` chained factor + solve calls of ``num_envs`` random SPD ``nv x nv``
+- ``micro`` (stock and fused only): ``--calls`` chained factor + solve calls of ``num_envs`` random SPD ``nv x nv``
   matrices (``nv`` of the task's model) inside one jitted loop: microseconds per batched call,
   and the fusions (about the kernels) and instructions of one compiled pair on this backend.
 - ``raw_full_solver``: ``env_throughput.py``'s raw physics with every solver iteration, the
   ceiling the training runs at (RESULTS "FetchPush on the H200, session 25").
 - ``env+controller``: ``env_throughput.py``'s controller episodes, with their success rate.
 
-The fused rows record how many times the physics traced through the replacements
-(``fused_calls_traced``; a row with none is an error: the physics did not use them), and the
-``agreement`` row the largest difference in ``qpos`` after one control step from the same state.
-The library keeps stock MJX; this says whether an entry-wise small-matrix Cholesky is worth
-proposing to MJX (NOTES.md section 14).
+The patched rows record how many times the physics traced through the replacements
+(``fused_calls_traced``, ``fixed_loops_traced``; a patched variant with none is an error: the
+physics did not use them), and an ``agreement`` row per patched variant the largest difference
+in ``qpos`` from stock after one control step from the same state. The library keeps stock
+MJX; this says what is worth proposing to MJX (NOTES.md sections 14 and 16).
 """
 
 from __future__ import annotations
@@ -35,7 +38,10 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import env_throughput  # noqa: E402
 import envs  # noqa: E402
+import fixed_newton  # noqa: E402
 import fused_cholesky  # noqa: E402
+
+VARIANTS = ("stock", "fused", "fixed", "fused+fixed")
 
 
 def micro(n: int, batch: int, calls: int, repeats: int, variant: str) -> dict:
@@ -76,6 +82,8 @@ def main() -> None:
     p.add_argument("--raw-steps", type=int, default=20)
     p.add_argument("--calls", type=int, default=200)
     p.add_argument("--repeats", type=int, default=2)
+    p.add_argument("--variants", nargs="+", choices=VARIANTS, default=["stock", "fused", "fixed"],
+                   help="stock is always measured first (the agreement rows compare with it)")
     p.add_argument("--out", default=None)
     args = p.parse_args()
     for name in ("num_envs", "raw_steps", "calls", "repeats"):
@@ -91,21 +99,27 @@ def main() -> None:
 
     n = int(env.mjx_model.nv)
     qpos = {}
-    for variant in ("stock", "fused"):
-        with (fused_cholesky.patched() if variant == "fused" else contextlib.nullcontext()) as counts:
-            emit(micro(n, args.num_envs, args.calls, args.repeats, variant))
+    for variant in ["stock"] + [v for v in dict.fromkeys(args.variants) if v != "stock"]:
+        parts = variant.split("+")
+        with contextlib.ExitStack() as stack:
+            fused = stack.enter_context(fused_cholesky.patched()) if "fused" in parts else None
+            fixed = stack.enter_context(fixed_newton.patched()) if "fixed" in parts else None
+            if variant in ("stock", "fused"):
+                emit(micro(n, args.num_envs, args.calls, args.repeats, variant))
             measured = [env_throughput.raw_physics(env, args.num_envs, args.raw_steps, args.repeats, full_solver=True),
                         env_throughput.env_controller(env, ctrl, args.num_envs, args.repeats)]
             qpos[variant] = first_step_qpos(env, args.num_envs)
-        traced = None if counts is None else counts["cho_factor"] + counts["cho_solve"]
-        if traced == 0:
-            raise RuntimeError("the fused variant's physics never traced through fused_cholesky: nothing was measured")
+        fused_traced = None if fused is None else fused["cho_factor"] + fused["cho_solve"]
+        fixed_traced = None if fixed is None else fixed["while_loop"]
+        if 0 in (fused_traced, fixed_traced):
+            raise RuntimeError(f"the {variant} variant's physics never traced through its patch: nothing was measured")
         for row in measured:
-            row.update(variant=variant, fused_calls_traced=traced)
+            row.update(variant=variant, fused_calls_traced=fused_traced, fixed_loops_traced=fixed_traced)
             emit(row)
-    diff = np.abs(qpos["stock"] - qpos["fused"])
-    emit({"kind": "agreement", "num_envs": args.num_envs, "max_abs_qpos_diff": float(diff.max()),
-          "mean_abs_qpos_diff": float(diff.mean())})
+        if variant != "stock":
+            diff = np.abs(qpos["stock"] - qpos[variant])
+            emit({"kind": "agreement", "variant": variant, "num_envs": args.num_envs,
+                  "max_abs_qpos_diff": float(diff.max()), "mean_abs_qpos_diff": float(diff.mean())})
     env_throughput.write_results(args.out, env_throughput.physics_meta(env), rows)
 
 if __name__ == "__main__":
