@@ -12,6 +12,7 @@ import pytest
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "benchmarks"))
 import fixed_newton  # noqa: E402
+from rpl_jax.testing.jaxprs import primitive_names  # noqa: E402
 
 
 def _halve(x):
@@ -65,18 +66,7 @@ def test_mjx_fetchpush_substeps_agree_without_a_data_dependent_loop():
         return jax.lax.fori_loop(0, 3, lambda _, x: jax.vmap(mjx.step, in_axes=(None, 0))(model, x), d)
 
     def primitives(fn):
-        found = []
-
-        def walk(jaxpr):
-            for eqn in jaxpr.eqns:
-                found.append(eqn.primitive.name)
-                for value in eqn.params.values():
-                    for sub in value if isinstance(value, (list, tuple)) else [value]:
-                        inner = getattr(sub, "jaxpr", sub)
-                        if hasattr(inner, "eqns"):
-                            walk(inner)
-        walk(jax.make_jaxpr(fn)(d).jaxpr)
-        return found
+        return primitive_names(jax.make_jaxpr(fn)(d))
 
     stock = jax.jit(substeps)(d)
     stock_prims = primitives(substeps)

@@ -8,6 +8,7 @@ import numpy as np
 
 from rpl_jax.env import RUN_AXIS, VecEnv, any_over_runs
 from rpl_jax.testing import probe_envs
+from rpl_jax.testing.jaxprs import primitive_names
 
 T, N, STEPS = 4, 3, 11
 
@@ -29,24 +30,12 @@ def _rollout(venv):
     return run
 
 
-def _has(jaxpr, name):
-    for eqn in jaxpr.eqns:
-        if eqn.primitive.name == name:
-            return True
-        for value in eqn.params.values():
-            for sub in value if isinstance(value, (list, tuple)) else [value]:
-                inner = getattr(sub, "jaxpr", sub)
-                if hasattr(inner, "eqns") and _has(inner, name):
-                    return True
-    return False
-
-
 def test_named_runs_keep_the_reset_a_cond_and_match_the_select():
     venv, state = _staggered_runs()
     named = jax.vmap(_rollout(venv), axis_name=RUN_AXIS)
     plain = jax.vmap(_rollout(venv))
-    assert _has(jax.make_jaxpr(named)(state).jaxpr, "cond")
-    assert not _has(jax.make_jaxpr(plain)(state).jaxpr, "cond")  # batched predicate: a select
+    assert "cond" in primitive_names(jax.make_jaxpr(named)(state))
+    assert "cond" not in primitive_names(jax.make_jaxpr(plain)(state))  # batched predicate: a select
     got, want = jax.jit(named)(state), jax.jit(plain)(state)
     ends = np.asarray(got[2])
     # The runs' episodes end at different steps, and each env resets when its own episode ends.

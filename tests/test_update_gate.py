@@ -9,18 +9,8 @@ import pytest
 from rpl_jax import config
 from rpl_jax.algos.common import adam_step, gated_adam_step, ADAM
 from rpl_jax.testing import probe_envs
+from rpl_jax.testing.jaxprs import primitive_names
 from rpl_jax.train import make_train, update
-
-
-def _primitives(jaxpr, found):
-    for eqn in jaxpr.eqns:
-        found.add(eqn.primitive.name)
-        for value in eqn.params.values():
-            for sub in value if isinstance(value, (list, tuple)) else [value]:
-                inner = getattr(sub, "jaxpr", sub)
-                if hasattr(inner, "eqns"):
-                    _primitives(inner, found)
-    return found
 
 
 @pytest.mark.parametrize("algo", ["ddpg", "td3", "sac"])
@@ -31,8 +21,7 @@ def test_one_update_of_an_unbatched_run_has_no_conditional(algo):
         overrides.append("algo.learn_alpha=true")  # its temperature step is gated too
     trainer = make_train(config.load(None, overrides, check_env=False), probe_envs.ConstantReward())
     ts = trainer.init(jax.random.key(0))
-    jaxpr = jax.make_jaxpr(lambda s, k: update(trainer.setup, s, k))(ts, jax.random.key(1)).jaxpr
-    found = _primitives(jaxpr, set())
+    found = set(primitive_names(jax.make_jaxpr(lambda s, k: update(trainer.setup, s, k))(ts, jax.random.key(1))))
     assert "dot_general" in found  # the walk sees the networks
     assert not found & {"cond", "while"}, sorted(found & {"cond", "while"})
 
