@@ -597,7 +597,9 @@ class Trainer(NamedTuple):
       setup: the static :class:`Setup`.
       buffer_nbytes: replay storage bytes of ONE seed.
       epoch_fn: the pure, unjitted ``epoch`` (for custom transforms; under a vmap its
-        ``train.eval_every`` cond runs both branches, see :func:`evaluation`).
+        ``train.eval_every`` cond runs both branches, see :func:`evaluation`; vmap over runs
+        with ``axis_name=rpl_jax.env.RUN_AXIS``, as ``epoch_seeds`` does, or every env is
+        reset at every control step, see :mod:`rpl_jax.env`).
       place: ``place(ts, runs=True) -> ts`` on the run's devices, laid out as the jitted
         functions want it (e.g. a state restored from a checkpoint); ``runs``: whether ``ts``
         has the leading seed / run axis. The identity on one device.
