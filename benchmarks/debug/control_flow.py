@@ -1,0 +1,72 @@
+"""Where a training epoch's program can stop the host on a GPU: its ``cond`` and ``while`` ops.
+
+    JAX_PLATFORMS=cpu python benchmarks/debug/control_flow.py configs/fetch_push/rpl_ddpg_her.yaml [--set KEY=VALUE ...]
+
+On a GPU, XLA's conditional copies its predicate to the host and waits for the stream to drain;
+so does every iteration of a while loop whose trip count XLA cannot prove (``lax.scan`` and
+static ``fori_loop`` are not such loops; ``lax.while_loop`` is). See benchmarks/NOTES.md section
+16. This traces one epoch (nothing is compiled or run) at toy sizes, once unbatched
+(``train_epoch``) and once with two seeds vmapped (``train_runs_epoch``), and prints each
+``cond`` / ``while`` with where it is traced from and how often it appears in the program: a
+``cond`` that a batched predicate turned into a select is not listed, since it is none.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+
+import jax
+import jax.numpy as jnp
+
+import envs
+from rpl_jax import config
+from rpl_jax.train import make_train, train_epoch, train_runs_epoch
+
+TOY = ["train.num_envs=8", "train.num_eval_envs=4", "train.cycles_per_epoch=1", "train.updates_per_cycle=2",
+       "train.buffer_size=20000"]
+
+
+def _where(eqn) -> str:
+    try:
+        from jax._src import source_info_util  # private: a debugging aid may read it
+
+        return source_info_util.summarize(eqn.source_info)
+    except Exception:  # noqa: BLE001 (any JAX version: fall back to the raw record)
+        return str(eqn.source_info)
+
+
+def control_flow(jaxpr, found=None) -> collections.Counter:
+    """``{(primitive, traced from): count}`` for every ``cond`` and ``while`` in ``jaxpr``."""
+    found = collections.Counter() if found is None else found
+    for eqn in getattr(jaxpr, "jaxpr", jaxpr).eqns:
+        if eqn.primitive.name in ("cond", "while"):
+            found[(eqn.primitive.name, _where(eqn))] += 1
+        for value in eqn.params.values():
+            for sub in value if isinstance(value, (list, tuple)) else [value]:
+                inner = getattr(sub, "jaxpr", sub)
+                if hasattr(inner, "eqns"):
+                    control_flow(inner, found)
+    return found
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("config")
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="config overrides, after the toy sizes")
+    args = p.parse_args()
+    cfg = config.load(args.config, TOY + list(args.set))
+    env, ctrl = envs.make_with_controller(cfg.env.name, cfg.env.controller, **cfg.env.overrides)
+    trainer = make_train(cfg, env, ctrl if cfg.algo.residual else None)
+    one = jax.eval_shape(lambda: trainer.init(jax.random.key(0)))
+    runs = jax.eval_shape(lambda: trainer.init_seeds(jnp.arange(2)))
+    unbatched = control_flow(jax.make_jaxpr(lambda s: train_epoch(trainer.setup, s))(one))
+    vmapped = control_flow(jax.make_jaxpr(lambda s: train_runs_epoch(trainer.setup, s))(runs))
+    print("| op | unbatched epoch | two seeds vmapped | traced from |")
+    print("| --- | --- | --- | --- |")
+    for key in sorted(set(unbatched) | set(vmapped)):
+        print(f"| {key[0]} | {unbatched.get(key, 0)} | {vmapped.get(key, 0)} | `{key[1]}` |")
+
+
+if __name__ == "__main__":
+    main()
