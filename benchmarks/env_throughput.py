@@ -108,14 +108,24 @@ def main() -> None:
     write_results(args.out, physics_meta(env), rows)
 
 
+PHYSICS_KEYS = ("n_substeps", "timestep", "solver_iterations", "ls_iterations")
+
+
+def physics_settings(env) -> dict | None:
+    """The task's solver settings (``PHYSICS_KEYS`` of its ``cfg``; None for a task without
+    them), which ``benchmarks/report.py`` matches training rows to ceilings by."""
+    cfg = getattr(env, "cfg", None)
+    found = {k: getattr(cfg, k) for k in PHYSICS_KEYS if hasattr(cfg, k)}
+    return found or None
+
+
 def physics_meta(env) -> dict:
     """The device, versions and solver settings a physics figure is measured under."""
     import mujoco
 
     return {"device": str(jax.devices()[0].device_kind), "platform": jax.devices()[0].platform,
             "jax": jax.__version__, "mujoco": mujoco.__version__, "python": platform.python_version(),
-            "nv": int(env.mjx_model.nv), "n_substeps": env.cfg.n_substeps, "timestep": env.cfg.timestep,
-            "solver_iterations": env.cfg.solver_iterations, "ls_iterations": env.cfg.ls_iterations}
+            "nv": int(env.mjx_model.nv), **physics_settings(env)}
 
 
 def write_results(out: str | None, meta: dict, rows: list) -> None:

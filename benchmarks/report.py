@@ -47,7 +47,7 @@ from collections import defaultdict
 DEFAULT_RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
 DEFAULT_PLOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "throughput_vs_num_envs.png")
 HER_KINDS = ("her_sample", "her_sample_normalise", "update")
-PHYSICS_KEYS = ("n_substeps", "timestep", "solver_iterations", "ls_iterations")
+PHYSICS_KEYS = ("n_substeps", "timestep", "solver_iterations", "ls_iterations")  # env_throughput.PHYSICS_KEYS (no jax here)
 UNKNOWN = "unknown"  # physics of a legacy row that its folder cannot settle: no ratio
 
 
@@ -149,8 +149,10 @@ def load(paths: list[str]):
                 row["physics"] = physics_key(meta)
             elif kind == "train":
                 row["physics"] = physics_key(r.get("physics") or {})
-                row["env_overrides"] = set_overrides(meta.get("set") or [])
-                row.setdefault("eval_mode", set_value(meta.get("set") or [], "train.eval_mode", "phase"))
+                given = parse_set(meta.get("set") or [])
+                prefix = "env.overrides."
+                row["env_overrides"] = {k[len(prefix):]: v for k, v in given.items() if k.startswith(prefix)}
+                row.setdefault("eval_mode", given.get("train.eval_mode", "phase"))
             data[kind].append(row)
     settle_physics(data)
     return data, skipped
@@ -172,23 +174,13 @@ def _value(text: str):
     return text
 
 
-def set_overrides(entries: list[str]) -> dict:
-    """The ``env.overrides.KEY=VALUE`` entries of a ``--set`` list, as ``{KEY: value}``."""
+def parse_set(entries: list[str]) -> dict:
+    """A ``--set KEY=VALUE ...`` list as ``{KEY: value}`` (numbers parsed; the last one wins)."""
     out = {}
     for e in entries:
         key, sep, value = str(e).partition("=")
-        if sep and key.startswith("env.overrides."):
-            out[key[len("env.overrides."):]] = _value(value.strip())
-    return out
-
-
-def set_value(entries: list[str], key: str, default):
-    """The value a ``--set`` list gives ``key`` (the last one wins), else ``default``."""
-    out = default
-    for e in entries:
-        k, sep, value = str(e).partition("=")
-        if sep and k == key:
-            out = _value(value.strip())
+        if sep:
+            out[key] = _value(value.strip())
     return out
 
 

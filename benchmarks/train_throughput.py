@@ -21,6 +21,11 @@ import envs
 from rpl_jax import config as config_lib
 from rpl_jax.train import make_train
 
+try:  # run as a script (benchmarks/ on sys.path) or as a module
+    from env_throughput import physics_settings
+except ImportError:  # pragma: no cover
+    from benchmarks.env_throughput import physics_settings
+
 
 def trainer_for(cfg):
     """The trainer of a config: its task, and its controller when the policy is residual."""
@@ -55,17 +60,6 @@ def measure(cfg, epochs: int) -> dict:
         "buffer_bytes": trainer.buffer_nbytes,
         "physics": physics_settings(trainer.setup.env),
     }
-
-
-PHYSICS_KEYS = ("n_substeps", "timestep", "solver_iterations", "ls_iterations")
-
-
-def physics_settings(env) -> dict:
-    """The solver settings the epoch ran (what ``env_throughput.py`` writes in its meta), so a
-    report divides by the ceiling of the same physics."""
-    cfg = getattr(env, "cfg", None)
-    found = {k: getattr(cfg, k) for k in PHYSICS_KEYS if hasattr(cfg, k)}
-    return found or None
 
 
 def main() -> None:

@@ -21,6 +21,7 @@ import jax.numpy as jnp
 
 import envs
 from rpl_jax import config
+from rpl_jax.testing.jaxprs import equations
 from rpl_jax.train import make_train, train_epoch, train_runs_epoch
 
 TOY = ["train.num_envs=8", "train.num_eval_envs=4", "train.cycles_per_epoch=1", "train.updates_per_cycle=2",
@@ -36,18 +37,10 @@ def _where(eqn) -> str:
         return str(eqn.source_info)
 
 
-def control_flow(jaxpr, found=None) -> collections.Counter:
+def control_flow(jaxpr) -> collections.Counter:
     """``{(primitive, traced from): count}`` for every ``cond`` and ``while`` in ``jaxpr``."""
-    found = collections.Counter() if found is None else found
-    for eqn in getattr(jaxpr, "jaxpr", jaxpr).eqns:
-        if eqn.primitive.name in ("cond", "while"):
-            found[(eqn.primitive.name, _where(eqn))] += 1
-        for value in eqn.params.values():
-            for sub in value if isinstance(value, (list, tuple)) else [value]:
-                inner = getattr(sub, "jaxpr", sub)
-                if hasattr(inner, "eqns"):
-                    control_flow(inner, found)
-    return found
+    return collections.Counter((eqn.primitive.name, _where(eqn)) for eqn in equations(jaxpr)
+                               if eqn.primitive.name in ("cond", "while"))
 
 
 def main() -> None:
