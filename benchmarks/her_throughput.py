@@ -13,7 +13,14 @@ realistic mix of 0 and -1), every slot full length. Rows (one JSON line each):
 - ``her_sample_normalise``: the same plus the normalised learner inputs
   (``rpl_jax.train.to_batch``), at the update batch sizes;
 - ``update``: one full ``rpl_jax.train.update`` (sample + normalise + the config's learner
-  update, actor on, targets averaged as configured) at the update batch sizes.
+  update, actor on, targets averaged as configured) at the update batch sizes, each update
+  drawing its own batch;
+- ``updates_cycle``: ``rpl_jax.train.updates``, a training cycle of ``--inner`` updates, whose
+  batches are drawn ``sample_chunk`` updates at a time (the row says how many), per update.
+
+``--trace DIR``: a JAX profiler trace of one more call of each update row (``DIR/update_B``,
+``DIR/updates_cycle_B`` at batch B), summarised into the row (``trace_summary``: per device stream, the
+kernel count and busy time; divide ``events`` by ``inner`` for kernels per update).
 
 Each timed call is one jitted ``lax.scan`` of ``--inner`` iterations (as inside a training
 cycle, so no per-call dispatch); every leaf of every batch is reduced into the carry so
@@ -26,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import sys
 import time
@@ -39,6 +47,11 @@ from rpl_jax import her
 from rpl_jax import train as train_lib
 from rpl_jax.normalizer import update_stats
 from rpl_jax.validation import positive_int_arg
+
+try:  # run as a script (benchmarks/ on sys.path) or as a module
+    import trace_summary
+except ImportError:  # pragma: no cover
+    from benchmarks import trace_summary
 
 GOAL_HALF_WIDTH = 0.15  # the Fetch goal box half-width (target_range)
 
@@ -143,7 +156,17 @@ def bench_sample(setup, ts, batch: int, inner: int, repeats: int, normalise: boo
             "compile_seconds": compile_s}
 
 
-def bench_update(setup, ts, inner: int, repeats: int) -> dict:
+def traced(run, args, trace: str | None) -> dict:
+    """``{"trace_summary": ...}`` of one more (compiled) call of ``run(*args)`` under the
+    profiler, written to ``trace``; ``{}`` without a folder."""
+    if not trace:
+        return {}
+    with jax.profiler.trace(trace):
+        jax.block_until_ready(run(*args))
+    return {"trace": trace, "trace_summary": trace_summary.summarise(trace, top=40)}
+
+
+def bench_update(setup, ts, inner: int, repeats: int, trace: str | None = None) -> dict:
     @jax.jit
     def run(algo, ts, key):
         def body(algo, k):
@@ -164,7 +187,19 @@ def bench_update(setup, ts, inner: int, repeats: int) -> dict:
     batch = setup.cfg.algo.batch_size
     return {"seconds": best, "per_iteration_us": best / inner * 1e6, "updates_per_second": inner / best,
             "transitions_per_second": batch * inner / best, "compile_seconds": compile_s,
-            "skipped_updates_last_call": state["skipped"]}
+            "skipped_updates_last_call": state["skipped"], **traced(run, (ts.algo, ts, jax.random.key(5)), trace)}
+
+
+def bench_cycle(setup, ts, repeats: int, trace: str | None = None) -> dict:
+    """``train.updates`` (one cycle of ``train.updates_per_cycle`` updates, chunked draws)."""
+    run = jax.jit(lambda algo, ts, key: train_lib.updates(setup, ts.replace(algo=algo), key))
+    keys = iter(jax.random.split(jax.random.key(2), repeats + 1))
+    compile_s, best = _time(run, ts.algo, ts, next(keys), repeats=repeats,
+                            feed=lambda out, args: (out[0], args[1], next(keys)))
+    n = setup.cfg.train.updates_per_cycle
+    return {"seconds": best, "per_iteration_us": best / n * 1e6, "updates_per_second": n / best,
+            "transitions_per_second": setup.cfg.algo.batch_size * n / best, "compile_seconds": compile_s,
+            "sample_chunk": train_lib.sample_chunk(setup), **traced(run, (ts.algo, ts, jax.random.key(5)), trace)}
 
 
 def main(argv=None) -> int:
@@ -182,6 +217,7 @@ def main(argv=None) -> int:
     p.add_argument("--inner", type=positive_int_arg, default=100, help="iterations per timed call (one lax.scan)")
     p.add_argument("--repeats", type=positive_int_arg, default=3)
     p.add_argument("--skip-update", action="store_true", help="HER sampling rows only")
+    p.add_argument("--trace", default=None, help="folder for profiler traces of the update rows")
     p.add_argument("--out", default=None)
     args = p.parse_args(argv)
 
@@ -195,13 +231,17 @@ def main(argv=None) -> int:
     update_buffer = args.update_buffer_size or base.train.buffer_size
 
     def trainer_state(buffer_size: int, batch_size: int | None = None):
-        sets = list(args.set) + [f"train.buffer_size={buffer_size}", "train.num_envs=1", "train.num_eval_envs=1"]
+        sets = list(args.set) + [f"train.buffer_size={buffer_size}", "train.num_envs=1", "train.num_eval_envs=1",
+                                 f"train.updates_per_cycle={args.inner}"]
         if batch_size is not None:
             sets.append(f"algo.batch_size={batch_size}")
         cfg = config_lib.load(args.config, sets)
         return train_lib.make_setup(cfg, env, ctrl)
 
     rows = []
+
+    def sub_trace(kind: str, batch: int) -> str | None:
+        return os.path.join(args.trace, f"{kind}_{batch}") if args.trace else None
 
     def emit(row):
         row.update(config=args.config, strategy=base.train.her_strategy)
@@ -235,7 +275,10 @@ def main(argv=None) -> int:
                       **bench_sample(s_b, ts, b, args.inner, args.repeats, normalise=True)})
                 emit({"kind": "update", "algo": s_b.cfg.algo.name, "batch_size": b, "inner": args.inner,
                       "target_update": s_b.cfg.algo.target_update, **info,
-                      **bench_update(s_b, ts, args.inner, args.repeats)})
+                      **bench_update(s_b, ts, args.inner, args.repeats, sub_trace("update", b))})
+                emit({"kind": "updates_cycle", "algo": s_b.cfg.algo.name, "batch_size": b, "inner": args.inner,
+                      "target_update": s_b.cfg.algo.target_update, **info,
+                      **bench_cycle(s_b, ts, args.repeats, sub_trace("updates_cycle", b))})
         del ts
     import mujoco
 

@@ -19,6 +19,7 @@ import jax
 
 import envs
 from rpl_jax import config as config_lib
+from rpl_jax import train as train_lib
 from rpl_jax.train import make_train
 
 try:  # run as a script (benchmarks/ on sys.path) or as a module
@@ -59,6 +60,7 @@ def measure(cfg, epochs: int) -> dict:
         "eval_success": float(m["eval_success"]),
         "buffer_bytes": trainer.buffer_nbytes,
         "physics": physics_settings(trainer.setup.env),
+        "sample_chunk": train_lib.sample_chunk(trainer.setup),
     }
 
 
@@ -68,8 +70,15 @@ def main() -> None:
     p.add_argument("--num-envs", type=int, nargs="+", default=[1024, 4096, 16384])
     p.add_argument("--epochs", type=int, default=2, help="timed epochs after the compiled one")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
+    p.add_argument("--sample-chunk-bytes", type=int, default=None,
+                   help="bytes of update batches drawn at once (rpl_jax.train.SAMPLE_CHUNK_BYTES; 0 = one "
+                        "update's batch at a time, as before session 28)")
     p.add_argument("--out", default=None)
     args = p.parse_args()
+    if args.sample_chunk_bytes is not None:
+        if args.sample_chunk_bytes < 0:
+            p.error(f"--sample-chunk-bytes {args.sample_chunk_bytes}: must be 0 or more")
+        train_lib.SAMPLE_CHUNK_BYTES = args.sample_chunk_bytes
     rows = []
     for n in args.num_envs:
         cfg = config_lib.load(args.config, list(args.set) + [f"train.num_envs={n}"])

@@ -27,6 +27,7 @@ Several devices (``train.devices``): the same functions, placed and constrained 
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any, Callable, NamedTuple
 
 import jax
@@ -332,14 +333,25 @@ def actor_lr_ramp(setup: Setup, ts: TrainState) -> HParams:
 COUNTS = ("nan_resets", "skipped_updates")
 
 
-def update(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, dict]:
-    """One gradient step of the learner on a fresh batch; skipped (state unchanged,
-    ``skipped_updates`` = 1) when a loss or another update metric is not finite."""
+def update_keys(setup: Setup, key: jax.Array) -> tuple[jax.Array, jax.Array | None, jax.Array]:
+    """An update's ``(batch, base, learner)`` keys from its key; ``base`` is None unless
+    ``algo.observe_base`` (the classic path keeps its keys)."""
     k_batch, k_update = jax.random.split(key)
     k_base = None
-    if setup.cfg.algo.observe_base:  # static: the classic path keeps its keys
+    if setup.cfg.algo.observe_base:  # static
         k_batch, k_base = jax.random.split(k_batch)
-    tr = sample_transitions(setup, ts, k_batch)
+    return k_batch, k_base, k_update
+
+
+def update(setup: Setup, ts: TrainState, key: jax.Array, tr: dict | None = None) -> tuple[AlgoState, dict]:
+    """One gradient step of the learner on a fresh batch; skipped (state unchanged,
+    ``skipped_updates`` = 1) when a loss or another update metric is not finite.
+
+    ``tr``: the raw transitions that :func:`sample_transitions` draws with this update's batch
+    key, when the caller drew them already (:func:`updates` draws a chunk at once)."""
+    k_batch, k_base, k_update = update_keys(setup, key)
+    if tr is None:
+        tr = sample_transitions(setup, ts, k_batch)
     batch = to_batch(setup, ts, tr, k_base)
     hp = actor_lr_ramp(setup, ts)
     algo, metrics = setup.algo.update(ts.algo, batch, k_update, hp, ts.burn_in.actor_on)
@@ -354,13 +366,42 @@ def update(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, dic
     return algo, dict(metrics, skipped_updates=(~ok).astype(jnp.float32))
 
 
+# Bytes of raw transitions one run draws ahead of its updates (see :func:`sample_chunk`).
+SAMPLE_CHUNK_BYTES = 16 * 2**20
+
+
+def sample_chunk(setup: Setup) -> int:
+    """Updates whose batches :func:`updates` draws at once: the largest divisor of
+    ``train.updates_per_cycle`` whose batches of raw transitions fit in
+    :data:`SAMPLE_CHUNK_BYTES` (at least 1)."""
+    per_update = setup.cfg.algo.batch_size * sum(
+        math.prod(x.shape) * jnp.dtype(x.dtype).itemsize for x in jax.tree_util.tree_leaves(example_step(setup)))
+    n = setup.cfg.train.updates_per_cycle
+    fit = max(1, SAMPLE_CHUNK_BYTES // max(per_update, 1))
+    return max(c for c in range(1, min(n, fit) + 1) if n % c == 0)
+
+
 def updates(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, dict]:
-    """One cycle's ``updates_per_cycle`` gradient updates (a ``lax.scan``); metrics ``[U]``."""
+    """One cycle's ``updates_per_cycle`` gradient updates (a ``lax.scan``); metrics ``[U]``.
 
-    def body(algo, k):
-        return update(setup, ts.replace(algo=algo), k)
+    The buffer, normaliser and HER probability do not change during the cycle, so the updates'
+    batches are drawn :func:`sample_chunk` at a time, one vmapped draw per chunk, each with its
+    update's own batch key: the same transitions as drawing them one by one, in a few wide
+    gathers instead of several small ones per update (on a GPU, a chain of small kernels)."""
+    n = setup.cfg.train.updates_per_cycle
+    chunk = sample_chunk(setup)
+    keys = jax.random.split(key, n).reshape((n // chunk, chunk) + key.shape)
 
-    return jax.lax.scan(body, ts.algo, jax.random.split(key, setup.cfg.train.updates_per_cycle))
+    def body(algo, pair):
+        k, tr = pair
+        return update(setup, ts.replace(algo=algo), k, tr)
+
+    def chunk_body(algo, ks):
+        trs = jax.vmap(lambda k: sample_transitions(setup, ts, update_keys(setup, k)[0]))(ks)
+        return jax.lax.scan(body, algo, (ks, trs))
+
+    algo, metrics = jax.lax.scan(chunk_body, ts.algo, keys)
+    return algo, jax.tree_util.tree_map(lambda m: m.reshape((n,) + m.shape[2:]), metrics)
 
 
 def cycle(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, dict]:
