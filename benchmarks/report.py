@@ -46,7 +46,7 @@ from collections import defaultdict
 
 DEFAULT_RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
 DEFAULT_PLOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "throughput_vs_num_envs.png")
-HER_KINDS = ("her_sample", "her_sample_normalise", "update")
+HER_KINDS = ("her_sample", "her_sample_normalise", "update", "updates_cycle")
 PHYSICS_KEYS = ("n_substeps", "timestep", "solver_iterations", "ls_iterations")  # env_throughput.PHYSICS_KEYS (no jax here)
 UNKNOWN = "unknown"  # physics of a legacy row that its folder cannot settle: no ratio
 
@@ -293,6 +293,14 @@ def peer_table(peer_rows, idx) -> str:
                   "source"], rows)
 
 
+def kernels_per_iteration(row) -> float | None:
+    """Kernels per iteration of a traced row: the busiest device line's events over ``inner``
+    (``her_throughput.py --trace``); None without a device trace."""
+    planes = (row.get("trace_summary") or {}).get("planes", {})
+    counts = [line["events"] for name, lines in planes.items() if name.startswith("/device:") for line in lines.values()]
+    return max(counts) / row["inner"] if counts and row.get("inner") else None
+
+
 def her_tables(her_rows) -> str:
     out = []
     samples = [r for r in her_rows if r["kind"] == "her_sample"]
@@ -306,7 +314,7 @@ def her_tables(her_rows) -> str:
              "compile s", "source"], rows))
     upd = defaultdict(dict)
     for r in her_rows:
-        if r["kind"] in ("her_sample_normalise", "update"):
+        if r["kind"] in ("her_sample_normalise", "update", "updates_cycle"):
             upd[(r["device"], r["source"], r["buffer_transitions"], r["batch_size"])][r["kind"]] = r
     if upd:
         # The plain sample at the same point, when measured.
@@ -315,14 +323,19 @@ def her_tables(her_rows) -> str:
         for key, kinds in sorted(upd.items()):
             device, source, buf, b = key
             u, sn, s = kinds.get("update"), kinds.get("her_sample_normalise"), plain.get(key)
+            c = kinds.get("updates_cycle")
+            kernels = [kernels_per_iteration(r) if r else None for r in (u, c)]
             rows.append([device, u.get("algo", "?") if u else "?", fmt_int(buf), fmt_int(b),
                          fmt(s["per_iteration_us"], 1) if s else "-", fmt(sn["per_iteration_us"], 1) if sn else "-",
                          fmt(u["per_iteration_us"], 1) if u else "-", fmt_int(u["updates_per_second"]) if u else "-",
                          fmt_int(u["transitions_per_second"]) if u else "-",
+                         f"{fmt(c['per_iteration_us'], 1)} ({c.get('sample_chunk', '?')})" if c else "-",
+                         " / ".join(fmt(k, 1) for k in kernels) if any(k is not None for k in kernels) else "-",
                          fmt(u.get("compile_seconds"), 1) if u else "-", source])
         out.append("### Update step (`rpl_jax.train.update`: HER sample + normalise + learner update)\n\n" + table(
             ["device", "learner", "buffer transitions", "batch", "sample us", "sample + normalise us", "update us",
-             "updates/s", "transitions/s", "compile s (update)", "source"], rows))
+             "updates/s", "transitions/s", "cycle us per update (chunk)", "kernels per update (update / cycle)",
+             "compile s (update)", "source"], rows))
     return "\n\n".join(out)
 
 

@@ -101,3 +101,26 @@ def test_a_legacy_row_gets_no_ratio_when_the_defaults_changed(tmp_path):
     data, _ = report.load([str(tmp_path)])
     cells = _train_cells(data, report.env_index(data["env"]), "t.json")
     assert [cells[i] for i in (4, 8, 9, 10)] == ["?", "-", "-", "-"]
+
+
+def test_update_table_shows_the_chunked_cycle_and_kernels_per_update(tmp_path):
+    base = {"device": "NVIDIA H100", "buffer_transitions": 2600000, "batch_size": 1024, "inner": 2000}
+
+    def summary(events):  # a trace with a busy compute stream and a quieter copy stream
+        return {"planes": {"/device:GPU:0": {"Stream #1(Compute)": {"events": events},
+                                              "Stream #2(MemcpyD2H)": {"events": 10}},
+                           "/host:CPU": {"python": {"events": 10 ** 6}}}}
+
+    rows = [dict(base, kind="her_sample", per_iteration_us=28.0, transitions_per_second=3.6e7, strategy="future"),
+            dict(base, kind="her_sample_normalise", per_iteration_us=30.0, transitions_per_second=3.4e7),
+            dict(base, kind="update", algo="ddpg", per_iteration_us=272.0, updates_per_second=3676.0,
+                 transitions_per_second=3.76e6, trace_summary=summary(180_000)),
+            dict(base, kind="updates_cycle", algo="ddpg", per_iteration_us=240.0, updates_per_second=4166.0,
+                 transitions_per_second=4.27e6, sample_chunk=50, trace_summary=summary(150_000))]
+    _write(tmp_path / "her.json", {"meta": {"device": "NVIDIA H100 80GB HBM3"}, "rows": rows})
+    data, skipped = report.load([str(tmp_path)])
+    assert not skipped and len(data["her"]) == 4
+    line = [line for line in report.her_tables(data["her"]).splitlines() if "272" in line][0]
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    # update us, updates/s, transitions/s, cycle us (chunk), kernels per update (update / cycle)
+    assert cells[6:11] == ["272.0", "3,676", "3,760,000", "240.0 (50)", "90.0 / 75.0"]
