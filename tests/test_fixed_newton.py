@@ -1,6 +1,6 @@
 """benchmarks/fixed_newton.py: the bounded loop equals a (vmapped) while loop that stops within
 its bound, the patch swaps and restores MJX's solver entry and JAX's while_loop, and MJX's
-FetchPush physics under it has no data-dependent loop and agrees with the stock physics."""
+physics of a contact scene under it has no data-dependent loop and agrees with the stock physics."""
 
 import os
 import sys
@@ -52,15 +52,14 @@ def test_patch_swaps_counts_and_restores():
     assert (solver.solve, jax.lax.while_loop) == (stock_solve, stock_while)
 
 
-def test_mjx_fetchpush_substeps_agree_without_a_data_dependent_loop():
+def test_mjx_contact_substeps_agree_without_a_data_dependent_loop():
+    """A slider pushing a box across a floor (rpl_jax.testing.contact_scene; the benchmark runs
+    FetchPush, whose compile costs the suite ~4x this scene's)."""
     from mujoco import mjx
 
-    import envs
+    from rpl_jax.testing.contact_scene import pushed_box
 
-    env = envs.make("FetchPush")
-    model = env.mjx_model
-    d = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(3), 2)).data
-    d = d.replace(ctrl=jnp.full_like(d.ctrl, 0.5))
+    model, d = pushed_box(2)
 
     def substeps(d):
         return jax.lax.fori_loop(0, 3, lambda _, x: jax.vmap(mjx.step, in_axes=(None, 0))(model, x), d)

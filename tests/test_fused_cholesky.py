@@ -1,6 +1,6 @@
 """benchmarks/fused_cholesky.py: the entry-wise factor and solve equal JAX's, its patch swaps and
 restores ``jax.scipy.linalg``'s functions and counts what is traced through it, and MJX's
-FetchPush physics under the patch agrees with the stock physics."""
+physics of a contact scene under the patch agrees with the stock physics."""
 
 import os
 import sys
@@ -58,18 +58,17 @@ def test_patch_swaps_counts_and_restores():
     assert (jax.scipy.linalg.cho_factor, jax.scipy.linalg.cho_solve) == stock
 
 
-def test_mjx_fetchpush_substep_agrees_under_the_patch():
-    """Two envs pushed against the box for a few substeps with every solver iteration: the same
-    state with both linear-algebra paths (the factor is used by MJX's Newton solver and its mass
-    matrix solve), and the patched physics really traced through the replacements."""
+def test_mjx_contact_substeps_agree_under_the_patch():
+    """A slider pushing a box across a floor (rpl_jax.testing.contact_scene) for a few substeps
+    with every solver iteration: the same state with both linear-algebra paths (the factor is
+    used by MJX's Newton solver and its mass matrix solve), and the patched physics really
+    traced through the replacements. The benchmark runs FetchPush, whose compile costs the
+    suite ~4x this scene's."""
     from mujoco import mjx
 
-    import envs
+    from rpl_jax.testing.contact_scene import pushed_box
 
-    env = envs.make("FetchPush")
-    model = env.mjx_model.replace(opt=env.mjx_model.opt.replace(tolerance=0.0))
-    d = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(3), 2)).data
-    d = d.replace(ctrl=jnp.full_like(d.ctrl, 0.5))
+    model, d = pushed_box(2, tolerance=0.0)
 
     def substeps(d):
         return jax.lax.fori_loop(0, 3, lambda _, x: jax.vmap(mjx.step, in_axes=(None, 0))(model, x), d)
