@@ -28,6 +28,11 @@ from rpl_jax.validation import check_positive_int
 
 
 
+def tree_nbytes(tree: Any) -> int:
+    """Bytes of a pytree's leaves (arrays or ``jax.ShapeDtypeStruct``), from shapes and dtypes."""
+    return sum(math.prod(x.shape) * jnp.dtype(x.dtype).itemsize for x in jax.tree_util.tree_leaves(tree))
+
+
 @struct.dataclass
 class BufferState:
     """``data``: transition pytree, leaves ``[capacity, T, ...]``; ``length``: ``[capacity]``
@@ -62,11 +67,7 @@ class EpisodeBuffer:
 
     def nbytes(self, example_step: Any) -> int:
         """Bytes of the storage, from shapes and dtypes alone."""
-        per_step = sum(
-            math.prod(x.shape) * jnp.dtype(x.dtype).itemsize
-            for x in jax.tree_util.tree_leaves(example_step)
-        )
-        return self.capacity * (self.episode_length * per_step + 4)
+        return self.capacity * (self.episode_length * tree_nbytes(example_step) + 4)
 
     def insert(self, state: BufferState, episodes: Any, lengths: jax.Array) -> BufferState:
         """Writes the ``insert_size`` episodes (leaves ``[insert_size, T, ...]``, ``lengths``

@@ -27,7 +27,6 @@ Several devices (``train.devices``): the same functions, placed and constrained 
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any, Callable, NamedTuple
 
 import jax
@@ -37,7 +36,7 @@ from flax import struct
 from rpl_jax import acceptance, controller_learning, her, sharding
 from rpl_jax.algos import Algo, AlgoState, Batch, HParams, make_algo
 from rpl_jax.algos.common import actor_gate, update_targets, warmup_scale
-from rpl_jax.buffer import BufferState, EpisodeBuffer
+from rpl_jax.buffer import BufferState, EpisodeBuffer, tree_nbytes
 from rpl_jax.config import Config, hparams
 from rpl_jax.controller import Controller
 from rpl_jax.controller_params import with_params
@@ -374,8 +373,7 @@ def sample_chunk(setup: Setup) -> int:
     """Updates whose batches :func:`updates` draws at once: the largest divisor of
     ``train.updates_per_cycle`` whose batches of raw transitions fit in
     :data:`SAMPLE_CHUNK_BYTES` (at least 1)."""
-    per_update = setup.cfg.algo.batch_size * sum(
-        math.prod(x.shape) * jnp.dtype(x.dtype).itemsize for x in jax.tree_util.tree_leaves(example_step(setup)))
+    per_update = setup.cfg.algo.batch_size * tree_nbytes(example_step(setup))
     n = setup.cfg.train.updates_per_cycle
     fit = max(1, SAMPLE_CHUNK_BYTES // max(per_update, 1))
     return max(c for c in range(1, min(n, fit) + 1) if n % c == 0)

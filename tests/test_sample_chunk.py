@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from rpl_jax import config, train
+from rpl_jax.buffer import tree_nbytes
 from rpl_jax.testing.probe_envs import ObsReward, PointGoal
 
 SMALL = ["algo.hidden=16", "algo.depth=1", "algo.batch_size=32", "train.num_envs=8", "train.num_eval_envs=4",
@@ -36,8 +37,8 @@ def filled(env, sets):
 ], ids=["her", "her-sharded", "plain"])
 def test_chunked_draws_give_the_one_by_one_updates(env, sets, monkeypatch):
     # 3 updates' batches per chunk: two chunks in the cycle of 6.
-    per_update = 32 * sum(int(np.prod(x.shape)) * 4 for x in jax.tree_util.tree_leaves(
-        train.example_step(train.make_setup(config.load(None, SMALL + sets, check_env=False), env))))
+    per_update = 32 * tree_nbytes(train.example_step(train.make_setup(config.load(None, SMALL + sets, check_env=False),
+                                                                      env)))
     monkeypatch.setattr(train, "SAMPLE_CHUNK_BYTES", 3 * per_update + 1)
     setup, ts = filled(env, sets)
     assert train.sample_chunk(setup) == 3
@@ -67,6 +68,6 @@ def test_chunked_draws_give_the_one_by_one_updates(env, sets, monkeypatch):
 def test_sample_chunk_is_the_largest_divisor_that_fits(updates, budget_updates, chunk, monkeypatch):
     setup = train.make_setup(config.load(None, SMALL + [f"train.updates_per_cycle={updates}"], check_env=False),
                              PointGoal())
-    per_update = 32 * sum(int(np.prod(x.shape)) * 4 for x in jax.tree_util.tree_leaves(train.example_step(setup)))
+    per_update = 32 * tree_nbytes(train.example_step(setup))
     monkeypatch.setattr(train, "SAMPLE_CHUNK_BYTES", budget_updates * per_update)
     assert train.sample_chunk(setup) == chunk
