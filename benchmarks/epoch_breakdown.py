@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 
 from rpl_jax import config as config_lib
-from rpl_jax.env import RUN_AXIS
+from rpl_jax.env import vmap_runs
 from rpl_jax.train import collect, eval_chunks, evaluation, train_runs_epoch, updates
 
 try:  # run as a script (benchmarks/ on sys.path) or as a module
@@ -64,7 +64,7 @@ def phases(cfg, n_seeds: int, repeats: int, trace: str | None) -> dict:
     keys = jax.vmap(jax.random.key)(jnp.arange(n_seeds))
 
     def per_run(fn):  # a phase of rpl_jax.train over the runs, axis bound as in train_runs_epoch; a key per run
-        return lambda ts, k: jax.vmap(lambda s, kk: fn(setup, s, kk), axis_name=RUN_AXIS)(ts, k)
+        return lambda ts, k: vmap_runs(lambda s, kk: fn(setup, s, kk))(ts, k)
 
     collect_fn, updates_fn, eval_fn = per_run(collect), per_run(updates), per_run(evaluation)
 

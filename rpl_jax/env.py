@@ -56,6 +56,14 @@ ENV_AXIS = "env"
 RUN_AXIS = "runs"
 
 
+def vmap_runs(fn, in_axes=0, out_axes=0):
+    """``jax.vmap(fn)`` over the runs of one call (seeds, sweep points), with the axis name
+    :data:`RUN_AXIS` bound. Every vmap over whole runs must bind it: without it the
+    auto-reset's cond becomes a select and every env is reset at every control step (see the
+    module docstring)."""
+    return jax.vmap(fn, in_axes=in_axes, out_axes=out_axes, axis_name=RUN_AXIS)
+
+
 def any_over_runs(pred: jax.Array) -> jax.Array:
     """``pred`` (a boolean scalar) or-ed over :data:`RUN_AXIS` when that axis is bound (the
     result is then unbatched, so a ``lax.cond`` on it stays a cond), else ``pred`` itself."""

@@ -40,7 +40,7 @@ from rpl_jax.buffer import BufferState, EpisodeBuffer, tree_nbytes
 from rpl_jax.config import Config, hparams
 from rpl_jax.controller import Controller
 from rpl_jax.controller_params import with_params
-from rpl_jax.env import RUN_AXIS, Env, VecEnv
+from rpl_jax.env import Env, VecEnv, vmap_runs
 from rpl_jax.evaluate import episode_stats, eval_values, rollout
 from rpl_jax.normalizer import RunningStats, init_stats, normalize, update_stats
 from rpl_jax.residual import BurnIn, burn_in_step, compose, fresh_base, init_burn_in, next_base
@@ -619,7 +619,7 @@ def train_runs_epoch(setup: Setup, ts: TrainState) -> tuple[TrainState, dict]:
     """:func:`train_epoch` vmapped over the leading run axis of ``ts``. Every run of a call is
     at the same epoch: one unbatched index keeps the ``eval_every`` cond a cond."""
     epoch = ts.epoch[0]
-    return jax.vmap(lambda s: train_epoch(setup, s, epoch), axis_name=RUN_AXIS)(ts)
+    return vmap_runs(lambda s: train_epoch(setup, s, epoch))(ts)
 
 
 class Trainer(NamedTuple):
@@ -637,8 +637,8 @@ class Trainer(NamedTuple):
       buffer_nbytes: replay storage bytes of ONE seed.
       epoch_fn: the pure, unjitted ``epoch`` (for custom transforms; under a vmap its
         ``train.eval_every`` cond runs both branches, see :func:`evaluation`; vmap over runs
-        with ``axis_name=rpl_jax.env.RUN_AXIS``, as ``epoch_seeds`` does, or every env is
-        reset at every control step, see :mod:`rpl_jax.env`).
+        with :func:`rpl_jax.env.vmap_runs`, as ``epoch_seeds`` does, or every env is reset at
+        every control step, see :mod:`rpl_jax.env`).
       place: ``place(ts, runs=True) -> ts`` on the run's devices, laid out as the jitted
         functions want it (e.g. a state restored from a checkpoint); ``runs``: whether ``ts``
         has the leading seed / run axis. The identity on one device.
@@ -695,8 +695,8 @@ def make_train(cfg: Config, env: Env, controller: Controller | None = None) -> T
         return ts if shardings is None else sharding.put(ts, shardings)
 
     init_jit = _jit(setup, init_fn, False, takes_state=False)
-    seeds_jit = _jit(setup, jax.vmap(seeded, in_axes=(0, None)), True, takes_state=False)
-    runs_jit = _jit(setup, jax.vmap(seeded), True, takes_state=False)
+    seeds_jit = _jit(setup, vmap_runs(seeded, in_axes=(0, None)), True, takes_state=False)
+    runs_jit = _jit(setup, vmap_runs(seeded), True, takes_state=False)
     return Trainer(
         init=lambda key, hp=None: init_jit(key, default_hp if hp is None else hp),
         epoch=_jit(setup, epoch_fn, False, takes_state=True),

@@ -6,7 +6,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rpl_jax.env import RUN_AXIS, VecEnv, any_over_runs
+from rpl_jax import config, train
+from rpl_jax.env import RUN_AXIS, VecEnv, any_over_runs, vmap_runs
 from rpl_jax.testing import probe_envs
 from rpl_jax.testing.jaxprs import primitive_names
 
@@ -32,7 +33,7 @@ def _rollout(venv):
 
 def test_named_runs_keep_the_reset_a_cond_and_match_the_select():
     venv, state = _staggered_runs()
-    named = jax.vmap(_rollout(venv), axis_name=RUN_AXIS)
+    named = vmap_runs(_rollout(venv))
     plain = jax.vmap(_rollout(venv))
     assert "cond" in primitive_names(jax.make_jaxpr(named)(state))
     assert "cond" not in primitive_names(jax.make_jaxpr(plain)(state))  # batched predicate: a select
@@ -49,3 +50,17 @@ def test_any_over_runs_is_the_identity_outside_the_runs_vmap():
     assert bool(any_over_runs(jnp.bool_(True))) and not bool(any_over_runs(jnp.bool_(False)))
     both = jax.vmap(any_over_runs, axis_name=RUN_AXIS)(jnp.array([False, True]))
     np.testing.assert_array_equal(np.asarray(both), [True, True])
+
+
+def test_the_trainers_seed_vmap_keeps_every_reset_a_cond():
+    """``epoch_seeds`` binds the runs' axis: dropping it turns the epoch's auto-reset conds into
+    selects (every env reset at every step), which the count of conds sees."""
+    overrides = ["algo.hidden=8", "algo.depth=1", "algo.batch_size=8", "train.num_envs=3", "train.num_eval_envs=2",
+                 "train.updates_per_cycle=1", "train.buffer_size=60", "train.cycles_per_epoch=1"]
+    trainer = train.make_train(config.load(None, overrides, check_env=False), probe_envs.PointGoal(episode_length=T))
+    ts = trainer.init_seeds([0, 1])
+    setup = trainer.setup
+    unnamed = lambda s: jax.vmap(lambda r: train.train_epoch(setup, r, s.epoch[0]))(s)  # noqa: E731
+    conds = lambda fn: primitive_names(jax.make_jaxpr(fn)(ts)).count("cond")  # noqa: E731
+    assert conds(trainer.epoch_seeds) > conds(unnamed)
+    assert conds(trainer.epoch_seeds) == conds(lambda s: vmap_runs(lambda r: train.train_epoch(setup, r, s.epoch[0]))(s))
