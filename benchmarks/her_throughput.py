@@ -184,10 +184,14 @@ def bench_update(setup, ts, inner: int, repeats: int, trace: str | None = None) 
         return out[0], args[1], next(keys)
 
     compile_s, best = _time(run, ts.algo, ts, next(keys), repeats=repeats, feed=feed)
-    batch = setup.cfg.algo.batch_size
-    return {"seconds": best, "per_iteration_us": best / inner * 1e6, "updates_per_second": inner / best,
-            "transitions_per_second": batch * inner / best, "compile_seconds": compile_s,
-            "skipped_updates_last_call": state["skipped"], **traced(run, (ts.algo, ts, jax.random.key(5)), trace)}
+    return {**update_rates(setup, best, inner, compile_s), "skipped_updates_last_call": state["skipped"],
+            **traced(run, (ts.algo, ts, jax.random.key(5)), trace)}
+
+
+def update_rates(setup, seconds: float, updates: int, compile_s: float) -> dict:
+    """The rate fields of an update row: ``updates`` updates of the config's batch in ``seconds``."""
+    return {"seconds": seconds, "per_iteration_us": seconds / updates * 1e6, "updates_per_second": updates / seconds,
+            "transitions_per_second": setup.cfg.algo.batch_size * updates / seconds, "compile_seconds": compile_s}
 
 
 def bench_cycle(setup, ts, repeats: int, trace: str | None = None) -> dict:
@@ -196,9 +200,7 @@ def bench_cycle(setup, ts, repeats: int, trace: str | None = None) -> dict:
     keys = iter(jax.random.split(jax.random.key(2), repeats + 1))
     compile_s, best = _time(run, ts.algo, ts, next(keys), repeats=repeats,
                             feed=lambda out, args: (out[0], args[1], next(keys)))
-    n = setup.cfg.train.updates_per_cycle
-    return {"seconds": best, "per_iteration_us": best / n * 1e6, "updates_per_second": n / best,
-            "transitions_per_second": setup.cfg.algo.batch_size * n / best, "compile_seconds": compile_s,
+    return {**update_rates(setup, best, setup.cfg.train.updates_per_cycle, compile_s),
             "sample_chunk": train_lib.sample_chunk(setup), **traced(run, (ts.algo, ts, jax.random.key(5)), trace)}
 
 
