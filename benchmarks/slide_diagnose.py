@@ -132,7 +132,7 @@ def analyse(out: dict, mu_plan: float, dt: float) -> dict:
     wz = np.abs(flat["puck_v"][:, :, 5]).max(0)
     wxy = np.linalg.norm(flat["puck_v"][:, :, 3:5], axis=-1).max(0)
     qz = flat["puck_q"]  # tilt from the quaternion: angle of the body z axis from world z
-    w_, x_, y_ = qz[..., 0], qz[..., 1], qz[..., 2]
+    x_, y_ = qz[..., 1], qz[..., 2]
     tilt = np.arccos(np.clip(1 - 2 * (x_**2 + y_**2), -1, 1)).max(0)
     z_max = flat["puck_p"][:, :, 2].max(0)
     final_speed = speed[-1]

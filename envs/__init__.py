@@ -5,7 +5,6 @@ Tasks register lazily (by module path) so that importing ``envs`` compiles nothi
 
 from __future__ import annotations
 
-import dataclasses
 import importlib
 from typing import Any, Callable
 

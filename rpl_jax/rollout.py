@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from rpl_jax.controller import Controller
-from rpl_jax.env import Env, VecEnv
+from rpl_jax.env import VecEnv
 
 # policy(obs_single_env, pstate, key) -> (action, pstate)
 PolicyFn = Callable[[Any, Any, jax.Array], tuple]

@@ -342,15 +342,17 @@ def update_keys(setup: Setup, key: jax.Array) -> tuple[jax.Array, jax.Array | No
     return k_batch, k_base, k_update
 
 
-def update(setup: Setup, ts: TrainState, key: jax.Array, tr: dict | None = None) -> tuple[AlgoState, dict]:
-    """One gradient step of the learner on a fresh batch; skipped (state unchanged,
-    ``skipped_updates`` = 1) when a loss or another update metric is not finite.
-
-    ``tr``: the raw transitions that :func:`sample_transitions` draws with this update's batch
-    key, when the caller drew them already (:func:`updates` draws a chunk at once)."""
+def update(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, dict]:
+    """One gradient step of the learner on a fresh batch drawn with ``key``; skipped (state
+    unchanged, ``skipped_updates`` = 1) when a loss or another update metric is not finite."""
     k_batch, k_base, k_update = update_keys(setup, key)
-    if tr is None:
-        tr = sample_transitions(setup, ts, k_batch)
+    return update_on(setup, ts, sample_transitions(setup, ts, k_batch), k_base, k_update)
+
+
+def update_on(setup: Setup, ts: TrainState, tr: dict, k_base: jax.Array | None,
+              k_update: jax.Array) -> tuple[AlgoState, dict]:
+    """:func:`update` on the raw transitions ``tr`` drawn already, with its other two keys
+    (:func:`update_keys`); :func:`updates` draws a chunk of batches at once."""
     batch = to_batch(setup, ts, tr, k_base)
     hp = actor_lr_ramp(setup, ts)
     algo, metrics = setup.algo.update(ts.algo, batch, k_update, hp, ts.burn_in.actor_on)
@@ -390,13 +392,14 @@ def updates(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, di
     chunk = sample_chunk(setup)
     keys = jax.random.split(key, n).reshape((n // chunk, chunk) + key.shape)
 
-    def body(algo, pair):
-        k, tr = pair
-        return update(setup, ts.replace(algo=algo), k, tr)
+    def body(algo, drawn):
+        tr, k_base, k_update = drawn
+        return update_on(setup, ts.replace(algo=algo), tr, k_base, k_update)
 
     def chunk_body(algo, ks):
-        trs = jax.vmap(lambda k: sample_transitions(setup, ts, update_keys(setup, k)[0]))(ks)
-        return jax.lax.scan(body, algo, (ks, trs))
+        k_batch, k_base, k_update = jax.vmap(lambda k: update_keys(setup, k))(ks)
+        trs = jax.vmap(lambda k: sample_transitions(setup, ts, k))(k_batch)
+        return jax.lax.scan(body, algo, (trs, k_base, k_update))
 
     algo, metrics = jax.lax.scan(chunk_body, ts.algo, keys)
     return algo, jax.tree_util.tree_map(lambda m: m.reshape((n,) + m.shape[2:]), metrics)

@@ -1,7 +1,5 @@
 """Fetch-style tasks: controllers, randomisation, agreement with C MuJoCo, bad input."""
 
-import dataclasses
-
 import jax
 import jax.numpy as jnp
 import mujoco

@@ -1,7 +1,6 @@
 """A learning check that can fail: HER solves a sparse goal task that fails without it."""
 
 import jax
-import pytest
 
 from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax import config
