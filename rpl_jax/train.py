@@ -330,6 +330,9 @@ def actor_lr_ramp(setup: Setup, ts: TrainState) -> HParams:
 
 # Per-epoch metrics summed over the epoch (the others are averaged).
 COUNTS = ("nan_resets", "skipped_updates")
+# A cycle's metrics of its collection (:func:`insert_episodes`); the rest of a cycle's
+# non-count metrics are its updates' (:func:`learn`).
+COLLECTED = ("train_success", "train_return")
 
 
 def update_keys(setup: Setup, key: jax.Array) -> tuple[jax.Array, jax.Array | None, jax.Array]:
@@ -422,14 +425,16 @@ def cycle_after_rollout(setup: Setup, ts: TrainState, traj: dict, key: jax.Array
 
 def learn(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, dict]:
     """A cycle's updates (inner scan) and (per-cycle) targets; the means of the applied
-    updates' metrics and the count of skipped ones."""
+    updates' metrics (NaN when every update of the cycle was skipped) and the count of
+    skipped ones."""
     algo, update_metrics = updates(setup, ts, key)
     if setup.cfg.algo.target_update == "cycle":
         algo = update_targets(algo, ts.hp.polyak)
     skipped = update_metrics.pop("skipped_updates")
-    done = jnp.maximum(jnp.sum(1.0 - skipped), 1.0)
+    applied = jnp.sum(1.0 - skipped)
     # Means over the updates that were applied (a skipped update's metrics are not finite).
-    metrics = {k: jnp.sum(jnp.where(skipped > 0, 0.0, v)) / done for k, v in update_metrics.items()}
+    metrics = {k: jnp.where(applied > 0, jnp.sum(jnp.where(skipped > 0, 0.0, v)) / jnp.maximum(applied, 1.0),
+                            jnp.nan) for k, v in update_metrics.items()}
     return ts.replace(algo=algo), {**metrics, "skipped_updates": jnp.sum(skipped)}
 
 
@@ -524,7 +529,7 @@ def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) ->
     ts, k_collect, k_updates, k_eval = epoch_keys(setup, ts)
     k_eval_rollouts = eval_keys(setup, k_eval)
     rollout_keys = jnp.concatenate([k_collect, k_eval_rollouts])
-    update_keys = jnp.concatenate([k_updates, k_eval_rollouts])  # unused by evaluation phases
+    cycle_keys = jnp.concatenate([k_updates, k_eval_rollouts])  # unused by evaluation phases
     due = eval_due(setup, ts.epoch if epoch is None else epoch)
 
     def outputs(train_metrics, eval_values):
@@ -566,7 +571,7 @@ def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) ->
 
         return jax.lax.cond(~evaluating | due, active, skipped, ts)
 
-    xs = (jnp.arange(C + k_eval_rollouts.shape[0]), rollout_keys, update_keys)
+    xs = (jnp.arange(C + k_eval_rollouts.shape[0]), rollout_keys, cycle_keys)
     ts, out = jax.lax.scan(phase, ts, xs)
     return close_epoch(setup, ts, out["train"], jax.tree_util.tree_map(lambda v: v[C:], out["eval"]))
 
@@ -595,9 +600,20 @@ def ride_epoch(setup: Setup, ts: TrainState) -> tuple[TrainState, dict]:
 def close_epoch(setup: Setup, ts: TrainState, train_out: dict, eval_out: dict) -> tuple[TrainState, dict]:
     """The end of an epoch: the cycles' metrics (``train_out``, leaves ``[C]``) and the
     evaluation's (``eval_out``, per-env leaves ``[chunks, n]``), then acceptance and the
-    burn-in gate; the epoch counter advances."""
+    burn-in gate; the epoch counter advances. An update metric is the mean over the cycles
+    that applied an update, NaN when none did (so the burn-in gate holds, rather than read a
+    broken epoch's loss as 0)."""
     C = setup.cfg.train.cycles_per_epoch
-    metrics = {k: jnp.sum(v[:C]) if k in COUNTS else jnp.mean(v[:C]) for k, v in train_out.items()}
+    live = train_out["skipped_updates"][:C] < setup.cfg.train.updates_per_cycle  # cycles that applied one
+
+    def over_cycles(k, v):
+        if k in COUNTS:
+            return jnp.sum(v[:C])
+        if k in COLLECTED:
+            return jnp.mean(v[:C])
+        return jnp.sum(jnp.where(live, v[:C], 0.0)) / jnp.sum(live)  # 0 / 0: NaN
+
+    metrics = {k: over_cycles(k, v) for k, v in train_out.items()}
     metrics.update(eval_metrics(setup, eval_out))
     if setup.cfg.algo.accept_actor:  # judge this epoch's actor update by its evaluation
         accepted, algo, accept_metrics = acceptance.accept_step(

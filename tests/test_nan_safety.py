@@ -14,8 +14,8 @@ SMALL = ["algo.hidden=16", "algo.depth=1", "algo.batch_size=32", "algo.target_up
          "train.num_eval_envs=4", "train.cycles_per_epoch=2", "train.updates_per_cycle=3", "train.buffer_size=400"]
 
 
-def collected(nan_envs, nan_step=STEP):
-    setup = train.make_setup(config.load(None, SMALL, check_env=False), DivergingPoint(nan_envs, nan_step))
+def collected(nan_envs, nan_step=STEP, sets=()):
+    setup = train.make_setup(config.load(None, SMALL + list(sets), check_env=False), DivergingPoint(nan_envs, nan_step))
     ts = jax.jit(lambda k: train.init_train_state(setup, k, config.hparams(setup.cfg, 2)))(jax.random.key(0))
     ts, metrics = jax.jit(lambda s, k: train.collect(setup, s, k))(ts, jax.random.key(1))
     return setup, ts, jax.device_get(metrics)
@@ -54,6 +54,13 @@ def test_episode_diverging_at_its_first_step_is_dropped():
     assert np.all(np.asarray(ts.buffer.length)[: N - len(BAD)] == 10)
 
 
+def poisoned(ts):
+    """``ts`` with every stored observation NaN: every update's losses are non-finite."""
+    obs = ts.buffer.data["obs"]
+    return ts.replace(buffer=ts.buffer.replace(data=dict(ts.buffer.data, obs=dict(
+        obs, observation=jnp.full_like(obs["observation"], jnp.nan)))))
+
+
 def test_non_finite_loss_skips_the_update(faulty):
     setup, ts, _ = faulty
     step = jax.jit(lambda s, k: train.update(setup, s, k))
@@ -62,10 +69,7 @@ def test_non_finite_loss_skips_the_update(faulty):
     moved = [not np.array_equal(a, b) for a, b in zip(jax.tree_util.tree_leaves(algo.critic),
                                                       jax.tree_util.tree_leaves(ts.algo.critic))]
     assert all(moved)
-    obs = ts.buffer.data["obs"]
-    poisoned = ts.replace(buffer=ts.buffer.replace(data=dict(ts.buffer.data, obs=dict(
-        obs, observation=jnp.full_like(obs["observation"], jnp.nan)))))
-    algo, m = step(poisoned, jax.random.key(2))
+    algo, m = step(poisoned(ts), jax.random.key(2))
     assert float(m["skipped_updates"]) == 1 and not np.isfinite(float(m["critic_loss"]))
     for a, b in zip(jax.tree_util.tree_leaves(algo), jax.tree_util.tree_leaves(ts.algo)):
         np.testing.assert_array_equal(a, b)  # params, targets, optimiser states, step counter
@@ -80,3 +84,34 @@ def test_epoch_metrics_count_resets_and_skips():
     assert float(m["skipped_updates"]) == 0
     assert all(np.isfinite(float(v)) for k, v in m.items() if k != "burn_in_delta")
     assert all(np.all(np.isfinite(x)) for x in jax.tree_util.tree_leaves(jax.device_get(ts.algo)))
+
+
+def test_a_cycle_that_skips_every_update_has_nan_losses_and_an_epoch_of_them_keeps_the_gate_shut():
+    """A skipped update's metrics are left out of the means: a cycle with none applied reports
+    NaN (not 0), the epoch averages the cycles that applied one, and an epoch with none leaves
+    the not_rising burn-in gate shut (a loss read as 0 would look like a fall and open it)."""
+    setup, ts, _ = collected(BAD, sets=["algo.burn_in=true", "algo.burn_in_rule=not_rising"])
+    learn = jax.jit(lambda s, k: train.learn(setup, s, k)[1])
+    dead, live = jax.device_get(learn(poisoned(ts), jax.random.key(3))), jax.device_get(learn(ts, jax.random.key(3)))
+    U = setup.cfg.train.updates_per_cycle
+    assert float(dead["skipped_updates"]) == U and float(live["skipped_updates"]) == 0
+    losses = [k for k in dead if k != "skipped_updates"]
+    assert "critic_loss" in losses and all(np.isnan(dead[k]) for k in losses)
+    assert all(np.isfinite(live[k]) for k in losses)
+
+    collect = {"train_success": 0.5, "train_return": -3.0, "nan_resets": 1.0}
+
+    def cycles(*outs):  # a 2-cycle epoch's train_out, leaves [C]
+        return {k: jnp.asarray([float({**o, **collect}[k]) for o in outs], jnp.float32) for k in {**dead, **collect}}
+
+    eval_out = {"success": jnp.zeros((1, 4)), "return": jnp.zeros((1, 4))}
+    before = ts.replace(burn_in=ts.burn_in.replace(prev_loss=jnp.float32(5.0)))
+    assert not bool(before.burn_in.actor_on)
+    close = jax.jit(lambda s, out: train.close_epoch(setup, s, out, eval_out))
+    _, m = jax.device_get(close(before, cycles(dead, live)))
+    for k in losses:
+        np.testing.assert_allclose(m[k], live[k], rtol=1e-6)  # the live cycle's, not its mean with 0
+    assert float(m["skipped_updates"]) == U and float(m["nan_resets"]) == 2 and float(m["train_success"]) == 0.5
+    after, m = jax.device_get(close(before, cycles(dead, dead)))
+    assert all(np.isnan(m[k]) for k in losses)
+    assert not bool(after.burn_in.actor_on)
