@@ -446,7 +446,9 @@ def eval_chunks(setup: Setup) -> int:
 def eval_keys(setup: Setup, key: jax.Array) -> jax.Array:
     """The evaluation rollouts' keys ``[eval_chunks]``: ``key`` itself when one rollout holds
     them all (so its first ``num_eval_envs`` episodes are those of ``evaluate`` on
-    ``setup.eval_venv`` with ``key``: a key split over N envs starts with its split over n)."""
+    ``setup.eval_venv`` with ``key``: a key split over N envs starts with its split over n,
+    under ``jax_threefry_partitionable``, JAX's default; with it off the episodes are other
+    draws from the same distribution)."""
     chunks = eval_chunks(setup)
     return key[None] if chunks == 1 else jax.random.split(key, chunks)
 
@@ -580,7 +582,8 @@ def ride_epoch(setup: Setup, ts: TrainState) -> tuple[TrainState, dict]:
     """:func:`train_epoch` with ``train.eval_mode: ride``: a ``lax.scan`` over the cycles, each
     one rollout of ``setup.ride_venv``. Its first ``num_envs`` envs explore and make the
     cycle's episodes (:func:`cycle_after_rollout`; keys, resets and exploration noise as in
-    :func:`train_epoch`, since a key split over more envs starts with its split over fewer);
+    :func:`train_epoch`, since a key split over more envs starts with its split over fewer
+    under JAX's default ``jax_threefry_partitionable``; see :func:`eval_keys`);
     the last ``num_eval_envs`` act deterministically and are never stored. The first cycle's
     riding episodes are the epoch's evaluation: the policy the epoch started with."""
     N = setup.cfg.train.num_envs
