@@ -10,6 +10,7 @@ import pytest
 from rpl_jax import config, train
 from rpl_jax.buffer import tree_nbytes
 from rpl_jax.testing.probe_envs import ObsReward, PointGoal
+from rpl_jax.testing.stateful_probe import sticky_point
 
 SMALL = ["algo.hidden=16", "algo.depth=1", "algo.batch_size=32", "train.num_envs=8", "train.num_eval_envs=4",
          "train.cycles_per_epoch=1", "train.updates_per_cycle=6", "train.buffer_size=400"]
@@ -23,24 +24,26 @@ def one_by_one(setup, ts, key):
     return jax.lax.scan(body, ts.algo, jax.random.split(key, setup.cfg.train.updates_per_cycle))
 
 
-def filled(env, sets):
-    setup = train.make_setup(config.load(None, SMALL + sets, check_env=False), env)
+def filled(env, sets, controller=None):
+    setup = train.make_setup(config.load(None, SMALL + sets, check_env=False), env, controller)
     ts = jax.jit(lambda k: train.init_train_state(setup, k, config.hparams(setup.cfg, 2)))(jax.random.key(0))
     ts, _ = jax.jit(lambda s, k: train.collect(setup, s, k))(ts, jax.random.key(1))
     return setup, ts.replace(burn_in=ts.burn_in.replace(actor_on=jax.numpy.asarray(True)))
 
 
-@pytest.mark.parametrize("env, sets", [
-    (PointGoal(), ["algo.target_update=step"]),
-    (PointGoal(), ["train.replay_shards=2"]),
-    (ObsReward(), ["train.her_strategy=none"]),
-], ids=["her", "her-sharded", "plain"])
-def test_chunked_draws_give_the_one_by_one_updates(env, sets, monkeypatch):
+@pytest.mark.parametrize("env, sets, controller", [
+    (PointGoal(), ["algo.target_update=step"], None),
+    (PointGoal(), ["train.replay_shards=2"], None),
+    (ObsReward(), ["train.her_strategy=none"], None),
+    # The stored base and a third key per update (the next step's base draw).
+    (PointGoal(), ["algo.residual=true", "env.controller=sticky_point", "algo.observe_base=true"], sticky_point()),
+], ids=["her", "her-sharded", "plain", "observe-base"])
+def test_chunked_draws_give_the_one_by_one_updates(env, sets, controller, monkeypatch):
     # 3 updates' batches per chunk: two chunks in the cycle of 6.
-    per_update = 32 * tree_nbytes(train.example_step(train.make_setup(config.load(None, SMALL + sets, check_env=False),
-                                                                      env)))
+    cfg = config.load(None, SMALL + sets, check_env=False)
+    per_update = 32 * tree_nbytes(train.example_step(train.make_setup(cfg, env, controller)))
     monkeypatch.setattr(train, "SAMPLE_CHUNK_BYTES", 3 * per_update + 1)
-    setup, ts = filled(env, sets)
+    setup, ts = filled(env, sets, controller)
     assert train.sample_chunk(setup) == 3
     key = jax.random.key(2)
     algo, metrics = jax.jit(lambda s, k: train.updates(setup, s, k))(ts, key)
