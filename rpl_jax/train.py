@@ -347,15 +347,24 @@ def update_keys(setup: Setup, key: jax.Array) -> tuple[jax.Array, jax.Array | No
 
 def update(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, dict]:
     """One gradient step of the learner on a fresh batch drawn with ``key``; skipped (state
-    unchanged, ``skipped_updates`` = 1) when a loss or another update metric is not finite."""
+    unchanged, ``skipped_updates`` = 1) when a loss or another update metric is not finite,
+    or while a replay ring (a shard of a sharded replay) holds no episode: every episode of a
+    collection can diverge at its first step, and a draw from an empty ring reads zeros whose
+    recomputed reward is a success."""
     k_batch, k_base, k_update = update_keys(setup, key)
-    return update_on(setup, ts, sample_transitions(setup, ts, k_batch), k_base, k_update)
+    return update_on(setup, ts, sample_transitions(setup, ts, k_batch), k_base, k_update, replay_ready(ts))
 
 
-def update_on(setup: Setup, ts: TrainState, tr: dict, k_base: jax.Array | None,
-              k_update: jax.Array) -> tuple[AlgoState, dict]:
+def replay_ready(ts: TrainState) -> jax.Array:
+    """Whether every replay ring (each shard of a sharded replay) holds an episode."""
+    return jnp.all(ts.buffer.size > 0)
+
+
+def update_on(setup: Setup, ts: TrainState, tr: dict, k_base: jax.Array | None, k_update: jax.Array,
+              ready: jax.Array) -> tuple[AlgoState, dict]:
     """:func:`update` on the raw transitions ``tr`` drawn already, with its other two keys
-    (:func:`update_keys`); :func:`updates` draws a chunk of batches at once."""
+    (:func:`update_keys`) and :func:`replay_ready` of ``ts``; :func:`updates` draws a chunk of
+    batches at once and checks the replay once a cycle (on a sharded replay, one all-reduce)."""
     batch = to_batch(setup, ts, tr, k_base)
     hp = actor_lr_ramp(setup, ts)
     algo, metrics = setup.algo.update(ts.algo, batch, k_update, hp, ts.burn_in.actor_on)
@@ -365,7 +374,7 @@ def update_on(setup: Setup, ts: TrainState, tr: dict, k_base: jax.Array | None,
         metrics = dict(metrics, **c_metrics)
     if setup.cfg.algo.target_update == "step":
         algo = update_targets(algo, ts.hp.polyak)
-    ok = jnp.all(jnp.stack([jnp.isfinite(v) for v in metrics.values()]))
+    ok = jnp.all(jnp.stack([jnp.isfinite(v) for v in metrics.values()])) & ready
     algo = jax.tree_util.tree_map(lambda new, old: jnp.where(ok, new, old), algo, ts.algo)
     return algo, dict(metrics, skipped_updates=(~ok).astype(jnp.float32))
 
@@ -394,10 +403,11 @@ def updates(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, di
     n = setup.cfg.train.updates_per_cycle
     chunk = sample_chunk(setup)
     keys = jax.random.split(key, n).reshape((n // chunk, chunk) + key.shape)
+    ready = replay_ready(ts)  # the buffer does not change during the cycle
 
     def body(algo, drawn):
         tr, k_base, k_update = drawn
-        return update_on(setup, ts.replace(algo=algo), tr, k_base, k_update)
+        return update_on(setup, ts.replace(algo=algo), tr, k_base, k_update, ready)
 
     def chunk_body(algo, ks):
         k_batch, k_base, k_update = jax.vmap(lambda k: update_keys(setup, k))(ks)

@@ -115,3 +115,14 @@ def test_a_cycle_that_skips_every_update_has_nan_losses_and_an_epoch_of_them_kee
     after, m = jax.device_get(close(before, cycles(dead, dead)))
     assert all(np.isnan(m[k]) for k in losses)
     assert not bool(after.burn_in.actor_on)
+
+
+def test_updates_skip_while_the_replay_holds_no_episode():
+    """Every env diverging at its first step stores nothing; a draw from the empty ring would be
+    zeros rewarded as successes (finite losses), so the updates must skip, not learn from them."""
+    setup, ts, metrics = collected(tuple(range(N)), nan_step=1)
+    assert int(ts.buffer.size) == 0 and int(metrics["nan_resets"]) > 0
+    algo, m = jax.jit(lambda s, k: train.update(setup, s, k))(ts, jax.random.key(2))
+    assert float(m["skipped_updates"]) == 1
+    for a, b in zip(jax.tree_util.tree_leaves(algo), jax.tree_util.tree_leaves(ts.algo)):
+        np.testing.assert_array_equal(a, b)
