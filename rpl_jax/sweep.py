@@ -110,8 +110,7 @@ def load_sweep(path: str) -> Sweep:
         try:
             points.append(Point(name, values, config_lib.resolve(base_raw, items)))
         except ValueError as e:
-            for line in str(e).splitlines()[1:]:
-                msg = line.strip()
+            for msg in error_lines(e):
                 if msg not in seen:
                     seen.add(msg)
                     errors.append(f"{name}: {msg}")
@@ -124,6 +123,13 @@ def load_sweep(path: str) -> Sweep:
     return Sweep(points=points, seeds=seeds)
 
 
+def error_lines(e: ValueError) -> list[str]:
+    """The messages of a config error: the lines under its "N config error(s):" header, or
+    the error itself when it is one line."""
+    lines = [line.strip() for line in str(e).splitlines()]
+    return lines[1:] if len(lines) > 1 else lines
+
+
 def run_sweep(args) -> int:
     """Runs the ``sweep`` command (see the module docstring)."""
     sweep = load_sweep(args.sweep_file)
@@ -132,13 +138,21 @@ def run_sweep(args) -> int:
     from rpl_jax.train_cli import make_task
 
     groups = sweep.groups()
-    # Every group's task is built (and its options validated) before anything compiles.
+    # Every group's task is built (and its options validated), and its config checked against
+    # the task (make_setup: buffer, HER, device layout), before anything compiles.
+    from rpl_jax.train import make_setup
+
     built, errors = [], []
     for group in groups:
         try:
             built.append(make_task(group[0].cfg.env))
         except (ValueError, TypeError) as e:
             errors.append(f"{group[0].name}: env.overrides: {e}")
+            continue
+        try:
+            make_setup(group[0].cfg, *built[-1])
+        except ValueError as e:
+            errors.extend(f"{group[0].name}: {msg}" for msg in error_lines(e))
     if errors:
         raise ValueError(f"{len(errors)} sweep error(s) in {args.sweep_file}:\n  " + "\n  ".join(errors))
 

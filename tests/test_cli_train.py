@@ -212,6 +212,27 @@ def test_sweep_errors_are_all_reported(tmp_path, capsys):
     assert "algo.hiden: unknown key (did you mean 'hidden'?)" in err and "train.num_envs: must be > 0" in err
 
 
+def test_sweep_reports_a_one_line_config_error(tmp_path, capsys):
+    (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(dict(TINY, accelerator=5)))
+    sweep_file = tmp_path / "sweep.yaml"
+    sweep_file.write_text(yaml.safe_dump({"base": "tiny.yaml", "grid": {"algo.actor_lr": [0.001]}}))
+    assert main(["sweep", str(sweep_file), "--out", str(tmp_path / "out")]) == 2
+    assert "actor_lr=0.001: accelerator: expected a mapping" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_sweep_checks_every_group_against_its_task_before_training(tmp_path, capsys):
+    """The second group's buffer is too small for its envs (a make_setup check): reported at
+    once, before the first group compiles, and nothing is written."""
+    (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(TINY))
+    sweep_file = tmp_path / "sweep.yaml"
+    sweep_file.write_text(yaml.safe_dump({"base": "tiny.yaml", "grid": {"train.buffer_size": [100000, 32]}}))
+    assert main(["sweep", str(sweep_file), "--out", str(tmp_path / "out")]) == 2
+    captured = capsys.readouterr()
+    assert "buffer_size=32: train.buffer_size=32 holds" in captured.err and "group 1/" not in captured.out
+    assert not (tmp_path / "out").exists()
+
+
 def test_progress_bar_redraws_one_line():
     class Tty(io.StringIO):
         def isatty(self):
