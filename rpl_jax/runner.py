@@ -39,6 +39,21 @@ def _summary_writer():
     return SummaryWriter
 
 
+def kept_rows(path: str, resume_epoch: int) -> list[dict]:
+    """The rows of ``metrics.csv`` at ``path`` from epochs before ``resume_epoch``, leaving out
+    a row that a kill cut short (missing fields, or an epoch that does not parse)."""
+    def epoch_of(row):
+        if None in row or None in row.values():
+            return None
+        try:
+            return float(row["epoch"])
+        except (KeyError, ValueError):
+            return None
+
+    with open(path, newline="") as f:
+        return [r for r in csv.DictReader(f) if (e := epoch_of(r)) is not None and e < resume_epoch]
+
+
 class RunLog:
     """``metrics.csv`` and TensorBoard events of one run directory whose seeds are ``seeds``.
 
@@ -51,20 +66,27 @@ class RunLog:
         self.run_dir, self.seeds = run_dir, list(seeds)
         os.makedirs(run_dir, exist_ok=True)
         path = os.path.join(run_dir, METRICS_FILE)
-        kept: list[dict] = []
-        if resume_epoch and os.path.exists(path):
-            with open(path, newline="") as f:
-                kept = [r for r in csv.DictReader(f) if float(r["epoch"]) < resume_epoch]
-        self._file = open(path, "w", newline="")
         self._writer = None
-        if kept:
-            self._start(list(kept[0]))
-            self._writer.writerows(kept)
-            self._file.flush()
+        if resume_epoch and os.path.exists(path):
+            kept = kept_rows(path, resume_epoch)
+            # The kept rows replace the file in one rename: a kill meanwhile loses none of them.
+            tmp = path + ".tmp"
+            with open(tmp, "w", newline="") as f:
+                if kept:
+                    w = csv.DictWriter(f, fieldnames=list(kept[0]))
+                    w.writeheader()
+                    w.writerows(kept)
+            os.replace(tmp, path)
+            self._file = open(path, "a", newline="")
+            if kept:
+                self._writer = csv.DictWriter(self._file, fieldnames=list(kept[0]))
+        else:
+            self._file = open(path, "w", newline="")
         writer_cls = _summary_writer()
         self._tb = []
         if writer_cls is not None:
-            purge = resume_epoch * steps_per_epoch if resume_epoch else None
+            # The last kept epoch logged at step resume_epoch * steps_per_epoch; later ones go.
+            purge = resume_epoch * steps_per_epoch + 1 if resume_epoch else None
             self._tb = [writer_cls(os.path.join(run_dir, "tb", f"seed_{s}"), purge_step=purge) for s in self.seeds]
 
     def _start(self, fields: list[str]) -> None:

@@ -1,0 +1,55 @@
+"""metrics.csv and TensorBoard across a resume: the rows before the checkpoint are kept (a row
+that a kill cut short is left out), rewritten in one rename, and later rows append to them."""
+
+import csv
+import os
+
+import numpy as np
+
+from rpl_jax import runner
+
+
+def rows(run_dir):
+    with open(os.path.join(run_dir, runner.METRICS_FILE), newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def epoch_metrics(epoch, steps=10):
+    return {"epoch": np.array([epoch, epoch], np.float32), "env_steps": np.array([(epoch + 1) * steps] * 2, np.float32),
+            "eval_success": np.array([0.1 * epoch, 0.2 * epoch], np.float32)}
+
+
+def test_resume_keeps_the_complete_earlier_rows_and_appends(tmp_path, monkeypatch):
+    monkeypatch.setattr(runner, "_summary_writer", lambda: None)
+    run_dir = str(tmp_path / "run")
+    log = runner.RunLog(run_dir, [3, 4])
+    for e in range(3):
+        log.write(epoch_metrics(e), wall_s=float(e))
+    log.close()
+    with open(os.path.join(run_dir, runner.METRICS_FILE), "a") as f:
+        f.write("3,3.000,3.0")  # a row a kill cut short (SIGKILL mid-write)
+    log = runner.RunLog(run_dir, [3, 4], resume_epoch=2, steps_per_epoch=10)
+    assert [(r["seed"], float(r["epoch"])) for r in rows(run_dir)] == [("3", 0), ("4", 0), ("3", 1), ("4", 1)]
+    log.write(epoch_metrics(2), wall_s=2.0)
+    log.close()
+    got = rows(run_dir)
+    assert [float(r["epoch"]) for r in got] == [0, 0, 1, 1, 2, 2]
+    assert all(None not in r.values() for r in got) and list(got[0]) == ["seed", "wall_s", "env_steps", "epoch",
+                                                                       "eval_success"]
+    assert not os.path.exists(os.path.join(run_dir, runner.METRICS_FILE + ".tmp"))
+
+
+def test_resume_drops_tensorboard_events_after_the_last_kept_epoch_only(tmp_path, monkeypatch):
+    made = []
+
+    class Writer:
+        def __init__(self, path, purge_step=None):
+            made.append(purge_step)
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(runner, "_summary_writer", lambda: Writer)
+    runner.RunLog(str(tmp_path / "run"), [0], resume_epoch=2, steps_per_epoch=10).close()
+    # Epoch 1 (the last kept) logged at env_steps (1 + 1) * 10 = 20; purge_step drops steps >= it.
+    assert made == [21]
