@@ -35,7 +35,7 @@ import numpy as np
 from rpl_jax import config as config_lib
 from rpl_jax import runner
 from rpl_jax.config import Config
-from rpl_jax.validation import check_new_dir, did_you_mean
+from rpl_jax.validation import check_new_dir, check_seeds, did_you_mean
 
 FIELDS = ("base", "set", "seeds", "grid")
 
@@ -114,6 +114,11 @@ def load_sweep(path: str) -> Sweep:
                 if msg not in seen:
                     seen.add(msg)
                     errors.append(f"{name}: {msg}")
+    for p in points:
+        try:
+            check_seeds(p.cfg.train.seed, seeds if isinstance(seeds, int) and seeds > 0 else 1)
+        except ValueError as e:
+            errors.append(f"{p.name}: {e}")
     for name, count in sorted(collections.Counter(p.name for p in points).items()):
         if count > 1:
             errors.append(f"grid: {count} points are named {name!r} (equal values written differently, "

@@ -25,7 +25,7 @@ import time
 from typing import Callable
 
 from rpl_jax import config as config_lib
-from rpl_jax.validation import check_new_dir, check_out_file, positive_int_arg
+from rpl_jax.validation import check_new_dir, check_out_file, check_seeds, positive_int_arg
 
 # Metrics printed on the per-epoch line (mean over seeds), in this order.
 SHOWN = ("eval_success", "eval_return", "train_success", "critic_loss", "actor_loss", "q_mean", "actor_on",
@@ -159,6 +159,13 @@ def run_train(args) -> int:
     if args.resume:
         if not os.path.isdir(args.resume):
             raise ValueError(f"--resume {args.resume}: no such run directory")
+        from rpl_jax.checkpoint import latest_meta
+
+        try:  # before the config is read: a run stopped before its first checkpoint has none
+            latest_meta(args.resume)
+        except ValueError as e:
+            raise ValueError(f"--resume {args.resume}: {e}; nothing to resume (a run stopped before its first "
+                             "checkpoint?): train again with --out in a new or empty directory") from None
         if args.out and os.path.abspath(args.out) != os.path.abspath(args.resume):
             raise ValueError("--out and --resume name different directories; --resume continues in place")
     path = args.config or (os.path.join(args.resume, "config.yaml") if args.resume else None)
@@ -180,6 +187,7 @@ def run_train(args) -> int:
     if saved is not None and args.seeds is None:
         seeds = saved["seeds"]
     else:
+        check_seeds(cfg.train.seed, args.seeds or 1)
         seeds = [cfg.train.seed + i for i in range(args.seeds or 1)]
     n_seeds = len(seeds)
     if saved is not None:
@@ -188,7 +196,13 @@ def run_train(args) -> int:
             raise ValueError(f"train.epochs={cfg.train.epochs}: {run_dir} has already trained {done} epochs; give "
                              f"--set train.epochs={done} or more (a larger value continues the run)")
     elif jax.process_index() == 0:
-        hint = f" (continue its training with --resume {run_dir})" if os.path.isdir(os.path.join(run_dir, DIRNAME)) else ""
+        hint = ""
+        if os.path.isdir(os.path.join(run_dir, DIRNAME)):
+            try:
+                latest_meta(run_dir)
+                hint = f" (continue its training with --resume {run_dir})"
+            except ValueError:
+                hint = " (it holds no committed checkpoint: a run stopped before its first; remove it to start again)"
         check_new_dir(run_dir, hint=hint)
     trainer = make_train(cfg, env, ctrl)
     placement = trainer.setup.placement

@@ -75,6 +75,17 @@ def _check_parents(path: str, flag: str) -> None:
         raise ValueError(f"{flag} {path}: {parent} is not a directory")
 
 
+INT32 = (-2**31, 2**31 - 1)
+
+
+def check_seeds(first: int, count: int, what: str = "train.seed") -> None:
+    """Refuses seeds ``first .. first + count - 1`` that do not fit the int32 a PRNG key is made from."""
+    last = first + count - 1
+    if first < INT32[0] or last > INT32[1]:
+        extra = f" with {count} seeds (up to {last})" if count > 1 else ""
+        raise ValueError(f"{what}={first}{extra}: seeds must lie in {INT32[0]} .. {INT32[1]}")
+
+
 def check_new_dir(path: str, flag: str = "--out", hint: str = "") -> None:
     """Refuses, before any work, an output directory that would overwrite results or cannot be
     one: ``path`` must not exist, or be an empty directory whose parents are directories."""

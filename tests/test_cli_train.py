@@ -233,6 +233,28 @@ def test_sweep_checks_every_group_against_its_task_before_training(tmp_path, cap
     assert not (tmp_path / "out").exists()
 
 
+def test_seeds_beyond_int32_are_refused_before_anything_is_written(tmp_path, capsys):
+    (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(TINY))
+    out = tmp_path / "run"
+    assert main(["train", str(tmp_path / "tiny.yaml"), "--set", "train.seed=2147483647", "--seeds", "2",
+                 "--out", str(out)]) == 2
+    assert "train.seed=2147483647 with 2 seeds (up to 2147483648): seeds must lie in" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_a_run_dir_without_a_committed_checkpoint_is_neither_resumed_nor_overwritten(tmp_path, capsys):
+    """What a run that failed before its first checkpoint leaves (an empty checkpoints/): --resume
+    says there is nothing to resume, --out refuses it and says why; nothing in it is touched."""
+    (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(TINY))
+    run = tmp_path / "run"
+    (run / "checkpoints").mkdir(parents=True)
+    assert main(["train", "--resume", str(run)]) == 2
+    assert "no committed checkpoint" in capsys.readouterr().err
+    assert main(["train", str(tmp_path / "tiny.yaml"), "--out", str(run)]) == 2
+    assert "it holds no committed checkpoint" in capsys.readouterr().err
+    assert sorted(p.name for p in run.iterdir()) == ["checkpoints"] and not any((run / "checkpoints").iterdir())
+
+
 def test_progress_bar_redraws_one_line():
     class Tty(io.StringIO):
         def isatty(self):
