@@ -91,7 +91,11 @@ def find_policies(path: str) -> list[str]:
     or a copy of one), or a run directory's ``policy/seed_*``; seeds in numeric order."""
     if os.path.isfile(os.path.join(path, POLICY_FILE)):
         return [path]
-    seed_of = lambda p: int(os.path.basename(os.path.dirname(p))[len("seed_"):])  # noqa: E731
+
+    def seed_of(p):  # numeric seeds in order, then any other seed_* name (e.g. a renamed copy)
+        tail = os.path.basename(os.path.dirname(p))[len("seed_"):]
+        return (0, int(tail), "") if tail.lstrip("-").isdigit() else (1, 0, tail)
+
     found = (sorted(glob.glob(os.path.join(path, "seed_*", POLICY_FILE)), key=seed_of)
              or sorted(glob.glob(os.path.join(path, "policy", "seed_*", POLICY_FILE)), key=seed_of))
     if not found:

@@ -53,3 +53,12 @@ def test_resume_drops_tensorboard_events_after_the_last_kept_epoch_only(tmp_path
     runner.RunLog(str(tmp_path / "run"), [0], resume_epoch=2, steps_per_epoch=10).close()
     # Epoch 1 (the last kept) logged at env_steps (1 + 1) * 10 = 20; purge_step drops steps >= it.
     assert made == [21]
+
+
+def test_find_policies_orders_seeds_numerically_and_keeps_other_names(tmp_path):
+    from rpl_jax.export import POLICY_FILE, find_policies
+
+    for name in ("seed_10", "seed_x", "seed_2"):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / POLICY_FILE).write_text("format: 0\n")
+    assert [os.path.basename(p) for p in find_policies(str(tmp_path))] == ["seed_2", "seed_10", "seed_x"]
