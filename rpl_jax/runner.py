@@ -3,7 +3,8 @@
 A run directory holds ``config.yaml`` (resolved), ``metrics.csv`` (one row per epoch per
 seed), ``tb/seed_<s>/`` (TensorBoard events, when ``tensorboardX`` is installed),
 ``checkpoints/`` (:mod:`rpl_jax.checkpoint`), ``policy/seed_<s>/`` (:mod:`rpl_jax.export`)
-and plots (``rpl-jax plot``).
+and plots (``rpl-jax plot``); while a process trains in it, ``.train.lock``
+(:func:`claim_run_dir`).
 """
 
 from __future__ import annotations
@@ -156,6 +157,46 @@ def stop_requests():
     finally:
         for sig, h in previous.items():
             signal.signal(sig, h)
+
+
+LOCK_FILE = ".train.lock"
+
+
+@contextlib.contextmanager
+def claim_run_dir(run_dir: str):
+    """Holds an exclusive lock on ``run_dir`` (``.train.lock``, made first) while training
+    writes it: a second ``train --resume DIR`` (or ``--out DIR``, or sweep) of the same
+    directory gets one ``ValueError`` naming the holder's pid before it compiles anything,
+    instead of two processes overwriting each other's checkpoints and logs. The kernel drops
+    the lock when its holder dies; the file is removed on exit."""
+    import fcntl
+
+    os.makedirs(run_dir, exist_ok=True)
+    path = os.path.join(run_dir, LOCK_FILE)
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.read(fd, 32).decode(errors="replace").strip() or "unknown"
+            os.close(fd)
+            raise ValueError(f"{run_dir}: another process (pid {holder}) is training in this directory; wait for "
+                             "it to stop, or choose another directory") from None
+        try:  # the file may have been removed (and made anew) by a holder exiting since we opened it
+            same = os.path.samestat(os.fstat(fd), os.stat(path))
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    try:
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        yield path
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(path)  # while still holding the lock: a waiter that opened it retries
+        os.close(fd)
 
 
 def write_config(run_dir: str, cfg: Config) -> None:

@@ -161,15 +161,21 @@ def run_sweep(args) -> int:
     if errors:
         raise ValueError(f"{len(errors)} sweep error(s) in {args.sweep_file}:\n  " + "\n  ".join(errors))
 
+    out = args.out or os.path.join(
+        "runs", f"{os.path.splitext(os.path.basename(args.sweep_file))[0]}-{time.strftime('%Y%m%d-%H%M%S')}")
+    with runner.claim_run_dir(out):
+        return _run_groups(args, sweep, groups, built, out)
+
+
+def _run_groups(args, sweep: Sweep, groups, built, out: str) -> int:
+    """``run_sweep`` after its checks, with the sweep directory claimed: the groups, one
+    compiled call each, then ``summary.csv``."""
     import jax
 
     from rpl_jax.best_policy import BestPolicies
     from rpl_jax.train import make_train
     from rpl_jax.train_cli import epoch_line, export_policies
 
-    out = args.out or os.path.join(
-        "runs", f"{os.path.splitext(os.path.basename(args.sweep_file))[0]}-{time.strftime('%Y%m%d-%H%M%S')}")
-    os.makedirs(out, exist_ok=True)
     shutil.copyfile(args.sweep_file, os.path.join(out, "sweep.yaml"))
     summary = []
     for gi, (group, (env, ctrl)) in enumerate(zip(groups, built)):

@@ -19,6 +19,7 @@ Configs are validated before anything is compiled: every error at once, exit sta
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import time
@@ -177,11 +178,9 @@ def run_train(args) -> int:
         stem = os.path.splitext(os.path.basename(path))[0]
         run_dir = os.path.join("runs", f"{stem}-{time.strftime('%Y%m%d-%H%M%S')}")
     import jax
-    import numpy as np
 
     from rpl_jax import runner
-    from rpl_jax.checkpoint import DIRNAME, Checkpointer, latest_meta
-    from rpl_jax.train import make_train
+    from rpl_jax.checkpoint import DIRNAME, latest_meta
 
     saved = latest_meta(run_dir) if args.resume else None
     if saved is not None and args.seeds is None:
@@ -189,7 +188,6 @@ def run_train(args) -> int:
     else:
         check_seeds(cfg.train.seed, args.seeds or 1)
         seeds = [cfg.train.seed + i for i in range(args.seeds or 1)]
-    n_seeds = len(seeds)
     if saved is not None:
         done = saved["epoch"]  # every checkpoint's meta has it
         if cfg.train.epochs < done:
@@ -204,6 +202,20 @@ def run_train(args) -> int:
             except ValueError:
                 hint = " (it holds no committed checkpoint: a run stopped before its first; remove it to start again)"
         check_new_dir(run_dir, hint=hint)
+    with runner.claim_run_dir(run_dir) if jax.process_index() == 0 else contextlib.nullcontext():
+        return _train(args, cfg, env, ctrl, run_dir, seeds)
+
+
+def _train(args, cfg, env, ctrl, run_dir: str, seeds: list[int]) -> int:
+    """``run_train`` after its checks, with the run directory claimed."""
+    import jax
+    import numpy as np
+
+    from rpl_jax import runner
+    from rpl_jax.checkpoint import Checkpointer
+    from rpl_jax.train import make_train
+
+    n_seeds = len(seeds)
     trainer = make_train(cfg, env, ctrl)
     placement = trainer.setup.placement
     primary = jax.process_index() == 0

@@ -355,6 +355,23 @@ def test_resume_refuses_fewer_epochs_than_done_and_keeps_the_run(run, tmp_path, 
     assert _snapshot(copy) == before
 
 
+def test_resume_of_a_run_another_process_is_training_is_refused_before_compiling(run, tmp_path, capsys, monkeypatch):
+    import shutil
+
+    copy = tmp_path / "run"
+    shutil.copytree(run, copy)
+    before = _snapshot(copy)
+    monkeypatch.setattr("rpl_jax.train.make_train", _never_called)
+    with runner.claim_run_dir(str(copy)):
+        assert main(["train", "--resume", str(copy), "--set", "train.epochs=3"]) == 2
+        assert f"pid {os.getpid()}) is training in this directory" in capsys.readouterr().err
+    assert _snapshot(copy) == before
+
+
+def _never_called(*args, **kwargs):
+    raise AssertionError("compiled although the run directory was taken")
+
+
 def test_unreadable_policy_is_named_before_any_seed_is_evaluated(run, tmp_path, capsys):
     import shutil
 

@@ -62,3 +62,30 @@ def test_find_policies_orders_seeds_numerically_and_keeps_other_names(tmp_path):
         (tmp_path / name).mkdir()
         (tmp_path / name / POLICY_FILE).write_text("format: 0\n")
     assert [os.path.basename(p) for p in find_policies(str(tmp_path))] == ["seed_2", "seed_10", "seed_x"]
+
+
+def test_a_claimed_run_dir_refuses_a_second_claim_and_is_free_after(tmp_path):
+    import multiprocessing
+    import pytest
+
+    d = str(tmp_path / "run")
+    with runner.claim_run_dir(d) as lock:
+        assert open(lock).read().strip() == str(os.getpid())
+        with pytest.raises(ValueError, match=rf"pid {os.getpid()}\) is training in this directory"):
+            with runner.claim_run_dir(d):
+                pass
+        # Another process too (flock is per open file, so this holds across processes as well).
+        ctx = multiprocessing.get_context("spawn")
+        with ctx.Pool(1) as pool:
+            assert "is training in this directory" in pool.apply(_try_claim, (d,))
+    assert not os.path.exists(lock)  # removed on exit, the directory left as it was
+    with runner.claim_run_dir(d):
+        pass
+
+
+def _try_claim(d):
+    try:
+        with runner.claim_run_dir(d):
+            return "claimed"
+    except ValueError as e:
+        return str(e)
