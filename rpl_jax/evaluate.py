@@ -68,20 +68,24 @@ def rollout(venv: VecEnv, policy: Callable, controller: Any, key: jax.Array, goa
 
 
 def episode_values(traj: dict) -> dict:
-    """Per env ``[N]``: ``success`` (is_success at the episode's last step, Fetch convention),
-    ``return`` (undiscounted sum of valid rewards), ``length`` (valid steps) and, for each env
-    metric ``m`` of the rollout, ``final_m``: its value at the episode's last valid step (0 for
-    an episode that diverged at its first step, which has none)."""
+    """Per env ``[N]``: ``success`` (is_success at the episode's last step, Fetch convention;
+    0 for an episode whose physics diverged), ``return`` (undiscounted sum of valid rewards),
+    ``length`` (valid steps) and, for each env metric ``m`` of the rollout, ``final_m``: its
+    value at the episode's last valid step (0 for an episode that diverged at its first step,
+    which has none)."""
     length = jnp.sum(traj["valid"], axis=1).astype(jnp.int32)
     last_index = jnp.maximum(length - 1, 0)[:, None]
 
     def final(x):
-        # An episode that diverged at its first step has no valid step: it counts as a failure.
         return jnp.where(length > 0, jnp.take_along_axis(x, last_index, axis=1)[:, 0], 0.0)
 
+    # An episode shorter than T that did not terminate was cut by a divergence: a failure.
+    terminated = jnp.sum(traj["step"]["terminated"] * traj["valid"], axis=1) > 0
+    diverged = (length < traj["valid"].shape[1]) & ~terminated
     ret = jnp.sum(traj["step"]["reward"] * traj["valid"], axis=1)
     finals = {"final_" + k: final(v) for k, v in traj.get("metrics", {}).items()}
-    return {"success": final(traj["is_success"]), "return": ret, "length": length, **finals}
+    success = jnp.where(diverged, 0.0, final(traj["is_success"]))
+    return {"success": success, "return": ret, "length": length, **finals}
 
 
 def eval_values(traj: dict) -> dict:

@@ -30,10 +30,13 @@ def make_episode_fn(venv: VecEnv, policy: Callable, pstate0: Any, *, takes_param
                     trace: bool = False) -> Callable:
     """A jitted ``key -> stats`` running one episode in each of ``venv.num_envs`` envs.
 
-    Stats per env: ``success`` (is_success at the final step, the Fetch convention),
-    ``return`` (sum of rewards) and ``final_<m>`` for each of the task's metrics ``m``
-    (e.g. ``final_distance``). With ``trace`` the stats are every metric at every control
-    step instead, ``{m: [T, num_envs]}``.
+    Stats per env, of its first episode (the steps up to its termination; the rest of the
+    ``T`` steps run an auto-reset episode that is not counted): ``success`` (is_success at
+    its final step, the Fetch convention; 0 for an episode whose physics diverged),
+    ``return`` (sum of its rewards, up to a divergence) and ``final_<m>`` for each of the
+    task's metrics ``m`` (e.g. ``final_distance``; at its last finite step), as
+    :func:`rpl_jax.evaluate.eval_values` counts them. With ``trace`` the stats are every
+    metric at every one of the ``T`` control steps instead, ``{m: [T, num_envs]}``.
 
     With ``takes_params`` the policy is ``policy(params, obs, pstate, key)`` and the result is
     ``(key, params) -> stats``: one compile serves every ``params`` of the same shapes (e.g.
@@ -47,26 +50,38 @@ def make_episode_fn(venv: VecEnv, policy: Callable, pstate0: Any, *, takes_param
 
 
 def _episode_runner(venv: VecEnv, policy: Callable, pstate0: Any, n: int, horizon: int, trace: bool) -> Callable:
+    # Each env's stats are those of its first episode, as in rpl_jax.evaluate.rollout: a step
+    # counts while no earlier step of the env terminated and none up to it diverged; after
+    # that the env runs an auto-reset episode whose rewards and metrics are not added (a
+    # diverged step's reward is non-finite). An episode that diverged is a failure.
     def run(key, params):
         k_reset, k_act = jax.random.split(key)
         state = venv.reset(k_reset)
         pstate = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), pstate0)
 
         def body(carry, k):
-            state, pstate, ret = carry
+            state, pstate, ret, alive, final = carry
             keys = jax.random.split(k, n)
             action, pstate = jax.vmap(policy, in_axes=(None, 0, 0, 0))(params, state.obs, pstate, keys)
             state = venv.step(state, action)
-            return (state, pstate, ret + state.reward), state.metrics
+            diverged = state.info["diverged"] > 0
+            counts = alive & ~diverged
+            ret = ret + jnp.where(counts, state.reward, 0.0)
+            final = {m: jnp.where(counts.reshape((n,) + (1,) * (v.ndim - 1)), v, final[m]) for m, v in state.metrics.items()}
+            if "is_success" in final:
+                final["is_success"] = jnp.where(alive & diverged, jnp.zeros_like(final["is_success"]), final["is_success"])
+            alive = counts & ~(state.done > 0)
+            return (state, pstate, ret, alive, final), state.metrics
 
-        (state, _, ret), metrics = jax.lax.scan(
-            body, (state, pstate, jnp.zeros((n,), jnp.float32)), jax.random.split(k_act, horizon)
-        )
+        # The scan carries the state, so a reset's metrics have the structure of a step's.
+        final0 = jax.tree_util.tree_map(jnp.zeros_like, state.metrics)
+        carry0 = (state, pstate, jnp.zeros((n,), jnp.float32), jnp.ones((n,), bool), final0)
+        (_, _, ret, _, final), metrics = jax.lax.scan(body, carry0, jax.random.split(k_act, horizon))
         if trace:
             return metrics
         out = {"return": ret}
-        for name, values in metrics.items():
-            out["final_" + name if name != "is_success" else "success"] = values[-1]
+        for name, values in final.items():
+            out["final_" + name if name != "is_success" else "success"] = values
         return out
 
     return run
