@@ -152,3 +152,66 @@ def test_wrong_action_shape_is_rejected_at_trace_time():
     state = jax.eval_shape(venv.reset, jax.random.PRNGKey(0))  # abstract: nothing is compiled or run
     with pytest.raises(ValueError, match=r"action has shape \(2, 3\), expected \(2, 4\)"):
         jax.eval_shape(venv.step, state, jnp.zeros((2, 3)))
+
+
+def _rx(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def _ry(b):
+    c, s = np.cos(b), np.sin(b)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def _rz(c_):
+    c, s = np.cos(c_), np.sin(c_)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def test_object_rotation_and_angular_velocity_follow_fetchs_frames():
+    # A tilted, spinning box: object_rot (obs 11:14) are Fetch's Euler angles,
+    # xmat = Rx(a) Ry(b) Rz(c), and object_velr (obs 17:20) is the world-frame angular
+    # velocity (C MuJoCo's mj_objectVelocity) times dt; a free joint's qvel holds it in the
+    # body's frame, which differs as soon as the box is not upright.
+    env = envs.make("FetchPush")
+    m, q, v = env.mj_model, env._obj_qadr, env._obj_vadr
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(0)
+    goal = jnp.asarray([1.3, 0.75, 0.425])
+    obs_fn = jax.jit(lambda dx: env._obs(dx, goal)["observation"])
+    for _ in range(4):
+        quat = rng.normal(size=4)
+        d.qpos[q:q + 3] = [1.3, 0.8, 0.5]
+        d.qpos[q + 3:q + 7] = quat / np.linalg.norm(quat)
+        d.qvel[v + 3:v + 6] = rng.normal(size=3)
+        mujoco.mj_forward(m, d)
+        obs = np.asarray(obs_fn(mjx.put_data(m, d)))
+        a, b, c = obs[11:14]
+        assert abs(b) <= np.pi / 2
+        np.testing.assert_allclose(_rx(a) @ _ry(b) @ _rz(c), d.xmat[env._obj_body].reshape(3, 3), atol=1e-5)
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, env._obj_body, vel, 0)
+        np.testing.assert_allclose(obs[17:20], vel[:3] * env.dt, atol=1e-6)
+        assert not np.allclose(obs[17:20], d.qvel[v + 3:v + 6] * env.dt, atol=1e-3)  # the body frame differs
+
+
+@pytest.mark.parametrize("name", ["FetchPush", "FetchSlide"])
+def test_randomised_object_gets_mj_setconsts_inverse_weights(name):
+    # MJX scales a contact's softness by the bodies' invweight0: a heavier or larger box must
+    # get what mj_setConst computes for it, not the nominal box's.
+    import copy
+
+    env = envs.make(name, mass_range=(1.0, 3.0), size_range=(0.02, 0.03))
+    b, v = env._obj_body, env._obj_vadr
+    for mass, size in [(1.0, 0.02), (3.0, 0.03)]:
+        mx = env.model_for({"mass": jnp.float32(mass), "size": jnp.float32(size), "friction": jnp.float32(0.5)})
+        ref = copy.deepcopy(env.mj_model)
+        ref.body_mass[b], ref.body_inertia[b] = mass, np.asarray(mx.body_inertia[b])
+        mujoco.mj_setConst(ref, mujoco.MjData(ref))
+        np.testing.assert_allclose(mx.body_invweight0[b], ref.body_invweight0[b], rtol=1e-5)
+        np.testing.assert_allclose(mx.dof_invweight0[v:v + 6], ref.dof_invweight0[v:v + 6], rtol=1e-5)
+        assert not np.allclose(mx.body_invweight0[b], env.mjx_model.body_invweight0[b], rtol=1e-2)
+    nominal = envs.make(name).model_for({})  # the nominal box keeps the model's exact values
+    np.testing.assert_array_equal(nominal.body_invweight0, env.mjx_model.body_invweight0)
+    np.testing.assert_array_equal(nominal.dof_invweight0, env.mjx_model.dof_invweight0)

@@ -28,6 +28,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import mujoco
+import numpy as np
 from mujoco import mjx
 
 from rpl_jax import mjcf
@@ -141,13 +142,26 @@ def load_model(asset: str, cfg: FetchConfig) -> mujoco.MjModel:
                            ls_iterations=cfg.ls_iterations)
 
 
-def quat_to_euler(q: jax.Array) -> jax.Array:
-    """MuJoCo quaternion (w, x, y, z) -> (roll, pitch, yaw), R = Rz(yaw) Ry(pitch) Rx(roll)."""
+def quat_to_mat(q: jax.Array) -> jax.Array:
+    """MuJoCo quaternion (w, x, y, z) -> rotation matrix (body frame to world frame)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
-    roll = jnp.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = jnp.arcsin(jnp.clip(2 * (w * y - z * x), -1.0, 1.0))
-    yaw = jnp.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return jnp.stack([roll, pitch, yaw])
+    return jnp.stack([
+        jnp.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)]),
+        jnp.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)]),
+        jnp.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]),
+    ])
+
+
+def mat_to_euler(m: jax.Array) -> jax.Array:
+    """Rotation matrix -> the Euler angles ``(a, b, c)`` of Fetch's observation (gymnasium-
+    robotics' ``rotations.mat2euler``): ``m = Rx(a) Ry(b) Rz(c)``, ``b`` in [-pi/2, pi/2]. At
+    ``|b| = pi/2`` (gimbal lock) ``a`` is 0 and ``c`` carries the whole remaining rotation."""
+    cos_b = jnp.sqrt(m[2, 2] ** 2 + m[1, 2] ** 2)
+    regular = cos_b > 1e-6
+    a = jnp.where(regular, jnp.arctan2(-m[1, 2], m[2, 2]), 0.0)
+    b = jnp.arctan2(m[0, 2], cos_b)
+    c = jnp.where(regular, jnp.arctan2(-m[0, 1], m[0, 0]), jnp.arctan2(m[1, 0], m[1, 1]))
+    return jnp.stack([a, b, c])
 
 
 def goal_distance(a: jax.Array, b: jax.Array) -> jax.Array:
@@ -199,6 +213,12 @@ class FetchBase(Env):
                 m.body_inertia[self._obj_body] / (m.body_mass[self._obj_body] * size0[0] ** 2),
                 jnp.float32,
             )
+            # mj_setConst's inverse weights of the free object (MJX scales the contacts'
+            # softness by them) are 1/mass for its translation and 1/(mass size[0]^2) for its
+            # rotation: these are their factors, so a randomised box gets its own.
+            mass0, v = m.body_mass[self._obj_body], self._obj_vadr
+            self._body_invweight_per = m.body_invweight0[self._obj_body] * mass0 * np.array([1.0, size0[0] ** 2])
+            self._dof_invweight_per = m.dof_invweight0[v:v + 6] * mass0 * np.repeat([1.0, size0[0] ** 2], 3)
         self._data0 = mjx.make_data(self.mjx_model)
 
     # ---- randomisation -------------------------------------------------------------------
@@ -224,8 +244,13 @@ class FetchBase(Env):
         fric = c.friction_range[0] if c.friction_range[0] == c.friction_range[1] else params["friction"]
         mass = c.mass_range[0] if c.mass_range[0] == c.mass_range[1] else params["mass"]
         size = c.size_range[0] if c.size_range[0] == c.size_range[1] else params["size"]
-        b, g, p = self._obj_body, self._obj_geom, self._table_pair
+        b, g, p, v = self._obj_body, self._obj_geom, self._table_pair, self._obj_vadr
+        inv_t, inv_r = 1.0 / mass, 1.0 / (mass * size**2)
+        # Constants in float64, as mj_setConst: the nominal box keeps the model's exact values.
+        xp = np if isinstance(inv_t, float) and isinstance(inv_r, float) else jnp
         return m.replace(
+            body_invweight0=m.body_invweight0.at[b].set(xp.stack([inv_t, inv_r]) * self._body_invweight_per),
+            dof_invweight0=m.dof_invweight0.at[v:v + 6].set(xp.stack([inv_t] * 3 + [inv_r] * 3) * self._dof_invweight_per),
             pair_friction=m.pair_friction.at[p, 0].set(fric).at[p, 1].set(fric),
             geom_size=m.geom_size.at[g].set(self._geom_size_per_size * size),
             geom_rbound=m.geom_rbound.at[g].set(self._rbound_per_size * size),
@@ -347,9 +372,12 @@ class FetchBase(Env):
         else:
             q, v = self._obj_qadr, self._obj_vadr
             obj_pos = data.qpos[q:q + 3]
-            obj_rot = quat_to_euler(data.qpos[q + 3:q + 7])
+            # A free joint's angular velocity is in the body's frame; Fetch observes it in the
+            # world's (the site's ``xvelr``), like the linear one.
+            rot = quat_to_mat(data.qpos[q + 3:q + 7])
+            obj_rot = mat_to_euler(rot)
             obj_velp = data.qvel[v:v + 3] * self.dt - grip_velp
-            obj_velr = data.qvel[v + 3:v + 6] * self.dt
+            obj_velr = rot @ data.qvel[v + 3:v + 6] * self.dt
             observation = jnp.concatenate([
                 grip_pos, obj_pos, obj_pos - grip_pos, fingers, obj_rot,
                 obj_velp, obj_velr, grip_velp, finger_vel,
