@@ -64,7 +64,8 @@ class AlgoConfig:
     polyak: float = 0.95
     """target <- polyak * target + (1 - polyak) * online at each target update (traced)."""
     target_update: str = "cycle"
-    """When targets are averaged: once per 'cycle' (HER baselines, A.1) or every 'step'."""
+    """When targets are averaged: once per 'cycle' (HER baselines, A.1) or every 'step' (TD3:
+    every ``policy_delay``-th step, with its actor)."""
     batch_size: int = 256
     """Transitions per gradient update; scale with num_envs (module docstring)."""
     action_l2: float = 1.0

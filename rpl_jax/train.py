@@ -373,7 +373,11 @@ def update_on(setup: Setup, ts: TrainState, tr: dict, k_base: jax.Array | None, 
         algo, c_metrics = controller_learning.update(setup.controller, setup.algo, algo, batch.x, tr["obs"], hp, on)
         metrics = dict(metrics, **c_metrics)
     if setup.cfg.algo.target_update == "step":
-        algo = update_targets(algo, ts.hp.polyak)
+        # With a delayed actor (TD3) the targets move with it, every policy_delay-th step
+        # (Fujimoto et al. 2018), also while a burn-in holds the actor still.
+        moved = update_targets(algo, ts.hp.polyak)
+        due = actor_gate(jnp.bool_(True), ts.algo.step, setup.algo.policy_delay)
+        algo = jax.tree_util.tree_map(lambda new, old: jnp.where(due, new, old), moved, algo)
     ok = jnp.all(jnp.stack([jnp.isfinite(v) for v in metrics.values()])) & ready
     algo = jax.tree_util.tree_map(lambda new, old: jnp.where(ok, new, old), algo, ts.algo)
     return algo, dict(metrics, skipped_updates=(~ok).astype(jnp.float32))

@@ -10,7 +10,7 @@ from rpl_jax import config
 from rpl_jax.algos.common import adam_step, gated_adam_step, ADAM
 from rpl_jax.testing import probe_envs
 from rpl_jax.testing.jaxprs import primitive_names
-from rpl_jax.train import make_train, update
+from rpl_jax.train import collect, make_train, update
 
 
 @pytest.mark.parametrize("algo", ["ddpg", "td3", "sac"])
@@ -39,3 +39,27 @@ def test_the_gated_step_is_adam_when_on_and_the_identity_when_off():
     for g, w in zip(jax.tree_util.tree_leaves(got_off), jax.tree_util.tree_leaves((params, state))):
         np.testing.assert_array_equal(g, w)
     assert not np.array_equal(got_on[0]["w"], params["w"])  # on really moves
+
+
+@pytest.mark.parametrize("algo, moves", [("ddpg", [True, True, True, True]), ("td3", [True, False, True, False])])
+def test_per_step_targets_move_with_tds_delayed_actor(algo, moves):
+    # target_update=step: DDPG averages its targets at every update; TD3 (policy_delay 2) only
+    # at the updates that move its actor (Fujimoto et al. 2018).
+    overrides = [f"algo.name={algo}", "algo.hidden=16", "algo.depth=1", "algo.batch_size=8", "train.num_envs=4",
+                 "train.num_eval_envs=2", "train.buffer_size=200", "train.her_strategy=none",
+                 "algo.target_update=step"]
+    trainer = make_train(config.load(None, overrides, check_env=False), probe_envs.ConstantReward())
+    setup = trainer.setup
+    ts = trainer.init(jax.random.key(0))
+    ts, _ = jax.jit(lambda s, k: collect(setup, s, k))(ts, jax.random.key(1))
+    step = jax.jit(lambda s, k: update(setup, s, k))
+    moved = []
+    for i in range(len(moves)):
+        algo_state, metrics = step(ts, jax.random.key(2 + i))
+        assert float(metrics["skipped_updates"]) == 0.0
+        before, after = jax.tree_util.tree_leaves(ts.algo.target_critic), jax.tree_util.tree_leaves(algo_state.target_critic)
+        moved.append(any(not np.array_equal(a, b) for a, b in zip(after, before)))
+        assert any(not np.array_equal(a, b) for a, b in zip(jax.tree_util.tree_leaves(algo_state.critic),
+                                                            jax.tree_util.tree_leaves(ts.algo.critic)))
+        ts = ts.replace(algo=algo_state)
+    assert moved == moves
