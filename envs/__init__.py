@@ -95,8 +95,10 @@ def make_controller(env_name: str, name: str):
 
 def make_with_controller(env_name: str, controller: str | None, **overrides: Any):
     """``(env, controller)`` where the controller's env overrides (e.g. a slippery table)
-    are applied under the user's own overrides."""
+    are applied under the user's own overrides, and the controller follows the env's
+    ``controller_params`` (:meth:`rpl_jax.controller.Controller.following`)."""
     ctrl = make_controller(env_name, controller) if controller else None
     merged = dict(ctrl.env_overrides) if ctrl else {}
     merged.update(overrides)
-    return make(env_name, **merged), ctrl
+    env = make(env_name, **merged)
+    return env, (ctrl.following(env) if ctrl else None)

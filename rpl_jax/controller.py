@@ -66,6 +66,14 @@ class Controller:
     def with_differentiable(self, flag: bool = True) -> "Controller":
         return dataclasses.replace(self, differentiable=bool(flag))
 
+    def following(self, env: Any) -> "Controller":
+        """This controller with the entries of ``params`` that ``env`` fixes (its
+        ``controller_params``, e.g. the pusher's designed push duration) set to ``env``'s
+        values, so a task option reaches the controller that designs against it."""
+        fixed = {k: v for k, v in getattr(env, "controller_params", {}).items()
+                 if isinstance(self.params, dict) and k in self.params}
+        return dataclasses.replace(self, params={**self.params, **fixed}) if fixed else self
+
     def init_state(self) -> Any:
         return self.init_state_fn() if self.stateful else ()
 

@@ -240,3 +240,34 @@ def test_seed_configs_load(policy):
     assert cfg.algo.residual and cfg.env.controller == "baseline" and cfg.train.her_strategy == "none"
     env = envs.make(cfg.env.name, **cfg.env.overrides)
     assert env.episode_length == 500 and env.cfg.reward_type == "force"
+
+
+def test_controllers_design_against_the_tasks_push_duration():
+    # The task's phase and reward design use env.push_duration; the controllers' design must too.
+    env, ctrl = envs.make_with_controller("PusherPolicy1", "baseline", push_duration=4.0)
+    assert ctrl.params["duration"] == 4.0 == env.cfg.push_duration
+    env, ctrl = envs.make_with_controller("PusherPolicy1", "feedback", push_duration=4.0, residual_joints=(0, 1))
+    assert ctrl.params["duration"] == 4.0 and env._baseline.params["duration"] == 4.0  # the masked joint's too
+    assert envs.make_with_controller("PusherPolicy1", "baseline")[1].params["duration"] == spec.DURATION
+
+
+def test_randomised_box_mass_gets_mj_setconsts_inverse_weights():
+    # MJX scales a contact's softness by invweight0: a 0.5 kg or 2 kg box must get what
+    # mj_setConst computes for it (armature included), not the nominal 1 kg box's.
+    import copy
+
+    import mujoco
+
+    env = envs.make("PusherPolicy1", mass_range=(0.5, 2.0))
+    b, dofs = env._box_body, env._box_dofs
+    for mass in (0.5, 2.0):
+        mx = env.model_for({"mass": jnp.float32(mass), "friction": jnp.float32(0.3)})
+        ref = copy.deepcopy(env.mj_model)
+        ref.body_mass[b], ref.body_inertia[b] = mass, np.asarray(mx.body_inertia[b])
+        mujoco.mj_setConst(ref, mujoco.MjData(ref))
+        np.testing.assert_allclose(mx.body_invweight0[b], ref.body_invweight0[b], rtol=1e-5)
+        np.testing.assert_allclose(mx.dof_invweight0[dofs], ref.dof_invweight0[dofs], rtol=1e-5)
+        assert not np.allclose(mx.dof_invweight0[dofs], env.mjx_model.dof_invweight0[dofs], rtol=1e-2)
+    nominal = envs.make("PusherPolicy1")
+    np.testing.assert_array_equal(nominal.model_for({}).dof_invweight0, nominal.mjx_model.dof_invweight0)
+    np.testing.assert_array_equal(nominal.model_for({}).body_invweight0, nominal.mjx_model.body_invweight0)

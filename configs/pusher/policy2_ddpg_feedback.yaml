@@ -39,7 +39,8 @@ train:
   buffer_size: 1000000  # all 2000 episodes
   her_strategy: none
 # Applied when JAX runs on a GPU (rpl_jax.config.ACCELERATOR); --set still wins. 128 envs per
-# seed collect 128 episodes of 500 steps per cycle: the seed's 2,000 episodes after 8 cycles.
+# seed collect 128 episodes of 500 steps per cycle: the seed's 2,000 episodes after 16 cycles
+# (8 epochs); the 12 epochs below run 3,072.
 accelerator:
   train.num_envs: 128
   train.epochs: 12

@@ -63,6 +63,7 @@ replacing MJX model fields.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 
@@ -200,6 +201,16 @@ def _check_spec(m: mujoco.MjModel) -> None:
             raise ValueError(f"pusher.xml disagrees with spec.{name}: {value} vs {getattr(spec, name)}")
 
 
+def _box_invweights(m: mujoco.MjModel, body: int, dofs: np.ndarray, mass: float) -> np.ndarray:
+    """``[body_invweight0 (2), dof_invweight0 of dofs]`` that mj_setConst gives the box at
+    ``mass`` (its inertia scaled with it)."""
+    mm = copy.deepcopy(m)
+    mm.body_inertia[body] = m.body_inertia[body] * mass / m.body_mass[body]
+    mm.body_mass[body] = mass
+    mujoco.mj_setConst(mm, mujoco.MjData(mm))
+    return np.concatenate([mm.body_invweight0[body], mm.dof_invweight0[dofs]])
+
+
 def _rest_height(m: mujoco.MjModel) -> float:
     """Slide-z position of the box resting on the floor (the soft contact's penetration)."""
     d = mujoco.MjData(m)
@@ -246,15 +257,26 @@ class PusherTask(Env):
         self._tip_geom, self._box_geom = m.geom("tip").id, m.geom("object").id
         self._floor_pair = m.pair("object_floor").id
         self._inertia_per_mass = jnp.asarray(m.body_inertia[self._box_body] / m.body_mass[self._box_body], jnp.float32)
+        # mj_setConst's inverse weights of the box (MJX scales the contacts' softness by them).
+        # Its slide and hinge dofs are decoupled, so each weight is 1 / (a mass + b) (the
+        # armature is b's share): fitted exactly from mj_setConst at two masses.
+        b = self._box_body
+        self._box_dofs = np.arange(m.body_dofadr[b], m.body_dofadr[b] + m.body_dofnum[b])
+        mass0 = float(m.body_mass[b])
+        w1, w2 = (_box_invweights(m, b, self._box_dofs, k * mass0) for k in (1.0, 2.0))
+        self._invweight_slope = (1.0 / w2 - 1.0 / w1) / mass0
+        self._invweight_offset = 1.0 / w1 - self._invweight_slope * mass0
         self._rest_z = _rest_height(m)
         self.start = jnp.asarray(spec.START, jnp.float32)
         mid = lambda r: 0.5 * (r[0] + r[1])  # noqa: E731
         self.design_box = trajectory.BoxSpec(
             mid(cfg.mass_range), mid(cfg.friction_range), spec.HALF_SIZE, spec.TIP_RADIUS, spec.GRAVITY
         )
+        # The controllers design against the task's push duration (envs.make_with_controller).
+        self.controller_params = {"duration": cfg.push_duration}
         self.residual_mask = np.isin(np.arange(3), cfg.residual_joints)
         self._baseline = (None if self.residual_mask.all()
-                          else _registry().make_controller(_REGISTRY_NAME, cfg.masked_controller))
+                          else _registry().make_controller(_REGISTRY_NAME, cfg.masked_controller).following(self))
         self._data0 = mjx.make_data(self.mjx_model)
         self._ncon = len(self._data0._impl.contact.efc_address)
 
@@ -271,7 +293,12 @@ class PusherTask(Env):
         mass = c.mass_range[0] if c.mass_range[0] == c.mass_range[1] else params["mass"]
         fric = c.friction_range[0] if c.friction_range[0] == c.friction_range[1] else params["friction"]
         b, p = self._box_body, self._floor_pair
+        # A constant mass is worked in float64, as mj_setConst: the nominal box keeps the model's values.
+        w = 1.0 / (self._invweight_slope * mass + self._invweight_offset)
+        nb = len(m.body_invweight0[b])
         return m.replace(
+            body_invweight0=m.body_invweight0.at[b].set(w[:nb]),
+            dof_invweight0=m.dof_invweight0.at[self._box_dofs].set(w[nb:]),
             pair_friction=m.pair_friction.at[p, 0].set(fric).at[p, 1].set(fric),
             body_mass=m.body_mass.at[b].set(mass),
             body_inertia=m.body_inertia.at[b].set(self._inertia_per_mass * mass),

@@ -5,7 +5,9 @@
      (body_quat), which turns the screw axis h. The cap's inertia is the effective inertia of
      the grasped cap and hand about h; gravcomp cancels its weight (the seed ignores mass).
      The hinge frictionloss is a placeholder: the task sets it every substep (breakaway,
-     static or dynamic friction). Values below are the task defaults' centres. -->
+     static or dynamic friction). The pitch, inertia and damping below are placeholders too: the
+     task sets them from its config (the damping when it loads the model, the pitch and the
+     inertia per episode in model_for). -->
 <mujoco model="screw_cap">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" iterations="4" ls_iterations="16" integrator="Euler">
