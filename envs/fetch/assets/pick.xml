@@ -27,6 +27,9 @@
     <body name="table" pos="1.3 0.75 0.2">
       <geom name="table_vis" type="box" size="0.25 0.35 0.1999" material="table"/>
     </body>
+    <!-- A plane collides as an infinite one (its size only draws it): a box pushed past the
+         table's edge stays at table height instead of falling as on the real Fetch (a plane
+         keeps the box-table contact cheap in MJX; goals lie on the table). -->
     <geom name="table_top" type="plane" pos="1.3 0.75 0.4" size="0.25 0.35 0.01" rgba="0 0 0 0"/>
     <site name="target" pos="1.3 0.75 0.425" size="0.02" rgba="1 0 0 0.6"/>
 
