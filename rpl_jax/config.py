@@ -17,9 +17,11 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import io
 import json
 import math
 import os
+import re
 import types
 import typing
 from typing import TYPE_CHECKING, Any, Callable, Iterable
@@ -451,10 +453,12 @@ def _env_errors(cfg: Config) -> list[str]:
                 f"{did_you_mean(cfg.env.controller, ctrls)}; valid: {', '.join(ctrls) or '(none)'}"]
     if cfg.env.controller is None or not (cfg.env.controller_params or cfg.algo.train_controller is True):
         return []
+    # A controller_params that is not a mapping was reported by _coerce ("expected dict").
+    params = cfg.env.controller_params if isinstance(cfg.env.controller_params, dict) else {}
     from rpl_jax.controller_params import param_errors  # imports jax: only when needed
 
     ctrl = envs.make_controller(cfg.env.name, cfg.env.controller)
-    errors = [f"env.controller_params: {e}" for e in param_errors(ctrl, cfg.env.controller_params)]
+    errors = [f"env.controller_params: {e}" for e in param_errors(ctrl, params)]
     if cfg.algo.train_controller is True and (ctrl.stateful or not ctrl.ranges):
         errors.append(f"algo.train_controller: controller {ctrl.name!r} must be stateless with tunable "
                       f"parameters (stateful: {ctrl.stateful}, ranges: {sorted(ctrl.ranges)})")
@@ -499,7 +503,7 @@ def apply_overrides(raw: dict, overrides: Iterable[str]) -> dict:
     errors = []
     for item in overrides:
         path, sep, text = item.partition("=")
-        keys = path.strip().split(".")
+        keys = [k.strip() for k in path.split(".")]  # ' train . epochs' is train.epochs
         if not sep or len(keys) < 2 or not all(keys):
             errors.append(f"--set {item!r}: expected SECTION.KEY=VALUE")
             continue
@@ -529,23 +533,94 @@ def to_nested(cfg: Config | dict) -> dict:
     return {k: to_nested(v) if isinstance(v, dict) else v for k, v in cfg.items()}
 
 
+# YAML 1.1 (PyYAML) reads a number with an exponent but no dot, or an unsigned exponent
+# ("5e-1", "1e3", "1.0e3"), as a string; YAML 1.2 and Python read it as a float. The project's
+# loader reads it as a float wherever a config value is read (files, --set, sweep grids, the
+# accelerator block), and its dumper quotes a string of that form so that it reads back as one.
+_EXP_FLOAT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+
+
+class DuplicateKeyError(yaml.constructor.ConstructorError):
+    """A mapping names one key twice (PyYAML would keep the last value silently)."""
+
+    def __init__(self, key: Any, first: yaml.Mark, again: yaml.Mark):
+        super().__init__(None, None, f"duplicate key {key!r}", again)
+        self.key, self.first, self.again = key, (first.line + 1, first.column + 1), (again.line + 1, again.column + 1)
+
+
+class Loader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that reads exponent floats such as ``5e-1`` as floats and refuses
+    a mapping that repeats a key (:class:`DuplicateKeyError`)."""
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            first: dict = {}
+            for key_node, _ in node.value:
+                if key_node.tag == _MERGE_TAG:  # '<<: *base' keys may be overridden: not duplicates
+                    continue
+                try:
+                    key = self.construct_object(key_node, deep=True)
+                    hash(key)
+                except (TypeError, yaml.YAMLError):
+                    continue  # an unhashable key: the base class reports it
+                if key in first:
+                    raise DuplicateKeyError(key, first[key], key_node.start_mark)
+                first[key] = key_node.start_mark
+        return super().construct_mapping(node, deep=deep)
+
+
+class Dumper(yaml.SafeDumper):
+    """``yaml.SafeDumper`` whose plain scalars read back through :class:`Loader` unchanged."""
+
+
+for _cls in (Loader, Dumper):
+    _cls.add_implicit_resolver("tag:yaml.org,2002:float", _EXP_FLOAT, list("-+0123456789."))
+
+
+def safe_dump(data: Any, **kwargs) -> str:
+    """``yaml.safe_dump`` with :class:`Dumper` (what :func:`yaml_value` / :func:`read_yaml` read back)."""
+    return yaml.dump(data, Dumper=Dumper, **kwargs)
+
+
+def _duplicate(e: DuplicateKeyError) -> str:
+    return (f"duplicate key {e.key!r} at line {e.again[0]}, column {e.again[1]} (first at line {e.first[0]}, "
+            f"column {e.first[1]}); a key may appear once per mapping")
+
+
 def yaml_value(text: str, what: str) -> Any:
-    """``text`` parsed as YAML (a ``--set`` value, an inline mapping); a syntax error is a
-    ``ValueError`` naming ``what`` and the text."""
+    """``text`` parsed as YAML by :class:`Loader` (a ``--set`` value, an inline mapping); a
+    syntax error or a repeated key is a ``ValueError`` naming ``what`` and the text."""
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=Loader)
+    except DuplicateKeyError as e:
+        raise ValueError(f"{what}: {text!r}: {_duplicate(e)}") from None
     except yaml.YAMLError as e:
         problem = getattr(e, "problem", None) or str(e).splitlines()[0]
         raise ValueError(f"{what}: {text!r} is not valid YAML ({problem})") from None
 
 
 def read_yaml(path: str) -> Any:
-    """A YAML file's content; a missing file or a YAML syntax error is a ``ValueError``."""
+    """A YAML file's content (read by :class:`Loader`); a missing or unreadable file, one that
+    is not UTF-8, a YAML syntax error or a repeated mapping key is a ``ValueError`` naming
+    the file."""
     try:
-        with open(path) as f:
-            return yaml.safe_load(f)
+        with open(path, "rb") as f:
+            data = f.read()
     except OSError as e:
         raise ValueError(f"cannot read {path}: {e.strerror}") from None
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        line = data[:e.start].count(b"\n") + 1
+        raise ValueError(f"{path}: not UTF-8 text (byte 0x{data[e.start]:02x} at line {line}, byte offset "
+                         f"{e.start}); save the file as UTF-8") from None
+    stream = io.StringIO(text)
+    stream.name = path  # YAML's error marks name the file
+    try:
+        return yaml.load(stream, Loader=Loader)
+    except DuplicateKeyError as e:
+        raise ValueError(f"{path}: {_duplicate(e)}") from None
     except yaml.YAMLError as e:
         raise ValueError(f"{path} is not valid YAML: {e}") from None
 
@@ -609,7 +684,7 @@ def resolve(raw: dict, overrides: Iterable[str] = (), *, check_env: bool = True,
         return from_dict(apply_overrides(raw, overrides), check_env=check_env, check_task=check_task)
     if not isinstance(accel, dict) or not all(isinstance(k, str) for k in accel):
         raise ValueError(f"{ACCELERATOR}: expected a mapping of SECTION.KEY: value, got {accel!r}")
-    accel_overrides = [f"{k}={yaml.safe_dump(v, default_flow_style=True).strip().removesuffix('...').strip()}"
+    accel_overrides = [f"{k}={safe_dump(v, default_flow_style=True).strip().removesuffix('...').strip()}"
                        for k, v in accel.items()]
     # Both variants are validated wherever the file is loaded; the user's --set wins in both.
     on_accel = from_dict(apply_overrides(raw, accel_overrides + overrides), check_env=check_env, check_task=check_task)
@@ -621,7 +696,7 @@ def resolve(raw: dict, overrides: Iterable[str] = (), *, check_env: bool = True,
 
 def dump(cfg: Config) -> str:
     """The resolved config as YAML."""
-    return yaml.safe_dump(to_nested(cfg), sort_keys=False)
+    return safe_dump(to_nested(cfg), sort_keys=False)
 
 
 # Config keys that only set traced coefficients (see :func:`hparams`): a sweep vmaps over them.

@@ -25,6 +25,9 @@ def param_errors(controller: Controller, values: Mapping[str, Any]) -> list[str]
     """Every problem of ``values`` (``{name: number}``) as overrides of ``controller``."""
     ranges = controller.ranges
     tunable = ", ".join(sorted(ranges)) or "(none)"
+    if not isinstance(values, Mapping):
+        return [f"expected a mapping of parameter names to numbers, got {type(values).__name__} {values!r}; "
+                f"tunable: {tunable}"]
     errors = []
     for name, value in values.items():
         if name not in ranges:

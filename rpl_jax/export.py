@@ -22,7 +22,6 @@ import zipfile
 from typing import Any, Callable
 
 import numpy as np
-import yaml
 
 from rpl_jax import config as config_lib
 from rpl_jax.config import Config
@@ -61,7 +60,7 @@ def save_policy(path: str, cfg: Config, actor: Any, norm: Any, *, controller: di
     if eval_success is not None:  # the training evaluation that chose it (rpl_jax.best_policy)
         meta["eval_success"] = float(eval_success)
     with open(os.path.join(tmp, POLICY_FILE), "w") as f:
-        yaml.safe_dump(meta, f, sort_keys=False)
+        f.write(config_lib.safe_dump(meta, sort_keys=False))
     if os.path.exists(path):  # a directory cannot replace a non-empty one: move it aside first
         os.rename(path, os.path.join(parent, f".{name}.old-{os.getpid()}"))
     os.rename(tmp, path)
@@ -104,10 +103,20 @@ def find_policies(path: str) -> list[str]:
     return [os.path.dirname(p) for p in found]
 
 
+# What every exported policy.yaml holds (save_policy); "epoch" and "eval_success" are extras.
+META_KEYS = ("env", "controller", "seed", "config")
+
+
 def read_meta(path: str) -> dict:
-    meta = config_lib.read_yaml(os.path.join(path, POLICY_FILE))
+    file = os.path.join(path, POLICY_FILE)
+    meta = config_lib.read_yaml(file)
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-        raise ValueError(f"{path}: not a policy of format {FORMAT}")
+        found = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
+        raise ValueError(f"{path}: not a policy of format {FORMAT} ({file} has format {found!r})")
+    missing = [k for k in META_KEYS if k not in meta]
+    if missing or not isinstance(meta["config"], dict):
+        raise ValueError(f"{file}: " + (f"lacks {', '.join(missing)}" if missing else "config is not a mapping")
+                         + " (not written by rpl-jax's export, or edited)")
     return meta
 
 

@@ -15,6 +15,8 @@ Figures are drawn on ``matplotlib.figure.Figure`` directly: no pyplot, no global
 from __future__ import annotations
 
 import csv
+import io
+import math
 import os
 import pathlib
 from typing import Mapping, Sequence
@@ -27,12 +29,65 @@ Curve = tuple  # (x [E], y [E] or [S, E])
 
 
 def read_metrics(path: str | pathlib.Path) -> dict[str, np.ndarray]:
-    """Columns of a ``metrics.csv`` as float arrays (one entry per row)."""
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
+    """Columns of a ``metrics.csv`` as float arrays (one entry per row).
+
+    A last row that a kill cut short is left out, as a resumed run leaves it out
+    (:func:`rpl_jax.runner.kept_rows`); any other row with missing or extra fields, or a value
+    that is not a number, is a ``ValueError`` naming the file, the line and the column."""
+    from rpl_jax.runner import kept_rows  # runner imports no jax
+
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            text = f.read()
+        reader = csv.DictReader(io.StringIO(text, newline=""))
+        rows, fields = list(reader), reader.fieldnames or []
+    except OSError as e:
+        raise ValueError(f"cannot read {path}: {e.strerror}") from None
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{path}: not a metrics CSV (not UTF-8 text: byte offset {e.start})") from None
+    except csv.Error as e:
+        raise ValueError(f"{path}: not a metrics CSV ({e})") from None
+    if rows and "epoch" in fields:
+        kept = kept_rows(str(path), math.inf)
+        cut = len(kept) == len(rows) - 1 and kept == rows[:-1]
+        # A kill can also cut the last row inside a value: no final newline, a value that is no number.
+        cut = cut or not text.endswith(("\n", "\r")) and not _parses(rows[-1], fields)
+        if cut:
+            rows = rows[:-1]
     if not rows:
         raise ValueError(f"{path}: no metric rows")
-    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+    errors = []
+    for line, row in enumerate(rows, start=2):  # line 1 is the header
+        if None in row:
+            errors.append(f"line {line}: {len(fields) + len(row[None])} fields, the header has {len(fields)}")
+            continue
+        missing = [k for k in fields if row[k] is None]
+        if missing:
+            errors.append(f"line {line}: {len(fields) - len(missing)} fields, the header has {len(fields)} "
+                          f"(no {', '.join(map(repr, missing))})")
+            continue
+        for k in fields:
+            try:
+                float(row[k])
+            except ValueError:
+                errors.append(f"line {line}, column {k!r}: {row[k]!r} is not a number")
+    if errors:
+        more = f"\n  ... and {len(errors) - 10} more" if len(errors) > 10 else ""
+        raise ValueError(f"{path}: {len(errors)} bad row(s) (only a cut-short last row is skipped):\n  "
+                         + "\n  ".join(errors[:10]) + more)
+    return {k: np.array([float(r[k]) for r in rows]) for k in fields}
+
+
+def _parses(row: dict, fields: list) -> bool:
+    """Whether ``row`` has exactly ``fields``, each a number."""
+    if None in row:
+        return False
+    try:
+        for k in fields:
+            float(row[k])
+    except (TypeError, ValueError):
+        return False
+    return True
 
 
 def seed_curve(metrics: Mapping[str, np.ndarray], y: str, x: str = "env_steps") -> Curve:

@@ -38,6 +38,9 @@ from rpl_jax.config import Config
 from rpl_jax.validation import check_new_dir, check_seeds, did_you_mean
 
 FIELDS = ("base", "set", "seeds", "grid")
+# The longest file name most file systems take (NAME_MAX of ext4, XFS, btrfs, APFS, NTFS...):
+# a point's run directory is named after its grid values, so it must fit.
+NAME_MAX = 255
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,6 +78,19 @@ def _point_name(values: dict) -> str:
     return ",".join(parts)
 
 
+def folder_name_error(name: str) -> str | None:
+    """Why ``name`` cannot be a run directory's name (too long, a path separator, a NUL), or None."""
+    size = len(name.encode("utf-8", "surrogateescape"))
+    if size > NAME_MAX:
+        return (f"its run directory name is {size} bytes, over the {NAME_MAX}-byte limit of a file name; shorten "
+                "the grid's values (or keys: the name is KEY=VALUE,... of the point's grid values)")
+    bad = [c for c in (os.sep, os.altsep, "\0") if c and c in name]
+    if bad:
+        return (f"its run directory name contains {' and '.join(map(repr, bad))}, which a file name may not; "
+                "change the grid values")
+    return None
+
+
 def load_sweep(path: str) -> Sweep:
     """Reads and validates a sweep file and every point's config; one ``ValueError`` lists
     every problem (the task options of each point are not built here)."""
@@ -106,6 +122,9 @@ def load_sweep(path: str) -> Sweep:
     for combo in itertools.product(*grid.values()):
         values = dict(zip(grid, combo))
         name = _point_name(values)
+        folder_error = folder_name_error(name)
+        if folder_error:
+            errors.append(f"grid point {name!r}: {folder_error}")
         items = [f"{k}={json.dumps(v)}" for k, v in {**overrides, **values}.items()]
         try:
             points.append(Point(name, values, config_lib.resolve(base_raw, items)))

@@ -62,8 +62,8 @@ def run_tune(args) -> int:
     names = list(dict.fromkeys(names))  # a name given twice is tuned once
 
     import jax
-    import yaml
 
+    from rpl_jax import config as config_lib
     from rpl_jax.controller_tuning import smoothed_value_and_grad_fn, tune, value_and_grad_fn
 
     if args.estimator == "smoothed":
@@ -82,5 +82,5 @@ def run_tune(args) -> int:
     if args.out:
         os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
         with open(args.out, "w") as f:
-            yaml.safe_dump(tuned, f, sort_keys=True)
+            f.write(config_lib.safe_dump(tuned, sort_keys=True))
     return 0
