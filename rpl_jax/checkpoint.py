@@ -124,17 +124,35 @@ def config_differences(saved: dict, cfg: Config) -> list[str]:
     return out
 
 
+class NoCheckpoint(ValueError):
+    """A run directory that holds no committed checkpoint (a run stopped before its first)."""
+
+
+def damaged(directory: str, epoch: int, error: Exception) -> ValueError:
+    """The one error for a committed checkpoint that cannot be read (files truncated or edited)."""
+    first = str(error).strip().splitlines()[0] if str(error).strip() else ""
+    return ValueError(f"checkpoint {epoch} in {directory} cannot be read ({type(error).__name__}: {first[:300]}); "
+                      f"move {os.path.join(directory, str(epoch))} aside to resume from the checkpoint before it")
+
+
 def latest_meta(run_dir: str) -> dict:
-    """The metadata of a run's newest committed checkpoint (read only)."""
+    """The metadata of a run's newest committed checkpoint (read only); :class:`NoCheckpoint`
+    where there is none, one ``ValueError`` naming it where it cannot be read."""
     directory = os.path.abspath(os.path.join(run_dir, DIRNAME))
     if not os.path.isdir(directory):
-        raise ValueError(f"{run_dir}: no {DIRNAME}/ directory to resume from")
+        raise NoCheckpoint(f"{run_dir}: no {DIRNAME}/ directory to resume from")
     manager = ocp.CheckpointManager(directory, options=ocp.CheckpointManagerOptions(read_only=True))
     try:
         epoch = manager.latest_step()
         if epoch is None:
-            raise ValueError(f"no committed checkpoint in {directory}")
-        return manager.restore(epoch, args=ocp.args.Composite(meta=ocp.args.JsonRestore())).meta
+            raise NoCheckpoint(f"no committed checkpoint in {directory}")
+        try:
+            meta = manager.restore(epoch, args=ocp.args.Composite(meta=ocp.args.JsonRestore())).meta
+        except Exception as e:  # noqa: BLE001 - orbax and json raise many kinds for a damaged file
+            raise damaged(directory, epoch, e) from None
+        if not isinstance(meta, dict) or "epoch" not in meta:
+            raise damaged(directory, epoch, ValueError(f"its metadata is {type(meta).__name__} without an epoch"))
+        return meta
     finally:
         manager.close()
 
@@ -238,7 +256,10 @@ class Checkpointer:
         if epoch is None:
             raise ValueError(f"no committed checkpoint in {self.directory}")
         self.check(self.read_meta(epoch))
-        saved = self.manager.restore(epoch, args=ocp.args.Composite(state=ocp.args.StandardRestore()))
+        try:
+            saved = self.manager.restore(epoch, args=ocp.args.Composite(state=ocp.args.StandardRestore()))
+        except Exception as e:  # noqa: BLE001 - a truncated or edited array file: tensorstore, orbax, OS errors
+            raise damaged(self.directory, epoch, e) from None
         state = dict(saved.state)
         if hp is not None:
             now = to_host(hp)

@@ -11,7 +11,7 @@ import importlib.util
 import json
 import sys
 
-from rpl_jax.validation import positive_int_arg
+from rpl_jax.validation import check_seeds, positive_int_arg
 
 
 def _override(text: str) -> tuple:
@@ -152,8 +152,13 @@ def main(argv: list[str] | None = None) -> int:
 
     xla_cache.enable()
     try:
+        if isinstance(getattr(args, "seed", None), int):  # rollout, eval, render, tune (train checks its own)
+            check_seeds(args.seed, 1, "--seed")
         return int(args.func(args) or 0)
     except ValueError as e:
+        print(f"rpl-jax {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:  # a file or directory the command could not read or write, named by the error
         print(f"rpl-jax {args.command}: error: {e}", file=sys.stderr)
         return 2
 

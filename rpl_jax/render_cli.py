@@ -16,7 +16,7 @@ import math
 import pathlib
 
 from rpl_jax.cli import _override
-from rpl_jax.validation import positive_int_arg
+from rpl_jax.validation import check_out_file, positive_int_arg
 
 
 def add_render_parser(subparsers) -> argparse.ArgumentParser:
@@ -53,6 +53,7 @@ def run_render(args) -> int:
         raise ValueError(f"--policy {args.policy}: policy export is not available (no rpl_jax.export)")
     if args.fps is not None and not (args.fps > 0 and math.isfinite(args.fps)):
         raise ValueError(f"--fps must be a finite number > 0, got {args.fps}")
+    check_out_file(args.out)
     headless_gl.check_backend()
     from rpl_jax import render
 
@@ -60,11 +61,16 @@ def run_render(args) -> int:
     env_name, env, policy, pstate = _policy(args)
 
     import jax
+    import mujoco
 
-    steps = args.steps or env.episode_length
-    traj = render.record(env, policy, pstate, args.episodes, steps, jax.random.PRNGKey(args.seed), args.num_envs)
-    renderer = render.FrameRenderer(env.mj_model, render.camera_for(env_name, env.mj_model), args.width, args.height)
+    try:  # before the rollout: a size the GL framebuffer cannot hold fails here
+        renderer = render.FrameRenderer(env.mj_model, render.camera_for(env_name, env.mj_model), args.width, args.height)
+    except mujoco.FatalError as e:
+        raise ValueError(f"--width {args.width} --height {args.height}: the offscreen renderer cannot make frames of "
+                         f"this size ({e}); choose smaller tiles") from None
     try:
+        steps = args.steps or env.episode_length
+        traj = render.record(env, policy, pstate, args.episodes, steps, jax.random.PRNGKey(args.seed), args.num_envs)
         clips = renderer.episodes(traj, args.every)
     finally:
         renderer.close()

@@ -168,9 +168,12 @@ def claim_run_dir(run_dir: str):
     writes it: a second ``train --resume DIR`` (or ``--out DIR``, or sweep) of the same
     directory gets one ``ValueError`` naming the holder's pid before it compiles anything,
     instead of two processes overwriting each other's checkpoints and logs. The kernel drops
-    the lock when its holder dies; the file is removed on exit."""
+    the lock when its holder dies; the file is removed on exit, and the directory too when
+    this call made it and nothing else was written there (a config error found while building
+    the trainer leaves no empty run directory behind)."""
     import fcntl
 
+    made = not os.path.isdir(run_dir)
     os.makedirs(run_dir, exist_ok=True)
     path = os.path.join(run_dir, LOCK_FILE)
     while True:
@@ -197,6 +200,9 @@ def claim_run_dir(run_dir: str):
         with contextlib.suppress(FileNotFoundError):
             os.unlink(path)  # while still holding the lock: a waiter that opened it retries
         os.close(fd)
+        if made:
+            with contextlib.suppress(OSError):  # not empty (the run wrote its files), or gone
+                os.rmdir(run_dir)
 
 
 def write_config(run_dir: str, cfg: Config) -> None:

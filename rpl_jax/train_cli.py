@@ -141,6 +141,28 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
+def _check_before_joining(args) -> None:
+    """What a multi-host run can check before ``jax.distributed.initialize`` (which waits up
+    to minutes for every process and must come before any JAX backend): the config without
+    the task (building it starts JAX; its ``accelerator:`` block is checked after joining)
+    and that the coordinator's host resolves."""
+    path = args.config or (os.path.join(args.resume, "config.yaml") if args.resume else None)
+    if path is not None and os.path.isfile(path):
+        raw = config_lib.read_config(path)
+        raw.pop(config_lib.ACCELERATOR, None)
+        config_lib.from_dict(config_lib.apply_overrides(raw, list(args.overrides)), check_env=False)
+    if args.coordinator:
+        import socket
+
+        host, _, port = args.coordinator.rpartition(":")
+        if not host or not port.isdigit():
+            raise ValueError(f"--coordinator {args.coordinator}: expected HOST:PORT")
+        try:
+            socket.getaddrinfo(host.strip("[]"), int(port))
+        except OSError as e:
+            raise ValueError(f"--coordinator {args.coordinator}: cannot resolve {host} ({e})") from None
+
+
 def run_train(args) -> int:
     """Runs the ``train`` command; config errors raise one ``ValueError`` before compiling."""
     given = [f for f, v in (("--coordinator", getattr(args, "coordinator", None)),
@@ -149,6 +171,7 @@ def run_train(args) -> int:
     if given and not getattr(args, "distributed", False):
         raise ValueError(f"{', '.join(given)} only apply to a multi-host run: add --distributed")
     if getattr(args, "distributed", False):  # before anything initialises a JAX backend
+        _check_before_joining(args)
         import jax
 
         try:
@@ -160,11 +183,11 @@ def run_train(args) -> int:
     if args.resume:
         if not os.path.isdir(args.resume):
             raise ValueError(f"--resume {args.resume}: no such run directory")
-        from rpl_jax.checkpoint import latest_meta
+        from rpl_jax.checkpoint import NoCheckpoint, latest_meta
 
         try:  # before the config is read: a run stopped before its first checkpoint has none
             latest_meta(args.resume)
-        except ValueError as e:
+        except NoCheckpoint as e:
             raise ValueError(f"--resume {args.resume}: {e}; nothing to resume (a run stopped before its first "
                              "checkpoint?): train again with --out in a new or empty directory") from None
         if args.out and os.path.abspath(args.out) != os.path.abspath(args.resume):
@@ -180,7 +203,7 @@ def run_train(args) -> int:
     import jax
 
     from rpl_jax import runner
-    from rpl_jax.checkpoint import DIRNAME, latest_meta
+    from rpl_jax.checkpoint import DIRNAME, NoCheckpoint, latest_meta
 
     saved = latest_meta(run_dir) if args.resume else None
     if saved is not None and args.seeds is None:
@@ -199,8 +222,10 @@ def run_train(args) -> int:
             try:
                 latest_meta(run_dir)
                 hint = f" (continue its training with --resume {run_dir})"
-            except ValueError:
+            except NoCheckpoint:
                 hint = " (it holds no committed checkpoint: a run stopped before its first; remove it to start again)"
+            except ValueError as e:
+                hint = f" ({e})"
         check_new_dir(run_dir, hint=hint)
     with runner.claim_run_dir(run_dir) if jax.process_index() == 0 else contextlib.nullcontext():
         return _train(args, cfg, env, ctrl, run_dir, seeds)
@@ -267,11 +292,26 @@ def _train(args, cfg, env, ctrl, run_dir: str, seeds: list[int]) -> int:
     return 0
 
 
+def keep_aside(path: str) -> str | None:
+    """Renames an existing file ``NAME.EXT`` to the first free ``NAME-k.EXT`` (k = 1, 2, ...)
+    so that writing ``path`` anew loses nothing; returns the new path, or None if there was none."""
+    if not os.path.lexists(path):
+        return None
+    stem, ext = os.path.splitext(path)
+    k = 1
+    while os.path.lexists(f"{stem}-{k}{ext}"):
+        k += 1
+    os.rename(path, f"{stem}-{k}{ext}")
+    return f"{stem}-{k}{ext}"
+
+
 def run_eval(args) -> int:
     """Evaluates every exported policy of a run; prints and writes ``eval.json``."""
     from rpl_jax.export import find_policies, read_meta
 
     paths = find_policies(args.run_dir)
+    out = os.path.join(args.run_dir, "eval.json")
+    check_out_file(out, "eval", replace=True)  # before evaluating; an earlier one is kept aside (below)
     import jax
     import numpy as np
 
@@ -297,7 +337,9 @@ def run_eval(args) -> int:
     rates = [r["success_rate"] for r in results]
     print(f"success over {len(rates)} polic{'y' if len(rates) == 1 else 'ies'}: median {np.median(rates):.3f}, "
           f"mean {np.mean(rates):.3f}")
-    out = os.path.join(args.run_dir, "eval.json")
+    kept = keep_aside(out)
+    if kept:
+        print(f"kept the earlier {out} as {kept}")
     with open(out, "w") as f:
         json.dump({"episodes": args.episodes, "seed": args.seed, "policies": results}, f, indent=1)
     print(f"wrote {out}")
@@ -314,7 +356,8 @@ def run_plot(args) -> int:
     labels = {label: os.path.join(d, "metrics.csv") for label, d in zip(plots.run_labels(args.run_dirs), args.run_dirs)}
     curves = plots.curves_from_csvs(labels, args.metric)
     out = args.out or os.path.join(args.run_dirs[0], "plots", args.metric)
-    check_out_file(out + ".png")
+    for suffix in (".png", ".svg"):  # the default, under the run's plots/, is remade each time
+        check_out_file(out + suffix, replace=args.out is None)
     if args.metric.endswith("success"):
         paths = plots.plot_success(curves, out)
     else:

@@ -129,6 +129,12 @@ def test_eval_rollout_policy_and_plot(run, capsys):
     assert "seed_0: success" in out and "seed_1: success" in out
     report = yaml.safe_load((run / "eval.json").read_text())
     assert [p["seed"] for p in report["policies"]] == [0, 1] and report["episodes"] == 8
+    # Evaluating again keeps the earlier report under the first free eval-k.json.
+    first = (run / "eval.json").read_bytes()
+    assert main(["eval", str(run), "--episodes", "4", "--seed", "3"]) == 0
+    kept = [line.split()[-1] for line in capsys.readouterr().out.splitlines() if line.startswith("kept the earlier")]
+    assert len(kept) == 1 and open(kept[0], "rb").read() == first, kept
+    assert yaml.safe_load((run / "eval.json").read_text())["seed"] == 3
     assert main(["rollout", "--policy", str(run / "policy" / "seed_0"), "--episodes", "8", "--num-envs", "4",
                  "--json"]) == 0
     summary = yaml.safe_load(capsys.readouterr().out.strip().splitlines()[-1])
@@ -137,6 +143,10 @@ def test_eval_rollout_policy_and_plot(run, capsys):
     assert main(["plot", str(run)]) == 0
     assert (run / "plots" / "eval_success.png").stat().st_size > 0
     assert (run / "plots" / "eval_success.svg").read_text().lstrip().startswith("<?xml")
+    assert main(["plot", str(run)]) == 0  # the default under plots/ is remade
+    capsys.readouterr()
+    assert main(["plot", str(run), "--out", str(run / "plots" / "eval_success")]) == 2  # a named --out is not
+    assert "the file exists" in capsys.readouterr().err
     assert main(["plot", str(run / "policy")]) == 2
 
 
