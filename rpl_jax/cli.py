@@ -161,6 +161,26 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as e:  # a file or directory the command could not read or write, named by the error
         print(f"rpl-jax {args.command}: error: {e}", file=sys.stderr)
         return 2
+    except RuntimeError as e:  # jax.errors.JaxRuntimeError: XLA could not allocate the batch
+        if "RESOURCE_EXHAUSTED" not in str(e):
+            raise
+        print(f"rpl-jax {args.command}: error: {out_of_memory(args.command, e)}", file=sys.stderr)
+        return 1
+
+
+# What sets the device memory a command needs, for the one-line out-of-memory error.
+MEMORY_KNOBS = {
+    "train": "train.num_envs, train.buffer_size, algo.batch_size or --seeds",
+    "sweep": "train.num_envs, train.buffer_size, algo.batch_size, the seeds or the grid points of a group",
+}
+
+
+def out_of_memory(command: str, error: Exception) -> str:
+    """One line for an XLA RESOURCE_EXHAUSTED error: what ran out and which sizes to lower
+    (what a run had already written, checkpoints and exports, is kept)."""
+    first = str(error).strip().splitlines()[0][:300]
+    knobs = MEMORY_KNOBS.get(command, "--num-envs (or --episodes)")
+    return f"out of device memory ({first}); lower {knobs}"
 
 
 if __name__ == "__main__":

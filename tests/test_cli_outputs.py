@@ -146,3 +146,30 @@ def test_distributed_run_checks_its_config_and_coordinator_before_joining(tmp_pa
     assert main(["train", str(cfg), *join, "--coordinator", "nohostport"]) == 2
     assert "expected HOST:PORT" in capsys.readouterr().err
     assert os.listdir(tmp_path) == ["tiny.yaml"]  # no run directory was made
+
+
+def test_out_of_device_memory_is_one_line_naming_the_sizes(monkeypatch, capsys):
+    import jax
+
+    from rpl_jax import cli
+
+    def exhausted(args):
+        raise jax.errors.JaxRuntimeError("RESOURCE_EXHAUSTED: Out of memory while trying to allocate 123 bytes.\nmore")
+
+    args = cli.build_parser().parse_args(["rollout", "--env", "FetchReach"])
+    args.func = exhausted  # the command, as if its rollout ran out of device memory
+    parser = cli.build_parser()
+    monkeypatch.setattr(parser, "parse_args", lambda argv: args)
+    monkeypatch.setattr(cli, "build_parser", lambda: parser)
+    assert cli.main([]) == 1
+    err = capsys.readouterr().err
+    assert err == ("rpl-jax rollout: error: out of device memory (RESOURCE_EXHAUSTED: Out of memory while trying to "
+                   "allocate 123 bytes.); lower --num-envs (or --episodes)\n"), err
+    assert "train.num_envs" in cli.out_of_memory("train", RuntimeError("RESOURCE_EXHAUSTED: x"))
+
+    def other(args):
+        raise RuntimeError("something else")
+
+    args.func = other
+    with pytest.raises(RuntimeError, match="something else"):  # not swallowed
+        cli.main([])
