@@ -130,7 +130,7 @@ class NoCheckpoint(ValueError):
 
 def damaged(directory: str, epoch: int, error: Exception) -> ValueError:
     """The one error for a committed checkpoint that cannot be read (files truncated or edited)."""
-    first = str(error).strip().splitlines()[0] if str(error).strip() else ""
+    first = (str(error).strip().splitlines() or [""])[0]
     return ValueError(f"checkpoint {epoch} in {directory} cannot be read ({type(error).__name__}: {first[:300]}); "
                       f"move {os.path.join(directory, str(epoch))} aside to resume from the checkpoint before it")
 

@@ -155,10 +155,7 @@ def main(argv: list[str] | None = None) -> int:
         if isinstance(getattr(args, "seed", None), int):  # rollout, eval, render, tune (train checks its own)
             check_seeds(args.seed, 1, "--seed")
         return int(args.func(args) or 0)
-    except ValueError as e:
-        print(f"rpl-jax {args.command}: error: {e}", file=sys.stderr)
-        return 2
-    except OSError as e:  # a file or directory the command could not read or write, named by the error
+    except (ValueError, OSError) as e:  # OSError: a file the command could not read or write, named by it
         print(f"rpl-jax {args.command}: error: {e}", file=sys.stderr)
         return 2
     except RuntimeError as e:  # jax.errors.JaxRuntimeError: XLA could not allocate the batch

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import csv
 import io
-import math
 import os
 import pathlib
 from typing import Mapping, Sequence
@@ -32,9 +31,9 @@ def read_metrics(path: str | pathlib.Path) -> dict[str, np.ndarray]:
     """Columns of a ``metrics.csv`` as float arrays (one entry per row).
 
     A last row that a kill cut short is left out, as a resumed run leaves it out
-    (:func:`rpl_jax.runner.kept_rows`); any other row with missing or extra fields, or a value
+    (:func:`rpl_jax.runner.row_epoch`); any other row with missing or extra fields, or a value
     that is not a number, is a ``ValueError`` naming the file, the line and the column."""
-    from rpl_jax.runner import kept_rows  # runner imports no jax
+    from rpl_jax.runner import row_epoch  # runner imports no jax
 
     try:
         with open(path, newline="", encoding="utf-8") as f:
@@ -48,29 +47,13 @@ def read_metrics(path: str | pathlib.Path) -> dict[str, np.ndarray]:
     except csv.Error as e:
         raise ValueError(f"{path}: not a metrics CSV ({e})") from None
     if rows and "epoch" in fields:
-        kept = kept_rows(str(path), math.inf)
-        cut = len(kept) == len(rows) - 1 and kept == rows[:-1]
         # A kill can also cut the last row inside a value: no final newline, a value that is no number.
-        cut = cut or not text.endswith(("\n", "\r")) and not _parses(rows[-1], fields)
-        if cut:
+        unended = not text.endswith(("\n", "\r"))
+        if row_epoch(rows[-1]) is None or unended and _row_errors(len(rows) + 1, rows[-1], fields):
             rows = rows[:-1]
     if not rows:
         raise ValueError(f"{path}: no metric rows")
-    errors = []
-    for line, row in enumerate(rows, start=2):  # line 1 is the header
-        if None in row:
-            errors.append(f"line {line}: {len(fields) + len(row[None])} fields, the header has {len(fields)}")
-            continue
-        missing = [k for k in fields if row[k] is None]
-        if missing:
-            errors.append(f"line {line}: {len(fields) - len(missing)} fields, the header has {len(fields)} "
-                          f"(no {', '.join(map(repr, missing))})")
-            continue
-        for k in fields:
-            try:
-                float(row[k])
-            except ValueError:
-                errors.append(f"line {line}, column {k!r}: {row[k]!r} is not a number")
+    errors = [e for line, row in enumerate(rows, start=2) for e in _row_errors(line, row, fields)]  # line 1: header
     if errors:
         more = f"\n  ... and {len(errors) - 10} more" if len(errors) > 10 else ""
         raise ValueError(f"{path}: {len(errors)} bad row(s) (only a cut-short last row is skipped):\n  "
@@ -78,16 +61,22 @@ def read_metrics(path: str | pathlib.Path) -> dict[str, np.ndarray]:
     return {k: np.array([float(r[k]) for r in rows]) for k in fields}
 
 
-def _parses(row: dict, fields: list) -> bool:
-    """Whether ``row`` has exactly ``fields``, each a number."""
+def _row_errors(line: int, row: dict, fields: list) -> list[str]:
+    """What is wrong with ``row`` (line ``line`` of the file): not exactly ``fields``, or a value
+    that is not a number; empty if nothing."""
     if None in row:
-        return False
-    try:
-        for k in fields:
+        return [f"line {line}: {len(fields) + len(row[None])} fields, the header has {len(fields)}"]
+    missing = [k for k in fields if row[k] is None]
+    if missing:
+        return [f"line {line}: {len(fields) - len(missing)} fields, the header has {len(fields)} "
+                f"(no {', '.join(map(repr, missing))})"]
+    errors = []
+    for k in fields:
+        try:
             float(row[k])
-    except (TypeError, ValueError):
-        return False
-    return True
+        except ValueError:
+            errors.append(f"line {line}, column {k!r}: {row[k]!r} is not a number")
+    return errors
 
 
 def seed_curve(metrics: Mapping[str, np.ndarray], y: str, x: str = "env_steps") -> Curve:

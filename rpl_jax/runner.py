@@ -40,19 +40,22 @@ def _summary_writer():
     return SummaryWriter
 
 
+def row_epoch(row: dict) -> float | None:
+    """The epoch of a ``csv.DictReader`` row of ``metrics.csv``, or None for a row that a kill
+    cut short (missing fields, or an epoch that does not parse)."""
+    if None in row or None in row.values():
+        return None
+    try:
+        return float(row["epoch"])
+    except (KeyError, ValueError):
+        return None
+
+
 def kept_rows(path: str, resume_epoch: int) -> list[dict]:
     """The rows of ``metrics.csv`` at ``path`` from epochs before ``resume_epoch``, leaving out
-    a row that a kill cut short (missing fields, or an epoch that does not parse)."""
-    def epoch_of(row):
-        if None in row or None in row.values():
-            return None
-        try:
-            return float(row["epoch"])
-        except (KeyError, ValueError):
-            return None
-
+    a row that a kill cut short (:func:`row_epoch`)."""
     with open(path, newline="") as f:
-        return [r for r in csv.DictReader(f) if (e := epoch_of(r)) is not None and e < resume_epoch]
+        return [r for r in csv.DictReader(f) if (e := row_epoch(r)) is not None and e < resume_epoch]
 
 
 class RunLog:

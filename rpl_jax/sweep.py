@@ -79,15 +79,14 @@ def _point_name(values: dict) -> str:
 
 
 def folder_name_error(name: str) -> str | None:
-    """Why ``name`` cannot be a run directory's name (too long, a path separator, a NUL), or None."""
+    """Why ``name`` cannot be a run directory's name (too long, or a NUL: :func:`_point_name`
+    already replaces '/'), or None."""
     size = len(name.encode("utf-8", "surrogateescape"))
     if size > NAME_MAX:
         return (f"its run directory name is {size} bytes, over the {NAME_MAX}-byte limit of a file name; shorten "
                 "the grid's values (or keys: the name is KEY=VALUE,... of the point's grid values)")
-    bad = [c for c in (os.sep, os.altsep, "\0") if c and c in name]
-    if bad:
-        return (f"its run directory name contains {' and '.join(map(repr, bad))}, which a file name may not; "
-                "change the grid values")
+    if "\0" in name:
+        return "its run directory name contains '\\x00', which a file name may not; change the grid values"
     return None
 
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import itertools
 import json
 import os
 import time
@@ -298,11 +299,9 @@ def keep_aside(path: str) -> str | None:
     if not os.path.lexists(path):
         return None
     stem, ext = os.path.splitext(path)
-    k = 1
-    while os.path.lexists(f"{stem}-{k}{ext}"):
-        k += 1
-    os.rename(path, f"{stem}-{k}{ext}")
-    return f"{stem}-{k}{ext}"
+    aside = next(p for k in itertools.count(1) if not os.path.lexists(p := f"{stem}-{k}{ext}"))
+    os.rename(path, aside)
+    return aside
 
 
 def run_eval(args) -> int:
