@@ -666,17 +666,19 @@ def read_config(path: str, _chain: tuple[str, ...] = ()) -> dict:
 
 
 def load(path: str | None, overrides: Iterable[str] = (), *, check_env: bool = True,
-         check_task: Callable[[EnvConfig], str | None] | None = None) -> Config:
+         check_task: Callable[[EnvConfig], str | None] | None = None, backend: str | None = None) -> Config:
     """Reads a YAML file (or defaults when ``path`` is None) with its ``base:`` chain,
-    applies overrides, validates (see :func:`from_dict`)."""
+    applies overrides, validates (see :func:`from_dict` and :func:`resolve`)."""
     raw = {} if path is None else read_config(path)
-    return resolve(raw, overrides, check_env=check_env, check_task=check_task)
+    return resolve(raw, overrides, check_env=check_env, check_task=check_task, backend=backend)
 
 
 def resolve(raw: dict, overrides: Iterable[str] = (), *, check_env: bool = True,
-            check_task: Callable[[EnvConfig], str | None] | None = None) -> Config:
+            check_task: Callable[[EnvConfig], str | None] | None = None, backend: str | None = None) -> Config:
     """The :class:`Config` of a config file's content ``raw``: the ``accelerator:`` block
-    applied when JAX runs on an accelerator, then ``overrides`` (``KEY=VALUE``, they win)."""
+    applied when JAX runs on an accelerator, then ``overrides`` (``KEY=VALUE``, they win).
+    ``backend`` ("cpu", "gpu", ...) names the platform instead of asking JAX's default
+    backend, which starts one (a multi-host run validates its config before joining)."""
     raw = dict(raw)
     accel = raw.pop(ACCELERATOR, None)
     overrides = list(overrides)
@@ -689,9 +691,11 @@ def resolve(raw: dict, overrides: Iterable[str] = (), *, check_env: bool = True,
     # Both variants are validated wherever the file is loaded; the user's --set wins in both.
     on_accel = from_dict(apply_overrides(raw, accel_overrides + overrides), check_env=check_env, check_task=check_task)
     on_cpu = from_dict(apply_overrides(raw, overrides), check_env=check_env, check_task=check_task)
-    import jax
+    if backend is None:
+        import jax
 
-    return on_cpu if jax.default_backend() == "cpu" else on_accel
+        backend = jax.default_backend()
+    return on_cpu if backend == "cpu" else on_accel
 
 
 def dump(cfg: Config) -> str:

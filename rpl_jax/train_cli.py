@@ -144,14 +144,12 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
 
 def _check_before_joining(args) -> None:
     """What a multi-host run can check before ``jax.distributed.initialize`` (which waits up
-    to minutes for every process and must come before any JAX backend): the config without
-    the task (building it starts JAX; its ``accelerator:`` block is checked after joining)
-    and that the coordinator's host resolves."""
+    to minutes for every process and must come before any JAX backend): the config, both of
+    its ``accelerator:`` variants, without the task (building it starts JAX), and that the
+    coordinator's host resolves."""
     path = args.config or (os.path.join(args.resume, "config.yaml") if args.resume else None)
     if path is not None and os.path.isfile(path):
-        raw = config_lib.read_config(path)
-        raw.pop(config_lib.ACCELERATOR, None)
-        config_lib.from_dict(config_lib.apply_overrides(raw, list(args.overrides)), check_env=False)
+        config_lib.load(path, list(args.overrides), check_env=False, backend="cpu")  # no backend started
     if args.coordinator:
         import socket
 

@@ -145,7 +145,11 @@ def test_distributed_run_checks_its_config_and_coordinator_before_joining(tmp_pa
     assert "--coordinator host.invalid:1234: cannot resolve host.invalid" in capsys.readouterr().err
     assert main(["train", str(cfg), *join, "--coordinator", "nohostport"]) == 2
     assert "expected HOST:PORT" in capsys.readouterr().err
-    assert os.listdir(tmp_path) == ["tiny.yaml"]  # no run directory was made
+    accel = tmp_path / "accel.yaml"  # the accelerator: block's variant is checked too
+    accel.write_text(yaml.safe_dump({**probe_cli.tiny_config(), "accelerator": {"train.num_envs": -1}}))
+    assert main(["train", str(accel), *join, "--coordinator", "localhost:1"]) == 2
+    assert "train.num_envs: must be > 0" in capsys.readouterr().err
+    assert sorted(os.listdir(tmp_path)) == ["accel.yaml", "tiny.yaml"]  # no run directory was made
 
 
 def test_out_of_device_memory_is_one_line_naming_the_sizes(monkeypatch, capsys):
