@@ -5,12 +5,17 @@ control (20 substeps of 2 ms), 50-step episodes without early termination, actio
 ``[dx, dy, dz, grip]`` in [-1, 1] with a 5 cm displacement scale, the 25-D observation order,
 goal sampling, sparse reward ``-(d > 0.05)`` (dense ``-d`` as an option).
 
-The 7-DoF arm and its meshes are replaced by a gripper on three world-aligned slide joints
-driven by stiff position servos (kp 2e4, critically damped): the servo target is the current
-grip position plus the commanded displacement, exactly what Fetch does with its mocap weld,
-without the weld's six constraint rows. Finger command: ``grip`` maps linearly to a finger
-opening in [0, 0.05] m per finger (-1 closed, +1 open); with ``block_gripper`` the fingers
-stay closed and ``grip`` is ignored.
+The 7-DoF arm and its meshes are replaced by a gravity-compensated gripper on three
+world-aligned slide joints driven by position servos: the servo target is the current grip
+position plus the commanded displacement, what Fetch does with its mocap weld, without the
+weld's constraint rows. The servo's stiffness and damping are fitted to the real gripper's
+measured lag (0.61 of the command realised in a first step from rest, 0.66 in later ones; the
+assets say how). Resets put the gripper where the real envs' resets do (``initial_gripper``,
+measured on the v4 envs). With ``block_gripper`` the fingers are fixed closed and read 0,
+as the real env pins them; otherwise the finger servo target is the current opening plus
+``grip``, clamped to [0, 0.2] (Fetch's relative command: 0 holds, +-1 opens or closes fully).
+The table top is a plane while the object's centre is above the table's footprint, and the
+floor once it has left it, so an object pushed over an edge falls.
 
 Per-episode randomisation (driven by the reset key): table-object friction, object mass and
 object size, each uniform in its configured range, applied by replacing those fields of
@@ -35,11 +40,10 @@ from rpl_jax import mjcf
 from rpl_jax.env import Env, EnvState
 from rpl_jax.validation import check_range, did_you_mean
 
-INITIAL_GRIPPER = (1.3419, 0.7491, 0.555)
 TABLE_Z = 0.4
 DISPLACEMENT = 0.05  # m per unit action
-FINGER_MAX = 0.05
-GRIP_Z_MIN = TABLE_Z + 0.012  # fingertips stay 2 mm above the table top
+FINGER_CTRL_MAX = 0.2  # the real finger actuators' ctrlrange is [0, 0.2]
+GRIP_Z_MIN = 0.4127  # the real gripper's lowest grip height after a reset (Slide), pressed onto the table
 # geom type -> index of its half-height in geom_size (the object's rest height per size).
 _HALF_HEIGHT_INDEX = {int(mujoco.mjtGeom.mjGEOM_BOX): 2, int(mujoco.mjtGeom.mjGEOM_CYLINDER): 1}
 
@@ -60,7 +64,8 @@ class FetchConfig:
         Fetch controller keeps its success at 4 (benchmarks/NOTES.md section 15; 8 until
         session 27). FetchPush's riding 4k epoch is ~15 % shorter on an H200 at 4.
       block_gripper: keep the fingers closed and ignore the grip action.
-      gripper_extra_height: added to the initial gripper height.
+      initial_gripper: the grip site's position after a reset (the real v4 env's, measured:
+        it depends on the task, see FETCH_REFERENCE in the docs).
       obj_range: half-width of the object's initial xy box around the gripper.
       target_range: half-width of the goal box around the initial gripper position.
       target_offset: offset of the goal box centre.
@@ -79,7 +84,7 @@ class FetchConfig:
     solver_iterations: int = 4
     ls_iterations: int = 4
     block_gripper: bool = True
-    gripper_extra_height: float = 0.0
+    initial_gripper: tuple = (1.3418, 0.7491, 0.5347)
     obj_range: float = 0.15
     target_range: float = 0.15
     target_offset: tuple = (0.0, 0.0, 0.0)
@@ -109,8 +114,11 @@ class FetchConfig:
             v = getattr(self, name)
             check(isinstance(v, (int, float)) and math.isfinite(v) and v >= 0,
                   f"{name} must be a finite number >= 0, got {v!r}")
-        check(len(tuple(self.target_offset)) == 3,
-              f"target_offset must have 3 entries, got {self.target_offset!r}")
+        for name in ("target_offset", "initial_gripper"):
+            v = getattr(self, name)
+            check(isinstance(v, (tuple, list)) and len(v) == 3
+                  and all(isinstance(x, (int, float)) and math.isfinite(x) for x in v),
+                  f"{name} must be 3 finite numbers, got {v!r}")
         ranges = {}
         for name, low in (("friction_range", 0.0), ("mass_range", 1e-6), ("size_range", 0.005)):
             try:
@@ -120,7 +128,8 @@ class FetchConfig:
         if errors:
             raise ValueError("invalid task config: " + "; ".join(errors))
         return dataclasses.replace(
-            self, target_offset=tuple(float(x) for x in self.target_offset), **ranges
+            self, target_offset=tuple(float(x) for x in self.target_offset),
+            initial_gripper=tuple(float(x) for x in self.initial_gripper), **ranges
         )
 
 
@@ -187,20 +196,34 @@ class FetchBase(Env):
         self._grip_home = jnp.asarray(m.body("gripper").pos, jnp.float32)
         self._grip_qadr = jnp.asarray([m.joint(n).qposadr[0] for n in ("grip_x", "grip_y", "grip_z")])
         self._grip_vadr = jnp.asarray([m.joint(n).dofadr[0] for n in ("grip_x", "grip_y", "grip_z")])
-        self._finger_qadr = jnp.asarray([m.joint(n).qposadr[0] for n in ("finger_l", "finger_r")])
-        self._finger_vadr = jnp.asarray([m.joint(n).dofadr[0] for n in ("finger_l", "finger_r")])
+        # Blocked scenes have no finger joints: their fingers are fixed closed and read 0.
+        self._has_fingers = not cfg.block_gripper
+        if self._has_fingers:
+            self._finger_qadr = jnp.asarray([m.joint(n).qposadr[0] for n in ("finger_l", "finger_r")])
+            self._finger_vadr = jnp.asarray([m.joint(n).dofadr[0] for n in ("finger_l", "finger_r")])
+        elif any(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) >= 0 for n in ("finger_l", "finger_r")):
+            raise ValueError(f"{self.ASSET}: block_gripper needs a scene without finger joints")
         lo = m.actuator_ctrlrange[:3, 0].copy()
         lo[2] = max(lo[2], GRIP_Z_MIN - float(m.body("gripper").pos[2]))
         self._grip_ctrl_lo = jnp.asarray(lo, jnp.float32)
         self._grip_ctrl_hi = jnp.asarray(m.actuator_ctrlrange[:3, 1], jnp.float32)
-        init = jnp.asarray(INITIAL_GRIPPER, jnp.float32) + jnp.array([0.0, 0.0, cfg.gripper_extra_height])
-        self.initial_gripper = init
+        self.initial_gripper = jnp.asarray(cfg.initial_gripper, jnp.float32)
+        lo_xyz = np.asarray(m.body("gripper").pos) + lo
+        hi_xyz = np.asarray(m.body("gripper").pos) + m.actuator_ctrlrange[:3, 1]
+        if not np.all((lo_xyz <= cfg.initial_gripper) & (np.asarray(cfg.initial_gripper) <= hi_xyz)):
+            raise ValueError(f"initial_gripper {cfg.initial_gripper} is outside the gripper's reach "
+                             f"{lo_xyz.round(4).tolist()} .. {hi_xyz.round(4).tolist()}")
         if self.HAS_OBJECT:
             self._obj_body = m.body("object").id
             self._obj_geom = m.geom("object").id
             self._obj_qadr = int(m.joint("object").qposadr[0])
             self._obj_vadr = int(m.joint("object").dofadr[0])
             self._table_pair = m.pair("object_table").id
+            self._table_top = m.geom("table_top").id
+            table = m.geom("table_vis")
+            centre = np.asarray(m.body("table").pos)[:2] + np.asarray(table.pos)[:2]
+            self._table_lo = jnp.asarray(centre - table.size[:2], jnp.float32)
+            self._table_hi = jnp.asarray(centre + table.size[:2], jnp.float32)
             size0 = m.geom_size[self._obj_geom]
             # Per unit of size[0]: the geom's size vector, bounding radius and rest height.
             self._geom_size_per_size = jnp.asarray(size0 / size0[0], jnp.float32)
@@ -258,6 +281,14 @@ class FetchBase(Env):
             body_inertia=m.body_inertia.at[b].set(self._inertia_per_mass_size2 * mass * size**2),
         )
 
+    def _table_under(self, model: mjx.Model, data: mjx.Data) -> mjx.Model:
+        """The model with the table top where the object meets it: the table's plane while the
+        object's centre is above the table's footprint and the top, the floor's height once it
+        has left (so it falls, and stays down)."""
+        obj = data.qpos[self._obj_qadr:self._obj_qadr + 3]
+        over = jnp.all((obj[:2] >= self._table_lo) & (obj[:2] <= self._table_hi)) & (obj[2] > TABLE_Z)
+        return model.replace(geom_pos=model.geom_pos.at[self._table_top, 2].set(jnp.where(over, TABLE_Z, 0.0)))
+
     def object_rest_z(self, params: dict) -> jax.Array:
         """Height of the object's centre when it rests upright on the table (scalar)."""
         return TABLE_Z + self._rest_per_size * params["size"]
@@ -275,8 +306,6 @@ class FetchBase(Env):
             obj_pos = jnp.concatenate([obj_xy, jnp.reshape(self.object_rest_z(params), (1,))])
             qpos = qpos.at[self._obj_qadr:self._obj_qadr + 3].set(obj_pos)
             qpos = qpos.at[self._obj_qadr + 3:self._obj_qadr + 7].set(jnp.array([1.0, 0.0, 0.0, 0.0]))
-        if not self.cfg.block_gripper:
-            ctrl = ctrl.at[3:5].set(0.0)
         data = self._data0.replace(qpos=qpos, qvel=jnp.zeros_like(self._data0.qvel), ctrl=ctrl)
         # Kinematics only, not mjx.forward: the observation reads qpos, qvel and site_xpos, and
         # mjx.step recomputes every other derived field from the state (qacc_warmstart included,
@@ -298,9 +327,11 @@ class FetchBase(Env):
         grip = data.site_xpos[self._grip_site]
         target = jnp.clip(grip + DISPLACEMENT * a[:3] - self._grip_home, self._grip_ctrl_lo, self._grip_ctrl_hi)
         ctrl = data.ctrl.at[:3].set(target)
-        if not self.cfg.block_gripper:
-            ctrl = ctrl.at[3:5].set(0.5 * (a[3] + 1.0) * FINGER_MAX)
+        if self._has_fingers:
+            ctrl = ctrl.at[3:5].set(jnp.clip(data.qpos[self._finger_qadr] + a[3], 0.0, FINGER_CTRL_MAX))
         model = self.model_for(state.info["params"])
+        if self.HAS_OBJECT:
+            model = self._table_under(model, data)
         data = data.replace(ctrl=ctrl)
         data = jax.lax.fori_loop(0, self.cfg.n_substeps, lambda _, d: mjx.step(model, d), data)
         goal = state.info["goal"]
@@ -360,8 +391,11 @@ class FetchBase(Env):
     def _gripper_terms(self, data: mjx.Data) -> tuple:
         grip_pos = data.site_xpos[self._grip_site]
         grip_velp = data.qvel[self._grip_vadr] * self.dt
-        fingers = data.qpos[self._finger_qadr]
-        finger_vel = data.qvel[self._finger_vadr] * self.dt
+        if self._has_fingers:
+            fingers = data.qpos[self._finger_qadr]
+            finger_vel = data.qvel[self._finger_vadr] * self.dt
+        else:
+            fingers = finger_vel = jnp.zeros((2,), jnp.float32)
         return grip_pos, grip_velp, fingers, finger_vel
 
     def _obs(self, data: mjx.Data, goal: jax.Array) -> dict:

@@ -7,7 +7,7 @@ from envs.fetch.base import FetchBase, FetchConfig, build_config
 
 DEFAULTS = dict(
     block_gripper=False,
-    gripper_extra_height=0.2,
+    initial_gripper=(1.3418, 0.7491, 0.5347),
     obj_range=0.15,
     target_range=0.15,
     target_in_the_air=True,

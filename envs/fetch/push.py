@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from envs.fetch.base import FetchBase, FetchConfig, build_config
 
-DEFAULTS = dict(block_gripper=True, gripper_extra_height=0.0, obj_range=0.15, target_range=0.15)
+DEFAULTS = dict(block_gripper=True, initial_gripper=(1.3455, 0.7490, 0.4136), obj_range=0.15, target_range=0.15)
 
 
 class FetchPush(FetchBase):

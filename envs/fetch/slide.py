@@ -12,7 +12,7 @@ from envs.fetch.base import FetchBase, FetchConfig, build_config
 
 DEFAULTS = dict(
     block_gripper=True,
-    gripper_extra_height=-0.02,
+    initial_gripper=(0.9927, 0.7490, 0.4127),  # the real robot base is moved back for Slide
     obj_range=0.1,
     target_range=0.3,
     target_offset=(0.4, 0.0, 0.0),

@@ -1,8 +1,14 @@
-<!-- Fetch-style push scene, primitives only.
-     A Cartesian two-finger gripper (three slide joints driven by stiff position servos, the
-     stand-in for Fetch's mocap weld), a table whose top is a plane at z = 0.4, and a 5 cm box.
-     Contacts are pruned to explicit pairs: box-table and finger-box only (the gripper's
-     height is clamped above the table by the task, so finger-table contacts never occur). -->
+<!-- Fetch-style push scene, primitives only (the reference: gymnasium-robotics' FetchPush-v4).
+     The gripper is a body on three world-aligned slide joints, held by gravity compensation and
+     driven by position servos whose target is reset every control step to the current grip
+     position plus the commanded displacement, as Fetch's mocap weld is. The servo's stiffness
+     and damping per unit of mass (omega 62 rad/s, damping ratio 1.2) make it realise the
+     real gripper's measured 0.61 of the command in a first step from rest and 0.66 in later
+     steps; its 20 kg of effective mass makes a 2 kg load change that little, as on the arm.
+     The fingers are blocked closed (the real env pins them at 0 every step): one box of the two
+     closed Fetch finger pads' extent, colliding with the box with condim 4 and torsional
+     friction 0.05 (the pads' own values). The table top collides as a plane (see the task:
+     it drops to the floor once the object's centre has left the table's footprint). -->
 <mujoco model="fetch_push">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" iterations="4" ls_iterations="4" cone="pyramidal" integrator="Euler"/>
@@ -27,23 +33,14 @@
     <geom name="table_top" type="plane" pos="1.3 0.75 0.4" size="0.25 0.35 0.01" rgba="0 0 0 0"/>
     <site name="target" pos="1.3 0.75 0.425" size="0.02" rgba="1 0 0 0.6"/>
 
-    <body name="gripper" pos="1.3 0.75 0.6">
-      <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
-      <joint name="grip_x" type="slide" axis="1 0 0" range="-0.45 0.45" damping="280"/>
-      <joint name="grip_y" type="slide" axis="0 1 0" range="-0.5 0.5" damping="280"/>
-      <joint name="grip_z" type="slide" axis="0 0 1" range="-0.188 0.45" damping="280"/>
+    <body name="gripper" pos="1.3 0.75 0.6" gravcomp="1">
+      <inertial pos="0 0 0" mass="20" diaginertia="0.1 0.1 0.1"/>
+      <joint name="grip_x" type="slide" axis="1 0 0" range="-0.45 0.45" damping="2976"/>
+      <joint name="grip_y" type="slide" axis="0 1 0" range="-0.5 0.5" damping="2976"/>
+      <joint name="grip_z" type="slide" axis="0 0 1" range="-0.1873 0.45" damping="2976"/>
       <site name="grip" pos="0 0 0" size="0.006" rgba="0 1 0 1"/>
-      <geom name="palm" type="box" pos="0 0 0.04" size="0.015 0.065 0.01" rgba=".3 .3 .35 1"/>
-      <body name="finger_l" pos="0 0.008 0">
-        <inertial pos="0 0 0.01" mass="0.05" diaginertia="1e-5 1e-5 1e-5"/>
-        <joint name="finger_l" type="slide" axis="0 1 0" range="0 0.05" damping="30"/>
-        <geom name="finger_l" type="capsule" pos="0 0 0.01" size="0.008 0.012" rgba=".2 .2 .8 1"/>
-      </body>
-      <body name="finger_r" pos="0 -0.008 0">
-        <inertial pos="0 0 0.01" mass="0.05" diaginertia="1e-5 1e-5 1e-5"/>
-        <joint name="finger_r" type="slide" axis="0 -1 0" range="0 0.05" damping="30"/>
-        <geom name="finger_r" type="capsule" pos="0 0 0.01" size="0.008 0.012" rgba=".2 .2 .8 1"/>
-      </body>
+      <geom name="palm" type="box" pos="0 0 0.07" size="0.015 0.065 0.01" rgba=".3 .3 .35 1"/>
+      <geom name="fingers" type="box" pos="0 0 0.0224" size="0.0135 0.0149 0.036" rgba=".2 .2 .8 1"/>
     </body>
 
     <body name="object" pos="1.3 0.75 0.425">
@@ -53,14 +50,11 @@
   </worldbody>
   <contact>
     <pair name="object_table" geom1="object" geom2="table_top" condim="3" friction="1 1 0.005 0.0001 0.0001"/>
-    <pair name="finger_l_object" geom1="finger_l" geom2="object" condim="3" friction="1 1 0.005 0.0001 0.0001"/>
-    <pair name="finger_r_object" geom1="finger_r" geom2="object" condim="3" friction="1 1 0.005 0.0001 0.0001"/>
+    <pair name="fingers_object" geom1="fingers" geom2="object" condim="4" friction="1 1 0.05 0.0001 0.0001"/>
   </contact>
   <actuator>
-    <position name="grip_x" joint="grip_x" kp="20000" ctrlrange="-0.45 0.45"/>
-    <position name="grip_y" joint="grip_y" kp="20000" ctrlrange="-0.5 0.5"/>
-    <position name="grip_z" joint="grip_z" kp="20000" ctrlrange="-0.188 0.45"/>
-    <position name="finger_l" joint="finger_l" kp="1000" ctrlrange="0 0.05"/>
-    <position name="finger_r" joint="finger_r" kp="1000" ctrlrange="0 0.05"/>
+    <position name="grip_x" joint="grip_x" kp="76880" ctrlrange="-0.45 0.45"/>
+    <position name="grip_y" joint="grip_y" kp="76880" ctrlrange="-0.5 0.5"/>
+    <position name="grip_z" joint="grip_z" kp="76880" ctrlrange="-0.1873 0.45"/>
   </actuator>
 </mujoco>

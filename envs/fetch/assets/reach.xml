@@ -1,6 +1,5 @@
-<!-- Fetch-style reach scene, primitives only (the push scene without the box: no contacts).
-     A Cartesian two-finger gripper (three slide joints driven by stiff position servos, the
-     stand-in for Fetch's mocap weld) and a table. -->
+<!-- Fetch-style reach scene, primitives only (the reference: gymnasium-robotics' FetchReach-v4):
+     the push scene's gripper (servo, blocked fingers) and table, no object and no contacts. -->
 <mujoco model="fetch_reach">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" iterations="4" ls_iterations="4" cone="pyramidal" integrator="Euler"/>
@@ -22,31 +21,20 @@
     <geom name="table_top" type="plane" pos="1.3 0.75 0.4" size="0.25 0.35 0.01" rgba="0 0 0 0"/>
     <site name="target" pos="1.3 0.75 0.425" size="0.02" rgba="1 0 0 0.6"/>
 
-    <body name="gripper" pos="1.3 0.75 0.6">
-      <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
-      <joint name="grip_x" type="slide" axis="1 0 0" range="-0.45 0.45" damping="280"/>
-      <joint name="grip_y" type="slide" axis="0 1 0" range="-0.5 0.5" damping="280"/>
-      <joint name="grip_z" type="slide" axis="0 0 1" range="-0.188 0.45" damping="280"/>
+    <body name="gripper" pos="1.3 0.75 0.6" gravcomp="1">
+      <inertial pos="0 0 0" mass="20" diaginertia="0.1 0.1 0.1"/>
+      <joint name="grip_x" type="slide" axis="1 0 0" range="-0.45 0.45" damping="2976"/>
+      <joint name="grip_y" type="slide" axis="0 1 0" range="-0.5 0.5" damping="2976"/>
+      <joint name="grip_z" type="slide" axis="0 0 1" range="-0.1873 0.45" damping="2976"/>
       <site name="grip" pos="0 0 0" size="0.006" rgba="0 1 0 1"/>
-      <geom name="palm" type="box" pos="0 0 0.04" size="0.015 0.065 0.01" rgba=".3 .3 .35 1"/>
-      <body name="finger_l" pos="0 0.008 0">
-        <inertial pos="0 0 0.01" mass="0.05" diaginertia="1e-5 1e-5 1e-5"/>
-        <joint name="finger_l" type="slide" axis="0 1 0" range="0 0.05" damping="30"/>
-        <geom name="finger_l" type="capsule" pos="0 0 0.01" size="0.008 0.012" rgba=".2 .2 .8 1"/>
-      </body>
-      <body name="finger_r" pos="0 -0.008 0">
-        <inertial pos="0 0 0.01" mass="0.05" diaginertia="1e-5 1e-5 1e-5"/>
-        <joint name="finger_r" type="slide" axis="0 -1 0" range="0 0.05" damping="30"/>
-        <geom name="finger_r" type="capsule" pos="0 0 0.01" size="0.008 0.012" rgba=".2 .2 .8 1"/>
-      </body>
+      <geom name="palm" type="box" pos="0 0 0.07" size="0.015 0.065 0.01" rgba=".3 .3 .35 1"/>
+      <geom name="fingers" type="box" pos="0 0 0.0224" size="0.0135 0.0149 0.036" rgba=".2 .2 .8 1"/>
     </body>
 
   </worldbody>
   <actuator>
-    <position name="grip_x" joint="grip_x" kp="20000" ctrlrange="-0.45 0.45"/>
-    <position name="grip_y" joint="grip_y" kp="20000" ctrlrange="-0.5 0.5"/>
-    <position name="grip_z" joint="grip_z" kp="20000" ctrlrange="-0.188 0.45"/>
-    <position name="finger_l" joint="finger_l" kp="1000" ctrlrange="0 0.05"/>
-    <position name="finger_r" joint="finger_r" kp="1000" ctrlrange="0 0.05"/>
+    <position name="grip_x" joint="grip_x" kp="76880" ctrlrange="-0.45 0.45"/>
+    <position name="grip_y" joint="grip_y" kp="76880" ctrlrange="-0.5 0.5"/>
+    <position name="grip_z" joint="grip_z" kp="76880" ctrlrange="-0.1873 0.45"/>
   </actuator>
 </mujoco>

@@ -1,13 +1,13 @@
-<!-- Fetch-style slide scene, primitives only.
-     The push scene's Cartesian gripper over a long, low-friction table (half-extents
-     0.625 x 0.45 centred at (1.324, 0.750), top a plane at z = 0.4) and a puck: a cylinder of
-     radius 0.025, half-height 0.02, 2 kg. Contacts are explicit pairs only: puck-table
-     (plane-cylinder, friction 0.1) and finger-puck (capsule-cylinder, friction 1 = MuJoCo's
-     max rule for the Fetch puck (0.1) against a default finger (1)); both pairs are MJX
-     colliders (plane_cylinder analytic, capsule_cylinder SDF-based), whereas box-cylinder is
-     not implemented in MJX, so the fingers stay capsules.
-     Reach: grip_x is limited to x <= 1.50, so the gripper cannot carry the puck to the far
-     goals (x up to 2.04): like Fetch, the puck must be slid there. -->
+<!-- Fetch-style slide scene, primitives only (the reference: gymnasium-robotics' FetchSlide-v4).
+     The push scene's gripper (servo, blocked fingers) over a long, low-friction table
+     (half-extents 0.625 x 0.45 centred at (1.324, 0.750), top a plane at z = 0.4) and a puck:
+     a cylinder of radius 0.025, half-height 0.02, 2 kg. MJX has no box-cylinder collider, so
+     the closed finger pads' flat face is a capsule lying along y (radius 0.0135, the pads' half
+     depth; its straight part 3 cm, the pads' width): a strike along x pushes the puck along
+     x wherever the face meets it, as a flat face does. Puck-table friction 0.1 (the real
+     table's and puck's); finger-puck 1, condim 4, torsional 0.05 (the pads').
+     Reach: as on the real arm with its base moved (x 0.99 at the reset), grip x <= 1.43, so
+     the puck must be struck and left to slide to the far goals. -->
 <mujoco model="fetch_slide">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" iterations="4" ls_iterations="4" cone="pyramidal" integrator="Euler"/>
@@ -29,23 +29,14 @@
     <geom name="table_top" type="plane" pos="1.324 0.750 0.4" size="0.625 0.45 0.01" rgba="0 0 0 0"/>
     <site name="target" pos="1.7 0.75 0.42" size="0.02" rgba="1 0 0 0.6"/>
 
-    <body name="gripper" pos="1.3 0.75 0.6">
-      <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
-      <joint name="grip_x" type="slide" axis="1 0 0" range="-0.45 0.2" damping="280"/>
-      <joint name="grip_y" type="slide" axis="0 1 0" range="-0.5 0.5" damping="280"/>
-      <joint name="grip_z" type="slide" axis="0 0 1" range="-0.188 0.45" damping="280"/>
+    <body name="gripper" pos="1.3 0.75 0.6" gravcomp="1">
+      <inertial pos="0 0 0" mass="20" diaginertia="0.1 0.1 0.1"/>
+      <joint name="grip_x" type="slide" axis="1 0 0" range="-1.03 0.13" damping="2976"/>
+      <joint name="grip_y" type="slide" axis="0 1 0" range="-0.5 0.5" damping="2976"/>
+      <joint name="grip_z" type="slide" axis="0 0 1" range="-0.1873 0.45" damping="2976"/>
       <site name="grip" pos="0 0 0" size="0.006" rgba="0 1 0 1"/>
-      <geom name="palm" type="box" pos="0 0 0.04" size="0.015 0.065 0.01" rgba=".3 .3 .35 1"/>
-      <body name="finger_l" pos="0 0.008 0">
-        <inertial pos="0 0 0.01" mass="0.05" diaginertia="1e-5 1e-5 1e-5"/>
-        <joint name="finger_l" type="slide" axis="0 1 0" range="0 0.05" damping="30"/>
-        <geom name="finger_l" type="capsule" pos="0 0 0.01" size="0.008 0.012" rgba=".2 .2 .8 1"/>
-      </body>
-      <body name="finger_r" pos="0 -0.008 0">
-        <inertial pos="0 0 0.01" mass="0.05" diaginertia="1e-5 1e-5 1e-5"/>
-        <joint name="finger_r" type="slide" axis="0 -1 0" range="0 0.05" damping="30"/>
-        <geom name="finger_r" type="capsule" pos="0 0 0.01" size="0.008 0.012" rgba=".2 .2 .8 1"/>
-      </body>
+      <geom name="palm" type="box" pos="0 0 0.07" size="0.015 0.065 0.01" rgba=".3 .3 .35 1"/>
+      <geom name="fingers" type="capsule" pos="0 0 0.0073" size="0.0135 0.0149" euler="1.5707963 0 0" rgba=".2 .2 .8 1"/>
     </body>
 
     <body name="object" pos="1.3 0.75 0.42">
@@ -55,14 +46,11 @@
   </worldbody>
   <contact>
     <pair name="object_table" geom1="object" geom2="table_top" condim="3" friction="0.1 0.1 0.005 0.0001 0.0001"/>
-    <pair name="finger_l_object" geom1="finger_l" geom2="object" condim="3" friction="1 1 0.005 0.0001 0.0001"/>
-    <pair name="finger_r_object" geom1="finger_r" geom2="object" condim="3" friction="1 1 0.005 0.0001 0.0001"/>
+    <pair name="fingers_object" geom1="fingers" geom2="object" condim="4" friction="1 1 0.05 0.0001 0.0001"/>
   </contact>
   <actuator>
-    <position name="grip_x" joint="grip_x" kp="20000" ctrlrange="-0.45 0.2"/>
-    <position name="grip_y" joint="grip_y" kp="20000" ctrlrange="-0.5 0.5"/>
-    <position name="grip_z" joint="grip_z" kp="20000" ctrlrange="-0.188 0.45"/>
-    <position name="finger_l" joint="finger_l" kp="1000" ctrlrange="0 0.05"/>
-    <position name="finger_r" joint="finger_r" kp="1000" ctrlrange="0 0.05"/>
+    <position name="grip_x" joint="grip_x" kp="76880" ctrlrange="-1.03 0.13"/>
+    <position name="grip_y" joint="grip_y" kp="76880" ctrlrange="-0.5 0.5"/>
+    <position name="grip_z" joint="grip_z" kp="76880" ctrlrange="-0.1873 0.45"/>
   </actuator>
 </mujoco>
