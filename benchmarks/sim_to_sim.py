@@ -21,7 +21,8 @@ observations alone, by one function, for both:
   one, divided by the commanded ``0.05 |a|``, over steps that command at least 1 cm;
 - ``slide_distance`` (Slide): how far the puck's centre moved in xy.
 
-``--probe`` replaces the episodes with constant actions from the reset (``+y`` at 1 and 0.5,
+Where our task's object-table friction is one value (FetchPushSlippery's 0.1), the real table
+and object get it too. ``--probe`` replaces the episodes with constant actions from the reset (``+y`` at 1 and 0.5,
 ``-z`` at 1, and zero), and prints the realised share of each step's command over the first
 8 steps: the gripper's dynamics, free of contacts. ``--paired`` gives the real envs our
 episodes' object positions and goals (meaningful once the resets match).
@@ -124,13 +125,19 @@ def batched_policy(fn):
     return jax.jit(jax.vmap(fn))
 
 
+_RUNNERS: dict = {}
+
+
 def run_ours(env, policy, cstate0, n: int, seed: int, steps: int, cstates=None):
     """Our env, ``n`` episodes in one vmapped scan: observations, goals and actions."""
+    if (id(env), n, steps, cstates is None) in _RUNNERS:
+        obs, actions = _RUNNERS[(id(env), n, steps, cstates is None)](jax.random.key(seed), cstates)
+        return {k: np.asarray(v) for k, v in obs.items()}, np.asarray(actions)
     reset = jax.vmap(env.reset)
     step = jax.vmap(env.step)
 
     @jax.jit
-    def run(key):
+    def run(key, cstates):
         k0, k1 = jax.random.split(key)
         state = reset(jax.random.split(k0, n))
         cs = cstates if cstates is not None else jax.tree_util.tree_map(
@@ -147,20 +154,21 @@ def run_ours(env, policy, cstate0, n: int, seed: int, steps: int, cstates=None):
         obs = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), first, obs)
         return obs, actions
 
-    obs, actions = run(jax.random.key(seed))
+    _RUNNERS[(id(env), n, steps, cstates is None)] = run
+    obs, actions = run(jax.random.key(seed), cstates)
     return {k: np.asarray(v) for k, v in obs.items()}, np.asarray(actions)
 
 
 class RealFetch:
     """The gymnasium-robotics envs in the reference environment, over a pipe."""
 
-    def __init__(self, python: str, task: str, num_envs: int):
+    def __init__(self, python: str, task: str, num_envs: int, friction=None):
         if not os.path.exists(python):
             raise SystemExit(f"--real-python {python!r} does not exist: make the reference environment with "
                              "benchmarks/sim_to_sim_venv.sh, or name its interpreter")
         self.proc = subprocess.Popen([python, os.path.join(HERE, "sim_to_sim_server.py")], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, text=True, bufsize=1)
-        self.call({"cmd": "make", "task": task, "num_envs": num_envs})
+        self.call({"cmd": "make", "task": task, "num_envs": num_envs, "friction": friction})
 
     def call(self, msg: dict) -> dict:
         self.proc.stdin.write(json.dumps(msg) + "\n")
@@ -207,6 +215,7 @@ def main(argv=None) -> dict:
     who.add_argument("--policy", help="an exported policy directory (RUN/policy/seed_<s>)")
     who.add_argument("--probe", action="store_true", help="constant actions: the gripper's step response")
     p.add_argument("--episodes", type=int, default=1000, help="episodes on our side")
+    p.add_argument("--num-envs", type=int, default=250, help="our envs stepped together (one compiled batch)")
     p.add_argument("--real-episodes", type=int, default=500, help="episodes on the real side (0: none)")
     p.add_argument("--real-batch", type=int, default=50, help="real envs stepped together")
     p.add_argument("--real-python", default=os.environ.get("RPL_JAX_SIM2SIM_PYTHON",
@@ -217,7 +226,7 @@ def main(argv=None) -> dict:
     args = p.parse_args(argv)
     if not (args.controller or args.policy or args.probe):
         p.error("give --controller, --policy or --probe")
-    for name in ("episodes", "real_batch"):
+    for name in ("episodes", "num_envs", "real_batch"):
         if getattr(args, name) <= 0:
             p.error(f"--{name.replace('_', '-')} must be positive, got {getattr(args, name)}")
     if args.real_episodes < 0:
@@ -225,8 +234,12 @@ def main(argv=None) -> dict:
 
     env, fn, cstate0 = make_policy(args)
     has_object = getattr(env, "HAS_OBJECT", True)
+    # The real table gets our friction where ours is one value (FetchPushSlippery's 0.1).
+    fr = getattr(env.cfg, "friction_range", None) if has_object else None
+    friction = fr[0] if fr is not None and fr[0] == fr[1] else None
     steps = env.episode_length
     result = {"task": args.task, "controller": args.controller, "policy": args.policy, "probe": args.probe,
+              "real_friction": friction,
               "versions": {"python": platform.python_version(), "jax": jax.__version__,
                            "device": jax.devices()[0].device_kind}}
     t0 = time.perf_counter()
@@ -236,7 +249,11 @@ def main(argv=None) -> dict:
         obs, _ = run_ours(env, fn, None, len(names), args.seed, PROBE_STEPS + 1, cstates=cs)
         result["ours"] = probe_stats(obs["observation"], names)
     else:
-        obs, actions = run_ours(env, fn, cstate0, args.episodes, args.seed, steps)
+        b = min(args.num_envs, args.episodes)
+        runs = [run_ours(env, fn, cstate0, b, args.seed * 1_000_003 + i, steps)
+                for i in range(-(-args.episodes // b))]
+        obs = {k: np.concatenate([r[0][k] for r in runs], axis=1)[:, :args.episodes] for k in runs[0][0]}
+        actions = np.concatenate([r[1] for r in runs], axis=1)[:, :args.episodes]
         result["ours"] = episode_stats(obs["observation"], obs["desired_goal"], actions, has_object, args.task)
     result["ours"]["seconds"] = round(time.perf_counter() - t0, 1)
 
@@ -251,7 +268,7 @@ def main(argv=None) -> dict:
             result["real"] = probe_stats(robs["observation"], names)
         else:
             b = min(args.real_batch, args.real_episodes)
-            real = RealFetch(args.real_python, args.task, b)
+            real = RealFetch(args.real_python, args.task, b, friction)
             traces = []
             for start in range(0, args.real_episodes, b):
                 seeds = [args.seed * 1_000_003 + start + i for i in range(b)]

@@ -4,14 +4,16 @@ Runs in the reference environment (``benchmarks/sim_to_sim_venv.sh``: gymnasium-
 1.4.2 on C MuJoCo 3.3.7), never in the project's own, and imports nothing of rpl_jax. It reads
 one JSON command per line on stdin and answers one JSON line on stdout:
 
-  {"cmd": "make", "task": "FetchPush", "num_envs": 50}   -> {"ok": true}
+  {"cmd": "make", "task": "FetchPush", "num_envs": 50, "friction": 0.1 | null}   -> {"ok": true}
   {"cmd": "reset", "seeds": [...], "object_xy": [[x, y], ...] | null, "goal": [[x, y, z], ...] | null}
   {"cmd": "step", "actions": [[dx, dy, dz, grip], ...]}
   {"cmd": "close"}
 
 ``reset`` and ``step`` answer ``{"observation": [...], "achieved_goal": [...],
 "desired_goal": [...]}`` with one row per env. A reset's ``object_xy`` and ``goal``, when
-given, replace what the env sampled (for episodes paired with another simulator's).
+given, replace what the env sampled (for episodes paired with another simulator's). ``friction``,
+when given, becomes the sliding friction of the object and the table (MuJoCo takes the larger
+of the two geoms'), as FetchPushSlippery's 0.1 table.
 """
 
 from __future__ import annotations
@@ -27,8 +29,14 @@ gym.register_envs(gymnasium_robotics)
 
 
 class Batch:
-    def __init__(self, task: str, num_envs: int):
+    def __init__(self, task: str, num_envs: int, friction=None):
         self.envs = [gym.make(f"{task}-v4").unwrapped for _ in range(num_envs)]
+        if friction is not None:
+            for env in self.envs:
+                for g in range(env.model.ngeom):
+                    body = env.model.body(env.model.geom_bodyid[g]).name
+                    if body in ("object0", "table0"):
+                        env.model.geom_friction[g, 0] = float(friction)
 
     def _obs(self, obs_list):
         return {k: np.stack([o[k] for o in obs_list]).tolist() for k in ("observation", "achieved_goal", "desired_goal")}
@@ -62,7 +70,7 @@ def main() -> None:
         cmd = msg["cmd"]
         try:
             if cmd == "make":
-                batch = Batch(msg["task"], int(msg["num_envs"]))
+                batch = Batch(msg["task"], int(msg["num_envs"]), msg.get("friction"))
                 reply = {"ok": True}
             elif cmd == "reset":
                 reply = batch.reset(msg["seeds"], msg.get("object_xy"), msg.get("goal"))
