@@ -43,7 +43,10 @@ from rpl_jax.validation import check_range, did_you_mean
 TABLE_Z = 0.4
 DISPLACEMENT = 0.05  # m per unit action
 FINGER_CTRL_MAX = 0.2  # the real finger actuators' ctrlrange is [0, 0.2]
-GRIP_Z_MIN = 0.4127  # the real gripper's lowest grip height after a reset (Slide), pressed onto the table
+# The grip height at which the real pads rest on the table (Slide's reset, pressed onto it): where
+# the pads collide with the table (Push, Slide) the table stops the gripper; elsewhere the
+# servo's range ends here.
+GRIP_Z_MIN = 0.4127
 # geom type -> index of its half-height in geom_size (the object's rest height per size).
 _HALF_HEIGHT_INDEX = {int(mujoco.mjtGeom.mjGEOM_BOX): 2, int(mujoco.mjtGeom.mjGEOM_CYLINDER): 1}
 
@@ -204,7 +207,6 @@ class FetchBase(Env):
         elif any(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) >= 0 for n in ("finger_l", "finger_r")):
             raise ValueError(f"{self.ASSET}: block_gripper needs a scene without finger joints")
         lo = m.actuator_ctrlrange[:3, 0].copy()
-        lo[2] = max(lo[2], GRIP_Z_MIN - float(m.body("gripper").pos[2]))
         self._grip_ctrl_lo = jnp.asarray(lo, jnp.float32)
         self._grip_ctrl_hi = jnp.asarray(m.actuator_ctrlrange[:3, 1], jnp.float32)
         self.initial_gripper = jnp.asarray(cfg.initial_gripper, jnp.float32)
@@ -232,6 +234,9 @@ class FetchBase(Env):
             if gtype not in _HALF_HEIGHT_INDEX:
                 raise ValueError(f"{self.ASSET}: object geom must be a box or a cylinder, got type {gtype}")
             self._rest_per_size = float(size0[_HALF_HEIGHT_INDEX[gtype]] / size0[0])
+            # The object's observed position is its body's; a geom raised in the body (Slide's
+            # puck) puts the observed point that far below the geom's centre.
+            self._geom_raise = float(m.geom_pos[self._obj_geom][2])
             self._inertia_per_mass_size2 = jnp.asarray(
                 m.body_inertia[self._obj_body] / (m.body_mass[self._obj_body] * size0[0] ** 2),
                 jnp.float32,
@@ -291,7 +296,7 @@ class FetchBase(Env):
 
     def object_rest_z(self, params: dict) -> jax.Array:
         """Height of the object's centre when it rests upright on the table (scalar)."""
-        return TABLE_Z + self._rest_per_size * params["size"]
+        return TABLE_Z + self._rest_per_size * params["size"] - self._geom_raise
 
     # ---- Env API -------------------------------------------------------------------------
     def reset(self, key: jax.Array) -> EnvState:

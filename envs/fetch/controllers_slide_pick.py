@@ -19,12 +19,13 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from envs.fetch.base import GRIP_Z_MIN
 from envs.fetch.controllers import _to_action
 from rpl_jax.controller import Controller, gate
 
 CONTROL_DT = 0.04  # s between actions (20 substeps of 2 ms)
 GRAVITY = 9.81
-STRIKE_Z_MIN = 0.412  # the env's lowest grip height (fingertips 2 mm above the table)
+STRIKE_Z_MIN = GRIP_Z_MIN  # the env's lowest grip height
 
 
 def _norm(x: jax.Array) -> jax.Array:
@@ -37,12 +38,11 @@ def _z(x) -> jax.Array:
 
 
 # ---- FetchSlide ------------------------------------------------------------------------------
-# The gripper servo reaches each step's target within ~15 ms and stops, so it moves in 40 ms
-# pulses whose peak speed is about twice the step's mean, and a struck puck leaves near the
-# peak: measured here (64 episodes, ratio 1.0) the puck left at a median 1.8x the commanded
-# mean speed. The seed's impulse model (v_puck = v_ee, ratio 1) is kept for the gripper's
-# actual speed by commanding the mean speed v / impact_ratio.
-IMPACT_RATIO = 1.8
+# The appendix's impulse model: the puck leaves at the end effector's commanded speed
+# (``impact_ratio`` 1). On the gripper matched to Fetch's lag it is near the best value for
+# ``slap`` (128 episodes alone: 0.21 success at 1.0, 0.28 at 0.9, 0.10 at 0.8, 0.12 at 1.1);
+# the appendix's value is kept and ``impact_ratio`` stays tunable.
+IMPACT_RATIO = 1.0
 
 
 def slide_init_state() -> dict:
@@ -64,7 +64,7 @@ def _slide_plan(obs, cstate):
 
 def _strike_z(puck0, params):
     """Gripper height while striking: the fingers' contact centred on the puck's centre, so
-    the push does not tip the puck (the env keeps the gripper >= 0.412 m)."""
+    the push does not tip the puck (the pads rest on the table at ``GRIP_Z_MIN``)."""
     return jnp.maximum(puck0[2] + params["strike_height"], STRIKE_Z_MIN)
 
 
@@ -99,7 +99,7 @@ SLAP_PARAMS = {
     "mu": 0.1,               # estimate of the puck-table friction coefficient
     "disp": 0.05,            # m of constant acceleration before contact (appendix B.1)
     "impact_ratio": IMPACT_RATIO,  # puck launch speed / commanded gripper speed (seed: 1)
-    "contact_offset": 0.035,  # m from the grip site to the puck centre at contact (r_puck + r_finger)
+    "contact_offset": 0.0385,  # m from the grip site to the puck centre at contact (r_puck + pad half depth)
     "strike_height": -0.008,  # m, grip height relative to the puck centre while striking
     "approach_height": 0.05,  # m above the puck while travelling to the start point
     "align_tol": 0.01,       # m: close enough to the start point to begin the strike
@@ -154,10 +154,11 @@ def slide_slap_fn(obs, params, differentiable, cstate, key):
 #    stops after X = (vx^2 + vy^2) / (2 mu g), Y = vx vy / (mu g) (and symmetrically for y).
 #    Inverting: with A = max(|X|, |Y|), B = min(|X|, |Y|), the launch velocity's components
 #    are (sqrt(2 mu g (A + B)) +- sqrt(2 mu g (A - B))) / 2 on the major / minor axis.
-# 2. The servo moves in 40 ms pulses, so a strike that runs into the puck while moving hits it
-#    at a phase of the pulse that varies with the plan; the launch speed then varied from
-#    0.65 to 1.13 times the planned one. Striking from rest with one finger touching the
-#    puck makes the launch a fixed (linear) response to one step's displacement.
+# 2. A strike that runs into the puck while moving hits it at a speed that depends on the
+#    plan. Striking from rest with the end of the pads' face touching the puck makes the
+#    launch a fixed (linear) response to one step's displacement. On the gripper matched to
+#    Fetch's lag one step realises 0.61 of its command, so a single strike launches the puck
+#    at most ~1 m/s: goals beyond ~0.5 m are out of its reach (0.63 success alone, 128 episodes).
 
 
 def _pyramid_launch(to_goal, mu):
@@ -176,13 +177,13 @@ def _pyramid_launch(to_goal, mu):
 
 SLAP_TUNED_PARAMS = {
     "mu": 0.1,               # puck-table friction coefficient (the vertex force is mu m g)
-    "impact_ratio": 1.29,    # puck launch speed / (strike displacement / dt) striking along x, measured
-    "impact_ratio_y": 0.7,   # the same striking along y (the finger joints give along y), measured
-    "aim_ratio": 0.68,       # launch direction's minor/major axis tangent per commanded one, measured
-    "contact_radius": 0.033,  # m, puck radius + finger radius: finger-puck centre distance at touch
+    "impact_ratio": 0.8,     # puck launch speed / (strike displacement / dt) striking along x, fitted
+    "impact_ratio_y": 0.7,   # the same striking along y, fitted
+    "aim_ratio": 1.2,        # launch direction's minor/major axis tangent per commanded one, fitted
+    "contact_radius": 0.0385,  # m, puck radius + pad half depth: face-puck centre distance at touch
     "contact_gap": 0.0,      # m left between finger and puck before the strike
     "launch_advance": 0.0,   # m the puck travels while pushed, taken off the planned slide
-    "strike_height": -0.008,
+    "strike_height": 0.005,  # m above the observed puck centre: the pads just on the table
     "approach_height": 0.05,
     "align_tol": 0.003,
     "move_gain": 1.0,
@@ -190,7 +191,7 @@ SLAP_TUNED_PARAMS = {
 SLAP_TUNED_RANGES = {**_SLIDE_COMMON_RANGES, "impact_ratio_y": (0.3, 3.0), "aim_ratio": (0.3, 1.5), "contact_radius": (0.025, 0.045), "contact_gap": (0.0, 0.01),
                      "launch_advance": (-0.05, 0.05)}
 SLAP_TUNED_RANGES.pop("contact_offset")
-FINGER_Y = 0.008  # lateral offset of each finger from the grip site (fingers closed)
+FINGER_Y = 0.0149  # lateral offset of the end of the pads' flat face (its round end strikes)
 
 
 def slide_slap_tuned_fn(obs, params, differentiable, cstate, key):
@@ -199,13 +200,12 @@ def slide_slap_tuned_fn(obs, params, differentiable, cstate, key):
 
     The launch velocity ``V`` comes from the pyramidal friction law (``_pyramid_launch``) for
     the distance from the initial puck position to the goal (less ``launch_advance``). The
-    gripper goes (high, then down) to the point where one finger sits ``contact_gap`` behind
+    gripper goes (high, then down) to the point where one end of the pads' face sits ``contact_gap`` behind
     the puck on the line through its centre along the aim ``e`` (``V`` with its minor-axis
-    component divided by ``aim_ratio``; the other finger clear of the puck), then strikes with
+    component divided by ``aim_ratio``; the rest of the face clear of the puck), then strikes with
     ONE step's displacement ``|V| dt / r`` along ``e``, and stands
     still from then on; ``r = impact_ratio e_x^2 + impact_ratio_y e_y^2`` is the
-    measured launch speed per commanded speed, lower along y where the struck finger's joint
-    gives. State as ``slap`` (``t`` counts the steps since the gripper reached
+    fitted launch speed per commanded speed. State as ``slap`` (``t`` counts the steps since the gripper reached
     the start point; the strike is step 1). Returns ``(action [4], cstate)``.
     """
     del key
@@ -232,7 +232,7 @@ def slide_slap_tuned_fn(obs, params, differentiable, cstate, key):
     hit = _latch(cstate["released"], armed * g(t - 1.5))
     # A goal at the latched puck (HER relabels with achieved goals, and before the strike the
     # puck is where it started) leaves no direction: e = 0 and ratio = 0. The floor keeps the
-    # step finite (it is then 0); any real direction gives a ratio near impact_ratio (~1.8).
+    # step finite (it is then 0); any real direction gives a ratio near impact_ratio (~0.8).
     ratio = jnp.maximum(params["impact_ratio"] * e[0] ** 2 + params["impact_ratio_y"] * e[1] ** 2, 1e-6)
     step = speed * CONTROL_DT / ratio
     strike_xy = step * e + (start - grip[:2])
@@ -245,7 +245,7 @@ FRICTION_PARAMS = {
     "mu": 0.1,               # estimate of the puck-table friction coefficient
     "push_fraction": 0.2,    # d1 / d: share of the distance pushed with the gripper (appendix: 1/5)
     "impact_ratio": IMPACT_RATIO,  # puck speed / commanded gripper speed while pushed (seed: 1)
-    "contact_offset": 0.037,  # m from the grip site to the puck centre at the start (2 mm gap)
+    "contact_offset": 0.0405,  # m from the grip site to the puck centre at the start (2 mm gap)
     "strike_height": -0.008,
     "approach_height": 0.05,
     "align_tol": 0.01,

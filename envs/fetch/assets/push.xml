@@ -7,8 +7,11 @@
      steps; its 20 kg of effective mass makes a 2 kg load change that little, as on the arm.
      The fingers are blocked closed (the real env pins them at 0 every step): one box of the two
      closed Fetch finger pads' extent, colliding with the box with condim 4 and torsional
-     friction 0.05 (the pads' own values). The table top collides as a plane (see the task:
-     it drops to the floor once the object's centre has left the table's footprint). -->
+     friction 0.05 (the pads' own values). The pads also meet the table (friction 1, MuJoCo's
+     larger of the pads' and the table's), so the table stops the gripper, which presses on it
+     at the reset and drags when pushed along it, as the real one does; nothing else bounds
+     its height from below. The table top collides as a plane (see the task: it drops to the
+     floor once the object's centre has left the table's footprint). -->
 <mujoco model="fetch_push">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" iterations="4" ls_iterations="4" cone="pyramidal" integrator="Euler"/>
@@ -37,10 +40,10 @@
       <inertial pos="0 0 0" mass="20" diaginertia="0.1 0.1 0.1"/>
       <joint name="grip_x" type="slide" axis="1 0 0" range="-0.45 0.45" damping="2976"/>
       <joint name="grip_y" type="slide" axis="0 1 0" range="-0.5 0.5" damping="2976"/>
-      <joint name="grip_z" type="slide" axis="0 0 1" range="-0.1873 0.45" damping="2976"/>
+      <joint name="grip_z" type="slide" axis="0 0 1" range="-0.25 0.45" damping="2976"/>
       <site name="grip" pos="0 0 0" size="0.006" rgba="0 1 0 1"/>
       <geom name="palm" type="box" pos="0 0 0.07" size="0.015 0.065 0.01" rgba=".3 .3 .35 1"/>
-      <geom name="fingers" type="box" pos="0 0 0.0224" size="0.0135 0.0149 0.036" rgba=".2 .2 .8 1"/>
+      <geom name="fingers" type="box" pos="0 0 0.02" size="0.0135 0.0149 0.0385" rgba=".2 .2 .8 1"/>
     </body>
 
     <body name="object" pos="1.3 0.75 0.425">
@@ -50,11 +53,12 @@
   </worldbody>
   <contact>
     <pair name="object_table" geom1="object" geom2="table_top" condim="3" friction="1 1 0.005 0.0001 0.0001"/>
+    <pair name="fingers_table" geom1="fingers" geom2="table_top" condim="3" friction="1 1 0.005 0.0001 0.0001"/>
     <pair name="fingers_object" geom1="fingers" geom2="object" condim="4" friction="1 1 0.05 0.0001 0.0001"/>
   </contact>
   <actuator>
     <position name="grip_x" joint="grip_x" kp="76880" ctrlrange="-0.45 0.45"/>
     <position name="grip_y" joint="grip_y" kp="76880" ctrlrange="-0.5 0.5"/>
-    <position name="grip_z" joint="grip_z" kp="76880" ctrlrange="-0.1873 0.45"/>
+    <position name="grip_z" joint="grip_z" kp="76880" ctrlrange="-0.25 0.45"/>
   </actuator>
 </mujoco>

@@ -4,8 +4,14 @@
      a cylinder of radius 0.025, half-height 0.02, 2 kg. MJX has no box-cylinder collider, so
      the closed finger pads' flat face is a capsule lying along y (radius 0.0135, the pads' half
      depth; its straight part 3 cm, the pads' width): a strike along x pushes the puck along
-     x wherever the face meets it, as a flat face does. Puck-table friction 0.1 (the real
-     table's and puck's); finger-puck 1, condim 4, torsional 0.05 (the pads').
+     x wherever the face meets it, as a flat face does. A second capsule,
+     reaching the real pads' bottom (1.85 cm below the grip site), meets the table (friction
+     1, the pads'): the gripper rests on the table pressed, as the real one does at the reset,
+     and drags along it. Puck-table friction 0.1 (the real table's and puck's); finger-puck 1,
+     condim 4, torsional 0.05 (the pads').
+     The real puck rests 6.5 mm deep in the real table (C MuJoCo's cylinder-box contact): its
+     observed centre is at z 0.4135, not 0.42. The puck geom sits 6.5 mm above its body's
+     origin, so the observed position (the body's) reads as the real one at rest.
      Reach: as on the real arm with its base moved (x 0.99 at the reset), grip x <= 1.43, so
      the puck must be struck and left to slide to the far goals. -->
 <mujoco model="fetch_slide">
@@ -33,24 +39,26 @@
       <inertial pos="0 0 0" mass="20" diaginertia="0.1 0.1 0.1"/>
       <joint name="grip_x" type="slide" axis="1 0 0" range="-1.03 0.13" damping="2976"/>
       <joint name="grip_y" type="slide" axis="0 1 0" range="-0.5 0.5" damping="2976"/>
-      <joint name="grip_z" type="slide" axis="0 0 1" range="-0.1873 0.45" damping="2976"/>
+      <joint name="grip_z" type="slide" axis="0 0 1" range="-0.25 0.45" damping="2976"/>
       <site name="grip" pos="0 0 0" size="0.006" rgba="0 1 0 1"/>
       <geom name="palm" type="box" pos="0 0 0.07" size="0.015 0.065 0.01" rgba=".3 .3 .35 1"/>
+      <geom name="pads_bottom" type="capsule" pos="0 0 -0.005" size="0.0135 0.0149" euler="1.5707963 0 0" rgba=".2 .2 .8 1"/>
       <geom name="fingers" type="capsule" pos="0 0 0.0073" size="0.0135 0.0149" euler="1.5707963 0 0" rgba=".2 .2 .8 1"/>
     </body>
 
     <body name="object" pos="1.3 0.75 0.42">
       <joint name="object" type="free" damping="0.01"/>
-      <geom name="object" type="cylinder" size="0.025 0.02" mass="2" rgba=".9 .6 .1 1"/>
+      <geom name="object" type="cylinder" pos="0 0 0.0065" size="0.025 0.02" mass="2" rgba=".9 .6 .1 1"/>
     </body>
   </worldbody>
   <contact>
     <pair name="object_table" geom1="object" geom2="table_top" condim="3" friction="0.1 0.1 0.005 0.0001 0.0001"/>
+    <pair name="fingers_table" geom1="pads_bottom" geom2="table_top" condim="3" friction="1 1 0.005 0.0001 0.0001"/>
     <pair name="fingers_object" geom1="fingers" geom2="object" condim="4" friction="1 1 0.05 0.0001 0.0001"/>
   </contact>
   <actuator>
     <position name="grip_x" joint="grip_x" kp="76880" ctrlrange="-1.03 0.13"/>
     <position name="grip_y" joint="grip_y" kp="76880" ctrlrange="-0.5 0.5"/>
-    <position name="grip_z" joint="grip_z" kp="76880" ctrlrange="-0.1873 0.45"/>
+    <position name="grip_z" joint="grip_z" kp="76880" ctrlrange="-0.25 0.45"/>
   </actuator>
 </mujoco>
