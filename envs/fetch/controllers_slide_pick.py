@@ -183,7 +183,7 @@ SLAP_TUNED_PARAMS = {
     "contact_radius": 0.0385,  # m, puck radius + pad half depth: face-puck centre distance at touch
     "contact_gap": 0.0,      # m left between finger and puck before the strike
     "launch_advance": 0.0,   # m the puck travels while pushed, taken off the planned slide
-    "strike_height": 0.005,  # m above the observed puck centre: the pads just on the table
+    "strike_height": 0.006,  # m above the observed puck centre: the pads resting on the table
     "approach_height": 0.05,
     "align_tol": 0.003,
     "move_gain": 1.0,

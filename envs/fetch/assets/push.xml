@@ -7,8 +7,9 @@
      steps; its 20 kg of effective mass makes a 2 kg load change that little, as on the arm.
      The fingers are blocked closed (the real env pins them at 0 every step): one box of the two
      closed Fetch finger pads' extent, colliding with the box with condim 4 and torsional
-     friction 0.05 (the pads' own values). The pads also meet the table (friction 1, MuJoCo's
-     larger of the pads' and the table's), so the table stops the gripper, which presses on it
+     friction 0.05 (the pads' own values). The pads also meet the table with the real pads'
+     contact (friction 1, solref 0.015, solimp 0.945 0.97 0.0055, margin 0.001: the pads' and
+     the table's mixed as MuJoCo mixes them), so the table stops the gripper, which presses on it
      at the reset and drags when pushed along it, as the real one does; nothing else bounds
      its height from below. The table top collides as a plane (see the task: it drops to the
      floor once the object's centre has left the table's footprint). -->
@@ -53,7 +54,7 @@
   </worldbody>
   <contact>
     <pair name="object_table" geom1="object" geom2="table_top" condim="3" friction="1 1 0.005 0.0001 0.0001"/>
-    <pair name="fingers_table" geom1="fingers" geom2="table_top" condim="3" friction="1 1 0.005 0.0001 0.0001"/>
+    <pair name="fingers_table" geom1="fingers" geom2="table_top" condim="3" friction="1 1 0.005 0.0001 0.0001" solref="0.015 1" solimp="0.945 0.97 0.0055" margin="0.001"/>
     <pair name="fingers_object" geom1="fingers" geom2="object" condim="4" friction="1 1 0.05 0.0001 0.0001"/>
   </contact>
   <actuator>

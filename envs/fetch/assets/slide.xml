@@ -5,8 +5,9 @@
      the closed finger pads' flat face is a capsule lying along y (radius 0.0135, the pads' half
      depth; its straight part 3 cm, the pads' width): a strike along x pushes the puck along
      x wherever the face meets it, as a flat face does. A second capsule,
-     reaching the real pads' bottom (1.85 cm below the grip site), meets the table (friction
-     1, the pads'): the gripper rests on the table pressed, as the real one does at the reset,
+     reaching the real pads' bottom (1.85 cm below the grip site), meets the table with the
+     real pads' contact (friction 1, solref 0.015, solimp 0.945 0.97 0.0055, margin 0.001: the
+     pads' and the table's mixed as MuJoCo mixes them): the gripper rests on the table pressed, as the real one does at the reset,
      and drags along it. Puck-table friction 0.1 (the real table's and puck's); finger-puck 1,
      condim 4, torsional 0.05 (the pads').
      The real puck rests 6.5 mm deep in the real table (C MuJoCo's cylinder-box contact): its
@@ -53,7 +54,7 @@
   </worldbody>
   <contact>
     <pair name="object_table" geom1="object" geom2="table_top" condim="3" friction="0.1 0.1 0.005 0.0001 0.0001"/>
-    <pair name="fingers_table" geom1="pads_bottom" geom2="table_top" condim="3" friction="1 1 0.005 0.0001 0.0001"/>
+    <pair name="fingers_table" geom1="pads_bottom" geom2="table_top" condim="3" friction="1 1 0.005 0.0001 0.0001" solref="0.015 1" solimp="0.945 0.97 0.0055" margin="0.001"/>
     <pair name="fingers_object" geom1="fingers" geom2="object" condim="4" friction="1 1 0.05 0.0001 0.0001"/>
   </contact>
   <actuator>
