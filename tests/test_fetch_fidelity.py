@@ -46,9 +46,28 @@ def test_reset_puts_the_gripper_where_the_real_env_does(name):
     np.testing.assert_allclose(grip, np.broadcast_to(REAL_INITIAL_GRIP[name], grip.shape), atol=1e-3)
 
 
-def test_push_box_rests_at_the_real_height():
-    state = jax.jit(envs.make("FetchPush").reset)(jax.random.key(0))
-    assert float(state.obs["observation"][5]) == pytest.approx(0.4247, abs=1e-3)
+@pytest.mark.parametrize("name, z", [("FetchPush", 0.4247), ("FetchSlide", 0.4135), ("FetchPickAndPlace", 0.4247)])
+def test_object_and_goal_rest_at_the_real_height(name, z):
+    # The real puck rests 6.5 mm deep in the real table; the box 0.3 mm.
+    state = jax.jit(envs.make(name).reset)(jax.random.key(0))
+    assert float(state.obs["observation"][5]) == pytest.approx(z, abs=1e-3)
+    states = _run(envs.make(name), [[0.0, 0.0, 0.0, 0.0]] * 10, state=state)
+    assert float(states[-1].obs["observation"][5]) == pytest.approx(z, abs=1e-3)  # and stays there
+    if name != "FetchPickAndPlace":  # (half its goals are in the air)
+        assert float(state.obs["desired_goal"][2]) == pytest.approx(z, abs=1e-3)
+
+
+@pytest.mark.parametrize("name", ["FetchPush", "FetchSlide"])
+def test_the_table_stops_the_gripper(name):
+    # Real v4 envs, grip height after 10 steps from the reset: 0.4195 at zero action (the
+    # pressed reset relaxes onto the table), 0.4153 pushing down at full command.
+    env = envs.make(name)
+    rest = _run(env, [[0.0, 0.0, 0.0, 0.0]] * 10)[-1]
+    assert float(rest.obs["observation"][2]) == pytest.approx(0.4195, abs=5e-4)
+    pressed = _run(env, [[0.0, 0.0, -1.0, 0.0]] * 10)[-1]
+    # Ours presses 3 mm less deep (docs/fetch_fidelity.md); without the pads' contact the
+    # gripper would sink to the servo's range (0.35).
+    assert 0.4153 - 1e-3 < float(pressed.obs["observation"][2]) < 0.4153 + 4e-3
 
 
 @pytest.mark.parametrize("name", ["FetchReach", "FetchPickAndPlace"])
