@@ -1,6 +1,6 @@
 """Fetch-style tasks on a primitive Cartesian gripper (shared machinery).
 
-The conventions of gymnasium-robotics Fetch are kept (../shared/FETCH_REFERENCE.md): 25 Hz
+The conventions of gymnasium-robotics Fetch are kept (docs/fetch_fidelity.md): 25 Hz
 control (20 substeps of 2 ms), 50-step episodes without early termination, action
 ``[dx, dy, dz, grip]`` in [-1, 1] with a 5 cm displacement scale, the 25-D observation order,
 goal sampling, sparse reward ``-(d > 0.05)`` (dense ``-d`` as an option).
@@ -68,7 +68,7 @@ class FetchConfig:
         session 27). FetchPush's riding 4k epoch is ~15 % shorter on an H200 at 4.
       block_gripper: keep the fingers closed and ignore the grip action.
       initial_gripper: the grip site's position after a reset (the real v4 env's, measured:
-        it depends on the task, see FETCH_REFERENCE in the docs).
+        it depends on the task, see docs/fetch_fidelity.md).
       obj_range: half-width of the object's initial xy box around the gripper.
       target_range: half-width of the goal box around the initial gripper position.
       target_offset: offset of the goal box centre.
@@ -185,6 +185,9 @@ class FetchBase(Env):
 
     ASSET: str = ""
     HAS_OBJECT: bool = True
+    # Added to the object's observed height (and the goals'): where the real object rests
+    # deeper in the real table than ours, its observation reads as the real one's.
+    OBJECT_OBS_DZ: float = 0.0
     action_size = 4
     goal_conditioned = True
 
@@ -234,9 +237,6 @@ class FetchBase(Env):
             if gtype not in _HALF_HEIGHT_INDEX:
                 raise ValueError(f"{self.ASSET}: object geom must be a box or a cylinder, got type {gtype}")
             self._rest_per_size = float(size0[_HALF_HEIGHT_INDEX[gtype]] / size0[0])
-            # The object's observed position is its body's; a geom raised in the body (Slide's
-            # puck) puts the observed point that far below the geom's centre.
-            self._geom_raise = float(m.geom_pos[self._obj_geom][2])
             self._inertia_per_mass_size2 = jnp.asarray(
                 m.body_inertia[self._obj_body] / (m.body_mass[self._obj_body] * size0[0] ** 2),
                 jnp.float32,
@@ -296,7 +296,7 @@ class FetchBase(Env):
 
     def object_rest_z(self, params: dict) -> jax.Array:
         """Height of the object's centre when it rests upright on the table (scalar)."""
-        return TABLE_Z + self._rest_per_size * params["size"] - self._geom_raise
+        return TABLE_Z + self._rest_per_size * params["size"]
 
     # ---- Env API -------------------------------------------------------------------------
     def reset(self, key: jax.Array) -> EnvState:
@@ -387,7 +387,7 @@ class FetchBase(Env):
         goal = goal + jnp.asarray(self.cfg.target_offset, jnp.float32)
         if not self.HAS_OBJECT:
             return goal
-        z = self.object_rest_z(params)
+        z = self.object_rest_z(params) + self.OBJECT_OBS_DZ
         if self.cfg.target_in_the_air:
             lift = jnp.where(jax.random.uniform(k2) < 0.5, jax.random.uniform(k3, (), jnp.float32, 0.0, 0.45), 0.0)
             z = z + lift
@@ -410,7 +410,7 @@ class FetchBase(Env):
             achieved = grip_pos
         else:
             q, v = self._obj_qadr, self._obj_vadr
-            obj_pos = data.qpos[q:q + 3]
+            obj_pos = data.qpos[q:q + 3] + jnp.array([0.0, 0.0, self.OBJECT_OBS_DZ], jnp.float32)
             # A free joint's angular velocity is in the body's frame; Fetch observes it in the
             # world's (the site's ``xvelr``), like the linear one.
             rot = quat_to_mat(data.qpos[q + 3:q + 7])

@@ -1,6 +1,6 @@
 """Baseline controllers for the Fetch-style tasks, pure ``jnp`` functions of one env's obs.
 
-Observation indices follow the Fetch layout (FETCH_REFERENCE.md): with an object,
+Observation indices follow the Fetch layout (docs/fetch_fidelity.md): with an object,
 ``grip = o[0:3]``, ``obj = o[3:6]``; for Reach ``grip = o[0:3]``. Phase switches are written
 once as products of gates (``rpl_jax.controller.gate``): hard steps by default, sigmoids
 when the controller is built ``differentiable``, so ``jax.grad`` flows through every phase.

@@ -26,6 +26,7 @@ DEFAULTS = dict(
 class FetchSlide(FetchBase):
     ASSET = "slide.xml"
     HAS_OBJECT = True
+    OBJECT_OBS_DZ = -0.0065  # the real puck rests 6.5 mm deep in the real table (observed z 0.4135)
 
     def __init__(self, **overrides):
         super().__init__(build_config(FetchConfig, DEFAULTS, overrides))

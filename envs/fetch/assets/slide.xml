@@ -11,8 +11,8 @@
      and drags along it. Puck-table friction 0.1 (the real table's and puck's); finger-puck 1,
      condim 4, torsional 0.05 (the pads').
      The real puck rests 6.5 mm deep in the real table (C MuJoCo's cylinder-box contact): its
-     observed centre is at z 0.4135, not 0.42. The puck geom sits 6.5 mm above its body's
-     origin, so the observed position (the body's) reads as the real one at rest.
+     observed centre is at z 0.4135, not 0.42. The task observes the puck (and sets the goals)
+     6.5 mm below its centre, so the observed position reads as the real one at rest.
      Reach: as on the real arm with its base moved (x 0.99 at the reset), grip x <= 1.43, so
      the puck must be struck and left to slide to the far goals. -->
 <mujoco model="fetch_slide">
@@ -44,12 +44,12 @@
       <site name="grip" pos="0 0 0" size="0.006" rgba="0 1 0 1"/>
       <geom name="palm" type="box" pos="0 0 0.07" size="0.015 0.065 0.01" rgba=".3 .3 .35 1"/>
       <geom name="pads_bottom" type="capsule" pos="0 0 -0.005" size="0.0135 0.0149" euler="1.5707963 0 0" rgba=".2 .2 .8 1"/>
-      <geom name="fingers" type="capsule" pos="0 0 0.0073" size="0.0135 0.0149" euler="1.5707963 0 0" rgba=".2 .2 .8 1"/>
+      <geom name="fingers" type="capsule" pos="0 0 0.0005" size="0.0135 0.0149" euler="1.5707963 0 0" rgba=".2 .2 .8 1"/>
     </body>
 
     <body name="object" pos="1.3 0.75 0.42">
       <joint name="object" type="free" damping="0.01"/>
-      <geom name="object" type="cylinder" pos="0 0 0.0065" size="0.025 0.02" mass="2" rgba=".9 .6 .1 1"/>
+      <geom name="object" type="cylinder" size="0.025 0.02" mass="2" rgba=".9 .6 .1 1"/>
     </body>
   </worldbody>
   <contact>
