@@ -98,6 +98,11 @@ def test_blocked_fingers_read_zero_whatever_the_grip_command(name):
     np.testing.assert_array_equal(finger_vel, 0.0)
 
 
+def test_unblocking_a_scene_without_finger_joints_is_one_clear_error():
+    with pytest.raises(ValueError, match="block_gripper=False needs finger joints"):
+        envs.make("FetchPush", block_gripper=False)
+
+
 def test_grip_command_is_relative_zero_holds_the_opening():
     env = envs.make("FetchPickAndPlace")
     states = _run(env, [[0, 0, 0, 1.0]] * 6 + [[0, 0, 0, 0.0]] * 5 + [[0, 0, 0, -1.0]] * 6)

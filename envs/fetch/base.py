@@ -204,10 +204,14 @@ class FetchBase(Env):
         self._grip_vadr = jnp.asarray([m.joint(n).dofadr[0] for n in ("grip_x", "grip_y", "grip_z")])
         # Blocked scenes have no finger joints: their fingers are fixed closed and read 0.
         self._has_fingers = not cfg.block_gripper
+        joints = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) >= 0 for n in ("finger_l", "finger_r")]
+        if self._has_fingers and not all(joints):
+            raise ValueError(f"block_gripper=False needs finger joints, and {self.ASSET} has none "
+                             f"(its fingers are fixed closed): keep block_gripper=True")
         if self._has_fingers:
             self._finger_qadr = jnp.asarray([m.joint(n).qposadr[0] for n in ("finger_l", "finger_r")])
             self._finger_vadr = jnp.asarray([m.joint(n).dofadr[0] for n in ("finger_l", "finger_r")])
-        elif any(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) >= 0 for n in ("finger_l", "finger_r")):
+        elif any(joints):
             raise ValueError(f"{self.ASSET}: block_gripper needs a scene without finger joints")
         lo = m.actuator_ctrlrange[:3, 0].copy()
         self._grip_ctrl_lo = jnp.asarray(lo, jnp.float32)

@@ -56,7 +56,7 @@ PUSH_RANGES = {
 
 
 def push_imperfect_fn(obs, params, differentiable):
-    """FetchPushImperfect (seed 002 section 5.3.1).
+    """FetchPushImperfect (the Residual Policy Learning report section 5.3.1).
 
     Phases, chosen from the observation alone (no memory):
       push     gripper behind the object on the goal line and low: displace it by

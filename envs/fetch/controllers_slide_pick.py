@@ -1,8 +1,8 @@
 """Baseline controllers of FetchSlide (Slap, Friction) and FetchPickAndPlace (Perfect, Sticky).
 
-Seed 002 sections 5.1, 5.2 and appendices B.1, B.2. Same style as ``controllers.py``: one
-code path per controller, phases blended by products of ``gate``s (hard steps by default,
-sigmoids when built ``differentiable``). Observation indices (one env, Fetch layout):
+The Residual Policy Learning report, sections 5.1, 5.2 and appendices B.1, B.2. Same style as
+``controllers.py``: one code path per controller, phases blended by products of ``gate``s
+(hard steps by default, sigmoids when built ``differentiable``). Observation indices (one env, Fetch layout):
 ``grip = o[0:3]``, ``object = o[3:6]``, finger joint positions ``o[9:11]``.
 
 The slide controllers are stateful: the appendix plans the strike from the puck's INITIAL
@@ -98,7 +98,7 @@ def _slide_state(puck0, armed, t, released):
 SLAP_PARAMS = {
     "mu": 0.1,               # estimate of the puck-table friction coefficient
     "disp": 0.05,            # m of constant acceleration before contact (appendix B.1)
-    "impact_ratio": IMPACT_RATIO,  # puck launch speed / commanded gripper speed (seed: 1)
+    "impact_ratio": IMPACT_RATIO,  # puck launch speed / commanded gripper speed (the appendix: 1)
     "contact_offset": 0.0385,  # m from the grip site to the puck centre at contact (r_puck + pad half depth)
     "strike_height": -0.008,  # m, grip height relative to the puck centre while striking
     "approach_height": 0.05,  # m above the puck while travelling to the start point
@@ -115,7 +115,7 @@ SLAP_RANGES = {**_SLIDE_COMMON_RANGES, "disp": (0.01, 0.15)}
 
 
 def slide_slap_fn(obs, params, differentiable, cstate, key):
-    """FetchSlideSlap (seed 002 section 5.1.1, appendix B.1).
+    """FetchSlideSlap (the Residual Policy Learning report section 5.1.1, appendix B.1).
 
     The puck must leave at ``v = sqrt(2 mu g d)`` to stop after sliding ``d``; the gripper
     waits ``disp`` behind the contact point on the goal line and accelerates at
@@ -195,8 +195,9 @@ FINGER_Y = 0.0149  # lateral offset of the end of the pads' flat face (its round
 
 
 def slide_slap_tuned_fn(obs, params, differentiable, cstate, key):
-    """FetchSlideSlap with the law fitted to our simulation (seed 002 appendix B.1's idea:
-    the puck takes the gripper's speed at impact and slides to rest under friction).
+    """FetchSlideSlap with the law fitted to our simulation (the idea of the Residual Policy
+    Learning report's appendix B.1: the puck takes the gripper's speed at impact and slides to
+    rest under friction).
 
     The launch velocity ``V`` comes from the pyramidal friction law (``_pyramid_launch``) for
     the distance from the initial puck position to the goal (less ``launch_advance``). The
@@ -244,7 +245,7 @@ def slide_slap_tuned_fn(obs, params, differentiable, cstate, key):
 FRICTION_PARAMS = {
     "mu": 0.1,               # estimate of the puck-table friction coefficient
     "push_fraction": 0.2,    # d1 / d: share of the distance pushed with the gripper (appendix: 1/5)
-    "impact_ratio": IMPACT_RATIO,  # puck speed / commanded gripper speed while pushed (seed: 1)
+    "impact_ratio": IMPACT_RATIO,  # puck speed / commanded gripper speed while pushed (the appendix: 1)
     "contact_offset": 0.0405,  # m from the grip site to the puck centre at the start (2 mm gap)
     "strike_height": -0.008,
     "approach_height": 0.05,
@@ -257,7 +258,7 @@ FRICTION_RANGES = {**_SLIDE_COMMON_RANGES, "push_fraction": (0.05, 0.8)}
 
 
 def slide_friction_fn(obs, params, differentiable, cstate, key):
-    """FetchSlideFriction (seed 002 section 5.1.2, appendix B.2).
+    """FetchSlideFriction (the Residual Policy Learning report section 5.1.2, appendix B.2).
 
     The gripper starts against the puck on the goal line and pushes it with constant
     acceleration ``s'' = d2 mu g / d1`` (``d1 = push_fraction * d``, ``d2 = d - d1``),
@@ -315,7 +316,7 @@ PICK_RANGES = {"move_gain": (0.1, 2.0), "hover_height": (0.01, 0.15), "xy_tol": 
 
 
 def pick_perfect_fn(obs, params, differentiable):
-    """FetchPickAndPlacePerfect (seed 002 section 5.2.1).
+    """FetchPickAndPlacePerfect (the Residual Policy Learning report section 5.2.1).
 
     Phases from the observation (the grasp is not checked beyond "fingers closed around the
     object"): approach above the object with the fingers open (P control); descend onto it;
