@@ -51,13 +51,13 @@ def perfect_run():
 
 
 def test_slap_success_in_band(slap_run):
-    # Measured 0.18 over 1,000 episodes (0.20 on the real env; benchmarks/RESULTS.md): imperfect, not broken.
+    # Measured 0.19 over 1,000 episodes (0.20 on the real env; benchmarks/RESULTS.md): imperfect, not broken.
     _, _, success = slap_run
     assert 0.05 <= float(np.mean(success)) <= 0.6
 
 
 def test_slap_tuned_success_in_band(slap_tuned_run):
-    # Measured 0.38 over 128 episodes (benchmarks/RESULTS.md); the 32 here have a standard
+    # Measured 0.46 over 1,000 episodes (benchmarks/RESULTS.md); the 32 here have a standard
     # error of ~0.085.
     env, obs, success = slap_tuned_run
     assert float(np.mean(success)) >= 0.15

@@ -1,4 +1,4 @@
-# RPL: DDPG + HER residual over FetchSlide controller 'slap_tuned' (0.63 alone over 1,000 episodes;
+# RPL: DDPG + HER residual over FetchSlide controller 'slap_tuned' (0.46 alone over 1,000 episodes;
 # benchmarks/RESULTS.md), otherwise as rpl_ddpg_her_slap.yaml (whose notes follow).
 # On a GPU (the `accelerator:` block at the end): 512 envs x 50 steps = 25,600 new transitions
 # and 500 updates of batch 1,024 per cycle, so each transition is replayed ~20 times (A.1 with

@@ -158,7 +158,7 @@ def slide_slap_fn(obs, params, differentiable, cstate, key):
 #    plan. Striking from rest with the end of the pads' face touching the puck makes the
 #    launch a fixed (linear) response to one step's displacement. On the gripper matched to
 #    Fetch's lag one step realises 0.61 of its command, so a single strike launches the puck
-#    at most ~1 m/s: goals beyond ~0.5 m are out of its reach (0.38 success alone, 128 episodes).
+#    at most ~1 m/s: goals beyond ~0.5 m are out of its reach (0.46 success alone, 1,000 episodes).
 
 
 def _pyramid_launch(to_goal, mu):
