@@ -112,6 +112,8 @@ def make_policy(args):
         from rpl_jax.export import load_policy
 
         env, fn, cstate0 = load_policy(args.policy)
+        if type(env).__name__ != args.task:
+            raise SystemExit(f"--policy {args.policy} was trained on {type(env).__name__}, not --task {args.task}")
         return env, fn, cstate0
     if args.probe:
         env = envs.make(args.task)
