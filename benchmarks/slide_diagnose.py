@@ -48,7 +48,7 @@ def make_run(env_name: str, controller: str, n: int, overrides: dict | None = No
         grip = data.site_xpos[env._grip_site]
         target = jnp.clip(grip + DISPLACEMENT * a[:3] - env._grip_home, env._grip_ctrl_lo, env._grip_ctrl_hi)
         data = data.replace(ctrl=data.ctrl.at[:3].set(target))
-        model = env.model_for(state.info["params"])
+        model = env._table_under(env.model_for(state.info["params"]), data)
 
         def sub(d, _):
             d = mjx.step(model, d)
@@ -103,9 +103,10 @@ def analyse(out: dict, mu_plan: float, dt: float) -> dict:
     v_peak = speed[i_peak, np.arange(n)]
     vel_peak = pv[i_peak, np.arange(n)]
     dir_err = np.arctan2(np.sum(vel_peak * perp, 1), np.sum(vel_peak * u, 1))  # rad, + = left of u
-    # Contact: the puck is within finger reach of the grip site (r_puck + r_finger + 3 mm).
+    # Contact: the puck is within reach of the pads' face (r_puck + the face's half depth, at
+    # up to the face's half width aside) + 3 mm.
     sep = np.linalg.norm(flat["puck_p"][:, :, :2] - flat["grip_p"][:, :, :2], axis=-1)
-    in_touch = sep < 0.025 + 0.008 + 0.003
+    in_touch = sep < np.hypot(0.025 + 0.0135, 0.0149) + 0.003
     last_touch = np.array([np.max(np.nonzero(in_touch[:, i])[0]) if in_touch[:, i].any() else -1 for i in range(n)])
     first_touch = np.array([np.min(np.nonzero(in_touch[:, i])[0]) if in_touch[:, i].any() else -1 for i in range(n)])
     # Launch: the speed at the last substep in touch (the puck's speed as it leaves).
