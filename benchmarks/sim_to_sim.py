@@ -127,14 +127,14 @@ def batched_policy(fn):
     return jax.jit(jax.vmap(fn))
 
 
-_RUNNERS: dict = {}
+def per_env(cstate0, n: int):
+    """A policy's initial state copied to ``n`` envs."""
+    return jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), cstate0)
 
 
-def run_ours(env, policy, cstate0, n: int, seed: int, steps: int, cstates=None):
-    """Our env, ``n`` episodes in one vmapped scan: observations, goals and actions."""
-    if (id(env), n, steps, cstates is None) in _RUNNERS:
-        obs, actions = _RUNNERS[(id(env), n, steps, cstates is None)](jax.random.key(seed), cstates)
-        return {k: np.asarray(v) for k, v in obs.items()}, np.asarray(actions)
+def make_run_ours(env, policy, n: int, steps: int):
+    """A jitted ``(key, cstates [n, ...]) -> (obs [T+1, n, ...], actions [T, n, 4])``: ``n``
+    episodes of our env in one vmapped scan. Compiled once, run per batch."""
     reset = jax.vmap(env.reset)
     step = jax.vmap(env.step)
 
@@ -142,8 +142,6 @@ def run_ours(env, policy, cstate0, n: int, seed: int, steps: int, cstates=None):
     def run(key, cstates):
         k0, k1 = jax.random.split(key)
         state = reset(jax.random.split(k0, n))
-        cs = cstates if cstates is not None else jax.tree_util.tree_map(
-            lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), cstate0)
 
         def body(carry, k):
             state, cs = carry
@@ -151,14 +149,15 @@ def run_ours(env, policy, cstate0, n: int, seed: int, steps: int, cstates=None):
             state = step(state, action)
             return (state, cs), (state.obs, action)
 
-        (_, _), (obs, actions) = jax.lax.scan(body, (state, cs), jax.random.split(k1, steps))
-        first = jax.tree_util.tree_map(lambda x: x[None], state.obs)
-        obs = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), first, obs)
+        _, (obs, actions) = jax.lax.scan(body, (state, cstates), jax.random.split(k1, steps))
+        obs = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), state.obs, obs)
         return obs, actions
 
-    _RUNNERS[(id(env), n, steps, cstates is None)] = run
-    obs, actions = run(jax.random.key(seed), cstates)
-    return {k: np.asarray(v) for k, v in obs.items()}, np.asarray(actions)
+    def numpy_run(seed: int, cstates):
+        obs, actions = run(jax.random.key(seed), cstates)
+        return {k: np.asarray(v) for k, v in obs.items()}, np.asarray(actions)
+
+    return numpy_run
 
 
 class RealFetch:
@@ -195,8 +194,7 @@ def run_real(real: RealFetch, act, cstate0, seeds: list, steps: int, paired=None
     if paired is not None:
         msg.update(paired)
     obs = {k: np.asarray(v, np.float32) for k, v in real.call(msg).items()}
-    cs = cstates if cstates is not None else jax.tree_util.tree_map(
-        lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), cstate0)
+    cs = cstates if cstates is not None else per_env(cstate0, n)
     key = jax.random.key(seeds[0])
     trace, actions = [obs], []
     for t in range(steps):
@@ -248,12 +246,12 @@ def main(argv=None) -> dict:
     if args.probe:
         names = list(PROBES)
         cs = jnp.asarray([PROBES[k] for k in names], jnp.float32)
-        obs, _ = run_ours(env, fn, None, len(names), args.seed, PROBE_STEPS + 1, cstates=cs)
+        obs, _ = make_run_ours(env, fn, len(names), PROBE_STEPS + 1)(args.seed, cs)
         result["ours"] = probe_stats(obs["observation"], names)
     else:
         b = min(args.num_envs, args.episodes)
-        runs = [run_ours(env, fn, cstate0, b, args.seed * 1_000_003 + i, steps)
-                for i in range(-(-args.episodes // b))]
+        run = make_run_ours(env, fn, b, steps)
+        runs = [run(args.seed * 1_000_003 + i, per_env(cstate0, b)) for i in range(-(-args.episodes // b))]
         obs = {k: np.concatenate([r[0][k] for r in runs], axis=1)[:, :args.episodes] for k in runs[0][0]}
         actions = np.concatenate([r[1] for r in runs], axis=1)[:, :args.episodes]
         result["ours"] = episode_stats(obs["observation"], obs["desired_goal"], actions, has_object, args.task)
