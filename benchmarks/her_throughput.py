@@ -257,7 +257,7 @@ def main(argv=None) -> int:
         buf = jax.block_until_ready(fill_buffer(setup, ts.buffer, jax.random.key(3)))
         fill_s = time.perf_counter() - t0
         ts = ts.replace(buffer=buf, norm=fill_norm(setup, ts.norm, buf.data),
-                        burn_in=ts.burn_in.replace(actor_on=jnp.asarray(True)))
+                        gate=ts.gate.replace(actor_on=jnp.asarray(True)))
         return ts, fill_s
 
     sizes = sorted(set(args.buffer_sizes) | ({update_buffer} if not args.skip_update else set()))

@@ -6,7 +6,7 @@ not always the best one the run held. With ``train.keep_best`` the runner hands 
 :class:`BestPolicies`, which exports a run's end-of-epoch policy to ``policy_best/seed_<s>/``
 whenever its ``eval_success`` is above the best so far (the first evaluated epoch always is).
 The policy's ``policy.yaml`` records the epoch and that score. Epochs without an evaluation
-(``train.eval_every``) and epochs whose actor update ``algo.accept_actor`` rejected (their
+(``train.eval_every``) and epochs whose actor the critic guard rejected (their
 evaluated policy is not the one the run keeps) are passed over.
 
 The score chose the policy, so it is an optimistic estimate of it: ``rpl-jax eval
@@ -49,7 +49,7 @@ class BestPolicies:
     def improved(self, metrics: dict) -> dict[int, float]:
         """``{j: eval_success}`` of this directory's runs whose epoch beat their best."""
         success = np.asarray(metrics["eval_success"], np.float64)
-        accepted = np.asarray(metrics.get("actor_accepted", np.ones_like(success)), np.float64)
+        accepted = np.asarray(metrics.get("actor_kept", np.ones_like(success)), np.float64)
         success, accepted = success[self.part], accepted[self.part]
         return {j: float(v) for j, (v, ok) in enumerate(zip(success, accepted))
                 if np.isfinite(v) and ok > 0 and v > self.best[j]}

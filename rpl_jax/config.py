@@ -72,13 +72,13 @@ class AlgoConfig:
     """Transitions per gradient update; scale with num_envs (module docstring)."""
     action_l2: float = 1.0
     """Coefficient of mean(actor_output^2) in the actor loss (the residual in residual mode)."""
-    residual_scale: float = 1.0
+    residual_scale: float | None = None
     """Residual mode: the env acts ``clip(f(s) + residual_scale * r, -1, 1)`` for the learner's
     action ``r`` in [-1, 1], so the residual can move each action dimension by at most this much
     (traced; in (0, 2]). The learner (actor, critic, exploration noise, the L2 penalty, SAC's
-    entropy) works in r's units, as if the env's action were rescaled. 1.0: the classic path,
-    bit for bit. A bound on what one epoch of an immature critic can do to the controller
-    (benchmarks/RESULTS.md, the first-epoch collapse)."""
+    entropy) works in r's units, as if the env's action were rescaled. null: 0.3 in residual
+    mode, the bounded residual of docs/residual_recipe.md (over FetchPickAndPlace's sticky
+    controller every actor epoch at 1.0 fell to 0.75 success, none at 0.3); unused from scratch."""
     random_eps: float = 0.3
     """DDPG/TD3 exploration: probability of a uniform random action."""
     noise_eps: float = 0.2
@@ -116,25 +116,6 @@ class AlgoConfig:
     """Lower bound of the normaliser's std."""
     residual: bool = False
     """Learn a residual on env.controller (last actor layer zero-initialised)."""
-    burn_in: bool = False
-    """Freeze the actor until the monitored loss settles (seed 002 section 4.2)."""
-    burn_in_beta: float = 0.005
-    """Burn-in ends after the first epoch whose |loss(e) - loss(e-1)| < beta."""
-    burn_in_min_epochs: int = 0
-    """Burn-in lasts at least this many epochs, whatever the loss does (traced); 0 = the seed's
-    rule alone. A critic loss can settle by chance long before Q has propagated."""
-    burn_in_max_epochs: int = 0
-    """Burn-in lasts at most this many epochs, whatever the loss does; 0 = no cap. The
-    absolute test ``|delta| < beta`` can wait long on a noisy plateau of the critic loss (RPL
-    over a failing controller, benchmarks/RESULTS.md FetchPush run 4). Not traced: a sweep over
-    it compiles one program per value."""
-    burn_in_rule: str = "seed"
-    """When the monitored loss counts as settled: 'seed', |loss(e) - loss(e-1)| < beta (seed 002
-    section 4.2), or 'not_rising', loss(e) - loss(e-1) < beta, i.e. the first epoch whose loss
-    did not rise by beta or more (a falling loss counts), which a noisy plateau reaches at once
-    (benchmarks/NOTES.md section 6). Not traced."""
-    burn_in_monitor: str = "critic"
-    """Loss monitored by burn-in: 'critic' (seed 002) or 'actor' (RPL's code, C.1)."""
     effective_residual: bool = False
     """Residual mode: store and value the residual that acted, ``clip(f(s) + r, -1, 1) - f(s)``,
     instead of the actor's r, and train the actor (and the critic's target action) through that
@@ -142,13 +123,6 @@ class AlgoConfig:
     controller saturates then has no critic gradient, and the L2 penalty pulls its residual back
     (benchmarks/RESULTS.md, FetchPickAndPlace session 10). For a stateful controller, f at replay
     is its fresh action (its initial state). Off: the classic RPL path, bit for bit."""
-    accept_actor: bool = False
-    """Keep an epoch's actor update only if that epoch's evaluation is at least the frozen
-    policy's mean evaluation over burn-in (without burn-in: the last accepted one) less
-    ``accept_tol``; else revert the actor side (the critic keeps learning). Needs
-    train.eval_every 1 (rpl_jax.acceptance). Off: the classic path, bit for bit."""
-    accept_tol: float = 0.1
-    """Largest drop of eval success (a fraction, 0-1) that ``accept_actor`` lets through. Not traced."""
     observe_base: bool = False
     """Residual mode: the actor and the critic also see the controller's action f (the one it
     drew this step, in [-1, 1], unnormalised), so Q(s, f, r) values the executed action
@@ -162,10 +136,6 @@ class AlgoConfig:
     controller_lr: float = 1e-3
     """Adam learning rate of the controller parameters when train_controller, a share of each
     parameter's range per step (rpl_jax.controller_params.to_unit; traced)."""
-    actor_warmup: float = 0.0
-    """Updates over which the actor's (and a learned controller's) learning rate ramps up
-    linearly from 0 once the actor starts (after burn-in); 0 = full rate at once (traced).
-    Seed 002 section 6 suspects the post-burn-in dip comes from the rate jumping 0 -> 1e-3."""
     target_min: float | None = None
     """Lower clip of the critic's TD target; null = none (traced). Sparse -1/0 rewards bound
     Q to [-1/(1-gamma), 0] (HER baselines' clip_return)."""
@@ -192,7 +162,7 @@ class TrainConfig:
     deterministically and never stored; the first cycle's score the policy the epoch STARTED
     with (the previous epoch's result, one epoch late) and add no chained steps, which is what
     a latency-bound GPU epoch pays for (benchmarks/NOTES.md section 13). Needs eval_every 1,
-    train.devices 1, and neither algo.accept_actor nor keep_best (they judge the epoch's own
+    train.devices 1, and neither residual training nor keep_best (they judge the epoch's own
     update). Training is the same as with 'phase': the exploring envs' resets, noise and
     controller draws are those of a rollout of them alone (tests/test_eval_ride.py)."""
     epochs: int = 50
@@ -238,11 +208,21 @@ class Config:
 
 
 SECTIONS = {"env": EnvConfig, "algo": AlgoConfig, "train": TrainConfig}
+_GATE = "the critic gate replaced the loss-settling burn-in (rpl_jax.critic_gate, docs/residual_recipe.md)"
+_GUARD = "residual training judges every actor epoch by its critic guard (rpl_jax.critic_gate, docs/residual_recipe.md)"
+RETIRED = {
+    "algo.burn_in": "residual training always holds its actor until the critic predicts the controller's "
+                    "return (rpl_jax.critic_gate, docs/residual_recipe.md)",
+    **{f"algo.burn_in_{k}": _GATE for k in ("beta", "min_epochs", "max_epochs", "rule", "monitor")},
+    "algo.accept_actor": _GUARD,
+    "algo.accept_tol": _GUARD,
+    "algo.actor_warmup": "a learning-rate ramp after the burn-in did not soften the drop it was meant for "
+                         "(docs/residual_recipe.md)",
+}
+"""Removed keys and what replaced them: a config naming one gets this error, not a did-you-mean."""
 CHOICES = {
     "algo.name": ("ddpg", "td3", "sac"),
     "algo.target_update": ("cycle", "step"),
-    "algo.burn_in_monitor": ("critic", "actor"),
-    "algo.burn_in_rule": ("seed", "not_rising"),
     "train.her_strategy": ("future", "final", "episode", "none"),
     "train.eval_mode": ("phase", "ride"),
 }
@@ -251,10 +231,9 @@ _POSITIVE = ("algo.hidden", "algo.depth", "algo.batch_size", "algo.policy_delay"
              "train.eval_every",
              "train.cycles_per_epoch", "train.updates_per_cycle", "train.buffer_size")
 _NON_NEGATIVE = ("algo.actor_lr", "algo.critic_lr", "algo.alpha_lr", "algo.action_l2", "algo.noise_eps",
-                 "algo.policy_noise", "algo.noise_clip", "algo.init_alpha", "algo.burn_in_beta", "train.her_k",
-                 "train.checkpoint_every", "algo.controller_lr", "algo.actor_warmup",
-                 "algo.burn_in_min_epochs", "algo.burn_in_max_epochs")
-_UNIT = ("algo.accept_tol", "algo.gamma", "algo.polyak", "algo.random_eps", "algo.noise_spread")
+                 "algo.policy_noise", "algo.noise_clip", "algo.init_alpha", "train.her_k",
+                 "train.checkpoint_every", "algo.controller_lr")
+_UNIT = ("algo.gamma", "algo.polyak", "algo.random_eps", "algo.noise_spread")
 
 
 def _coerce(key: str, value: Any, hint: Any, errors: list[str]) -> Any:
@@ -311,6 +290,9 @@ def _section(name: str, raw: Any, errors: list[str]):
     fields = {f.name for f in dataclasses.fields(cls)}
     values = {}
     for key, value in raw.items():
+        if f"{name}.{key}" in RETIRED:
+            errors.append(f"{name}.{key}: removed: {RETIRED[f'{name}.{key}']}; delete the key")
+            continue
         if key not in fields:
             errors.append(f"{name}.{key}: unknown key{did_you_mean(key, fields)}; valid: {', '.join(sorted(fields))}")
             continue
@@ -349,10 +331,6 @@ def _value_errors(cfg: Config) -> list[str]:
             and not a.log_std_min <= a.init_log_std <= a.log_std_max):
         errors.append(f"algo.init_log_std: must be in [algo.log_std_min, algo.log_std_max] = "
                       f"[{a.log_std_min}, {a.log_std_max}], got {a.init_log_std}")
-    ints = all(isinstance(v, int) and not isinstance(v, bool) for v in (a.burn_in_max_epochs, a.burn_in_min_epochs))
-    if ints and a.burn_in_max_epochs and a.burn_in_max_epochs < a.burn_in_min_epochs:
-        errors.append(f"algo.burn_in_max_epochs: must be 0 (no cap) or >= algo.burn_in_min_epochs, "
-                      f"got {a.burn_in_max_epochs} < {a.burn_in_min_epochs}")
     if isinstance(a.target_min, float) and isinstance(a.target_max, float) and a.target_min >= a.target_max:
         errors.append(f"algo.target_min: must be < algo.target_max, got {a.target_min} >= {a.target_max}")
     if a.name == "sac" and a.learn_alpha is True and isinstance(a.init_alpha, float) and a.init_alpha <= 0:
@@ -369,9 +347,12 @@ def _value_errors(cfg: Config) -> list[str]:
         if not (math.isfinite(scale) and 0 < scale <= 2):
             errors.append(f"algo.residual_scale: must be in (0, 2] (the largest change the residual may make to an "
                           f"action in [-1, 1]), got {scale!r}")
-        elif scale != 1 and a.residual is not True:
+        elif a.residual is not True:
             errors.append(f"algo.residual_scale: {scale!r} needs algo.residual: true (it scales the residual on "
-                          "the controller's action); use 1.0 for from-scratch training")
+                          "the controller's action); leave it null for from-scratch training")
+    if a.residual is True and t.eval_every != 1:
+        errors.append(f"train.eval_every: residual training needs 1 (the critic guard judges every actor epoch by "
+                      f"the evaluation that closes it, rpl_jax.critic_gate), got {t.eval_every!r}")
     if a.train_controller is True and a.residual is not True:
         errors.append("algo.train_controller: true needs algo.residual: true (and env.controller)")
     if a.effective_residual is True and a.residual is not True:
@@ -379,15 +360,13 @@ def _value_errors(cfg: Config) -> list[str]:
     if a.effective_residual is True and a.train_controller is True:
         errors.append("algo.effective_residual: not supported together with algo.train_controller (the controller "
                       "loss has its own path through the clip); set one of them false")
-    if a.accept_actor is True and t.eval_every != 1:
-        errors.append(f"algo.accept_actor: true needs train.eval_every 1 (every actor update is judged by "
-                      f"the evaluation that closes its epoch), got {t.eval_every!r}")
     if t.eval_mode == "ride":
         ride = "train.eval_mode: 'ride' scores the policy an epoch started with"
         if t.eval_every != 1:
             errors.append(f"{ride} at no extra chained steps, so it needs train.eval_every 1, got {t.eval_every!r}")
-        if a.accept_actor is True:
-            errors.append(f"{ride}, not the epoch's update that algo.accept_actor judges; use eval_mode 'phase'")
+        if a.residual is True:
+            errors.append(f"{ride}, not the epoch's update that residual training's critic guard judges; "
+                          "use eval_mode 'phase'")
         if t.keep_best is True:
             errors.append(f"{ride}, not the end-of-epoch policy that train.keep_best exports; use eval_mode 'phase'")
         if t.devices != 1:
@@ -706,9 +685,8 @@ def dump(cfg: Config) -> str:
 # Config keys that only set traced coefficients (see :func:`hparams`): a sweep vmaps over them.
 TRACED_KEYS = ("algo.gamma", "algo.polyak", "algo.actor_lr", "algo.critic_lr", "algo.alpha_lr", "algo.action_l2",
                "algo.random_eps", "algo.noise_eps", "algo.noise_spread", "algo.policy_noise", "algo.noise_clip",
-               "algo.init_alpha", "algo.target_entropy", "algo.burn_in_beta", "train.her_k", "algo.obs_clip", "algo.norm_clip",
-               "algo.controller_lr", "algo.actor_warmup", "algo.target_min", "algo.target_max",
-               "algo.burn_in_min_epochs", "algo.residual_scale")
+               "algo.init_alpha", "algo.target_entropy", "train.her_k", "algo.obs_clip", "algo.norm_clip",
+               "algo.controller_lr", "algo.target_min", "algo.target_max", "algo.residual_scale")
 # Keys that change neither shapes, coefficients nor the training itself: how long a run is and
 # how often it is saved and evaluated, and what it exports.
 RUN_KEYS = ("train.epochs", "train.checkpoint_every", "train.eval_every", "train.keep_best")
@@ -738,6 +716,18 @@ def static_hash(cfg: Config) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+RESIDUAL_SCALE = 0.3
+"""``algo.residual_scale`` when null in residual mode (docs/residual_recipe.md)."""
+
+
+def residual_scale(a: AlgoConfig) -> float:
+    """The residual bound in force: ``algo.residual_scale``, or :data:`RESIDUAL_SCALE` when
+    null in residual mode (1.0, unused, from scratch)."""
+    if a.residual_scale is not None:
+        return a.residual_scale
+    return RESIDUAL_SCALE if a.residual else 1.0
+
+
 def hparams(cfg: Config, action_size: int) -> HParams:
     """The traced coefficients of ``cfg`` as float32 scalars."""
     import jax.numpy as jnp
@@ -753,7 +743,7 @@ def hparams(cfg: Config, action_size: int) -> HParams:
         "critic_lr": a.critic_lr,
         "alpha_lr": a.alpha_lr,
         "action_l2": a.action_l2,
-        "residual_scale": a.residual_scale,
+        "residual_scale": residual_scale(a),
         "random_eps": a.random_eps,
         "noise_eps": a.noise_eps,
         "noise_spread": a.noise_spread,
@@ -761,13 +751,10 @@ def hparams(cfg: Config, action_size: int) -> HParams:
         "noise_clip": a.noise_clip,
         "init_alpha": a.init_alpha,
         "target_entropy": -float(action_size) if a.target_entropy is None else a.target_entropy,
-        "burn_in_beta": a.burn_in_beta,
-        "burn_in_min_epochs": a.burn_in_min_epochs,
         "her_p": 0.0 if t.her_strategy == "none" else relabel_p(t.her_k),
         "obs_clip": a.obs_clip,
         "norm_clip": a.norm_clip,
         "controller_lr": a.controller_lr,
-        "actor_warmup": a.actor_warmup,
         "target_min": -math.inf if a.target_min is None else a.target_min,
         "target_max": math.inf if a.target_max is None else a.target_max,
     }

@@ -1,4 +1,4 @@
-"""Residual composition ``action = clip(f(s) + scale * residual(s), -1, 1)`` and the critic burn-in.
+"""Residual composition ``action = clip(f(s) + scale * residual(s), -1, 1)``.
 
 The base controller ``f`` (a :class:`~rpl_jax.controller.Controller`) sees the raw
 observation of each env; the learner's actor sees the normalised one and outputs the
@@ -19,7 +19,6 @@ from typing import Any, Callable
 
 import jax
 import jax.numpy as jnp
-from flax import struct
 
 from rpl_jax.algos.common import residual_action, through_clip
 from rpl_jax.controller import Controller
@@ -103,45 +102,3 @@ def next_base(controller: Controller, next_obs: Any, next_cstate: Any, key: jax.
     if next_cstate is None:
         next_cstate = init_cstate(controller, n)
     return jax.vmap(lambda o, c, k: controller.step(o, c, k)[0])(next_obs, next_cstate, jax.random.split(key, n))
-
-
-@struct.dataclass
-class BurnIn:
-    """Burn-in gate. ``actor_on``: bool scalar; ``start_epoch``: int32, first epoch with the
-    actor training (-1 while frozen); ``prev_loss``: the last epoch's monitored loss."""
-
-    actor_on: jax.Array
-    start_epoch: jax.Array
-    prev_loss: jax.Array
-
-
-def init_burn_in(enabled: bool) -> BurnIn:
-    """Frozen actor when ``enabled``; else training from epoch 0."""
-    return BurnIn(
-        actor_on=jnp.asarray(not enabled),
-        start_epoch=jnp.asarray(-1 if enabled else 0, jnp.int32),
-        prev_loss=jnp.asarray(jnp.nan, jnp.float32),
-    )
-
-
-def burn_in_step(state: BurnIn, loss: jax.Array, epoch: jax.Array, beta: jax.Array,
-                 min_epochs: jax.Array = 0, max_epochs: int = 0, rule: str = "seed") -> BurnIn:
-    """After epoch ``epoch`` with monitored loss ``loss``: open the gate (from epoch + 1) once
-    the loss has settled and at least ``min_epochs`` epochs of burn-in are done, or, whatever
-    the loss, once ``max_epochs`` epochs are done (``0``: no cap); it never closes again.
-    Settled (``rule``): ``"seed"``, ``|loss - prev_loss| < beta`` (seed 002 section 4.2);
-    ``"not_rising"``, ``loss - prev_loss < beta``. The first epoch has no previous loss (NaN)
-    and so opens it only through the cap."""
-    if rule not in ("seed", "not_rising"):
-        raise ValueError(f"burn-in rule must be 'seed' or 'not_rising', got {rule!r}")
-    delta = loss - state.prev_loss
-    change = jnp.abs(delta) if rule == "seed" else delta
-    settled = (change < beta) & (epoch + 1 >= min_epochs)
-    if max_epochs:
-        settled = settled | (epoch + 1 >= max_epochs)
-    opens = ~state.actor_on & settled
-    return BurnIn(
-        actor_on=state.actor_on | settled,
-        start_epoch=jnp.where(opens, epoch + 1, state.start_epoch).astype(jnp.int32),
-        prev_loss=jnp.asarray(loss, jnp.float32),
-    )

@@ -35,7 +35,7 @@ def _summary_writer():
         from tensorboardX import SummaryWriter
     except ImportError:
         return None
-    # The first epoch's burn_in_delta is NaN by design (no previous loss): no warning per value.
+    # Epochs without evaluation log NaN by design (eval_every, critic_gap): no warning per value.
     logging.getLogger("tensorboardX.x2num").setLevel(logging.ERROR)
     return SummaryWriter
 

@@ -33,9 +33,9 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from rpl_jax import acceptance, controller_learning, her, sharding
+from rpl_jax import controller_learning, critic_gate, her, sharding
 from rpl_jax.algos import Algo, AlgoState, Batch, HParams, make_algo
-from rpl_jax.algos.common import actor_gate, update_targets, warmup_scale
+from rpl_jax.algos.common import actor_gate, update_targets
 from rpl_jax.buffer import BufferState, EpisodeBuffer, tree_nbytes
 from rpl_jax.config import Config, hparams
 from rpl_jax.controller import Controller
@@ -43,7 +43,7 @@ from rpl_jax.controller_params import with_params
 from rpl_jax.env import Env, VecEnv, vmap_runs
 from rpl_jax.evaluate import episode_stats, eval_values, rollout
 from rpl_jax.normalizer import RunningStats, init_stats, normalize, update_stats
-from rpl_jax.residual import BurnIn, burn_in_step, compose, fresh_base, init_burn_in, next_base
+from rpl_jax.residual import compose, fresh_base, next_base
 from rpl_jax.sharded_buffer import ShardedBuffer, draw_batch, make_sharded_buffer
 from rpl_jax.sharding import Placement
 
@@ -56,22 +56,19 @@ class TrainState:
       algo: learner parameters, targets, optimiser states.
       norm: normaliser statistics: ``{"observation", "goal"}`` (goal tasks) or ``{"obs"}``.
       buffer: replay buffer.
-      burn_in: actor gate and the epoch the actor started at.
+      gate: the residual actor's gate and guard (:class:`rpl_jax.critic_gate.Gate`).
       hp: traced coefficients.
       key: PRNG key.
       epoch: int32, epochs completed.
-      accepted: the last accepted policy with ``algo.accept_actor``
-        (:class:`rpl_jax.acceptance.Accepted`), else ``()``.
     """
 
     algo: AlgoState
     norm: dict
     buffer: BufferState
-    burn_in: BurnIn
+    gate: critic_gate.Gate
     hp: HParams
     key: jax.Array
     epoch: jax.Array
-    accepted: Any = ()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -251,11 +248,10 @@ def init_train_state(setup: Setup, key: jax.Array, hp: HParams) -> TrainState:
         algo=algo,
         norm=init_norm(setup),
         buffer=setup.buffer.init(example_step(setup)),
-        burn_in=init_burn_in(setup.cfg.algo.burn_in),
+        gate=critic_gate.init_gate(setup.controller is not None, algo),
         hp=hp,
         key=k_run,
         epoch=jnp.zeros((), jnp.int32),
-        accepted=acceptance.init_accepted(algo) if setup.cfg.algo.accept_actor else (),
     )
 
 
@@ -319,15 +315,6 @@ def to_batch(setup: Setup, ts: TrainState, tr: dict, key: jax.Array | None = Non
     )
 
 
-def actor_lr_ramp(setup: Setup, ts: TrainState) -> HParams:
-    """``ts.hp`` with the actor's and controller's learning rates scaled by the warm-up ramp
-    (``algo.actor_warmup``). Updates since the actor started are counted from the learner's
-    step counter and the start epoch (a skipped non-finite update shifts the ramp by one)."""
-    since = ts.algo.step - jnp.maximum(ts.burn_in.start_epoch, 0) * setup.updates_per_epoch
-    scale = warmup_scale(since, ts.hp.actor_warmup)
-    return ts.hp.replace(actor_lr=ts.hp.actor_lr * scale, controller_lr=ts.hp.controller_lr * scale)
-
-
 # Per-epoch metrics summed over the epoch (the others are averaged).
 COUNTS = ("nan_resets", "skipped_updates")
 # A cycle's metrics of its collection (:func:`insert_episodes`); the rest of a cycle's
@@ -366,10 +353,10 @@ def update_on(setup: Setup, ts: TrainState, tr: dict, k_base: jax.Array | None, 
     (:func:`update_keys`) and :func:`replay_ready` of ``ts``; :func:`updates` draws a chunk of
     batches at once and checks the replay once a cycle (on a sharded replay, one all-reduce)."""
     batch = to_batch(setup, ts, tr, k_base)
-    hp = actor_lr_ramp(setup, ts)
-    algo, metrics = setup.algo.update(ts.algo, batch, k_update, hp, ts.burn_in.actor_on)
+    hp = ts.hp
+    algo, metrics = setup.algo.update(ts.algo, batch, k_update, hp, ts.gate.actor_on)
     if setup.cfg.algo.train_controller:
-        on = actor_gate(ts.burn_in.actor_on, ts.algo.step, setup.algo.policy_delay)  # with the actor (TD3's delay)
+        on = actor_gate(ts.gate.actor_on, ts.algo.step, setup.algo.policy_delay)  # with the actor (TD3's delay)
         algo, c_metrics = controller_learning.update(setup.controller, setup.algo, algo, batch.x, tr["obs"], hp, on)
         metrics = dict(metrics, **c_metrics)
     if setup.cfg.algo.target_update == "step":
@@ -452,6 +439,25 @@ def learn(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, dic
     return ts.replace(algo=algo), {**metrics, "skipped_updates": jnp.sum(skipped)}
 
 
+def critic_values(setup: Setup, ts: TrainState, traj: dict) -> dict:
+    """Per env ``[N]`` of a deterministic rollout ``traj``: the critic's prediction of the
+    episode's value and the bootstrapped return it saw (:func:`rpl_jax.critic_gate.episode_values`)."""
+    step, valid = traj["step"], traj["valid"]
+    last = jnp.maximum(jnp.sum(valid, axis=1).astype(jnp.int32) - 1, 0)
+
+    def at(x, index):
+        return jnp.take_along_axis(x, jnp.reshape(index, (-1,) + (1,) * (x.ndim - 1)), axis=1)[:, 0]
+
+    def q(index):
+        obs = jax.tree_util.tree_map(lambda x: at(x, index), step["obs"])
+        base = at(step["base"], index) if "base" in step else None
+        x = policy_input(setup, ts.norm, ts.hp, obs, base)
+        return jnp.min(setup.algo.q(ts.algo, x, at(step["action"], index)), axis=0)
+
+    first = jnp.zeros_like(last)
+    return critic_gate.episode_values(q(first), q(last), step["reward"], valid, ts.hp.gamma)
+
+
 def eval_chunks(setup: Setup) -> int:
     """Rollouts of the ``num_envs`` batch that hold the ``num_eval_envs`` evaluation episodes."""
     return -(-setup.cfg.train.num_eval_envs // setup.venv.num_envs)
@@ -500,7 +506,8 @@ def evaluation(setup: Setup, ts: TrainState, key: jax.Array, epoch: jax.Array | 
     policy = make_policy(setup, ts, True)
 
     def chunk(_, k):
-        return None, eval_values(rollout(setup.venv, policy, setup.controller, k, setup.goal))
+        traj = rollout(setup.venv, policy, setup.controller, k, setup.goal)
+        return None, {**eval_values(traj), **critic_values(setup, ts, traj)}
 
     def run() -> dict:
         return eval_metrics(setup, jax.lax.scan(chunk, None, eval_keys(setup, key))[1])
@@ -566,7 +573,7 @@ def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) ->
 
         def active(ts):
             traj = rollout(setup.venv, make_policy(setup, ts, evaluating), setup.controller, k_rollout, setup.goal)
-            values = eval_values(traj)
+            values = {**eval_values(traj), **critic_values(setup, ts, traj)}
 
             def training(ts):
                 ts, metrics = cycle_after_rollout(setup, ts, traj, k)
@@ -608,7 +615,8 @@ def ride_epoch(setup: Setup, ts: TrainState) -> tuple[TrainState, dict]:
         policy = make_policy(setup, ts, False, explore_rows=N)
         traj = rollout(setup.ride_venv, policy, setup.controller, k_rollout, setup.goal)
         ts, metrics = cycle_after_rollout(setup, ts, jax.tree_util.tree_map(lambda x: x[:N], traj), k)
-        return ts, (metrics, eval_values(jax.tree_util.tree_map(lambda x: x[N:], traj)))
+        riding = jax.tree_util.tree_map(lambda x: x[N:], traj)
+        return ts, (metrics, {**eval_values(riding), **critic_values(setup, ts, riding)})
 
     ts, (train_out, values) = jax.lax.scan(phase, ts, (k_collect, k_updates))
     return close_epoch(setup, ts, train_out, jax.tree_util.tree_map(lambda v: v[:1], values))
@@ -616,7 +624,7 @@ def ride_epoch(setup: Setup, ts: TrainState) -> tuple[TrainState, dict]:
 
 def close_epoch(setup: Setup, ts: TrainState, train_out: dict, eval_out: dict) -> tuple[TrainState, dict]:
     """The end of an epoch: the cycles' metrics (``train_out``, leaves ``[C]``) and the
-    evaluation's (``eval_out``, per-env leaves ``[chunks, n]``), then acceptance and the
+    evaluation's (``eval_out``, per-env leaves ``[chunks, n]``), then the residual actor's guard and
     burn-in gate; the epoch counter advances. An update metric is the mean over the cycles
     that applied an update, NaN when none did (so the burn-in gate holds, rather than read a
     broken epoch's loss as 0)."""
@@ -632,23 +640,19 @@ def close_epoch(setup: Setup, ts: TrainState, train_out: dict, eval_out: dict) -
 
     metrics = {k: over_cycles(k, v) for k, v in train_out.items()}
     metrics.update(eval_metrics(setup, eval_out))
-    if setup.cfg.algo.accept_actor:  # judge this epoch's actor update by its evaluation
-        accepted, algo, accept_metrics = acceptance.accept_step(
-            ts.accepted, ts.algo, metrics["eval_success"], ts.burn_in.actor_on, setup.cfg.algo.accept_tol)
-        ts = ts.replace(algo=algo, accepted=accepted)
-        metrics.update(accept_metrics)
-    monitored = metrics[f"{setup.cfg.algo.burn_in_monitor}_loss"]
-    burn_in = burn_in_step(ts.burn_in, monitored, ts.epoch, ts.hp.burn_in_beta, ts.hp.burn_in_min_epochs,
-                           setup.cfg.algo.burn_in_max_epochs, setup.cfg.algo.burn_in_rule)
+    gap = critic_gate.gap(metrics)
+    gate, algo, gate_metrics = critic_gate.gate_step(ts.gate, ts.algo, gap, metrics["eval_success"], ts.epoch,
+                                                   guarded=setup.controller is not None)
+    metrics.update(gate_metrics)
     metrics.update(
         epoch=ts.epoch,
         env_steps=(ts.epoch + 1).astype(jnp.float32) * setup.steps_per_epoch,
-        actor_on=ts.burn_in.actor_on.astype(jnp.float32),
-        actor_start_epoch=burn_in.start_epoch,
-        burn_in_delta=monitored - ts.burn_in.prev_loss,  # signed: the change the gate tests
+        actor_on=ts.gate.actor_on.astype(jnp.float32),
+        actor_start_epoch=gate.start_epoch,
+        critic_gap=gap,
         buffer_episodes=jnp.sum(ts.buffer.size),
     )
-    return ts.replace(burn_in=burn_in, epoch=ts.epoch + 1), metrics
+    return ts.replace(algo=algo, gate=gate, epoch=ts.epoch + 1), metrics
 
 
 def train_runs_epoch(setup: Setup, ts: TrainState) -> tuple[TrainState, dict]:
@@ -698,7 +702,7 @@ def state_shardings(setup: Setup, runs: bool) -> Any:
     if p.mesh is None:
         return None
     rep = p.replicated()
-    return TrainState(algo=rep, norm=rep, buffer=p.split(runs), burn_in=rep, hp=rep, key=rep, epoch=rep, accepted=rep)
+    return TrainState(algo=rep, norm=rep, buffer=p.split(runs), gate=rep, hp=rep, key=rep, epoch=rep)
 
 
 def _jit(setup: Setup, fn: Callable, runs: bool, *, takes_state: bool) -> Callable:

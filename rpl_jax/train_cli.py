@@ -30,7 +30,7 @@ from rpl_jax import config as config_lib
 from rpl_jax.validation import check_new_dir, check_out_file, check_seeds, positive_int_arg
 
 # Metrics printed on the per-epoch line (mean over seeds), in this order.
-SHOWN = ("eval_success", "eval_return", "train_success", "critic_loss", "actor_loss", "q_mean", "actor_on",
+SHOWN = ("eval_success", "eval_return", "train_success", "critic_loss", "actor_loss", "q_mean", "critic_gap", "actor_on",
          "nan_resets", "skipped_updates")
 
 

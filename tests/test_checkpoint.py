@@ -98,7 +98,7 @@ def test_killed_then_resumed_run_equals_uninterrupted_bit_for_bit(runs):
     for k in a:  # parameters, targets, optimiser states, buffer, normaliser, keys, counters
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
     for name in ("algo/actor/params", "algo/target_critic/params", "algo/critic_opt", "buffer/data/obs",
-                 "buffer/length", "buffer/pos", "norm/goal/m2", "burn_in/actor_on", "key", "hp/actor_lr", "epoch"):
+                 "buffer/length", "buffer/pos", "norm/goal/m2", "gate/actor_on", "key", "hp/actor_lr", "epoch"):
         assert any(k.startswith(name) for k in a), name
     pa = np.load(runs["full"] / "policy" / "seed_1" / "params.npz")
     pb = np.load(runs["killed"] / "policy" / "seed_1" / "params.npz")

@@ -10,7 +10,7 @@ def test_defaults_are_seed_002_a1():
     cfg = config.from_dict({}, check_env=False)
     a = cfg.algo
     assert (a.hidden, a.depth, a.actor_lr, a.critic_lr, a.batch_size, a.gamma, a.polyak) == (256, 3, 1e-3, 1e-3, 256, 0.98, 0.95)
-    assert (a.random_eps, a.noise_eps, a.action_l2, a.obs_clip, a.norm_clip, a.burn_in_beta) == (0.3, 0.2, 1.0, 200.0, 5.0, 0.005)
+    assert (a.random_eps, a.noise_eps, a.action_l2, a.obs_clip, a.norm_clip) == (0.3, 0.2, 1.0, 200.0, 5.0)
     assert cfg.train.her_k == 4 and cfg.train.her_strategy == "future"
 
 
@@ -45,16 +45,26 @@ def test_impossible_values():
         assert part in msg, msg
 
 
-def test_burn_in_cap_below_its_minimum_is_an_error():
-    with pytest.raises(ValueError, match=r"algo.burn_in_max_epochs: must be 0 \(no cap\) or >= "
-                                         r"algo.burn_in_min_epochs, got 2 < 3"):
-        config.from_dict({"algo": {"burn_in_min_epochs": 3, "burn_in_max_epochs": 2}}, check_env=False)
-    with pytest.raises(ValueError, match="algo.burn_in_max_epochs: must be >= 0, got -1"):
-        config.from_dict({"algo": {"burn_in_max_epochs": -1}}, check_env=False)
-    assert config.from_dict({"algo": {"burn_in_min_epochs": 3, "burn_in_max_epochs": 3}},
-                            check_env=False).algo.burn_in_max_epochs == 3
-    with pytest.raises(ValueError, match="algo.burn_in_rule: 'rising' is not one of seed, not_rising"):
-        config.from_dict({"algo": {"burn_in_rule": "rising"}}, check_env=False)
+def test_a_removed_key_is_one_clear_error_naming_what_replaced_it():
+    raw = {"algo": {"burn_in": True, "burn_in_beta": 0.005, "accept_actor": True, "actor_warmup": 10.0, "hiden": 3}}
+    with pytest.raises(ValueError) as err:
+        config.from_dict(raw, check_env=False)
+    msg = str(err.value)
+    assert "5 config error(s)" in msg
+    assert "algo.burn_in: removed: residual training always holds its actor until the critic predicts" in msg
+    assert "algo.burn_in_beta: removed: the critic gate replaced the loss-settling burn-in" in msg
+    assert "algo.accept_actor: removed: residual training judges every actor epoch by its critic guard" in msg
+    assert "algo.actor_warmup: removed" in msg and "delete the key" in msg
+    assert "algo.hiden: unknown key (did you mean 'hidden'?)" in msg  # an unknown key is still a typo
+
+
+def test_residual_training_needs_an_evaluation_every_epoch():
+    with pytest.raises(ValueError, match=r"train.eval_every: residual training needs 1 .*got 2"):
+        config.from_dict({"env": {"controller": "p"}, "algo": {"residual": True}, "train": {"eval_every": 2}},
+                         check_env=False)
+    cfg = config.from_dict({"env": {"controller": "p"}, "algo": {"residual": True}}, check_env=False)
+    assert config.residual_scale(cfg.algo) == config.RESIDUAL_SCALE == 0.3
+    assert config.residual_scale(config.from_dict({}, check_env=False).algo) == 1.0
 
 
 def test_residual_needs_controller_and_bool_is_not_int():

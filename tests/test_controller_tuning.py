@@ -119,20 +119,26 @@ def test_controller_gradients_are_finite_and_match_finite_differences(env_name, 
         np.testing.assert_allclose(float(grads[k]), fd[k], rtol=1e-3, atol=1e-6, err_msg=k)
 
 
-def test_joint_training_off_equals_the_classic_path_bit_for_bit():
+def test_the_unguarded_recipe_is_the_classic_path_bit_for_bit():
+    """With joint training off and the residual recipe's gate and guard switched off (the actor
+    from epoch 0, a full-range residual), training is the classic RPL path of commit e7d035e:
+    the same parameter bits and the same values of every metric that path had (the recipe's own
+    metrics come on top; the loss-settling burn-in's ``burn_in_delta`` is gone)."""
     with open(os.path.join(os.path.dirname(__file__), "classic_rpl_reference.json")) as f:
         reference = json.load(f)
     recorded = reference.pop("jax_version")
     if jax.__version__ != recorded:
         pytest.skip(f"the bitwise reference was recorded with jax {recorded}; this is jax {jax.__version__}")
+    for m in reference["metrics"]:
+        m.pop("burn_in_delta")
     ts, history = joint_probe.run()
     assert ts.algo.controller == ()
     got = joint_probe.fingerprint((ts, history))
+    got["metrics"] = [{k: m[k] for k in r} for m, r in zip(got["metrics"], reference["metrics"])]
     if json.dumps(got) == json.dumps(reference):
         return  # bit for bit: the CPU the reference was recorded on, or one that rounds alike
     # Another CPU's XLA rounds the same program differently (session 16's AMD EPYC: 1-ulp metric
     # differences, other params bits, e7d035e's code included), so elsewhere it is to float rounding.
-    assert [sorted(m) for m in got["metrics"]] == [sorted(m) for m in reference["metrics"]]
     for epoch, (g, r) in enumerate(zip(got["metrics"], reference["metrics"])):
         for k in r:
             np.testing.assert_allclose(g[k], r[k], rtol=1e-5, atol=1e-7, equal_nan=True, err_msg=f"epoch {epoch} {k}")
@@ -152,13 +158,14 @@ def test_joint_training_moves_the_controller_and_keeps_it_in_range():
 
 def test_td3_moves_the_controller_only_with_the_delayed_actor():
     from rpl_jax.testing.probe_envs import PointGoal
+    from rpl_jax.testing.tiny import actor_on
     from rpl_jax.train import collect, make_train, update
 
     cfg = config.load(None, joint_probe.SMALL + ["algo.name=td3", "algo.policy_delay=2", "algo.train_controller=true",
                                                  "algo.controller_lr=0.01"], check_env=False)
     trainer = make_train(cfg, PointGoal(), joint_probe.tunable_toy_controller())
     setup = trainer.setup
-    ts = jax.jit(lambda ts, k: collect(setup, ts, k)[0])(trainer.init(jax.random.key(0)), jax.random.key(2))
+    ts = jax.jit(lambda ts, k: collect(setup, ts, k)[0])(actor_on(trainer.init(jax.random.key(0))), jax.random.key(2))
     step = jax.jit(lambda ts, k: update(setup, ts, k)[0])
     changed = lambda a, b: any(bool(jnp.any(x != y)) for x, y in zip(jax.tree_util.tree_leaves(a),  # noqa: E731
                                                                        jax.tree_util.tree_leaves(b)))

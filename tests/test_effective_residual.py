@@ -26,7 +26,7 @@ SAT = Controller("sat", sat_fn, {"gain": jnp.float32(20.0)})
 
 def cfg_for(algo, effective=True, **extra):
     return tiny_cfg(f"algo.name={algo}", "algo.residual=true", "env.controller=sat",
-                    **{"algo.effective_residual": effective, **extra})
+                    **{"algo.effective_residual": effective, "algo.residual_scale": 1.0, **extra})
 
 
 def random_obs(n, key=1):
@@ -92,7 +92,7 @@ def test_actor_gets_no_critic_gradient_where_the_controller_saturates():
 
 @pytest.mark.parametrize("algo", ["ddpg", "sac"])
 def test_training_with_the_effective_residual_runs_and_learns_finite_values(algo):
-    cfg = cfg_for(algo, **{"algo.burn_in": "false"})
+    cfg = cfg_for(algo)
     trainer = make_train(cfg, PointGoal(), SAT)
     ts, m = trainer.epoch(trainer.init(jax.random.key(0)))
     assert np.isfinite(float(m["critic_loss"])) and np.isfinite(float(m["actor_loss"]))

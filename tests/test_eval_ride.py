@@ -110,12 +110,12 @@ def test_each_rollout_step_runs_the_actor_once_over_all_its_envs(mode, rows):
 
 
 def test_options_that_judge_the_epochs_own_update_are_refused():
-    sets = BASE + ["train.eval_mode=ride", "train.eval_every=2", "algo.accept_actor=true", "train.keep_best=true",
+    sets = BASE + ["train.eval_mode=ride", "train.eval_every=2", "train.keep_best=true",
                    "train.devices=2"]
     with pytest.raises(ValueError) as err:
         config.load(None, sets, check_env=False)
     msg = str(err.value)
-    for needle in ("needs train.eval_every 1, got 2", "algo.accept_actor", "train.keep_best", "train.devices 2"):
+    for needle in ("needs train.eval_every 1, got 2", "train.keep_best", "train.devices 2"):
         assert needle in msg, needle
     with pytest.raises(ValueError, match="train.eval_mode: 'riding' is not one of phase, ride"):
         config.load(None, BASE + ["train.eval_mode=riding"], check_env=False)

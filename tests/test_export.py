@@ -10,6 +10,7 @@ import envs
 from rpl_jax import config, export
 from rpl_jax.controller_params import initial_phi
 from rpl_jax.testing import joint_probe
+from rpl_jax.testing.tiny import actor_on, unguarded
 from rpl_jax.train import make_policy, make_train
 from rpl_jax.train_cli import export_policies
 
@@ -24,10 +25,11 @@ def toy_task():
 def trained(overrides, epochs=1):
     cfg = config.load(None, joint_probe.SMALL + ["env.name=PointGoal"] + overrides, check_env=False)
     env, ctrl = envs.make_with_controller("PointGoal", "toy")
-    trainer = make_train(cfg, env, ctrl)
-    ts = trainer.init(jax.random.key(0))
-    for _ in range(epochs):
-        ts, _ = trainer.epoch(ts)
+    with unguarded():  # the classic path: the actor trains from epoch 0 and every epoch is kept
+        trainer = make_train(cfg, env, ctrl)
+        ts = actor_on(trainer.init(jax.random.key(0)))
+        for _ in range(epochs):
+            ts, _ = trainer.epoch(ts)
     return cfg, trainer.setup, ts
 
 

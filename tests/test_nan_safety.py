@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from rpl_jax.testing.probe_envs import DivergingPoint
-from rpl_jax import config, train
+from rpl_jax import critic_gate, config, train
 
 N, BAD, STEP = 8, (1, 3), 6  # T = 10: each bad env diverges once per rollout, at its 6th step
 SMALL = ["algo.hidden=16", "algo.depth=1", "algo.batch_size=32", "algo.target_update=step", f"train.num_envs={N}",
@@ -82,15 +82,15 @@ def test_epoch_metrics_count_resets_and_skips():
     m = jax.device_get(m)
     assert float(m["nan_resets"]) == len(BAD) * cfg.train.cycles_per_epoch
     assert float(m["skipped_updates"]) == 0
-    assert all(np.isfinite(float(v)) for k, v in m.items() if k != "burn_in_delta")
+    assert all(np.isfinite(float(v)) for v in m.values())
     assert all(np.all(np.isfinite(x)) for x in jax.tree_util.tree_leaves(jax.device_get(ts.algo)))
 
 
 def test_a_cycle_that_skips_every_update_has_nan_losses_and_an_epoch_of_them_keeps_the_gate_shut():
     """A skipped update's metrics are left out of the means: a cycle with none applied reports
-    NaN (not 0), the epoch averages the cycles that applied one, and an epoch with none leaves
-    the not_rising burn-in gate shut (a loss read as 0 would look like a fall and open it)."""
-    setup, ts, _ = collected(BAD, sets=["algo.burn_in=true", "algo.burn_in_rule=not_rising"])
+    NaN (not 0), the epoch averages the cycles that applied one, and the critic gate stays shut
+    on an epoch whose evaluation gave no finite gap."""
+    setup, ts, _ = collected(BAD, sets=[])
     learn = jax.jit(lambda s, k: train.learn(setup, s, k)[1])
     dead, live = jax.device_get(learn(poisoned(ts), jax.random.key(3))), jax.device_get(learn(ts, jax.random.key(3)))
     U = setup.cfg.train.updates_per_cycle
@@ -104,9 +104,10 @@ def test_a_cycle_that_skips_every_update_has_nan_losses_and_an_epoch_of_them_kee
     def cycles(*outs):  # a 2-cycle epoch's train_out, leaves [C]
         return {k: jnp.asarray([float({**o, **collect}[k]) for o in outs], jnp.float32) for k in {**dead, **collect}}
 
-    eval_out = {"success": jnp.zeros((1, 4)), "return": jnp.zeros((1, 4))}
-    before = ts.replace(burn_in=ts.burn_in.replace(prev_loss=jnp.float32(5.0)))
-    assert not bool(before.burn_in.actor_on)
+    eval_out = {"success": jnp.zeros((1, 4)), "return": jnp.zeros((1, 4)), "critic_value": jnp.full((1, 4), jnp.nan),
+                "seen_value": jnp.zeros((1, 4)), "abs_seen_value": jnp.zeros((1, 4))}
+    before = ts.replace(gate=critic_gate.init_gate(True, ts.algo))  # a residual run's frozen actor
+    assert not bool(before.gate.actor_on)
     close = jax.jit(lambda s, out: train.close_epoch(setup, s, out, eval_out))
     _, m = jax.device_get(close(before, cycles(dead, live)))
     for k in losses:
@@ -114,7 +115,7 @@ def test_a_cycle_that_skips_every_update_has_nan_losses_and_an_epoch_of_them_kee
     assert float(m["skipped_updates"]) == U and float(m["nan_resets"]) == 2 and float(m["train_success"]) == 0.5
     after, m = jax.device_get(close(before, cycles(dead, dead)))
     assert all(np.isnan(m[k]) for k in losses)
-    assert not bool(after.burn_in.actor_on)
+    assert not bool(after.gate.actor_on)
 
 
 def test_updates_skip_while_the_replay_holds_no_episode():

@@ -12,7 +12,7 @@ from rpl_jax.residual import next_base
 from rpl_jax.testing import stateful_probe
 from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax.train import init_train_state, make_policy, make_setup, make_train, policy_input, to_batch
-from rpl_jax.testing.tiny import tiny_cfg
+from rpl_jax.testing.tiny import actor_on, tiny_cfg, unguarded
 
 
 STICKY, COUNT = stateful_probe.sticky_point(), stateful_probe.count_point()
@@ -101,10 +101,11 @@ def test_replay_next_base_continues_from_the_stored_state():
 
 
 def test_exported_policy_feeds_the_controller_action_to_the_actor(tmp_path):
-    cfg = cfg_for(True, **{"env.name": "PointGoal", "env.controller": "count_point", "algo.burn_in": "false",
+    cfg = cfg_for(True, **{"env.name": "PointGoal", "env.controller": "count_point",
                            "algo.actor_lr": "0.01"})
-    trainer = make_train(cfg, PointGoal(), COUNT)
-    ts, _ = trainer.epoch(trainer.init(jax.random.key(0)))
+    with unguarded():  # the actor trains in epoch 0 and is kept
+        trainer = make_train(cfg, PointGoal(), COUNT)
+        ts, _ = trainer.epoch(actor_on(trainer.init(jax.random.key(0))))
     export.save_policy(str(tmp_path), cfg, ts.algo.actor, ts.norm, seed=0, epoch=1)
     _, policy_fn, cstate0 = export.load_policy(str(tmp_path))
     setup = trainer.setup
@@ -119,7 +120,7 @@ def test_exported_policy_feeds_the_controller_action_to_the_actor(tmp_path):
 
 @pytest.mark.parametrize("effective", [False, True])
 def test_training_with_the_observed_base_runs(effective):
-    cfg = cfg_for(True, **{"algo.burn_in": "false", "algo.effective_residual": str(effective).lower()})
+    cfg = cfg_for(True, **{"algo.effective_residual": str(effective).lower()})
     trainer = make_train(cfg, PointGoal(), STICKY)
     ts, m = trainer.epoch(trainer.init(jax.random.key(0)))
     assert np.isfinite(float(m["critic_loss"])) and np.isfinite(float(m["actor_loss"]))

@@ -7,9 +7,11 @@ from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax import config
 from rpl_jax.controller import Controller
 from rpl_jax.normalizer import update_stats
-from rpl_jax.residual import burn_in_step, init_burn_in, init_cstate, reset_cstate
-from rpl_jax.algos.common import warmup_scale
-from rpl_jax.train import actor_lr_ramp, init_train_state, make_policy, make_setup, make_train
+from rpl_jax import critic_gate
+from rpl_jax.algos.common import AlgoState
+from rpl_jax.evaluate import rollout
+from rpl_jax.residual import init_cstate, reset_cstate
+from rpl_jax.train import critic_values, init_train_state, make_policy, make_setup, make_train, policy_input
 from rpl_jax.testing.tiny import tiny_cfg
 
 
@@ -43,131 +45,102 @@ def test_residual_policy_is_the_controller_at_init(algo):
     assert not np.array_equal(np.asarray(explored), np.asarray(expected))
 
 
-def test_burn_in_gate_opens_only_when_the_loss_settles():
-    beta = jnp.float32(0.005)
-    state = init_burn_in(True)
-    assert not bool(state.actor_on) and int(state.start_epoch) == -1
-    state = burn_in_step(state, jnp.float32(1.0), jnp.int32(0), beta)  # no previous loss: stays shut
-    assert not bool(state.actor_on)
-    state = burn_in_step(state, jnp.float32(0.9), jnp.int32(1), beta)  # |delta| = 0.1
-    assert not bool(state.actor_on)
-    state = burn_in_step(state, jnp.float32(0.896), jnp.int32(2), beta)  # |delta| = 0.004 < beta
-    assert bool(state.actor_on) and int(state.start_epoch) == 3
-    state = burn_in_step(state, jnp.float32(5.0), jnp.int32(3), beta)  # never closes, start kept
-    assert bool(state.actor_on) and int(state.start_epoch) == 3
-    assert not bool(init_burn_in(True).actor_on) and bool(init_burn_in(False).actor_on)
-    # A minimum burn-in length holds the gate shut although the loss has settled.
-    state = init_burn_in(True)
-    for epoch, loss in enumerate([1.0, 1.001, 1.002, 1.003]):
-        state = burn_in_step(state, jnp.float32(loss), jnp.int32(epoch), beta, jnp.float32(3))
-        assert bool(state.actor_on) == (epoch >= 2), epoch
-    assert int(state.start_epoch) == 3
+def test_episode_values_bootstrap_the_tail_from_the_critic():
+    gamma = jnp.float32(0.9)
+    reward = jnp.array([[-1.0, -1.0, 0.0, 0.0], [-1.0, -1.0, -1.0, -1.0]])
+    valid = jnp.array([[1.0, 1.0, 1.0, 1.0], [1.0, 1.0, 0.0, 0.0]])  # row 1 ends after 2 steps
+    out = critic_gate.episode_values(jnp.array([-2.0, -3.0]), jnp.array([-0.5, -4.0]), reward, valid, gamma)
+    # row 0: r0 + g r1 + g^2 r2 + g^3 Q(s3); row 1 (2 valid steps): r0 + g Q(s1).
+    np.testing.assert_allclose(out["seen_value"], [-1 - 0.9 + 0.0 + 0.729 * -0.5, -1 + 0.9 * -4.0], rtol=1e-6)
+    np.testing.assert_allclose(out["critic_value"], [-2.0, -3.0])
+    np.testing.assert_allclose(out["abs_seen_value"], np.abs(out["seen_value"]))
+    none = critic_gate.episode_values(jnp.array([-2.0]), jnp.array([-1.0]), reward[:1], jnp.zeros((1, 4)), gamma)
+    assert float(none["seen_value"][0]) == 0.0 and float(none["critic_value"][0]) == 0.0
 
 
-def test_burn_in_cap_opens_the_gate_on_a_loss_that_never_settles():
-    beta = jnp.float32(0.005)
-    losses = [1.0, 1.5, 1.9, 1.8, 2.0, 1.9, 2.1]  # a noisy plateau: every |delta| >= 0.1
-    for cap, start in [(0, -1), (4, 4), (1, 1)]:
-        state = init_burn_in(True)
-        flags = []
-        for epoch, loss in enumerate(losses):
-            state = burn_in_step(state, jnp.float32(loss), jnp.int32(epoch), beta, jnp.float32(0), cap)
-            flags.append(bool(state.actor_on))
-        assert int(state.start_epoch) == start, cap
-        # Open from epoch `start` on (the state after epoch e gates epoch e + 1), never closed.
-        assert flags == [start != -1 and e + 1 >= start for e in range(len(losses))], cap
+def _gap_metrics(predicted, seen):
+    return {"eval_critic_value": jnp.float32(predicted), "eval_seen_value": jnp.float32(seen),
+            "eval_abs_seen_value": jnp.float32(abs(seen))}
 
 
-def test_not_rising_rule_opens_where_the_loss_stops_rising():
-    beta = jnp.float32(0.005)
-    # Rising, then a noisy plateau: the seed's |delta| < beta never holds; not_rising opens
-    # after the first epoch that did not rise (epoch 3: 1.9 -> 1.8), and a fall counts.
-    losses = [1.0, 1.5, 1.9, 1.8, 2.0, 1.9, 2.1]
-    for rule, start in [("seed", -1), ("not_rising", 4)]:
-        state = init_burn_in(True)
-        for epoch, loss in enumerate(losses):
-            state = burn_in_step(state, jnp.float32(loss), jnp.int32(epoch), beta, jnp.float32(0), 0, rule)
-        assert int(state.start_epoch) == start, rule
-    # A small rise (< beta) counts as settled under both rules; a rise of beta or more under neither.
-    for rule in ("seed", "not_rising"):
-        state = burn_in_step(init_burn_in(True), jnp.float32(1.0), jnp.int32(0), beta, rule=rule)
-        assert not bool(burn_in_step(state, jnp.float32(1.006), jnp.int32(1), beta, rule=rule).actor_on)
-        assert bool(burn_in_step(state, jnp.float32(1.004), jnp.int32(1), beta, rule=rule).actor_on)
-    with pytest.raises(ValueError, match="burn-in rule must be 'seed' or 'not_rising', got 'falling'"):
-        burn_in_step(init_burn_in(True), jnp.float32(1.0), jnp.int32(0), beta, rule="falling")
+def test_gate_opens_once_the_critic_predicts_the_return_and_never_closes():
+    algo = _algo_state(0.0)
+    gate = critic_gate.init_gate(True, algo)
+    assert not bool(gate.actor_on) and bool(critic_gate.init_gate(False, algo).actor_on)
+    for epoch, (pred, seen) in enumerate([(0.0, -10.0), (-5.0, -10.0), (-9.0, -10.0)]):
+        gap = critic_gate.gap(_gap_metrics(pred, seen))
+        gate, algo, m = critic_gate.gate_step(gate, algo, gap, jnp.float32(0.9), jnp.int32(epoch))
+        assert float(m["actor_kept"]) == 1.0  # a frozen actor is nothing to judge
+    # gaps 1.0, 0.5, 0.1: the third is below GAP, so the actor trains from epoch 3.
+    assert bool(gate.actor_on) and int(gate.start_epoch) == 3
+    np.testing.assert_allclose(float(gate.gap), 0.1, rtol=1e-6)
+    nan = critic_gate.gap(_gap_metrics(jnp.nan, -10.0))
+    shut = critic_gate.init_gate(True, algo)
+    assert not bool(critic_gate.gate_step(shut, algo, nan, jnp.float32(jnp.nan), jnp.int32(0))[0].actor_on)
 
 
-def test_burn_in_freezes_the_actor_inside_the_jitted_epoch():
-    cfg = residual_cfg("ddpg", **{"algo.burn_in": "true", "algo.burn_in_beta": 1e9})
-    trainer = make_train(cfg, PointGoal(), TOY)
+def _algo_state(value):
+    return AlgoState(actor={"w": jnp.full((2,), value)}, critic={"w": jnp.zeros(2)}, target_actor={"w": jnp.full((2,), value)},
+                     target_critic={"w": jnp.zeros(2)}, actor_opt={"m": jnp.full((2,), value)}, critic_opt=(),
+                     log_alpha=(), alpha_opt=(), step=jnp.int32(0))
+
+
+def test_guard_restores_the_kept_actor_after_an_overestimated_epoch():
+    kept = _algo_state(1.0)
+    gate = critic_gate.init_gate(False, kept).replace(kept_success=jnp.float32(0.9))  # training, kept = 1.0
+    moved = _algo_state(7.0).replace(critic={"w": jnp.ones(2)})
+    # The critic promises -2 for an actor whose episodes got -10: an overestimate of 0.8.
+    gate2, algo, m = critic_gate.gate_step(gate, moved, critic_gate.gap(_gap_metrics(-2.0, -10.0)),
+                                           jnp.float32(0.1), jnp.int32(5))
+    assert float(m["actor_kept"]) == 0.0 and float(m["kept_eval_success"]) == pytest.approx(0.9)
+    for field, leaf in (("actor", "w"), ("target_actor", "w"), ("actor_opt", "m")):
+        np.testing.assert_array_equal(getattr(algo, field)[leaf], [1.0, 1.0])
+    np.testing.assert_array_equal(algo.critic["w"], [1.0, 1.0])  # the critic keeps what it learned
+    # An underestimate, or a small gap, keeps the epoch and makes it the new reference.
+    for pred in (-20.0, -9.0):
+        gate3, algo, m = critic_gate.gate_step(gate, moved, critic_gate.gap(_gap_metrics(pred, -10.0)),
+                                               jnp.float32(0.95), jnp.int32(5))
+        assert float(m["actor_kept"]) == 1.0 and float(m["kept_eval_success"]) == pytest.approx(0.95)
+        np.testing.assert_array_equal(algo.actor["w"], [7.0, 7.0])
+        np.testing.assert_array_equal(gate3.kept["actor"]["w"], [7.0, 7.0])
+    # From scratch (guarded False) every epoch is kept, whatever the gap.
+    _, algo, m = critic_gate.gate_step(gate, moved, jnp.float32(5.0), jnp.float32(0.0), jnp.int32(5), guarded=False)
+    assert float(m["actor_kept"]) == 1.0 and float(algo.actor["w"][0]) == 7.0
+
+
+def test_gate_freezes_the_actor_inside_the_jitted_epoch(monkeypatch):
+    monkeypatch.setattr(critic_gate, "GAP", float("inf"))  # any finite gap opens (and keeps)
+    trainer = make_train(residual_cfg("ddpg"), PointGoal(), TOY)
     ts = trainer.init(jax.random.key(0))
     actor0 = jax.tree_util.tree_map(np.asarray, ts.algo.actor)
     critic0 = jax.tree_util.tree_map(np.asarray, ts.algo.critic)
-    flags, losses, deltas = [], [], []
-    for epoch in range(3):
-        ts, m = trainer.epoch(ts)
-        flags.append((float(m["actor_on"]), int(m["actor_start_epoch"])))
-        losses.append(float(m["critic_loss"]))
-        deltas.append(float(m["burn_in_delta"]))
-        if epoch == 1:  # two frozen epochs: the actor has not moved, the critic has
-            same = jax.tree_util.tree_map(lambda a, b: np.array_equal(a, np.asarray(b)), actor0, ts.algo.actor)
-            assert all(jax.tree_util.tree_leaves(same))
-            moved = jax.tree_util.tree_map(lambda a, b: np.array_equal(a, np.asarray(b)), critic0, ts.algo.critic)
-            assert not all(jax.tree_util.tree_leaves(moved))
-    # Epoch 0 has no previous loss; epoch 1's delta < beta opens the gate for epoch 2.
-    assert flags == [(0.0, -1), (0.0, 2), (1.0, 2)]
-    assert int(ts.burn_in.start_epoch) == 2
-    # burn_in_delta is the signed change of the monitored loss (NaN first: no previous loss).
-    assert np.isnan(deltas[0])
-    np.testing.assert_allclose(deltas[1:], np.diff(losses), rtol=1e-5, atol=1e-7)
-    assert min(deltas[1:]) < 0  # here the loss falls in epoch 1: an absolute value would hide it
+    ts, m = trainer.epoch(ts)
+    assert (float(m["actor_on"]), int(m["actor_start_epoch"])) == (0.0, 1)
+    assert np.isfinite(float(m["critic_gap"]))
+    same = jax.tree_util.tree_map(lambda a, b: np.array_equal(a, np.asarray(b)), actor0, ts.algo.actor)
+    assert all(jax.tree_util.tree_leaves(same))  # frozen in epoch 0, the critic has moved
+    moved = jax.tree_util.tree_map(lambda a, b: np.array_equal(a, np.asarray(b)), critic0, ts.algo.critic)
+    assert not all(jax.tree_util.tree_leaves(moved))
+    ts, m = trainer.epoch(ts)
+    assert float(m["actor_on"]) == 1.0 and float(m["actor_kept"]) == 1.0
     changed = jax.tree_util.tree_map(lambda a, b: np.array_equal(a, np.asarray(b)), actor0, ts.algo.actor)
     assert not all(jax.tree_util.tree_leaves(changed))
 
 
-def test_burn_in_cap_inside_the_jitted_epoch():
-    # beta 0: the loss never settles, so only algo.burn_in_max_epochs opens the gate.
-    cfg = residual_cfg("ddpg", **{"algo.burn_in": "true", "algo.burn_in_beta": 0.0, "algo.burn_in_max_epochs": 2})
-    trainer = make_train(cfg, PointGoal(), TOY)
-    ts = trainer.init(jax.random.key(0))
-    flags = []
-    for _ in range(3):
-        ts, m = trainer.epoch(ts)
-        flags.append((float(m["actor_on"]), int(m["actor_start_epoch"])))
-    assert flags == [(0.0, -1), (0.0, 2), (1.0, 2)]
-
-
-def test_warmup_scale_ramps_linearly_and_is_exactly_one_when_off():
-    n = jnp.arange(0, 30)
-    assert np.array_equal(np.asarray(warmup_scale(n, jnp.float32(0.0))), np.ones(30, np.float32))
-    ramp = np.asarray(warmup_scale(n, jnp.float32(10.0)))
-    np.testing.assert_allclose(ramp[:10], (np.arange(10) + 1) / 10.0, rtol=1e-6)
-    assert np.all(ramp[10:] == 1.0)
-
-
-def _actor_change_after_start(warmup):
-    """Largest |change| of the actor's parameters over the first epoch after burn-in."""
-    cfg = residual_cfg("ddpg", **{"algo.burn_in": "true", "algo.burn_in_beta": 1e9, "algo.actor_warmup": warmup})
-    trainer = make_train(cfg, PointGoal(), TOY)
-    ts = trainer.init(jax.random.key(0))
-    for _ in range(2):
-        ts, _ = trainer.epoch(ts)
-    assert int(ts.burn_in.start_epoch) == 2 and int(ts.algo.step) == 20
-    scale = float(actor_lr_ramp(trainer.setup, ts).actor_lr / ts.hp.actor_lr)
-    before = jax.tree_util.tree_map(np.asarray, ts.algo.actor)
-    ts, _ = trainer.epoch(ts)
-    diffs = jax.tree_util.tree_map(lambda a, b: np.max(np.abs(a - np.asarray(b))), before, ts.algo.actor)
-    return scale, max(jax.tree_util.tree_leaves(diffs))
-
-
-def test_actor_warmup_ramps_the_actor_learning_rate_after_burn_in():
-    scale_off, moved_off = _actor_change_after_start(0.0)
-    scale_on, moved_on = _actor_change_after_start(1000.0)
-    assert scale_off == 1.0
-    np.testing.assert_allclose(scale_on, 1.0 / 1000.0, rtol=1e-6)  # the first actor update
-    # 10 actor updates with rates (1..10) / 1000 of the full one: Adam's normalised steps
-    # move the actor by ~0.55% of the unramped distance (allow up to 2%).
-    assert moved_off > 0 and moved_on < 0.02 * moved_off
+def test_critic_values_match_the_critic_on_the_evaluation_episodes():
+    setup = make_setup(residual_cfg("ddpg"), PointGoal(), TOY)
+    ts = init_train_state(setup, jax.random.key(0), config.hparams(setup.cfg, 2))
+    traj = rollout(setup.venv, make_policy(setup, ts, True), TOY, jax.random.key(1), True)
+    values = critic_values(setup, ts, traj)
+    obs0 = jax.tree_util.tree_map(lambda x: x[:, 0], traj["step"]["obs"])
+    q0 = setup.algo.q(ts.algo, policy_input(setup, ts.norm, ts.hp, obs0), traj["step"]["action"][:, 0])[0]
+    np.testing.assert_allclose(values["critic_value"], q0, rtol=1e-6)
+    T = traj["valid"].shape[1]
+    last = jax.tree_util.tree_map(lambda x: x[:, T - 1], traj["step"]["obs"])
+    qT = setup.algo.q(ts.algo, policy_input(setup, ts.norm, ts.hp, last), traj["step"]["action"][:, T - 1])[0]
+    disc = ts.hp.gamma ** jnp.arange(T - 1)
+    expected = jnp.sum(traj["step"]["reward"][:, :T - 1] * disc, axis=1) + ts.hp.gamma ** (T - 1) * qT
+    np.testing.assert_allclose(values["seen_value"], expected, rtol=1e-5)
 
 
 def test_controller_state_resets_at_episode_ends():

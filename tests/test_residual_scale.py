@@ -11,7 +11,7 @@ from rpl_jax import config, controller_learning
 from rpl_jax.algos.common import through_clip
 from rpl_jax.controller import Controller
 from rpl_jax.testing.probe_envs import PointGoal
-from rpl_jax.testing.tiny import tiny_cfg
+from rpl_jax.testing.tiny import actor_on, tiny_cfg, unguarded
 from rpl_jax.train import init_train_state, make_policy, make_setup
 
 
@@ -108,12 +108,13 @@ def test_training_with_a_scaled_residual_runs_and_moves_the_actor():
     # paths that carry the scale into the losses (one compile; the plain path is the default).
     from rpl_jax.train import make_train
 
-    cfg = scaled_cfg(0.3, **{"algo.name": "td3", "algo.burn_in": False, "algo.effective_residual": True,
+    cfg = scaled_cfg(0.3, **{"algo.name": "td3", "algo.effective_residual": True,
                              "algo.observe_base": True})
-    trainer = make_train(cfg, PointGoal(), LIN)
-    ts0 = trainer.init(jax.random.key(0))
-    before = jax.tree_util.tree_map(np.asarray, ts0.algo.actor)  # the epoch donates its input
-    ts, m = trainer.epoch(ts0)
+    with unguarded():  # the actor trains in epoch 0 and is kept
+        trainer = make_train(cfg, PointGoal(), LIN)
+        ts0 = actor_on(trainer.init(jax.random.key(0)))
+        before = jax.tree_util.tree_map(np.asarray, ts0.algo.actor)  # the epoch donates its input
+        ts, m = trainer.epoch(ts0)
     assert np.isfinite(float(m["critic_loss"])) and np.isfinite(float(m["actor_loss"]))
     assert float(m["skipped_updates"]) == 0.0
     moved = jax.tree_util.tree_map(lambda a, b: float(np.max(np.abs(np.asarray(a) - b))), ts.algo.actor, before)

@@ -28,7 +28,7 @@ def filled(env, sets, controller=None):
     setup = train.make_setup(config.load(None, SMALL + sets, check_env=False), env, controller)
     ts = jax.jit(lambda k: train.init_train_state(setup, k, config.hparams(setup.cfg, 2)))(jax.random.key(0))
     ts, _ = jax.jit(lambda s, k: train.collect(setup, s, k))(ts, jax.random.key(1))
-    return setup, ts.replace(burn_in=ts.burn_in.replace(actor_on=jax.numpy.asarray(True)))
+    return setup, ts.replace(gate=ts.gate.replace(actor_on=jax.numpy.asarray(True)))
 
 
 @pytest.mark.parametrize("env, sets, controller", [

@@ -173,7 +173,7 @@ def test_more_eval_envs_than_training_envs_take_several_rollouts():
 def test_training_equals_the_cycles_run_one_by_one(n_eval):
     """The evaluation phases leave training alone: the epoch's state and training metrics are
     those of ``cycle`` run ``cycles_per_epoch`` times with the epoch's keys."""
-    trainer = make(n_eval, ["algo.burn_in=true"])
+    trainer = make(n_eval, [])
     setup = trainer.setup
     ts0 = trainer.init(jax.random.key(6))
 

@@ -26,9 +26,6 @@ algo:
   random_eps: 0.3
   noise_eps: 0.2
   residual: false
-  burn_in: false
-  burn_in_beta: 0.005
-  burn_in_monitor: critic
 train:
   num_envs: 16
   num_eval_envs: 64

@@ -1,25 +1,14 @@
-# RPL: DDPG + HER residual over FetchPushImperfect (seed 002 sections 4, 5.3.1, A.1).
-# On a GPU (the `accelerator:` block at the end): one cycle per epoch of 2,048 envs x 50 steps =
-# 102,400 new transitions and 2,000 updates of batch 1,024, so each transition is replayed ~20
-# times (A.1 with HER baselines' 2 episodes per cycle: 100 transitions and 50 updates of 256 per
-# worker, ~128). One wide cycle, not four of 512 envs: a GPU epoch is bound by its chained
-# control steps (100 instead of 250); on an H100 it took 6.1 s instead of 8.7 s and reached 0.95
-# success in 99.7 s with compiles (benchmarks/RESULTS.md, FetchPush run 4).
-# Learning rates, gamma and HER k stay as in A.1. Targets are averaged every update with
-# polyak 0.995: A.1 averages 0.95 once per cycle, which with few, long cycles froze the
-# targets in our first GPU run. TD targets are clipped to [-1/(1-gamma), 0] = [-50, 0], the
-# range of a sparse -1/0 return (HER baselines' clip_return). Burn-in lasts at least
-# burn_in_min_epochs (in the CPU quick start our critic loss settled by chance after two
-# epochs, with Q still far from its value, and the actor then wrecked the controller).
-# algo.actor_warmup (a learning-rate ramp after burn-in, seed 002 section 6's hypothesis for
-# the dip) is off: it did not soften the dip in two CPU comparisons (benchmarks/RESULTS.md).
-# The gate opens once the critic loss stops rising (burn_in_rule not_rising: loss(e) - loss(e-1)
-# < beta) instead of the seed's |loss(e) - loss(e-1)| < beta, which fires only when the loss
-# happens to change by less than beta, near its peak or on a plateau: on GPUs the seed's rule
-# opened anywhere from epoch 5 to never within 16, between runs differing only in float rounding.
-# Cold on one H200 (session 24) not_rising opened at epochs 5-6 on all 5 seeds and reached
-# 0.95 at epoch 6, 75.1 s with compiles (the seed's rule on an H100: 133.5 s cold).
-# The top level is sized for a CPU (minutes); `accelerator:` applies on a GPU.
+# RPL: DDPG + HER residual over FetchPush's 'imperfect' controller ("Residual Policy Learning"
+# report, sections 4, 5.3.1; A.1). The README's quick start.
+# The residual recipe (docs/residual_recipe.md) is what algo.residual means: the actor waits
+# until the critic predicts the controller's return, an actor epoch is kept only while the
+# critic does not overestimate it, and the residual moves an action by at most 0.3.
+# A.1's learning rates, gamma and HER k; targets averaged every update (polyak 0.995; A.1's
+# 0.95 once per cycle froze them with few, long cycles); TD targets clipped to the sparse
+# return's range [-1/(1-gamma), 0]. The top level is sized for a CPU (minutes); `accelerator:`
+# applies on a GPU (each new transition is replayed ~20 times, as in A.1).
+# On a GPU one wide cycle per epoch (2,048 envs, 2,000 updates of 1,024): a GPU epoch is bound
+# by its chained control steps, so few long rollouts beat many short ones.
 env:
   name: FetchPush
   controller: imperfect
@@ -39,11 +28,6 @@ algo:
   random_eps: 0.3
   noise_eps: 0.2
   residual: true
-  burn_in: true
-  burn_in_beta: 0.005
-  burn_in_monitor: critic
-  burn_in_min_epochs: 3  # the critic loss can settle by chance before Q has propagated
-  burn_in_rule: not_rising
 train:
   num_envs: 16
   num_eval_envs: 64

@@ -1,5 +1,5 @@
 # FetchReach (dense reward) with DDPG + HER from scratch, sized for a CPU in a few minutes.
-# Residual variant: --set env.controller=p --set algo.residual=true --set algo.burn_in=true
+# Residual variant: --set env.controller=p --set algo.residual=true
 env:
   name: FetchReach
   controller: null

@@ -1,16 +1,12 @@
-# RPL: DDPG + HER residual over FetchSlide controller 'friction' (seed 002 sections 5.1-5.2, 6.1, 6.3; A.1).
-# On a GPU (the `accelerator:` block at the end): 512 envs x 50 steps = 25,600 new transitions
-# and 500 updates of batch 1,024 per cycle, so each transition is replayed ~20 times (A.1 with
-# HER baselines' 2 episodes per cycle: 100 transitions and 50 updates of 256 per worker, ~128).
-# Learning rates, gamma and HER k stay as in A.1. Targets are averaged every update with
-# polyak 0.995: A.1 averages 0.95 once per cycle, which with few, long cycles froze the
-# targets in our first GPU run. TD targets are clipped to [-1/(1-gamma), 0] = [-50, 0], the
-# range of a sparse -1/0 return (HER baselines' clip_return). Burn-in lasts at least
-# burn_in_min_epochs (in the CPU quick start our critic loss settled by chance after two
-# epochs, with Q still far from its value, and the actor then wrecked the controller).
-# algo.actor_warmup (a learning-rate ramp after burn-in, seed 002 section 6's hypothesis for
-# the dip) is off: it did not soften the dip in two CPU comparisons (benchmarks/RESULTS.md).
-# The top level is sized for a CPU (minutes); `accelerator:` applies on a GPU.
+# RPL: DDPG + HER residual over FetchSlide's 'friction' controller ("Residual Policy Learning"
+# report, sections 5.1-5.2; A.1).
+# The residual recipe (docs/residual_recipe.md) is what algo.residual means: the actor waits
+# until the critic predicts the controller's return, an actor epoch is kept only while the
+# critic does not overestimate it, and the residual moves an action by at most 0.3.
+# A.1's learning rates, gamma and HER k; targets averaged every update (polyak 0.995; A.1's
+# 0.95 once per cycle froze them with few, long cycles); TD targets clipped to the sparse
+# return's range [-1/(1-gamma), 0]. The top level is sized for a CPU (minutes); `accelerator:`
+# applies on a GPU (each new transition is replayed ~20 times, as in A.1).
 env:
   name: FetchSlide
   controller: friction
@@ -30,10 +26,6 @@ algo:
   random_eps: 0.3
   noise_eps: 0.2
   residual: true
-  burn_in: true
-  burn_in_beta: 0.005
-  burn_in_monitor: critic
-  burn_in_min_epochs: 3  # the critic loss can settle by chance before Q has propagated
 train:
   num_envs: 16
   num_eval_envs: 64

@@ -21,10 +21,6 @@ algo:
   learn_alpha: true
   action_l2: 0.0
   residual: true
-  burn_in: true
-  burn_in_beta: 0.005
-  burn_in_monitor: critic
-  burn_in_min_epochs: 3  # the critic loss can settle by chance before Q has propagated
 train:
   num_envs: 16
   num_eval_envs: 64

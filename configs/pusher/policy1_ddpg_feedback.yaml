@@ -28,8 +28,6 @@ algo:
   action_l2: 100.0
   random_eps: 0.0
   noise_eps: 0.05
-  burn_in: true
-  burn_in_min_epochs: 3
 train:
   num_envs: 8
   num_eval_envs: 100   # the seed evaluates 100 random final angles

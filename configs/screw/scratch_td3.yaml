@@ -15,9 +15,6 @@ algo:
   target_update: step
   action_l2: 0.0
   residual: false
-  burn_in: false
-  burn_in_beta: 0.005
-  burn_in_monitor: critic
 train:
   num_envs: 16
   num_eval_envs: 64

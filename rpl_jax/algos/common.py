@@ -35,13 +35,10 @@ class HParams:
     noise_clip: jax.Array
     init_alpha: jax.Array
     target_entropy: jax.Array
-    burn_in_beta: jax.Array
-    burn_in_min_epochs: jax.Array
     her_p: jax.Array
     obs_clip: jax.Array
     norm_clip: jax.Array
     controller_lr: jax.Array
-    actor_warmup: jax.Array
     target_min: jax.Array
     target_max: jax.Array
 
@@ -219,10 +216,3 @@ def td_target(batch: Batch, next_value: jax.Array, hp: HParams) -> jax.Array:
     clip bounds default to -inf / inf (an exact identity)."""
     target = batch.reward + hp.gamma * (1.0 - batch.terminated) * next_value
     return jnp.clip(target, hp.target_min, hp.target_max)
-
-
-def warmup_scale(updates_since_start: jax.Array, warmup: jax.Array) -> jax.Array:
-    """Linear learning-rate ramp ``min(1, (n + 1) / warmup)`` over the first ``warmup``
-    updates of the actor; exactly 1.0 when ``warmup`` is 0."""
-    ramp = jnp.clip((updates_since_start.astype(jnp.float32) + 1.0) / jnp.maximum(warmup, 1.0), 0.0, 1.0)
-    return jnp.where(warmup > 0, ramp, 1.0)

@@ -37,9 +37,11 @@ import numpy as np
 from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax import config
 from rpl_jax.controller import Controller
+from rpl_jax.testing.tiny import actor_on, unguarded
 from rpl_jax.train import make_train
 
-SMALL = ["algo.hidden=32", "algo.depth=2", "algo.batch_size=64", "algo.action_l2=0.05", "algo.residual=true", "env.controller=toy",
+SMALL = ["algo.hidden=32", "algo.depth=2", "algo.batch_size=64", "algo.action_l2=0.05", "algo.residual=true",
+         "algo.residual_scale=1.0", "env.controller=toy",
          "train.num_envs=8", "train.num_eval_envs=8", "train.cycles_per_epoch=2", "train.updates_per_cycle=10",
          "train.buffer_size=2000"]
 GAIN = 0.2  # under-gained on purpose: a larger gain reaches the goal sooner
@@ -61,14 +63,17 @@ def tunable_toy_controller() -> Controller:
 
 
 def run(overrides=(), controller: Controller | None = None, epochs: int = 2, seed: int = 0):
-    """``(final TrainState, [per-epoch metrics])`` of DDPG + HER on PointGoal with a controller."""
+    """``(final TrainState, [per-epoch metrics])`` of DDPG + HER on PointGoal with a controller,
+    on the classic RPL path: the actor trains from epoch 0, unguarded, with a full-range residual
+    (:func:`rpl_jax.testing.tiny.unguarded`)."""
     cfg = config.load(None, SMALL + list(overrides), check_env=False)
-    trainer = make_train(cfg, PointGoal(), toy_controller() if controller is None else controller)
-    ts = trainer.init(jax.random.key(seed))
-    history = []
-    for _ in range(epochs):
-        ts, m = trainer.epoch(ts)
-        history.append({k: float(v) for k, v in jax.device_get(m).items()})
+    with unguarded():
+        trainer = make_train(cfg, PointGoal(), toy_controller() if controller is None else controller)
+        ts = actor_on(trainer.init(jax.random.key(seed)))
+        history = []
+        for _ in range(epochs):
+            ts, m = trainer.epoch(ts)
+            history.append({k: float(v) for k, v in jax.device_get(m).items()})
     return ts, history
 
 

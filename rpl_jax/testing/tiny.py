@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from rpl_jax import config
+import contextlib
+import math
+
+from rpl_jax import config, critic_gate
 
 TINY = ("algo.hidden=16", "algo.depth=2", "algo.batch_size=32", "train.num_envs=4", "train.num_eval_envs=4",
         "train.cycles_per_epoch=2", "train.updates_per_cycle=5", "train.buffer_size=400")
@@ -18,3 +21,24 @@ def tiny_cfg(*overrides: str, **extra):
     not checked against the registry (tests pass their own env and controller)."""
     over = list(TINY) + list(overrides) + [f"{k}={_text(v)}" for k, v in extra.items()]
     return config.load(None, over, check_env=False)
+
+
+@contextlib.contextmanager
+def unguarded():
+    """The residual recipe's gate and guard switched off for what is traced inside: any finite
+    critic gap opens the gate and keeps every actor epoch (``rpl_jax.critic_gate.GAP``
+    infinite), so with :func:`actor_on` and ``algo.residual_scale=1.0`` a residual run is the
+    classic RPL path."""
+    old = critic_gate.GAP
+    critic_gate.GAP = math.inf
+    try:
+        yield
+    finally:
+        critic_gate.GAP = old
+
+
+def actor_on(ts):
+    """``ts`` with a residual run's gate open from epoch 0: its actor trains from the next epoch."""
+    import jax.numpy as jnp
+
+    return ts.replace(gate=ts.gate.replace(actor_on=jnp.asarray(True), start_epoch=jnp.zeros_like(ts.gate.start_epoch)))
