@@ -31,7 +31,7 @@ algo:
 train:
   num_envs: 16
   num_eval_envs: 64
-  epochs: 5
+  epochs: 14
   cycles_per_epoch: 5
   updates_per_cycle: 40
   buffer_size: 200000

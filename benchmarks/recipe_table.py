@@ -1,0 +1,135 @@
+"""What the residual recipe did in each run: the controller's success while the actor was
+frozen, when the actor started, the lowest evaluation after that (of the kept policy and of
+the epochs' own candidates), the final kept success, how many actor epochs the critic guard
+rejected, and the env steps and wall-clock at which the kept policy first reached a target.
+
+    python benchmarks/recipe_table.py RUN_DIR [RUN_DIR ...] [--target 0.95] [--json OUT.json]
+
+RUN_DIR is an ``rpl-jax train --out`` folder (its ``metrics.csv``). One row per run, medians
+over its seeds (the lowest evaluations: the lowest seed), as a markdown table on stdout;
+``--json`` also writes every seed's figures. Runs from before the recipe (no
+``kept_eval_success`` column) count every epoch as kept.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import statistics
+import sys
+from collections import defaultdict
+
+
+def _f(row: dict, key: str, default: float = math.nan) -> float:
+    value = row.get(key, "")
+    try:
+        return float(value) if value not in ("", None) else default
+    except ValueError:
+        return default
+
+
+def seed_figures(rows: list[dict], target: float) -> dict:
+    """The figures of one seed from its ``metrics.csv`` rows (sorted by epoch)."""
+    rows = sorted(rows, key=lambda r: _f(r, "epoch"))
+    success = [_f(r, "eval_success") for r in rows]
+    kept = [_f(r, "kept_eval_success", s) for r, s in zip(rows, success)]
+    on = [_f(r, "actor_on", 1.0) > 0 for r in rows]
+    frozen = [s for s, o in zip(success, on) if not o and not math.isnan(s)]
+    start = next((i for i, o in enumerate(on) if o), None)
+    after = range(start, len(rows)) if start is not None else range(0)
+    finite = lambda xs: [x for x in xs if not math.isnan(x)]  # noqa: E731
+    reach = next((i for i, k in enumerate(kept) if not math.isnan(k) and k >= target), None)
+    return {
+        "controller_success": statistics.fmean(frozen) if frozen else None,
+        "actor_start_epoch": start,
+        "lowest_kept_after_start": min(finite(kept[i] for i in after), default=None),
+        "lowest_candidate_after_start": min(finite(success[i] for i in after), default=None),
+        "final_kept_success": kept[-1] if rows else None,
+        "rejected_epochs": sum(1 for r in rows if _f(r, "actor_kept", 1.0) == 0.0),
+        "epochs": len(rows),
+        "env_steps_to_target": _f(rows[reach], "env_steps") if reach is not None else None,
+        "wall_s_to_target": _f(rows[reach], "wall_s") if reach is not None else None,
+    }
+
+
+def run_figures(run_dir: str, target: float) -> dict:
+    by_seed = defaultdict(list)
+    with open(os.path.join(run_dir, "metrics.csv")) as f:
+        for row in csv.DictReader(f):
+            by_seed[row["seed"]].append(row)
+    seeds = {s: seed_figures(rows, target) for s, rows in sorted(by_seed.items(), key=lambda kv: int(kv[0]))}
+    return {"run": run_dir, "target": target, "seeds": seeds}
+
+
+def _median(values):
+    values = [v for v in values if v is not None]
+    return statistics.median(values) if values else None
+
+
+def summary(fig: dict) -> dict:
+    s = list(fig["seeds"].values())
+    lows = [x["lowest_kept_after_start"] for x in s if x["lowest_kept_after_start"] is not None]
+    cands = [x["lowest_candidate_after_start"] for x in s if x["lowest_candidate_after_start"] is not None]
+    return {
+        "seeds": len(s),
+        "controller_success": _median(x["controller_success"] for x in s),
+        "started": sum(1 for x in s if x["actor_start_epoch"] is not None),
+        "start_epochs": [x["actor_start_epoch"] for x in s],
+        "lowest_kept_after_start": min(lows) if lows else None,
+        "lowest_candidate_after_start": min(cands) if cands else None,
+        "final_kept_success": _median(x["final_kept_success"] for x in s),
+        "final_kept_range": [min(x["final_kept_success"] for x in s), max(x["final_kept_success"] for x in s)],
+        "rejected_epochs": sum(x["rejected_epochs"] for x in s),
+        "reached_target": sum(1 for x in s if x["env_steps_to_target"] is not None),
+        "env_steps_to_target": _median(x["env_steps_to_target"] for x in s),
+        "wall_s_to_target": _median(x["wall_s_to_target"] for x in s),
+    }
+
+
+def _cell(v, fmt="{:.2f}"):
+    return "-" if v is None else fmt.format(v)
+
+
+def table(figs: list[dict]) -> str:
+    target = figs[0]["target"] if figs else 0.95
+    head = ("| run | seeds | controller (frozen epochs) | actor starts (epoch per seed) | lowest kept after start "
+            "| lowest candidate after start | final kept, median (range) | rejected epochs "
+            f"| env steps to {target:g} (median) | wall-clock to {target:g} (median) |")
+    lines = [head, "| " + " | ".join(["---"] * 10) + " |"]
+    for fig in figs:
+        m = summary(fig)
+        starts = ", ".join("never" if e is None else str(e) for e in m["start_epochs"])
+        lo, hi = m["final_kept_range"]
+        lines.append(
+            f"| {os.path.basename(os.path.normpath(fig['run']))} | {m['seeds']} | {_cell(m['controller_success'])} "
+            f"| {starts} | {_cell(m['lowest_kept_after_start'])} | {_cell(m['lowest_candidate_after_start'])} "
+            f"| {_cell(m['final_kept_success'])} ({lo:.2f}-{hi:.2f}) | {m['rejected_epochs']} "
+            f"| {_cell(m['env_steps_to_target'], '{:,.0f}')} ({m['reached_target']}/{m['seeds']}) "
+            f"| {_cell(m['wall_s_to_target'], '{:.1f} s')} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("runs", nargs="+", help="rpl-jax train --out folders")
+    p.add_argument("--target", type=float, default=0.95, help="success the kept policy must reach (default 0.95)")
+    p.add_argument("--json", help="also write every seed's figures here")
+    a = p.parse_args(argv)
+    if not 0.0 <= a.target <= 1.0:
+        p.error(f"--target must be a success rate in [0, 1], got {a.target}")
+    missing = [r for r in a.runs if not os.path.isfile(os.path.join(r, "metrics.csv"))]
+    if missing:
+        p.error(f"no metrics.csv in: {', '.join(missing)}")
+    figs = [run_figures(r, a.target) for r in a.runs]
+    print(table(figs))
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump([dict(fig, summary=summary(fig)) for fig in figs], f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
