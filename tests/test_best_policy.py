@@ -33,12 +33,12 @@ def saved_marker(run_dir, seed):
 def test_the_best_epoch_is_kept_and_skipped_or_rejected_epochs_are_not(tmp_path):
     cfg = config.load(None, ["train.keep_best=true"], check_env=False)
     nan = float("nan")
-    # Per epoch: eval_success and actor_accepted of runs (seeds) 7 and 9.
+    # Per epoch: eval_success and actor_kept of runs (seeds) 7 and 9.
     success = [[0.5, 0.2], [nan, nan], [0.7, 0.9], [0.7, 0.3], [0.6, 0.4]]
     accepted = [[1, 1], [1, 1], [1, 0], [1, 1], [1, 1]]
     keep = BestPolicies(str(tmp_path), cfg, [7, 9])
     for done, (s, a) in enumerate(zip(success, accepted), start=1):
-        keep(done, fake_state(done), {"eval_success": np.array(s), "actor_accepted": np.array(a, np.float32)})
+        keep(done, fake_state(done), {"eval_success": np.array(s), "actor_kept": np.array(a, np.float32)})
     assert saved(tmp_path, 7) == (3, 0.7) and saved_marker(tmp_path, 7) == 3  # a tie (epoch 4) keeps the first
     assert saved(tmp_path, 9) == (5, 0.4) and saved_marker(tmp_path, 9) == 5  # epoch 3's 0.9 was rejected
     # A resumed run starts from the exported scores; a sweep point's keeper its slice of the runs.

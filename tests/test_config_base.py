@@ -43,14 +43,14 @@ def test_a_cycle_a_missing_base_and_a_bad_base_value_are_clear_errors(tmp_path):
 
 
 # The shipped configs that RESULTS.md reports GPU runs of, the resolved config those runs
-# saved, and the `--set` overrides their jobs added (benchmarks/jobs/): if a shipped file
-# changes, its measured result no longer describes it.
+# saved, and the `--set` overrides their jobs added: if a shipped file changes, its measured
+# result no longer describes it. Keys removed since a run (config.RETIRED) are dropped from what
+# it saved, and the residual bound is compared as resolved (null means config.RESIDUAL_SCALE).
 MEASURED = {
-    "configs/fetch_push/rpl_ddpg_her.yaml": ("benchmarks/results/h200/s24_push_rpl_notrising_config.yaml", ["train.epochs=16"]),
-    "configs/fetch_push/rpl_sac_dense.yaml": ("benchmarks/results/h200/s24_push_sac_dense_wide_config.yaml", ["train.epochs=16"]),
-    "configs/fetch_push/rpl_ddpg_her_slippery_tuned.yaml": ("benchmarks/results/h100/s15_slippery_tuned_cap8_scale03_config.yaml", []),
-    "configs/fetch_pick_and_place/rpl_ddpg_her_sticky.yaml": ("benchmarks/results/h100/s15_pick_sticky_obs_scale03_config.yaml", []),
-    "configs/fetch_push/rpl_ddpg_her_slippery.yaml": ("benchmarks/results/h100/s15_push_slippery_cap8_config.yaml", []),
+    "configs/fetch_pick_and_place/rpl_ddpg_her_sticky.yaml": (
+        "benchmarks/results/recipe/h200_pick_sticky_guard/config.yaml", ["train.epochs=10"]),
+    "configs/fetch_pick_and_place/scratch_ddpg_her.yaml": ("benchmarks/results/h200/s24_pick_scratch_config.yaml", []),
+    "configs/fetch_slide/scratch_ddpg_her.yaml": ("benchmarks/results/h200/s25_slide_scratch_config.yaml", []),
 }
 
 
@@ -58,9 +58,16 @@ MEASURED = {
 def test_shipped_config_on_a_gpu_is_the_one_measured(path, monkeypatch):
     monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
     saved, job_sets = MEASURED[path]
-    got = yaml.safe_load(config.dump(config.load(path, job_sets)))
+    cfg = config.load(path, job_sets)
+    got = yaml.safe_load(config.dump(cfg))
+    got["algo"]["residual_scale"] = config.residual_scale(cfg.algo) if cfg.algo.residual else None
     ran = yaml.safe_load(open(saved))
     ran["train"].pop("checkpoint_every")  # the GPU jobs do not checkpoint
+    for key in config.RETIRED:
+        section, field = key.split(".")
+        ran[section].pop(field, None)
+    if not cfg.algo.residual and ran["algo"].get("residual_scale") == 1.0:
+        ran["algo"]["residual_scale"] = None  # from scratch: unused, now null
     diffs = {f"{s}.{k}": (v, got[s][k]) for s in ran for k, v in ran[s].items() if not _same(v, got[s][k])}
     assert not diffs
 

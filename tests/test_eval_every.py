@@ -11,7 +11,9 @@ from rpl_jax.train import make_train
 SMALL = ["algo.hidden=16", "algo.depth=1", "algo.batch_size=32", "algo.target_update=step", "algo.action_l2=0.05",
          "train.num_envs=4", "train.num_eval_envs=8", "train.cycles_per_epoch=2", "train.updates_per_cycle=5",
          "train.buffer_size=400", "train.epochs=5"]
-EVAL = ("eval_success", "eval_return")
+EVAL = ("eval_success", "eval_return", "eval_critic_value", "eval_seen_value", "eval_abs_seen_value", "critic_gap")
+# Held from the last evaluation: NaN until the first one, then that evaluation's success.
+HELD = ("kept_eval_success",)
 
 
 def run(every: int):
@@ -40,7 +42,7 @@ def test_skipped_epochs_have_nan_and_the_rest_match(runs):
             else:
                 assert np.all(np.isnan(every2[e][k])), (e, k, every2[e][k])
         for k, v in every1[e].items():
-            if k not in EVAL:  # training metrics: identical whatever the evaluation schedule
+            if k not in EVAL + HELD:  # training metrics: identical whatever the evaluation schedule
                 np.testing.assert_array_equal(every2[e][k], v, err_msg=f"epoch {e} {k}")
 
 

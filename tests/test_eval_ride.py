@@ -34,10 +34,13 @@ def make(mode, cycles, sticky, env=None):
     return train.make_train(cfg, env or PointGoal(reward_type="sparse"), STICKY if sticky else None)
 
 
+# What an epoch's evaluation writes into the state: the critic gap of its own episodes.
+EVALUATED = ("['gate']['gap']", "['gate']['kept_success']")
+
+
 @pytest.mark.parametrize("cycles", [1, 2])
-@pytest.mark.parametrize("sticky", [False, True], ids=["scratch", "sticky_controller"])
-def test_training_is_the_phase_modes(cycles, sticky):
-    phase, ride = make("phase", cycles, sticky), make("ride", cycles, sticky)
+def test_training_is_the_phase_modes(cycles):
+    phase, ride = make("phase", cycles, False), make("ride", cycles, False)
     assert ride.setup.ride_venv.num_envs == N + E and phase.setup.ride_venv is None
     a, b = phase.init(jax.random.key(3)), ride.init(jax.random.key(3))
     for epoch in range(2):  # short: small-batch training amplifies last-bit differences
@@ -49,12 +52,13 @@ def test_training_is_the_phase_modes(cycles, sticky):
     ha, hb = checkpoint.to_host(a), checkpoint.to_host(b)
     flat_a, flat_b = jax.tree_util.tree_leaves_with_path(ha), jax.tree_util.tree_leaves(hb)
     for (path, x), y in zip(flat_a, flat_b):
+        if jax.tree_util.keystr(path) in EVALUATED:
+            continue  # the two modes evaluate different episodes
         np.testing.assert_allclose(y, x, rtol=1e-5, atol=1e-6, err_msg=jax.tree_util.keystr(path))
 
 
-@pytest.mark.parametrize("sticky", [False, True], ids=["scratch", "sticky_controller"])
-def test_riding_episodes_score_the_policy_the_epoch_started_with(sticky):
-    trainer = make("ride", 2, sticky, env=PointGoal(reward_type="dense"))  # a return that sees any change
+def test_riding_episodes_score_the_policy_the_epoch_started_with():
+    trainer = make("ride", 2, False, env=PointGoal(reward_type="dense"))  # a return that sees any change
     setup = trainer.setup
     ts, _ = trainer.epoch(trainer.init(jax.random.key(5)))  # a trained actor and normaliser
     k_rollout = train.epoch_keys(setup, ts)[1][0]  # the first cycle's rollout key
@@ -110,12 +114,14 @@ def test_each_rollout_step_runs_the_actor_once_over_all_its_envs(mode, rows):
 
 
 def test_options_that_judge_the_epochs_own_update_are_refused():
-    sets = BASE + ["train.eval_mode=ride", "train.eval_every=2", "train.keep_best=true",
+    sets = BASE + ["train.eval_mode=ride", "train.eval_every=2", "train.keep_best=true", "algo.residual=true",
+                   "env.controller=sticky_toy",
                    "train.devices=2"]
     with pytest.raises(ValueError) as err:
         config.load(None, sets, check_env=False)
     msg = str(err.value)
-    for needle in ("needs train.eval_every 1, got 2", "train.keep_best", "train.devices 2"):
+    for needle in ("needs train.eval_every 1, got 2", "train.keep_best", "train.devices 2",
+                   "residual training's critic guard judges"):
         assert needle in msg, needle
     with pytest.raises(ValueError, match="train.eval_mode: 'riding' is not one of phase, ride"):
         config.load(None, BASE + ["train.eval_mode=riding"], check_env=False)
