@@ -47,7 +47,7 @@ def control_step_fn(env, full_solver: bool = False):
     """``d -> d``: one control step of env-batched MJX data, ``n_substeps`` vmapped ``mjx.step``
     calls of the task's model; ``full_solver``: with ``opt.tolerance`` 0, so every solver
     iteration runs (NOTES.md section 12)."""
-    from mujoco import mjx
+    from envs.mjx_quiet import mjx
 
     model = env.mjx_model
     if full_solver:

@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import yaml
-from mujoco import mjx
+from envs.mjx_quiet import mjx
 
 import envs
 from envs.fetch.base import DISPLACEMENT, goal_distance

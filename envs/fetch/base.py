@@ -34,7 +34,7 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
+from envs.mjx_quiet import mjx
 
 from rpl_jax import mjcf
 from rpl_jax.env import Env, EnvState

@@ -71,7 +71,7 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
+from envs.mjx_quiet import mjx
 from mujoco.mjx._src import support  # contact_force: no public MJX equivalent yet
 
 from envs.fetch.base import build_config

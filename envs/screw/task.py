@@ -86,7 +86,7 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
+from envs.mjx_quiet import mjx
 
 from envs.fetch.base import build_config
 from rpl_jax import mjcf

@@ -31,7 +31,7 @@ def pushed_box(n: int, tolerance: float | None = None):
     behind it with full forward control, and each env's pusher offset by 1 mm so the batch is
     not ``n`` copies. ``tolerance`` (e.g. 0: every solver iteration runs) overrides the model's."""
     import mujoco
-    from mujoco import mjx
+    from envs.mjx_quiet import mjx
 
     m = mujoco.MjModel.from_xml_string(XML)
     if tolerance is not None:
