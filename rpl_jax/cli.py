@@ -158,8 +158,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError) as e:  # OSError: a file the command could not read or write, named by it
         print(f"rpl-jax {args.command}: error: {e}", file=sys.stderr)
         return 2
-    except RuntimeError as e:  # jax.errors.JaxRuntimeError: XLA could not allocate the batch
-        if "RESOURCE_EXHAUSTED" not in str(e):
+    except (RuntimeError, MemoryError) as e:  # jax.errors.JaxRuntimeError: XLA could not allocate
+        if not is_out_of_memory(e):
             raise
         print(f"rpl-jax {args.command}: error: {out_of_memory(args.command, e)}", file=sys.stderr)
         return 1
@@ -172,12 +172,22 @@ MEMORY_KNOBS = {
 }
 
 
+# How XLA says it could not allocate: RESOURCE_EXHAUSTED on an accelerator; on the CPU an
+# INTERNAL error "... Out of memory allocating N bytes".
+OUT_OF_MEMORY = ("RESOURCE_EXHAUSTED", "Out of memory", "out of memory")
+
+
+def is_out_of_memory(error: BaseException) -> bool:
+    """Whether ``error`` is an allocation failure (XLA's, on any backend, or the host's)."""
+    return isinstance(error, MemoryError) or any(m in str(error) for m in OUT_OF_MEMORY)
+
+
 def out_of_memory(command: str, error: Exception) -> str:
     """One line for an XLA RESOURCE_EXHAUSTED error: what ran out and which sizes to lower
     (what a run had already written, checkpoints and exports, is kept)."""
-    first = str(error).strip().splitlines()[0][:300]
+    first = (str(error).strip().splitlines() or [type(error).__name__])[0][:300]
     knobs = MEMORY_KNOBS.get(command, "--num-envs (or --episodes)")
-    return f"out of device memory ({first}); lower {knobs}"
+    return f"out of memory ({first}); lower {knobs}"
 
 
 if __name__ == "__main__":

@@ -115,6 +115,9 @@ def make_setup(cfg: Config, env: Env, controller: Controller | None = None) -> S
         errors.append(f"train.her_strategy={t.her_strategy!r}: this task's reward depends on the episode's "
                       "history (e.g. a success bonus paid once) or its episodes end at the goal's success "
                       "(HER would keep that termination for the new goal), so HER cannot relabel it; use 'none'")
+    if capacity >= 2**31:
+        errors.append(f"train.buffer_size={t.buffer_size} holds {capacity} episodes of T={T}; the replay indexes "
+                      f"episodes with int32, so at most {2**31 - 1} ({(2**31 - 1) * T} transitions)")
     if capacity < t.num_envs:
         errors.append(
             f"train.buffer_size={t.buffer_size} holds {capacity} episodes of T={T}, fewer than "

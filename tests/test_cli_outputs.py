@@ -167,9 +167,24 @@ def test_out_of_device_memory_is_one_line_naming_the_sizes(monkeypatch, capsys):
     monkeypatch.setattr(cli, "build_parser", lambda: parser)
     assert cli.main([]) == 1
     err = capsys.readouterr().err
-    assert err == ("rpl-jax rollout: error: out of device memory (RESOURCE_EXHAUSTED: Out of memory while trying to "
+    assert err == ("rpl-jax rollout: error: out of memory (RESOURCE_EXHAUSTED: Out of memory while trying to "
                    "allocate 123 bytes.); lower --num-envs (or --episodes)\n"), err
     assert "train.num_envs" in cli.out_of_memory("train", RuntimeError("RESOURCE_EXHAUSTED: x"))
+
+    def cpu_exhausted(args):  # XLA:CPU's wording
+        raise jax.errors.JaxRuntimeError("INTERNAL: Failed to allocate: Out of memory allocating 4000000000 bytes.")
+
+    args.func = cpu_exhausted
+    assert cli.main([]) == 1
+    assert capsys.readouterr().err == ("rpl-jax rollout: error: out of memory (INTERNAL: Failed to allocate: Out of "
+                                       "memory allocating 4000000000 bytes.); lower --num-envs (or --episodes)\n")
+
+    def host(args):
+        raise MemoryError()
+
+    args.func = host
+    assert cli.main([]) == 1
+    assert capsys.readouterr().err == "rpl-jax rollout: error: out of memory (MemoryError); lower --num-envs (or --episodes)\n"
 
     def other(args):
         raise RuntimeError("something else")
