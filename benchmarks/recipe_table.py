@@ -14,54 +14,16 @@ over its seeds (the lowest evaluations: the lowest seed), as a markdown table on
 from __future__ import annotations
 
 import argparse
-import csv
 import json
-import math
 import os
 import statistics
 import sys
-from collections import defaultdict
 
-
-def _f(row: dict, key: str, default: float = math.nan) -> float:
-    value = row.get(key, "")
-    try:
-        return float(value) if value not in ("", None) else default
-    except ValueError:
-        return default
-
-
-def seed_figures(rows: list[dict], target: float) -> dict:
-    """The figures of one seed from its ``metrics.csv`` rows (sorted by epoch)."""
-    rows = sorted(rows, key=lambda r: _f(r, "epoch"))
-    success = [_f(r, "eval_success") for r in rows]
-    kept = [_f(r, "kept_eval_success", s) for r, s in zip(rows, success)]
-    on = [_f(r, "actor_on", 1.0) > 0 for r in rows]
-    frozen = [s for s, o in zip(success, on) if not o and not math.isnan(s)]
-    start = next((i for i, o in enumerate(on) if o), None)
-    after = range(start, len(rows)) if start is not None else range(0)
-    finite = lambda xs: [x for x in xs if not math.isnan(x)]  # noqa: E731
-    reach = next((i for i, k in enumerate(kept) if not math.isnan(k) and k >= target), None)
-    return {
-        "controller_success": statistics.fmean(frozen) if frozen else None,
-        "actor_start_epoch": start,
-        "lowest_kept_after_start": min(finite(kept[i] for i in after), default=None),
-        "lowest_candidate_after_start": min(finite(success[i] for i in after), default=None),
-        "final_kept_success": kept[-1] if rows else None,
-        "rejected_epochs": sum(1 for r in rows if _f(r, "actor_kept", 1.0) == 0.0),
-        "epochs": len(rows),
-        "env_steps_to_target": _f(rows[reach], "env_steps") if reach is not None else None,
-        "wall_s_to_target": _f(rows[reach], "wall_s") if reach is not None else None,
-    }
+from rpl_jax.run_summary import run_seeds
 
 
 def run_figures(run_dir: str, target: float) -> dict:
-    by_seed = defaultdict(list)
-    with open(os.path.join(run_dir, "metrics.csv")) as f:
-        for row in csv.DictReader(f):
-            by_seed[row["seed"]].append(row)
-    seeds = {s: seed_figures(rows, target) for s, rows in sorted(by_seed.items(), key=lambda kv: int(kv[0]))}
-    return {"run": run_dir, "target": target, "seeds": seeds}
+    return {"run": run_dir, "target": target, "seeds": run_seeds(run_dir, target)}
 
 
 def _median(values):

@@ -1,0 +1,42 @@
+"""rpl_jax.run_summary: what a residual run did, read back from its metrics.csv."""
+
+import csv
+
+import pytest
+
+from rpl_jax.run_summary import run_seeds, summary_line
+
+FIELDS = ["seed", "epoch", "env_steps", "wall_s", "eval_success", "kept_eval_success", "actor_on", "actor_kept"]
+# seed 0: frozen at 0.8 / 0.9, then an epoch handed back (candidate 0.1), then a kept 0.97.
+# seed 1: never starts.
+ROWS = [
+    (0, 0, 100, 1.0, 0.8, 0.8, 0, 1), (0, 1, 200, 2.0, 0.9, 0.9, 0, 1), (0, 2, 300, 3.0, 0.1, 0.9, 1, 0),
+    (0, 3, 400, 4.0, 0.97, 0.97, 1, 1),
+    (1, 0, 100, 1.0, 0.5, 0.5, 0, 1), (1, 1, 200, 2.0, 0.6, 0.6, 0, 1), (1, 2, 300, 3.0, 0.7, 0.7, 0, 1),
+    (1, 3, 400, 4.0, 0.6, 0.6, 0, 1),
+]
+
+
+@pytest.fixture
+def run_dir(tmp_path):
+    with open(tmp_path / "metrics.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(FIELDS)
+        w.writerows(ROWS)
+    return str(tmp_path)
+
+
+def test_seed_figures(run_dir):
+    s0, s1 = run_seeds(run_dir, target=0.95).values()
+    assert s0["controller_success"] == pytest.approx(0.85)
+    assert s0["actor_start_epoch"] == 2 and s0["rejected_epochs"] == 1
+    assert s0["lowest_kept_after_start"] == 0.9 and s0["lowest_candidate_after_start"] == 0.1
+    assert s0["final_kept_success"] == 0.97 and s0["env_steps_to_target"] == 400 and s0["wall_s_to_target"] == 4.0
+    assert s1["actor_start_epoch"] is None and s1["lowest_kept_after_start"] is None
+    assert s1["controller_success"] == pytest.approx(0.6) and s1["env_steps_to_target"] is None
+
+
+def test_summary_line_compares_the_exported_policies_with_the_controller(run_dir):
+    line = summary_line(run_dir)
+    assert line == ("controller alone 0.725 (median over the frozen epochs); exported policies 0.785 (median, "
+                    "0.600-0.970); actors started on 1 of 2 run(s), 1 actor epoch(s) handed back by the critic guard")
