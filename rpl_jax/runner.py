@@ -165,6 +165,32 @@ def stop_requests():
 LOCK_FILE = ".train.lock"
 
 
+def lock_holder(run_dir: str) -> str | None:
+    """The pid (as written) of a live process holding ``run_dir``'s lock, or None: the lock file
+    is absent, or no process holds it. Takes the lock for a moment when free."""
+    import fcntl
+
+    path = os.path.join(run_dir, LOCK_FILE)
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except OSError:
+        return os.read(fd, 32).decode(errors="replace").strip() or "unknown"
+    else:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return None
+    finally:
+        os.close(fd)
+
+
+def busy_error(run_dir: str, holder: str) -> ValueError:
+    return ValueError(f"{run_dir}: another process (pid {holder}) is training in this directory; wait for it to "
+                      "stop, or choose another directory")
+
+
 @contextlib.contextmanager
 def claim_run_dir(run_dir: str):
     """Holds an exclusive lock on ``run_dir`` (``.train.lock``, made first) while training
@@ -186,8 +212,7 @@ def claim_run_dir(run_dir: str):
         except OSError:
             holder = os.read(fd, 32).decode(errors="replace").strip() or "unknown"
             os.close(fd)
-            raise ValueError(f"{run_dir}: another process (pid {holder}) is training in this directory; wait for "
-                             "it to stop, or choose another directory") from None
+            raise busy_error(run_dir, holder) from None
         try:  # the file may have been removed (and made anew) by a holder exiting since we opened it
             same = os.path.samestat(os.fstat(fd), os.stat(path))
         except FileNotFoundError:

@@ -183,6 +183,11 @@ def run_train(args) -> int:
         if not os.path.isdir(args.resume):
             raise ValueError(f"--resume {args.resume}: no such run directory")
         from rpl_jax.checkpoint import NoCheckpoint, latest_meta
+        from rpl_jax.runner import busy_error, lock_holder
+
+        holder = lock_holder(args.resume)  # a live run before its first checkpoint has none either
+        if holder is not None:
+            raise busy_error(args.resume, holder)
 
         try:  # before the config is read: a run stopped before its first checkpoint has none
             latest_meta(args.resume)
@@ -217,6 +222,9 @@ def run_train(args) -> int:
                              f"--set train.epochs={done} or more (a larger value continues the run)")
     elif jax.process_index() == 0:
         hint = ""
+        holder = runner.lock_holder(run_dir) if os.path.isdir(run_dir) else None
+        if holder is not None:
+            raise runner.busy_error(run_dir, holder)
         if os.path.isdir(os.path.join(run_dir, DIRNAME)):
             try:
                 latest_meta(run_dir)

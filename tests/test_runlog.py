@@ -89,3 +89,23 @@ def _try_claim(d):
             return "claimed"
     except ValueError as e:
         return str(e)
+
+
+def test_a_live_run_before_its_first_checkpoint_is_named_not_called_stopped(tmp_path, capsys):
+    import yaml
+
+    from rpl_jax.cli import main
+    from rpl_jax.testing import probe_cli
+
+    probe_cli.register()
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump(probe_cli.tiny_config()))
+    d = str(tmp_path / "run")
+    with runner.claim_run_dir(d):  # a trainer compiling its first epoch: no checkpoint yet
+        assert runner.lock_holder(d) == str(os.getpid())
+        for argv in (["train", "--resume", d], ["train", str(cfg), "--out", d]):
+            assert main(argv) == 2
+            err = capsys.readouterr().err
+            assert f"another process (pid {os.getpid()}) is training in this directory" in err, err
+            assert "remove it" not in err and "stopped before" not in err
+    assert runner.lock_holder(d) is None
