@@ -165,20 +165,27 @@ def stop_requests():
 LOCK_FILE = ".train.lock"
 
 
+def _holder_pid(run_dir: str) -> str:
+    try:
+        with open(os.path.join(run_dir, LOCK_FILE)) as f:
+            return f.read(32).strip() or "unknown"
+    except OSError:
+        return "unknown"
+
+
 def lock_holder(run_dir: str) -> str | None:
-    """The pid (as written) of a live process holding ``run_dir``'s lock, or None: the lock file
-    is absent, or no process holds it. Takes the lock for a moment when free."""
+    """The pid (as written in ``.train.lock``) of a live process holding ``run_dir``, or None
+    when none does. Takes the directory's lock for a moment when it is free."""
     import fcntl
 
-    path = os.path.join(run_dir, LOCK_FILE)
     try:
-        fd = os.open(path, os.O_RDONLY)
+        fd = os.open(run_dir, os.O_RDONLY)
     except OSError:
         return None
     try:
         fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
     except OSError:
-        return os.read(fd, 32).decode(errors="replace").strip() or "unknown"
+        return _holder_pid(run_dir)
     else:
         fcntl.flock(fd, fcntl.LOCK_UN)
         return None
@@ -193,41 +200,33 @@ def busy_error(run_dir: str, holder: str) -> ValueError:
 
 @contextlib.contextmanager
 def claim_run_dir(run_dir: str):
-    """Holds an exclusive lock on ``run_dir`` (``.train.lock``, made first) while training
-    writes it: a second ``train --resume DIR`` (or ``--out DIR``, or sweep) of the same
-    directory gets one ``ValueError`` naming the holder's pid before it compiles anything,
-    instead of two processes overwriting each other's checkpoints and logs. The kernel drops
-    the lock when its holder dies; the file is removed on exit, and the directory too when
-    this call made it and nothing else was written there (a config error found while building
-    the trainer leaves no empty run directory behind)."""
+    """Holds an exclusive lock on ``run_dir`` (a ``flock`` of the directory itself; its
+    ``.train.lock`` file names the holder's pid) while training writes it: a second ``train
+    --resume DIR`` (or ``--out DIR``, or sweep) of the same directory gets one ``ValueError``
+    naming the holder's pid before it compiles anything, instead of two processes overwriting
+    each other's checkpoints and logs. Deleting the file does not free the lock; the kernel drops
+    it when its holder dies. The file is removed on exit, and the directory too when this call
+    made it and nothing else was written there (a config error found while building the trainer
+    leaves no empty run directory behind)."""
     import fcntl
 
     made = not os.path.isdir(run_dir)
     os.makedirs(run_dir, exist_ok=True)
     path = os.path.join(run_dir, LOCK_FILE)
-    while True:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            holder = os.read(fd, 32).decode(errors="replace").strip() or "unknown"
-            os.close(fd)
-            raise busy_error(run_dir, holder) from None
-        try:  # the file may have been removed (and made anew) by a holder exiting since we opened it
-            same = os.path.samestat(os.fstat(fd), os.stat(path))
-        except FileNotFoundError:
-            same = False
-        if same:
-            break
-        os.close(fd)
+    dfd = os.open(run_dir, os.O_RDONLY)  # the lock is on the directory: deleting the file does not free it
     try:
-        os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()}\n".encode())
+        fcntl.flock(dfd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(dfd)
+        raise busy_error(run_dir, _holder_pid(run_dir)) from None
+    try:
+        with open(path, "w") as f:  # who holds it, for the error above
+            f.write(f"{os.getpid()}\n")
         yield path
     finally:
         with contextlib.suppress(FileNotFoundError):
-            os.unlink(path)  # while still holding the lock: a waiter that opened it retries
-        os.close(fd)
+            os.unlink(path)  # while still holding the lock
+        os.close(dfd)
         if made:
             with contextlib.suppress(OSError):  # not empty (the run wrote its files), or gone
                 os.rmdir(run_dir)

@@ -109,3 +109,17 @@ def test_a_live_run_before_its_first_checkpoint_is_named_not_called_stopped(tmp_
             assert f"another process (pid {os.getpid()}) is training in this directory" in err, err
             assert "remove it" not in err and "stopped before" not in err
     assert runner.lock_holder(d) is None
+
+
+def test_deleting_the_lock_file_does_not_let_a_second_trainer_in(tmp_path):
+    import pytest
+
+    d = str(tmp_path / "run")
+    with runner.claim_run_dir(d) as lock:
+        os.unlink(lock)
+        with pytest.raises(ValueError, match=r"another process \(pid unknown\) is training in this directory"):
+            with runner.claim_run_dir(d):
+                pass
+        assert runner.lock_holder(d) == "unknown"
+    with runner.claim_run_dir(d):  # free again once the holder is done
+        pass
