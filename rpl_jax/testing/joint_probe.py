@@ -15,8 +15,9 @@ One value was re-recorded since: epoch 0's ``train_return`` (-2.862238883972168 
 -2.8622384071350098), when collection and evaluation became phases of one scan (one rollout
 program per epoch). The episodes, the buffer and the parameters are unchanged bit for bit
 (``params_sha256`` is e7d035e's); XLA sums one cycle's returns in another order in the fused
-program (3 float32 ulp on that cycle). ``burn_in_delta`` became the signed change of the monitored
-loss (it was its absolute value): epoch 1's 0.011844456195831299 is now its negative.
+program (3 float32 ulp on that cycle). The reference's ``burn_in_delta`` belonged to the loss-settling burn-in, which is gone (the
+test drops it); :func:`run` takes the classic path through the residual recipe with its gate
+and guard switched off (:func:`rpl_jax.testing.tiny.unguarded`).
 
 The reference holds for the jax it was recorded with (``jax_version``); another jax compiles
 other float programs, so the test skips there rather than compare bits across versions.
