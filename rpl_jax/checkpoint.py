@@ -6,10 +6,12 @@ completed; the last :data:`KEEP` are kept) with two items:
 - ``state/``: the whole :class:`~rpl_jax.train.TrainState` of every seed as a nested mapping
   of arrays named by their pytree path (``algo/actor/params/Dense_0/kernel``, ``buffer/data/obs/
   observation``, ``key`` ...): parameters, target networks, optimiser states, SAC
-  temperature, normaliser, replay storage with its lengths and indices, burn-in gate,
+  temperature, normaliser, replay storage with its lengths and indices, the critic gate and kept policy,
   traced coefficients, counters, and the PRNG keys as ``jax.random.key_data``.
 - ``meta/`` (JSON): the resolved config, :func:`rpl_jax.config.static_hash`, the seeds, the
-  epoch and every leaf's shape and dtype.
+  epoch, every leaf's shape and dtype, and the CRC-32 of every array's bytes (:func:`digests`):
+  a restore whose arrays differ from them is refused as damaged, naming the arrays, also where
+  orbax decodes changed files without complaint.
 
 Atomicity comes from orbax: a step is written to ``<epoch>.orbax-checkpoint-tmp-<time>/``
 and renamed into place once complete, so a kill at any moment leaves the last renamed step
@@ -20,6 +22,7 @@ next (donating) epoch can run while the files are written; :meth:`Checkpointer.c
 from __future__ import annotations
 
 import os
+import zlib
 from typing import Any
 
 import jax
@@ -73,6 +76,33 @@ def to_host(tree: Any) -> dict:
             node = node.setdefault(name, {})
         node[names[-1]] = np.array(host_array(jax.random.key_data(x) if _is_key(x) else x))
     return nested
+
+
+def digests(nested: dict) -> dict[str, int]:
+    """The CRC-32 of every array's bytes in a nested mapping (:func:`to_host`'s layout), by its
+    ``/``-joined path: what a save records, so that a restore can tell an array whose files
+    were changed since (a flipped bit inside a compressed chunk can decode to other values)."""
+    out: dict[str, int] = {}
+
+    def walk(node: Any, names: tuple[str, ...]) -> None:
+        if isinstance(node, dict):
+            for k in sorted(node):
+                walk(node[k], names + (str(k),))
+        else:
+            a = np.ascontiguousarray(np.asarray(node)).reshape(-1)
+            out["/".join(names)] = zlib.crc32(a.view(np.uint8)) if a.size else 0
+
+    walk(nested, ())
+    return out
+
+
+def changed_arrays(nested: dict, recorded: dict[str, int] | None) -> list[str]:
+    """The paths whose restored bytes differ from the digests a save ``recorded`` (none for a
+    checkpoint written before digests were recorded)."""
+    if not recorded:
+        return []
+    now = digests(nested)
+    return sorted(k for k, v in recorded.items() if now.get(k) != v)
 
 
 def _describe(tree: Any) -> dict[str, list]:
@@ -213,7 +243,9 @@ class Checkpointer:
             "leaves": _describe(ts),
             "controller_steps": CONTROLLER_STEPS,
         }
-        args = ocp.args.Composite(state=ocp.args.StandardSave(to_host(ts)), meta=ocp.args.JsonSave(meta))
+        host = to_host(ts)
+        meta["digests"] = digests(host)
+        args = ocp.args.Composite(state=ocp.args.StandardSave(host), meta=ocp.args.JsonSave(meta))
         self.manager.save(int(epoch), args=args, force=True)
 
     def read_meta(self, epoch: int) -> dict:
@@ -255,12 +287,18 @@ class Checkpointer:
         epoch = self.latest_epoch()
         if epoch is None:
             raise ValueError(f"no committed checkpoint in {self.directory}")
-        self.check(self.read_meta(epoch))
+        meta = self.read_meta(epoch)
+        self.check(meta)
         try:
             saved = self.manager.restore(epoch, args=ocp.args.Composite(state=ocp.args.StandardRestore()))
         except Exception as e:  # noqa: BLE001 - a truncated or edited array file: tensorstore, orbax, OS errors
             raise damaged(self.directory, epoch, e) from None
         state = dict(saved.state)
+        changed = changed_arrays(state, meta.get("digests"))
+        if changed:
+            shown = ", ".join(changed[:4]) + (f" and {len(changed) - 4} more" if len(changed) > 4 else "")
+            raise damaged(self.directory, epoch, ValueError(f"{len(changed)} array(s) differ from what was written: "
+                                                            f"{shown}"))
         if hp is not None:
             now = to_host(hp)
             missing = sorted(set(now) - set(state.get("hp", {})))
