@@ -14,6 +14,7 @@ import csv
 import logging
 import math
 import os
+import shutil
 import signal
 import sys
 import time
@@ -165,6 +166,21 @@ def stop_requests():
 LOCK_FILE = ".train.lock"
 
 
+def holds_results(run_dir: str) -> bool:
+    """Whether a run directory holds anything a run produced: an exported policy, a committed
+    checkpoint step or a logged epoch (more than the header of ``metrics.csv``)."""
+    if os.path.isdir(os.path.join(run_dir, "policy")):
+        return True
+    ckpt = os.path.join(run_dir, "checkpoints")
+    if os.path.isdir(ckpt) and any(n.isdigit() for n in os.listdir(ckpt)):
+        return True
+    try:
+        with open(os.path.join(run_dir, "metrics.csv")) as f:
+            return sum(1 for _ in f) > 1
+    except OSError:
+        return False
+
+
 def _holder_pid(run_dir: str) -> str:
     try:
         with open(os.path.join(run_dir, LOCK_FILE)) as f:
@@ -207,7 +223,9 @@ def claim_run_dir(run_dir: str):
     each other's checkpoints and logs. Deleting the file does not free the lock; the kernel drops
     it when its holder dies. The file is removed on exit, and the directory too when this call
     made it and nothing else was written there (a config error found while building the trainer
-    leaves no empty run directory behind)."""
+    leaves no empty run directory behind). When this call made the directory and the run fails
+    before it produced anything (:func:`holds_results`; e.g. out of memory in its first epoch),
+    what it wrote there goes too, so the same ``--out`` works again."""
     import fcntl
 
     made = not os.path.isdir(run_dir)
@@ -223,6 +241,16 @@ def claim_run_dir(run_dir: str):
         with open(path, "w") as f:  # who holds it, for the error above
             f.write(f"{os.getpid()}\n")
         yield path
+    except BaseException:
+        if made and not holds_results(run_dir):  # e.g. out of memory in the first epoch: nothing to keep
+            for name in os.listdir(run_dir):
+                entry = os.path.join(run_dir, name)
+                if os.path.isdir(entry):
+                    shutil.rmtree(entry, ignore_errors=True)
+                elif name != LOCK_FILE:
+                    with contextlib.suppress(OSError):
+                        os.remove(entry)
+        raise
     finally:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(path)  # while still holding the lock

@@ -123,3 +123,28 @@ def test_deleting_the_lock_file_does_not_let_a_second_trainer_in(tmp_path):
         assert runner.lock_holder(d) == "unknown"
     with runner.claim_run_dir(d):  # free again once the holder is done
         pass
+
+
+def test_a_run_that_fails_before_producing_anything_leaves_no_directory(tmp_path):
+    import pytest
+
+    d = tmp_path / "run"
+    with pytest.raises(RuntimeError, match="out of memory"):
+        with runner.claim_run_dir(str(d)):
+            (d / "config.yaml").write_text("env: {}\n")
+            (d / "metrics.csv").write_text("seed,epoch\n")
+            (d / "tb").mkdir()
+            (d / "checkpoints").mkdir()
+            raise RuntimeError("out of memory")
+    assert not d.exists()  # the same --out works again
+    # A logged epoch, or a directory the call did not make, is left as it is.
+    with pytest.raises(RuntimeError):
+        with runner.claim_run_dir(str(d)):
+            (d / "metrics.csv").write_text("seed,epoch\n0,0\n")
+            raise RuntimeError("later")
+    assert (d / "metrics.csv").exists()
+    (d / "metrics.csv").write_text("seed,epoch\n")
+    with pytest.raises(RuntimeError):
+        with runner.claim_run_dir(str(d)):
+            raise RuntimeError("resumed")
+    assert (d / "metrics.csv").exists()
