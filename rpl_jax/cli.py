@@ -68,11 +68,13 @@ def _run_rollout(args) -> int:
 
     overrides = dict(args.overrides)
     if args.policy is not None:
-        from rpl_jax.export import find_policies, load_policy, read_meta
+        from rpl_jax.export import load_policy, pick_policy, read_meta
 
         if args.controller is not None or args.params is not None:
             raise ValueError("--policy brings its own controller: drop --controller and --params")
-        path = find_policies(args.policy)[0]
+        path, why = pick_policy(args.policy)
+        if why:
+            print(why, file=sys.stderr)
         meta = read_meta(path)
         if args.env is not None and args.env != meta["env"]:
             raise ValueError(f"--env {args.env} differs from the policy's env {meta['env']}")

@@ -103,6 +103,31 @@ def find_policies(path: str) -> list[str]:
     return [os.path.dirname(p) for p in found]
 
 
+def pick_policy(path: str) -> tuple[str, str | None]:
+    """The one policy directory a command that acts with one policy uses for ``path``, and a
+    line saying which and why when ``path`` holds several (None when it holds one): the seed
+    whose last epoch's kept evaluation was best in the run's ``metrics.csv`` (ties: the lowest
+    seed), or the first seed where there is no log to choose by."""
+    found = find_policies(path)
+    if len(found) == 1:
+        return found[0], None
+    names = [os.path.basename(p) for p in found]
+    run_dir = path if os.path.isdir(os.path.join(path, "policy")) else os.path.dirname(os.path.abspath(path))
+    hint = f"name one with {os.path.join(os.path.dirname(found[0]), 'seed_N')}"
+    try:
+        from rpl_jax.run_summary import run_seeds
+
+        final = {f"seed_{s}": v["final_kept_success"] for s, v in run_seeds(run_dir).items()}
+    except (OSError, KeyError, ValueError):
+        final = {}
+    scored = [(final[n], -i) for i, n in enumerate(names) if final.get(n) is not None and final[n] == final[n]]
+    if not scored:
+        return found[0], f"{path} holds {len(found)} policies; using {names[0]} (no metrics.csv to choose by); {hint}"
+    score, neg = max(scored)
+    return found[-neg], (f"{path} holds {len(found)} policies; using {names[-neg]}, the best last evaluation "
+                         f"({score:.3f}) of the run's metrics.csv; {hint}")
+
+
 # What every exported policy.yaml holds (save_policy); "epoch" and "eval_success" are extras.
 META_KEYS = ("env", "controller", "seed", "config")
 

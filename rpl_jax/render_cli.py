@@ -14,6 +14,7 @@ import argparse
 import importlib.util
 import math
 import pathlib
+import sys
 
 from rpl_jax.cli import _override
 from rpl_jax.validation import check_out_file, positive_int_arg
@@ -91,7 +92,9 @@ def _policy(args) -> tuple:
     if args.policy is not None:
         from rpl_jax import export
 
-        path = export.find_policies(args.policy)[0]
+        path, why = export.pick_policy(args.policy)
+        if why:
+            print(why, file=sys.stderr)
         env_name = export.read_meta(path)["env"]
         if args.env not in (None, env_name):
             raise ValueError(f"--env {args.env} does not match the policy's task {env_name} ({path})")

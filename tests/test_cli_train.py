@@ -4,6 +4,7 @@ import argparse
 import csv
 import io
 import os
+import re
 import struct
 import subprocess
 import sys
@@ -414,6 +415,9 @@ def test_argument_mistakes_get_one_clear_error(run, tmp_path, capsys):
     for bad in ("inf", "nan", "0", "-1"):
         with pytest.raises(argparse.ArgumentTypeError, match="finite number > 0"):
             positive_float_arg(bad)
-    # rollout --policy takes a run directory (its first exported seed), as eval and render do.
+    # rollout --policy takes a run directory, as eval and render do: the seed whose last
+    # evaluation was best, named on stderr.
     assert main(["rollout", "--policy", str(run), "--episodes", "4", "--num-envs", "4", "--json"]) == 0
-    assert str(run / "policy" / "seed_0") in capsys.readouterr().out
+    out = capsys.readouterr()
+    used = re.search(r"holds 2 policies; using (seed_\d+)", out.err).group(1)
+    assert str(run / "policy" / used) in out.out

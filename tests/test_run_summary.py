@@ -40,3 +40,29 @@ def test_summary_line_compares_the_exported_policies_with_the_controller(run_dir
     line = summary_line(run_dir)
     assert line == ("controller alone 0.725 (median over the frozen epochs); exported policies 0.785 (median, "
                     "0.600-0.970); actors started on 1 of 2 run(s), 1 actor epoch(s) handed back by the critic guard")
+
+
+def test_a_run_with_several_policies_names_the_one_it_uses(tmp_path):
+    from rpl_jax.export import POLICY_FILE, pick_policy
+
+    for seed in (0, 1):
+        (tmp_path / "policy" / f"seed_{seed}").mkdir(parents=True)
+        (tmp_path / "policy" / f"seed_{seed}" / POLICY_FILE).write_text("format: 1\n")
+    # No log: the first seed, and a line saying so.
+    path, why = pick_policy(str(tmp_path))
+    assert path.endswith("seed_0") and "no metrics.csv to choose by" in why and "seed_N" in why
+    with open(tmp_path / "metrics.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(FIELDS)
+        w.writerows(r for r in ROWS)  # seed 0 ends at a kept 0.97, seed 1 at 0.6
+    path, why = pick_policy(str(tmp_path))
+    assert path.endswith("seed_0") and "best last evaluation (0.970)" in why
+    rows = [(0, 3, 400, 4.0, 0.5, 0.5, 1, 1), (1, 3, 400, 4.0, 0.9, 0.9, 0, 1)]
+    with open(tmp_path / "metrics.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(FIELDS)
+        w.writerows(rows)
+    for where in (tmp_path, tmp_path / "policy"):  # the run, or its policy folder
+        path, why = pick_policy(str(where))
+        assert path.endswith("seed_1") and "using seed_1" in why, why
+    assert pick_policy(str(tmp_path / "policy" / "seed_1")) == (str(tmp_path / "policy" / "seed_1"), None)
