@@ -124,15 +124,26 @@ class Progress:
         self.total, self.width = total_epochs, width
         self.stream = sys.stderr if stream is None else stream
         self.enabled = bool(getattr(self.stream, "isatty", lambda: False)())
-        self._start = time.perf_counter()
+        self._first: tuple[int, float] | None = None  # (epochs done, time) at the first update
+
+    def eta(self, epochs_done: int, now: float | None = None) -> float:
+        """Seconds left, from the epochs after the first one seen (whose time holds the compile):
+        NaN until a second update."""
+        now = time.perf_counter() if now is None else now
+        if self._first is None:
+            self._first = (epochs_done, now)
+            return math.nan
+        done0, t0 = self._first
+        if epochs_done <= done0:
+            return math.nan
+        return (now - t0) / (epochs_done - done0) * max(self.total - epochs_done, 0)
 
     def update(self, epochs_done: int, env_steps: float, steps_per_s: float, success: float) -> None:
+        eta = self.eta(epochs_done)
         if not self.enabled:
             return
         frac = epochs_done / max(self.total, 1)
         bar = "#" * int(frac * self.width)
-        elapsed = time.perf_counter() - self._start
-        eta = elapsed / max(frac, 1e-9) - elapsed if epochs_done else math.nan
         eta_text = f"{eta:,.0f}s" if math.isfinite(eta) else "?"
         self.stream.write(f"\r[{bar:<{self.width}}] epoch {epochs_done}/{self.total}  env steps {env_steps:,.0f}  "
                           f"{steps_per_s:,.0f} steps/s  success {success:.3f}  eta {eta_text}\033[K")

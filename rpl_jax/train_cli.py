@@ -275,6 +275,9 @@ def _train(args, cfg, env, ctrl, run_dir: str, seeds: list[int]) -> int:
         from rpl_jax.best_policy import BestPolicies
 
         best = BestPolicies(run_dir, cfg, seeds, resume=bool(args.resume)) if primary and cfg.train.keep_best else None
+        if primary and start < cfg.train.epochs:
+            print(f"epoch {start:4d}: compiling the epoch (or loading it from the compilation cache), then running it; "
+                  "the progress ETA starts after it", flush=True)
         try:
             ts, done, interrupted = runner.run_epochs(
                 trainer.epoch_seeds, ts, start=start, epochs=cfg.train.epochs,

@@ -195,6 +195,7 @@ def test_a_checkpoint_from_before_an_option_existed_resumes_with_its_default(run
     for key in ("noise_spread", "observe_base", "effective_residual"):
         del meta["config"]["algo"][key]
     meta = dict(meta, static_hash="0123456789abcdef")
+    del meta["digests"]  # nor the arrays' digests, recorded since
     cfg = config.load(str(runs["cfg"]), check_env=False)
     old = checkpoint.Checkpointer(str(run), cfg, [0, 1])
     old.manager.save(meta["epoch"], args=ocp.args.Composite(state=ocp.args.StandardSave(state),

@@ -2,9 +2,11 @@
 that a kill cut short is left out), rewritten in one rename, and later rows append to them."""
 
 import csv
+import math
 import os
 
 import numpy as np
+import pytest
 
 from rpl_jax import runner
 
@@ -148,3 +150,10 @@ def test_a_run_that_fails_before_producing_anything_leaves_no_directory(tmp_path
         with runner.claim_run_dir(str(d)):
             raise RuntimeError("resumed")
     assert (d / "metrics.csv").exists()
+
+
+def test_the_eta_leaves_out_the_first_epoch_and_its_compile():
+    p = runner.Progress(10)
+    assert math.isnan(p.eta(1, now=100.0))  # the first epoch, compile included: no estimate
+    assert p.eta(3, now=110.0) == pytest.approx(5.0 * 7)  # 2 epochs in 10 s, 7 left
+    assert math.isnan(runner.Progress(10).eta(0, now=0.0))
