@@ -268,6 +268,12 @@ class Checkpointer:
                             f"train.replay_shards={saved_shards} (and train.devices to a divisor of it)")
         # The saved config re-read with today's defaults: an option added since (off by default,
         # the old behaviour) is no difference; the hash stored then did not cover it.
+        retired = [k for k in config_lib.RETIRED
+                   if k.split(".")[1] in (meta["config"].get(k.split(".")[0]) or {})]
+        if retired:
+            raise ValueError(f"cannot resume from {self.directory}: it was written before the residual recipe "
+                             f"(its config names {', '.join(retired)}, and its state holds that version's burn-in "
+                             "gate); start a new run")
         saved_cfg = config_lib.from_dict(meta["config"], check_env=False)
         if config_lib.static_hash(saved_cfg) != config_lib.static_hash(self.cfg):
             problems.append("static config hash differs (shapes or compiled structure changed)")

@@ -220,6 +220,20 @@ RETIRED = {
                          "(docs/residual_recipe.md)",
 }
 """Removed keys and what replaced them: a config naming one gets this error, not a did-you-mean."""
+
+
+def upgrade_resolved(raw: dict) -> dict:
+    """A resolved config (an exported policy's, a checkpoint's) as this version reads it: the
+    removed keys dropped (what they set is gone from training; acting never read them), and a
+    residual bound that the file does not name set to 1.0, the default when it was written."""
+    out = {k: dict(v) if isinstance(v, dict) else v for k, v in raw.items()}
+    for key in RETIRED:
+        section, field = key.split(".")
+        if isinstance(out.get(section), dict):
+            out[section].pop(field, None)
+    if isinstance(out.get("algo"), dict) and "residual_scale" not in out["algo"]:
+        out["algo"]["residual_scale"] = 1.0
+    return out
 CHOICES = {
     "algo.name": ("ddpg", "td3", "sac"),
     "algo.target_update": ("cycle", "step"),

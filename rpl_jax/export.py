@@ -196,7 +196,7 @@ def load_policy_apply(path: str, **env_overrides: Any) -> tuple[Any, Callable, A
     from rpl_jax.train import init_norm, make_setup, policy_input
 
     meta = read_meta(path)
-    cfg = config_lib.from_dict(meta["config"])
+    cfg = config_lib.from_dict(config_lib.upgrade_resolved(meta["config"]))
     overrides = {**cfg.env.overrides, **env_overrides}
     env, ctrl = envs.make_with_controller(cfg.env.name, cfg.env.controller, **overrides)
     setup = make_setup(cfg, env, ctrl)

@@ -121,3 +121,16 @@ def test_hparams_are_float32_scalars():
     hp = config.hparams(cfg, action_size=4)
     assert float(hp.target_entropy) == -4.0 and abs(float(hp.her_p) - 0.8) < 1e-6
     assert all(x.shape == () and x.dtype == "float32" for x in __import__("jax").tree_util.tree_leaves(hp))
+
+
+def test_a_resolved_config_from_before_the_recipe_reads_as_it_trained():
+    old = {"env": {"name": "FetchPush", "controller": "imperfect"},
+           "algo": {"residual": True, "burn_in": True, "burn_in_beta": 0.005, "accept_actor": False},
+           "train": {}}
+    cfg = config.from_dict(config.upgrade_resolved(old), check_env=False)
+    assert config.residual_scale(cfg.algo) == 1.0  # written before the bound's default changed
+    assert old["algo"]["burn_in"] is True  # the input is left as it was
+    now = config.from_dict({"env": {"controller": "p"}, "algo": {"residual": True, "residual_scale": None}},
+                           check_env=False)
+    assert config.residual_scale(config.from_dict(config.upgrade_resolved(config.to_nested(now)),
+                                                  check_env=False).algo) == 0.3
