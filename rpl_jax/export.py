@@ -56,7 +56,7 @@ def save_policy(path: str, cfg: Config, actor: Any, norm: Any, *, controller: di
     arrays = {"/".join(k): np.asarray(v) for k, v in leaves_by_path(tree).items()}
     np.savez(os.path.join(tmp, PARAMS_FILE), **arrays)
     meta = {"format": FORMAT, "env": cfg.env.name, "controller": cfg.env.controller, "seed": seed, "epoch": epoch,
-            "config": config_lib.to_nested(cfg)}
+            "params_sha256": file_sha256(os.path.join(tmp, PARAMS_FILE)), "config": config_lib.to_nested(cfg)}
     if eval_success is not None:  # the training evaluation that chose it (rpl_jax.best_policy)
         meta["eval_success"] = float(eval_success)
     with open(os.path.join(tmp, POLICY_FILE), "w") as f:
@@ -66,6 +66,17 @@ def save_policy(path: str, cfg: Config, actor: Any, norm: Any, *, controller: di
     os.rename(tmp, path)
     _recover(path)  # other files of the old directory (an eval.json) move into the new one
     return path
+
+
+def file_sha256(path: str) -> str:
+    """The sha256 of a file's bytes (an export records its ``params.npz``'s; loading checks it)."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def _recover(path: str) -> None:
@@ -207,8 +218,13 @@ def load_policy_apply(path: str, **env_overrides: Any) -> tuple[Any, Callable, A
         "norm": init_norm(setup),
     }
     nested: dict = {}
+    params_file = os.path.join(path, PARAMS_FILE)
+    recorded = meta.get("params_sha256")  # exports from before checksums have none
+    if recorded is not None and os.path.isfile(params_file) and file_sha256(params_file) != recorded:
+        raise ValueError(f"{params_file}: its bytes differ from the sha256 its {POLICY_FILE} records (damaged or "
+                         "edited); export it again (rpl-jax train --resume RUN re-exports a finished run)")
     try:
-        with np.load(os.path.join(path, PARAMS_FILE)) as f:
+        with np.load(params_file) as f:
             for name in f.files:
                 node = nested
                 *parents, leaf = name.split("/")

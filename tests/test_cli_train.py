@@ -392,8 +392,16 @@ def test_unreadable_policy_is_named_before_any_seed_is_evaluated(run, tmp_path, 
     before = _snapshot(copy)  # an earlier eval.json included
     assert main(["eval", str(copy), "--episodes", "4"]) == 2
     out, err = capsys.readouterr()
-    assert f"{copy / 'policy' / 'seed_1' / 'params.npz'}: not a readable policy file" in err
+    assert f"{copy / 'policy' / 'seed_1' / 'params.npz'}: its bytes differ from the sha256" in err
     assert "seed_0: success" not in out and _snapshot(copy) == before
+    # One bit of a weight, in a file numpy still reads: refused too, by rollout as by eval.
+    params = copy / "policy" / "seed_0" / "params.npz"
+    shutil.copy(run / "policy" / "seed_0" / "params.npz", params)
+    data = bytearray(params.read_bytes())
+    data[len(data) // 2] ^= 0x01
+    params.write_bytes(bytes(data))
+    assert main(["rollout", "--policy", str(params.parent), "--episodes", "4", "--num-envs", "4"]) == 2
+    assert f"{params}: its bytes differ from the sha256" in capsys.readouterr().err
 
 
 def test_argument_mistakes_get_one_clear_error(run, tmp_path, capsys):

@@ -5,6 +5,7 @@ import os
 import jax
 import numpy as np
 import pytest
+import yaml
 
 import envs
 from rpl_jax import config, export
@@ -70,6 +71,11 @@ def test_exported_policy_acts_with_the_learned_controller_params(tmp_path):
         assert "controller/gain" in f.files
         kept = {k: f[k] for k in f.files if not k.startswith("controller/")}
     np.savez(params, **kept)
+    meta_file = os.path.join(path, export.POLICY_FILE)
+    meta = yaml.safe_load(open(meta_file))
+    del meta["params_sha256"]  # an older export: no checksum either
+    with open(meta_file, "w") as f:
+        yaml.safe_dump(meta, f)
     start = ts.replace(algo=ts.algo.replace(controller=ts.algo.controller.replace(phi=initial_phi(setup.controller))))
     with pytest.warns(UserWarning, match="no learned controller parameters"):
         assert_acts_like(path, setup, start)
