@@ -23,6 +23,15 @@ def _f(row: dict, key: str, default: float = math.nan) -> float:
         return default
 
 
+def _cumulative_wall(rows: list[dict]) -> list[float]:
+    """Seconds since the run started at the end of each row's epoch (``wall_s`` is per epoch)."""
+    total, out = 0.0, []
+    for r in rows:
+        total += _f(r, "wall_s", 0.0)
+        out.append(total)
+    return out
+
+
 def seed_figures(rows: list[dict], target: float) -> dict:
     """The figures of one seed from its ``metrics.csv`` rows (sorted by epoch)."""
     rows = sorted(rows, key=lambda r: _f(r, "epoch"))
@@ -34,6 +43,7 @@ def seed_figures(rows: list[dict], target: float) -> dict:
     after = range(start, len(rows)) if start is not None else range(0)
     finite = lambda xs: [x for x in xs if not math.isnan(x)]  # noqa: E731
     reach = next((i for i, k in enumerate(kept) if not math.isnan(k) and k >= target), None)
+    wall = _cumulative_wall(rows)
     return {
         "controller_success": statistics.fmean(frozen) if frozen else None,
         "actor_start_epoch": start,
@@ -43,7 +53,7 @@ def seed_figures(rows: list[dict], target: float) -> dict:
         "rejected_epochs": sum(1 for r in rows if _f(r, "actor_kept", 1.0) == 0.0),
         "epochs": len(rows),
         "env_steps_to_target": _f(rows[reach], "env_steps") if reach is not None else None,
-        "wall_s_to_target": _f(rows[reach], "wall_s") if reach is not None else None,
+        "wall_s_to_target": wall[reach] if reach is not None else None,
     }
 
 
@@ -54,6 +64,49 @@ def run_seeds(run_dir: str, target: float = 0.95) -> dict:
         for row in csv.DictReader(f):
             by_seed[row["seed"]].append(row)
     return {s: seed_figures(rows, target) for s, rows in sorted(by_seed.items(), key=lambda kv: int(kv[0]))}
+
+
+THRESHOLDS = (0.5, 0.9, 0.95)
+"""Success levels whose first env steps and wall-clock :func:`seed_table` reports."""
+
+
+def _reach(rows: list[dict], level: float) -> str:
+    for r, wall in zip(rows, _cumulative_wall(rows)):
+        k = _f(r, "kept_eval_success", _f(r, "eval_success"))
+        if not math.isnan(k) and k >= level:
+            return f"{_f(r, 'env_steps'):,.0f} / {wall:.0f} s"
+    return "-"
+
+
+def seed_table(run_dir: str) -> list[str]:
+    """Lines of a per-seed table of a run: the controller alone (residual runs: its mean
+    evaluation while the actor was frozen), the best and the last evaluation of the kept policy
+    (the exported one is the last), and the env steps and cumulative wall-clock at which the kept
+    policy first reached each of :data:`THRESHOLDS` (wall-clock since the run started); then one
+    line per seed whose exported policy
+    ended below its controller."""
+    by_seed = defaultdict(list)
+    with open(os.path.join(run_dir, "metrics.csv")) as f:
+        for row in csv.DictReader(f):
+            by_seed[row["seed"]].append(row)
+    head = ["seed", "controller", "best (epoch)", "exported"] + [f"to {t:g}: steps / s" for t in THRESHOLDS]
+    lines, below = [head], []
+    for seed, rows in sorted(by_seed.items(), key=lambda kv: int(kv[0])):
+        rows = sorted(rows, key=lambda r: _f(r, "epoch"))
+        fig = seed_figures(rows, THRESHOLDS[-1])
+        kept = [(_f(r, "kept_eval_success", _f(r, "eval_success")), int(_f(r, "epoch"))) for r in rows]
+        kept = [(k, e) for k, e in kept if not math.isnan(k)]
+        best = max(kept, key=lambda ke: (ke[0], -ke[1])) if kept else None
+        ctrl, final = fig["controller_success"], fig["final_kept_success"]
+        has_ctrl = any(_f(r, "actor_on", 1.0) == 0 for r in rows)
+        lines.append([seed, f"{ctrl:.3f}" if has_ctrl and ctrl is not None else "-",
+                      f"{best[0]:.3f} ({best[1]})" if best else "-",
+                      f"{final:.3f}" if final is not None and not math.isnan(final) else "-"]
+                     + [_reach(rows, t) for t in THRESHOLDS])
+        if has_ctrl and ctrl is not None and final is not None and final < ctrl - 1e-9:
+            below.append(f"seed {seed}: the exported policy ({final:.3f}) is below its controller alone ({ctrl:.3f})")
+    widths = [max(len(str(row[i])) for row in lines) for i in range(len(head))]
+    return ["  ".join(str(c).rjust(w) for c, w in zip(row, widths)) for row in lines] + below
 
 
 def summary_line(run_dir: str) -> str | None:

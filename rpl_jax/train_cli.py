@@ -296,12 +296,12 @@ def _train(args, cfg, env, ctrl, run_dir: str, seeds: list[int]) -> int:
     if primary and (done > start or not interrupted):  # a stopped run's too; a finished run re-exports on resume
         export_policies(run_dir, cfg, ts, seeds, done)
         print(f"policy exported to {os.path.join(run_dir, 'policy')} (after epoch {done - 1})", flush=True)
-        if cfg.algo.residual:
-            from rpl_jax.run_summary import summary_line
+        from rpl_jax.run_summary import seed_table, summary_line
 
-            summary = summary_line(run_dir)
-            if summary:
-                print(summary, flush=True)
+        print("\n".join(seed_table(run_dir)), flush=True)
+        summary = summary_line(run_dir) if cfg.algo.residual else None
+        if summary:
+            print(summary, flush=True)
     if interrupted:
         print(f"stopped after epoch {done - 1}; continue with: rpl-jax train --resume {run_dir}", flush=True)
         return runner.INTERRUPTED

@@ -31,7 +31,8 @@ def test_seed_figures(run_dir):
     assert s0["controller_success"] == pytest.approx(0.85)
     assert s0["actor_start_epoch"] == 2 and s0["rejected_epochs"] == 1
     assert s0["lowest_kept_after_start"] == 0.9 and s0["lowest_candidate_after_start"] == 0.1
-    assert s0["final_kept_success"] == 0.97 and s0["env_steps_to_target"] == 400 and s0["wall_s_to_target"] == 4.0
+    assert s0["final_kept_success"] == 0.97 and s0["env_steps_to_target"] == 400
+    assert s0["wall_s_to_target"] == 1.0 + 2.0 + 3.0 + 4.0  # wall_s is per epoch
     assert s1["actor_start_epoch"] is None and s1["lowest_kept_after_start"] is None
     assert s1["controller_success"] == pytest.approx(0.6) and s1["env_steps_to_target"] is None
 
@@ -66,3 +67,20 @@ def test_a_run_with_several_policies_names_the_one_it_uses(tmp_path):
         path, why = pick_policy(str(where))
         assert path.endswith("seed_1") and "using seed_1" in why, why
     assert pick_policy(str(tmp_path / "policy" / "seed_1")) == (str(tmp_path / "policy" / "seed_1"), None)
+
+
+def test_the_seed_table_says_plainly_when_a_policy_ends_below_its_controller(run_dir, tmp_path):
+    from rpl_jax.run_summary import seed_table
+
+    lines = seed_table(run_dir)
+    assert lines[0].split()[:4] == ["seed", "controller", "best", "(epoch)"]
+    assert lines[1].split()[:5] == ["0", "0.850", "0.970", "(3)", "0.970"]
+    assert "400 / 10 s" in lines[1] and lines[2].split()[-1] == "-"  # seed 1 never reached 0.95
+    assert len(lines) == 3  # no seed ended below its controller
+    worse = tmp_path / "worse"
+    worse.mkdir()
+    with open(worse / "metrics.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(FIELDS)
+        w.writerows([(0, 0, 100, 1.0, 0.8, 0.8, 0, 1), (0, 1, 200, 1.0, 0.4, 0.4, 1, 1)])
+    assert seed_table(str(worse))[-1] == "seed 0: the exported policy (0.400) is below its controller alone (0.800)"
