@@ -43,9 +43,10 @@ from flax import struct
 GAP = 0.25
 """The largest relative gap between the critic's prediction and the evaluation's bootstrapped
 return: below it (in magnitude) the actor may start, above it (an overestimate) an actor epoch
-is rejected. Measured (docs/residual_recipe.md): epochs whose actor wrecked its controller
-showed gaps of 0.29-0.45, kept healthy ones 0.03-0.21, and a calibrated critic over FetchPush
-stays 0.2 below the return it sees."""
+is rejected. Measured (docs/residual_recipe.md): on the GPU, epochs that cost 0.2 success or
+more showed gaps of 0.28-0.45 and epochs within 0.05 of the controller 0.03-0.18 (up to 0.37
+in the CPU quick start, whose critic has seen far fewer updates), and a calibrated critic over
+FetchPush stays about 0.2 below the return it sees."""
 
 # AlgoState fields that make up the policy side (kept or restored together).
 ACTOR_FIELDS = ("actor", "target_actor", "actor_opt", "log_alpha", "alpha_opt", "controller")
