@@ -141,6 +141,10 @@ def pick_policy(path: str) -> tuple[str, str | None]:
 
 # What every exported policy.yaml holds (save_policy); "epoch" and "eval_success" are extras.
 META_KEYS = ("env", "controller", "seed", "config")
+# Resolved-config entries every export since the first has written, and loading needs: a file
+# cut short (its tail is the train section) lacks some.
+REQUIRED_CONFIG = (("env", "name"), ("env", "controller"), ("algo", "name"), ("algo", "hidden"), ("algo", "depth"),
+                   ("algo", "residual"), ("train", "num_envs"), ("train", "num_eval_envs"))
 
 
 def read_meta(path: str) -> dict:
@@ -150,9 +154,15 @@ def read_meta(path: str) -> dict:
         found = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
         raise ValueError(f"{path}: not a policy of format {FORMAT} ({file} has format {found!r})")
     missing = [k for k in META_KEYS if k not in meta]
-    if missing or not isinstance(meta["config"], dict):
-        raise ValueError(f"{file}: " + (f"lacks {', '.join(missing)}" if missing else "config is not a mapping")
-                         + " (not written by rpl-jax's export, or edited)")
+    if not missing and isinstance(meta["config"], dict):
+        cfg = meta["config"]
+        missing = [f"config.{section}.{key}" for section, key in REQUIRED_CONFIG
+                   if not isinstance(cfg.get(section), dict) or key not in cfg[section]]
+    elif not missing:
+        missing = ["config (a mapping)"]
+    if missing:
+        raise ValueError(f"{file}: lacks {', '.join(missing)} (cut short, edited, or not written by rpl-jax's "
+                         "export); export it again (rpl-jax train --resume RUN re-exports a finished run)")
     return meta
 
 

@@ -429,3 +429,16 @@ def test_argument_mistakes_get_one_clear_error(run, tmp_path, capsys):
     out = capsys.readouterr()
     used = re.search(r"holds 2 policies; using (seed_\d+)", out.err).group(1)
     assert str(run / "policy" / used) in out.out
+
+
+def test_a_policy_file_cut_short_is_one_clear_error_for_eval_and_rollout(run, tmp_path, capsys):
+    import shutil
+
+    copy = tmp_path / "policy"
+    shutil.copytree(run / "policy" / "seed_0", copy)
+    text = (copy / "policy.yaml").read_text()
+    (copy / "policy.yaml").write_text(text[: text.index("  train:")])  # the tail, with the train section, lost
+    for argv in (["eval", str(copy), "--episodes", "4"], ["rollout", "--policy", str(copy), "--episodes", "4"]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert f"{copy / 'policy.yaml'}: lacks config.train.num_envs, config.train.num_eval_envs (cut short" in err, err
