@@ -128,8 +128,19 @@ def _run_envs(args) -> int:
     return 0
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An argument mistake is one line on stderr naming the command (and where help is), exit 2,
+    as every other mistake is; not argparse's usage block."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="rpl-jax", description=__doc__.splitlines()[0])
+    from rpl_jax import __version__
+
+    parser = OneLineParser(prog="rpl-jax", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"rpl-jax {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_rollout(sub)
     _add_envs(sub)

@@ -99,6 +99,8 @@ def _recover(path: str) -> None:
 def find_policies(path: str) -> list[str]:
     """The policy directories at ``path``: itself, its ``seed_*`` (a run's ``policy`` folder,
     or a copy of one), or a run directory's ``policy/seed_*``; seeds in numeric order."""
+    if not os.path.exists(path):
+        raise ValueError(f"{path}: no such file or directory")
     if os.path.isfile(os.path.join(path, POLICY_FILE)):
         return [path]
 

@@ -66,7 +66,7 @@ def test_read_meta_names_what_an_exported_policy_lacks(tmp_path):
         export.read_meta(str(folder))
     (folder / export.POLICY_FILE).write_text(yaml.safe_dump(
         {"format": export.FORMAT, "env": "FetchPush", "controller": None, "seed": 0, "config": "edited"}))
-    with pytest.raises(ValueError, match="config is not a mapping"):
+    with pytest.raises(ValueError, match=r"lacks config \(a mapping\)"):
         export.read_meta(str(folder))
 
 
@@ -192,3 +192,19 @@ def test_out_of_device_memory_is_one_line_naming_the_sizes(monkeypatch, capsys):
     args.func = other
     with pytest.raises(RuntimeError, match="something else"):  # not swallowed
         cli.main([])
+
+
+def test_argument_mistakes_are_one_line_and_the_version_is_printed(capsys, tmp_path):
+    from rpl_jax import __version__
+    from rpl_jax.cli import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["train", "configs/fetch_reach/ddpg.yaml", "--seeds", "0"])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and err.count("\n") == 1 and "usage:" not in err
+    assert err == "rpl-jax train: error: argument --seeds: must be a positive integer (> 0), got 0 (see rpl-jax train --help)\n"
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and capsys.readouterr().out == f"rpl-jax {__version__}\n"
+    assert main(["eval", str(tmp_path / "nowhere")]) == 2
+    assert capsys.readouterr().err == f"rpl-jax eval: error: {tmp_path / 'nowhere'}: no such file or directory\n"
