@@ -119,6 +119,6 @@ def summary_line(run_dir: str) -> str | None:
         return None
     started = sum(1 for s in seeds if s["actor_start_epoch"] is not None)
     rejected = sum(s["rejected_epochs"] for s in seeds)
-    return (f"controller alone {statistics.median(ctrl):.3f} (median over the frozen epochs); exported policies "
-            f"{statistics.median(final):.3f} (median, {min(final):.3f}-{max(final):.3f}); actors started on "
-            f"{started} of {len(seeds)} run(s), {rejected} actor epoch(s) handed back by the critic guard")
+    return (f"controller alone {statistics.median(ctrl):.3f}, exported {statistics.median(final):.3f} (medians; "
+            f"{min(final):.3f}-{max(final):.3f}); actors started {started}/{len(seeds)}, {rejected} epoch(s) "
+            "handed back")

@@ -29,9 +29,12 @@ from typing import Callable
 from rpl_jax import config as config_lib
 from rpl_jax.validation import check_new_dir, check_out_file, check_seeds, positive_int_arg
 
-# Metrics printed on the per-epoch line (mean over seeds), in this order.
-SHOWN = ("eval_success", "eval_return", "train_success", "critic_loss", "actor_loss", "q_mean", "critic_gap", "actor_on",
-         "nan_resets", "skipped_updates")
+# The per-epoch line's fields: (metric, label, format), means over the runs, in this order; the
+# counts are shown only where not 0, actor_on as the runs whose actor trained (all metrics are
+# in metrics.csv).
+SHOWN = (("eval_success", "eval", "{:.3f}"), ("eval_return", "ret", "{:.3g}"), ("critic_loss", "critic", "{:.3g}"),
+         ("actor_loss", "actor", "{:.3g}"), ("q_mean", "Q", "{:.3g}"), ("critic_gap", "gap", "{:.2f}"))
+COUNTED = (("nan_resets", "nan resets"), ("skipped_updates", "skipped updates"))
 
 
 def make_task(env_cfg):
@@ -66,9 +69,14 @@ def epoch_line(steps_per_epoch: int, updates_per_epoch: int = 0) -> Callable[[in
     import numpy as np
 
     def line(epoch: int, metrics: dict, rate: float) -> None:
-        shown = "  ".join(f"{k} {float(np.mean(metrics[k])):.4g}" for k in SHOWN if k in metrics)
-        print(f"epoch {epoch:4d}  env_steps {(epoch + 1) * steps_per_epoch}  {shown}  ({rate:,.0f} env steps/s)",
-              flush=True)
+        fields = [f"{label} {fmt.format(float(np.mean(metrics[k])))}" for k, label, fmt in SHOWN if k in metrics]
+        if "actor_on" in metrics:
+            on = np.atleast_1d(np.asarray(metrics["actor_on"]))
+            fields.append(f"actor on {int(np.sum(on > 0))}/{on.size}")
+        fields += [f"{label} {float(np.sum(metrics[k])):.0f}" for k, label in COUNTED
+                   if k in metrics and float(np.sum(metrics[k])) != 0]
+        print(f"epoch {epoch:4d}  steps {(epoch + 1) * steps_per_epoch:,}  {'  '.join(fields)}  "
+              f"{rate:,.0f} env steps/s", flush=True)
         skipped = np.atleast_1d(np.asarray(metrics.get("skipped_updates", 0.0)))
         stuck = np.flatnonzero(skipped >= updates_per_epoch) if updates_per_epoch else []
         if len(stuck):
@@ -276,8 +284,8 @@ def _train(args, cfg, env, ctrl, run_dir: str, seeds: list[int]) -> int:
 
         best = BestPolicies(run_dir, cfg, seeds, resume=bool(args.resume)) if primary and cfg.train.keep_best else None
         if primary and start < cfg.train.epochs:
-            print(f"epoch {start:4d}: compiling the epoch (or loading it from the compilation cache), then running it; "
-                  "the progress ETA starts after it", flush=True)
+            print(f"epoch {start:4d}: compiling (or loading from the compilation cache), then running; the ETA "
+                  "starts after it", flush=True)
         try:
             ts, done, interrupted = runner.run_epochs(
                 trainer.epoch_seeds, ts, start=start, epochs=cfg.train.epochs,

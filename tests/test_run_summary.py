@@ -39,8 +39,8 @@ def test_seed_figures(run_dir):
 
 def test_summary_line_compares_the_exported_policies_with_the_controller(run_dir):
     line = summary_line(run_dir)
-    assert line == ("controller alone 0.725 (median over the frozen epochs); exported policies 0.785 (median, "
-                    "0.600-0.970); actors started on 1 of 2 run(s), 1 actor epoch(s) handed back by the critic guard")
+    assert line == ("controller alone 0.725, exported 0.785 (medians; 0.600-0.970); actors started 1/2, "
+                    "1 epoch(s) handed back")
 
 
 def test_a_run_with_several_policies_names_the_one_it_uses(tmp_path):
