@@ -11,7 +11,7 @@ import importlib.util
 import json
 import sys
 
-from rpl_jax.validation import check_seeds, positive_int_arg
+from rpl_jax.validation import add_estimate_args, check_seeds, positive_int_arg
 
 
 def _override(text: str) -> tuple:
@@ -31,11 +31,10 @@ def _add_rollout(sub) -> None:
     p.add_argument("--env", default=None, help="task name (see `rpl-jax envs`); required unless --policy")
     p.add_argument("--controller", default=None, help="baseline controller of the task; 'random' for random actions")
     p.add_argument("--policy", default=None, metavar="DIR",
-                   help="a trained run (its first exported seed) or one policy directory (RUN_DIR/policy/seed_<s>): "
+                   help="a trained run (its seed with the best last evaluation) or one policy directory "
+                        "(RUN_DIR/policy/seed_<s>): "
                         "its env, controller and residual")
-    p.add_argument("--episodes", type=positive_int_arg, default=1000)
-    p.add_argument("--num-envs", type=positive_int_arg, default=256)
-    p.add_argument("--seed", type=int, default=0)
+    add_estimate_args(p)
     p.add_argument("--set", dest="overrides", type=_override, action="append", default=[],
                    metavar="KEY=VALUE", help="task option override, e.g. --set friction_range=[0.5,1.0]")
     p.add_argument("--params", default=None, metavar="YAML",

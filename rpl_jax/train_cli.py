@@ -27,7 +27,7 @@ import time
 from typing import Callable
 
 from rpl_jax import config as config_lib
-from rpl_jax.validation import check_new_dir, check_out_file, check_seeds, positive_int_arg
+from rpl_jax.validation import add_estimate_args, check_new_dir, check_out_file, check_seeds, positive_int_arg
 
 # The per-epoch line's fields: (metric, label, format), means over the runs, in this order; the
 # counts are shown only where not 0, actor_on as the runs whose actor trained (all metrics are
@@ -137,9 +137,7 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
 
     e = subparsers.add_parser("eval", help="evaluate a run's exported deterministic policies")
     e.add_argument("run_dir", help="run directory (or one policy directory)")
-    e.add_argument("--episodes", type=positive_int_arg, default=100)
-    e.add_argument("--num-envs", type=positive_int_arg, default=None, help="parallel envs (default: train.num_eval_envs)")
-    e.add_argument("--seed", type=int, default=0, help="evaluation PRNG seed")
+    add_estimate_args(e)  # the same defaults as rollout's: the same policy gets the same figure
     e.set_defaults(func=run_eval)
 
     q = subparsers.add_parser("plot", help="success vs env steps (median, standard error over seeds), PNG + SVG")
@@ -345,7 +343,7 @@ def run_eval(args) -> int:
     compiled: dict = {}  # one episode program per config and batch size, shared by the seeds
     loaded = [(path, read_meta(path), *load_policy_apply(path)) for path in paths]  # every file read before compiling
     for path, meta, env, apply, params, cstate0 in loaded:
-        n = min(args.num_envs or meta["config"]["train"]["num_eval_envs"], args.episodes)
+        n = min(args.num_envs, args.episodes)
         venv = VecEnv(env, n)
         key = (config_key(path, params), n)
         if key not in compiled:

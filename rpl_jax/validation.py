@@ -119,3 +119,17 @@ def check_out_file(path: str, flag: str = "--out", *, replace: bool = False) -> 
     if not replace and os.path.lexists(path):
         raise ValueError(f"{flag} {path}: the file exists (it would be overwritten); choose a new name or remove it")
     _check_parents(path, flag)
+
+
+# The estimate of a policy's success that `rollout` and `eval` share: the same episodes, envs at
+# once and seed give the same figure (a standard error of ~0.016 at 1,000 episodes, p = 0.5).
+EPISODES, NUM_ENVS = 1000, 256
+
+
+def add_estimate_args(p) -> None:
+    """``--episodes``, ``--num-envs`` and ``--seed`` of the commands that estimate success."""
+    p.add_argument("--episodes", type=positive_int_arg, default=EPISODES,
+                   help=f"episodes to score (default {EPISODES})")
+    p.add_argument("--num-envs", type=positive_int_arg, default=NUM_ENVS,
+                   help=f"episodes simulated at once (default {NUM_ENVS}, at most --episodes)")
+    p.add_argument("--seed", type=int, default=0, help="PRNG seed of the episodes (default 0)")

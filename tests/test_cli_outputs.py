@@ -208,3 +208,13 @@ def test_argument_mistakes_are_one_line_and_the_version_is_printed(capsys, tmp_p
     assert e.value.code == 0 and capsys.readouterr().out == f"rpl-jax {__version__}\n"
     assert main(["eval", str(tmp_path / "nowhere")]) == 2
     assert capsys.readouterr().err == f"rpl-jax eval: error: {tmp_path / 'nowhere'}: no such file or directory\n"
+
+
+def test_rollout_and_eval_share_their_estimate_defaults():
+    from rpl_jax.cli import build_parser
+
+    parser = build_parser()
+    rollout = parser.parse_args(["rollout", "--env", "FetchReach"])
+    evaluate = parser.parse_args(["eval", "RUN"])
+    for flag in ("episodes", "num_envs", "seed"):
+        assert getattr(rollout, flag) == getattr(evaluate, flag), flag
