@@ -35,6 +35,8 @@ def _summary_writer():
     try:
         from tensorboardX import SummaryWriter
     except ImportError:
+        print("TensorBoard events are not written: tensorboardX is not installed (pip install "
+              "\"rpl_jax[tensorboard]\"); metrics.csv has every metric", file=sys.stderr)
         return None
     # Epochs without evaluation log NaN by design (eval_every, critic_gap): no warning per value.
     logging.getLogger("tensorboardX.x2num").setLevel(logging.ERROR)
