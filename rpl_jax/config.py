@@ -234,6 +234,8 @@ def upgrade_resolved(raw: dict) -> dict:
     if isinstance(out.get("algo"), dict) and "residual_scale" not in out["algo"]:
         out["algo"]["residual_scale"] = 1.0
     return out
+
+
 CHOICES = {
     "algo.name": ("ddpg", "td3", "sac"),
     "algo.target_update": ("cycle", "step"),

@@ -15,7 +15,7 @@ is ``r`` (the critic is queried where the actor acts) and whose derivative in ``
 ``dclip(f + c r)/dphi / c`` (zero where the action saturates). ``r`` is the deterministic
 residual (SAC: ``tanh(mean)``) of the actor after this step's update; the action L2 penalty
 acts on ``r`` alone and has no ``phi`` term. ``phi`` takes an Adam step with its own traced
-learning rate ``hp.controller_lr`` whenever the actor does (after burn-in; TD3: every
+learning rate ``hp.controller_lr`` whenever the actor does (once the critic gate opens; TD3: every
 ``policy_delay`` updates), in each parameter's share of its range
 (:func:`rpl_jax.controller_params.to_unit`: ``controller_lr`` is a share of the range per
 step), then is projected into the controller's ranges; while the actor is frozen ``phi`` is

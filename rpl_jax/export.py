@@ -15,6 +15,7 @@ of a joint-training run written before these were saved lacks them: it loads wit
 from __future__ import annotations
 
 import glob
+import math
 import os
 import shutil
 import warnings
@@ -133,7 +134,7 @@ def pick_policy(path: str) -> tuple[str, str | None]:
         final = {f"seed_{s}": v["final_kept_success"] for s, v in run_seeds(run_dir).items()}
     except (OSError, KeyError, ValueError):
         final = {}
-    scored = [(final[n], -i) for i, n in enumerate(names) if final.get(n) is not None and final[n] == final[n]]
+    scored = [(final[n], -i) for i, n in enumerate(names) if final.get(n) is not None and not math.isnan(final[n])]
     if not scored:
         return found[0], f"{path} holds {len(found)} policies; using {names[0]} (no metrics.csv to choose by); {hint}"
     score, neg = max(scored)

@@ -8,7 +8,7 @@ the epoch, so that XLA partitions the work by batch and inserts every collective
 - split over the devices: the env batch (training and evaluation envs: physics, controller,
   policy forward), the replay storage along its shard axis (:mod:`rpl_jax.sharded_buffer`) and
   each sampled update batch (the MLP forward and backward passes);
-- replicated: parameters, target networks, optimiser states, normaliser statistics, burn-in
+- replicated: parameters, target networks, optimiser states, normaliser statistics, critic
   gate, coefficients, PRNG key, counters and the metrics.
 
 The losses are means over the batch, so each device's gradient is a partial sum that XLA

@@ -3,7 +3,7 @@
 An epoch is one jitted call: a ``lax.scan`` over ``cycles_per_epoch`` cycles, each of which
 collects one full episode per env (``num_envs x T`` steps, see :mod:`rpl_jax.evaluate`),
 inserts it in the buffer, updates the normaliser, then runs ``updates_per_cycle`` gradient
-updates (an inner ``lax.scan``). The deterministic evaluation and the burn-in gate close the
+updates (an inner ``lax.scan``). The deterministic evaluation and the critic gate close the
 epoch. The evaluation is more phases of the same scan, rolling out the same ``num_envs``
 envs (``ceil(num_eval_envs / num_envs)`` times, the first ``num_eval_envs`` episodes
 counted), so the physics is traced and compiled once per epoch, not once for collection
@@ -356,15 +356,14 @@ def update_on(setup: Setup, ts: TrainState, tr: dict, k_base: jax.Array | None, 
     (:func:`update_keys`) and :func:`replay_ready` of ``ts``; :func:`updates` draws a chunk of
     batches at once and checks the replay once a cycle (on a sharded replay, one all-reduce)."""
     batch = to_batch(setup, ts, tr, k_base)
-    hp = ts.hp
-    algo, metrics = setup.algo.update(ts.algo, batch, k_update, hp, ts.gate.actor_on)
+    algo, metrics = setup.algo.update(ts.algo, batch, k_update, ts.hp, ts.gate.actor_on)
     if setup.cfg.algo.train_controller:
         on = actor_gate(ts.gate.actor_on, ts.algo.step, setup.algo.policy_delay)  # with the actor (TD3's delay)
-        algo, c_metrics = controller_learning.update(setup.controller, setup.algo, algo, batch.x, tr["obs"], hp, on)
+        algo, c_metrics = controller_learning.update(setup.controller, setup.algo, algo, batch.x, tr["obs"], ts.hp, on)
         metrics = dict(metrics, **c_metrics)
     if setup.cfg.algo.target_update == "step":
         # With a delayed actor (TD3) the targets move with it, every policy_delay-th step
-        # (Fujimoto et al. 2018), also while a burn-in holds the actor still.
+        # (Fujimoto et al. 2018), also while the critic gate holds the actor still.
         moved = update_targets(algo, ts.hp.polyak)
         due = actor_gate(jnp.bool_(True), ts.algo.step, setup.algo.policy_delay)
         algo = jax.tree_util.tree_map(lambda new, old: jnp.where(due, new, old), moved, algo)
@@ -461,6 +460,12 @@ def critic_values(setup: Setup, ts: TrainState, traj: dict) -> dict:
     return critic_gate.episode_values(q(first), q(last), step["reward"], valid, ts.hp.gamma)
 
 
+def evaluated_values(setup: Setup, ts: TrainState, traj: dict) -> dict:
+    """What an evaluation reports per env of its deterministic rollout ``traj``: the episode
+    values (:func:`rpl_jax.evaluate.eval_values`) and the critic's (:func:`critic_values`)."""
+    return {**eval_values(traj), **critic_values(setup, ts, traj)}
+
+
 def eval_chunks(setup: Setup) -> int:
     """Rollouts of the ``num_envs`` batch that hold the ``num_eval_envs`` evaluation episodes."""
     return -(-setup.cfg.train.num_eval_envs // setup.venv.num_envs)
@@ -509,8 +514,7 @@ def evaluation(setup: Setup, ts: TrainState, key: jax.Array, epoch: jax.Array | 
     policy = make_policy(setup, ts, True)
 
     def chunk(_, k):
-        traj = rollout(setup.venv, policy, setup.controller, k, setup.goal)
-        return None, {**eval_values(traj), **critic_values(setup, ts, traj)}
+        return None, evaluated_values(setup, ts, rollout(setup.venv, policy, setup.controller, k, setup.goal))
 
     def run() -> dict:
         return eval_metrics(setup, jax.lax.scan(chunk, None, eval_keys(setup, key))[1])
@@ -576,16 +580,16 @@ def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) ->
 
         def active(ts):
             traj = rollout(setup.venv, make_policy(setup, ts, evaluating), setup.controller, k_rollout, setup.goal)
-            values = {**eval_values(traj), **critic_values(setup, ts, traj)}
 
             def training(ts):
+                values = jax.eval_shape(lambda s: evaluated_values(setup, s, traj), ts)  # computed only when evaluating
                 ts, metrics = cycle_after_rollout(setup, ts, traj, k)
                 return ts, outputs(record("train", metrics), nans(values))
 
             def evaluation_phase(ts):
                 train = shapes.get("train") or jax.eval_shape(
                     lambda *a: cycle_after_rollout(setup, *a), ts, traj, k)[1]
-                return ts, outputs(nans(train), values)
+                return ts, outputs(nans(train), evaluated_values(setup, ts, traj))
 
             return record("active", jax.lax.cond(~evaluating, training, evaluation_phase, ts))
 
@@ -618,8 +622,7 @@ def ride_epoch(setup: Setup, ts: TrainState) -> tuple[TrainState, dict]:
         policy = make_policy(setup, ts, False, explore_rows=N)
         traj = rollout(setup.ride_venv, policy, setup.controller, k_rollout, setup.goal)
         ts, metrics = cycle_after_rollout(setup, ts, jax.tree_util.tree_map(lambda x: x[:N], traj), k)
-        riding = jax.tree_util.tree_map(lambda x: x[N:], traj)
-        return ts, (metrics, {**eval_values(riding), **critic_values(setup, ts, riding)})
+        return ts, (metrics, evaluated_values(setup, ts, jax.tree_util.tree_map(lambda x: x[N:], traj)))
 
     ts, (train_out, values) = jax.lax.scan(phase, ts, (k_collect, k_updates))
     return close_epoch(setup, ts, train_out, jax.tree_util.tree_map(lambda v: v[:1], values))
@@ -627,10 +630,9 @@ def ride_epoch(setup: Setup, ts: TrainState) -> tuple[TrainState, dict]:
 
 def close_epoch(setup: Setup, ts: TrainState, train_out: dict, eval_out: dict) -> tuple[TrainState, dict]:
     """The end of an epoch: the cycles' metrics (``train_out``, leaves ``[C]``) and the
-    evaluation's (``eval_out``, per-env leaves ``[chunks, n]``), then the residual actor's guard and
-    burn-in gate; the epoch counter advances. An update metric is the mean over the cycles
-    that applied an update, NaN when none did (so the burn-in gate holds, rather than read a
-    broken epoch's loss as 0)."""
+    evaluation's (``eval_out``, per-env leaves ``[chunks, n]``), then the critic gate and guard
+    (:mod:`rpl_jax.critic_gate`); the epoch counter advances. An update metric is the mean over
+    the cycles that applied an update, NaN when none did."""
     C = setup.cfg.train.cycles_per_epoch
     live = train_out["skipped_updates"][:C] < setup.cfg.train.updates_per_cycle  # cycles that applied one
 
