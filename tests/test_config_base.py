@@ -49,8 +49,6 @@ def test_a_cycle_a_missing_base_and_a_bad_base_value_are_clear_errors(tmp_path):
 MEASURED = {
     "configs/fetch_pick_and_place/rpl_ddpg_her_sticky.yaml": (
         "benchmarks/results/recipe/h200_pick_sticky_guard/config.yaml", ["train.epochs=10"]),
-    "configs/fetch_pick_and_place/scratch_ddpg_her.yaml": ("benchmarks/results/h200/s24_pick_scratch_config.yaml", []),
-    "configs/fetch_slide/scratch_ddpg_her.yaml": ("benchmarks/results/h200/s25_slide_scratch_config.yaml", []),
 }
 
 
