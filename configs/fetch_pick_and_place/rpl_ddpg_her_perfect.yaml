@@ -1,49 +1,12 @@
-# RPL: DDPG + HER residual over FetchPickAndPlace's 'perfect' controller ("Residual Policy
-# Learning" report, sections 5.1-5.2; A.1).
-# The residual recipe (docs/residual_recipe.md) is what algo.residual means: the actor waits
-# until the critic predicts the controller's return, an actor epoch is kept only while the
-# critic does not overestimate it, and the residual moves an action by at most 0.3.
-# A.1's learning rates, gamma and HER k; targets averaged every update (polyak 0.995; A.1's
-# 0.95 once per cycle froze them with few, long cycles); TD targets clipped to the sparse
-# return's range [-1/(1-gamma), 0]. The top level is sized for a CPU (minutes); `accelerator:`
-# applies on a GPU (each new transition is replayed ~20 times, as in A.1).
-# noise_spread 1.0 ladders the exploration noise over the envs, from none to A.1's, so the
-# noise-free envs keep the controller's own grasps in the buffer.
+# RPL: DDPG + HER residual over FetchPickAndPlace's 'perfect' controller (Residual Policy
+# Learning report, sections 5.1-5.2), which scores 1.00 alone: scratch_ddpg_her.yaml with the
+# controller and the residual recipe (docs/residual_recipe.md). The target is >= 0.98
+# (benchmarks/RESULTS.md, the acceptance table).
+base: scratch_ddpg_her.yaml
 env:
-  name: FetchPickAndPlace
   controller: perfect
 algo:
-  name: ddpg
-  hidden: 256
-  depth: 3
-  actor_lr: 1.0e-3
-  critic_lr: 1.0e-3
-  batch_size: 256
-  gamma: 0.98
-  polyak: 0.995
-  target_update: step  # A.1 averages once per cycle; with few, long cycles that freezes the targets
-  target_min: -50.0  # -1 / (1 - gamma)
-  target_max: 0.0
-  action_l2: 1.0
-  random_eps: 0.3
-  noise_eps: 0.2
-  noise_spread: 1.0
   residual: true
-train:
-  num_envs: 16
-  num_eval_envs: 64
-  epochs: 5
-  cycles_per_epoch: 5
-  updates_per_cycle: 40
-  buffer_size: 200000
-  her_strategy: future
-  her_k: 4
-# Applied when JAX runs on a GPU (rpl_jax.config.ACCELERATOR); --set still wins.
-accelerator:
-  train.num_envs: 512
-  train.num_eval_envs: 256
-  train.epochs: 25
-  train.cycles_per_epoch: 4
-  train.updates_per_cycle: 500
-  train.buffer_size: 2600000
-  algo.batch_size: 1024
+  # Exploration noise from none (first env) to A.1's (last env): the noise-free envs keep the
+  # controller's own grasps in the buffer.
+  noise_spread: 1.0

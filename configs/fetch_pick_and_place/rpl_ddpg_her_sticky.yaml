@@ -1,52 +1,11 @@
-# RPL: DDPG + HER residual over FetchPickAndPlace's 'sticky' controller ("Residual Policy
-# Learning" report, sections 5.1-5.2; A.1).
-# The residual recipe (docs/residual_recipe.md) is what algo.residual means: the actor waits
-# until the critic predicts the controller's return, an actor epoch is kept only while the
-# critic does not overestimate it, and the residual moves an action by at most 0.3.
-# A.1's learning rates, gamma and HER k; targets averaged every update (polyak 0.995; A.1's
-# 0.95 once per cycle froze them with few, long cycles); TD targets clipped to the sparse
-# return's range [-1/(1-gamma), 0]. The top level is sized for a CPU (minutes); `accelerator:`
-# applies on a GPU (each new transition is replayed ~20 times, as in A.1).
-# observe_base: the actor and critic see the controller's drawn action (sticky repeats its last
-# one at random); noise_spread 1.0 ladders the exploration noise from none to A.1's over the
-# envs. keep_best also exports each seed's best-evaluated policy (policy_best/).
+# RPL: DDPG + HER residual over FetchPickAndPlace's 'sticky' controller (Residual Policy
+# Learning report, sections 5.1-5.2), which scores 0.98 alone and repeats its last action at
+# random: rpl_ddpg_her_perfect.yaml with this controller, a residual that sees its draw, and
+# the best-evaluated policy exported. Target >= 0.98 (benchmarks/RESULTS.md, acceptance table).
+base: rpl_ddpg_her_perfect.yaml
 env:
-  name: FetchPickAndPlace
   controller: sticky
 algo:
-  name: ddpg
-  hidden: 256
-  depth: 3
-  actor_lr: 1.0e-3
-  critic_lr: 1.0e-3
-  batch_size: 256
-  gamma: 0.98
-  polyak: 0.995
-  target_update: step  # A.1 averages once per cycle; with few, long cycles that freezes the targets
-  target_min: -50.0  # -1 / (1 - gamma)
-  target_max: 0.0
-  action_l2: 1.0
-  random_eps: 0.3
-  noise_eps: 0.2
-  residual: true
-  observe_base: true    # the actor and critic see the sticky controller's action of the step
-  noise_spread: 1.0     # exploration noise from none (first env) to the full A.1 noise (last)
+  observe_base: true  # the actor and critic see the sticky controller's action of the step
 train:
-  num_envs: 16
-  num_eval_envs: 64
-  epochs: 5
-  cycles_per_epoch: 5
-  updates_per_cycle: 40
-  buffer_size: 200000
-  her_strategy: future
-  her_k: 4
-  keep_best: true
-# Applied when JAX runs on a GPU (rpl_jax.config.ACCELERATOR); --set still wins.
-accelerator:
-  train.num_envs: 512
-  train.num_eval_envs: 256
-  train.epochs: 25
-  train.cycles_per_epoch: 4
-  train.updates_per_cycle: 500
-  train.buffer_size: 2600000
-  algo.batch_size: 1024
+  keep_best: true  # also exports each seed's best-evaluated policy (policy_best/)

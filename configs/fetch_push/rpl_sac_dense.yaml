@@ -1,8 +1,8 @@
-# RPL: SAC residual over FetchPush's 'imperfect' controller with the dense reward -d ("Residual
-# Policy Learning" report, A.2 and section 6.1's suggestion). The squashed Gaussian sample is the
-# residual: action = clip(f(s) + 0.3 tanh(u)) under the residual recipe (docs/residual_recipe.md).
-# A.2's temperature 0.2 would swamp dense rewards of ~0.1 per step: start at 0.01 and learn it.
-# action_l2 0.3 anchors tanh(u) to 0. GPU sizes (`accelerator:`) as in rpl_ddpg_her.yaml.
+# RPL: SAC residual over FetchPush's 'imperfect' controller with the dense reward -d (Residual
+# Policy Learning report, appendix A.2 and the suggestion of its section 6.1). The squashed
+# Gaussian sample is the residual: action = clip(f(s) + 0.3 tanh(u)) (docs/residual_recipe.md).
+# A.2's temperature 0.2 would swamp dense rewards of ~0.1 per step: it starts at 0.01 and is
+# learned. GPU sizes as in rpl_ddpg_her.yaml; what it reaches: benchmarks/RESULTS.md.
 env:
   name: FetchPush
   controller: imperfect

@@ -1,5 +1,6 @@
-# FetchReach (dense reward) with DDPG + HER from scratch, sized for a CPU in a few minutes.
-# Residual variant: --set env.controller=p --set algo.residual=true
+# FetchReach (dense reward) with DDPG + HER from scratch, sized for a CPU in a few minutes;
+# tests/test_train.py checks that it reaches 0.9 success. The base of td3.yaml, sac.yaml and
+# sweep_lr.yaml. Residual variant: --set env.controller=p --set algo.residual=true
 env:
   name: FetchReach
   controller: null
@@ -11,12 +12,12 @@ algo:
   batch_size: 256
   gamma: 0.98
   polyak: 0.95
-  target_update: step  # per-cycle averaging (A.1) is too slow for a 6-epoch run
+  target_update: step  # per-cycle averaging (A.1) is too slow for a run this short
   action_l2: 0.05    # dense -d rewards make Q ~ 0.5, so A.1's 1.0 would swamp it
 train:
   num_envs: 8
   num_eval_envs: 16
-  epochs: 10  # the test stops at the first epoch >= 0.9 (6 sufficed until a new CPU rounded differently)
+  epochs: 10  # at most: tests/test_train.py stops at the first epoch at 0.9
   cycles_per_epoch: 5
   updates_per_cycle: 40
   buffer_size: 100000

@@ -1,24 +1,6 @@
-# FetchReach (dense reward) with TD3 + HER from scratch, sized for a CPU in a few minutes.
+# FetchReach (dense reward) with TD3 + HER from scratch, sized for a CPU in a few minutes:
+# ddpg.yaml with TD3 (tests/test_train.py checks that it reaches 0.9 success).
 # Residual variant: --set env.controller=p --set algo.residual=true
-env:
-  name: FetchReach
-  controller: null
-  overrides: {reward_type: dense}
+base: ddpg.yaml
 algo:
   name: td3
-  hidden: 64
-  depth: 2
-  batch_size: 256
-  gamma: 0.98
-  polyak: 0.95
-  target_update: step  # per-cycle averaging (A.1) is too slow for a 6-epoch run
-  action_l2: 0.05    # dense -d rewards make Q ~ 0.5, so A.1's 1.0 would swamp it
-train:
-  num_envs: 8
-  num_eval_envs: 16
-  epochs: 10  # the test stops at the first epoch >= 0.9 (6 sufficed until a new CPU rounded differently)
-  cycles_per_epoch: 5
-  updates_per_cycle: 40
-  buffer_size: 100000
-  her_strategy: future
-  her_k: 4

@@ -1,8 +1,8 @@
-# Seed 000, Policy1: residual DDPG on the position-control baseline (tau = tau_ctl + tau_aug).
-# Seed defaults: actor and critic of three 32-unit layers, learning rate 1e-3 for both,
-# 2000 episodes of 500 steps (here 25 epochs x 10 cycles x 8 envs), reward from the error
-# between designed and measured contact forces each step. The force reward is not a function
-# of the goals, so HER is off. Other coefficients are the library defaults, not tuned here.
+# Chen, Dai and Kövecses' planar three-link pusher, Policy1: residual DDPG on their position-
+# control baseline (tau = tau_ctl + tau_aug) with the paper's settings: actor and critic of three
+# 32-unit layers, learning rate 1e-3, 2,000 episodes of 500 steps, a reward from the contact-force
+# error (not goal-dependent: HER is off). The baseline alone ends at 11.4 % / 133.9 % translation /
+# rotation error; the target is < 10 % on both (benchmarks/RESULTS.md, Pusher).
 env:
   name: PusherPolicy1
   controller: baseline
@@ -14,22 +14,22 @@ algo:
   depth: 3
   actor_lr: 1.0e-3
   critic_lr: 1.0e-3
-  # Targets averaged every update (the library default, once per cycle with polyak 0.95, moved
-  # them 24 times in a whole GPU run: Q stayed near -1 to -2.7 over 26k CPU updates, against a
-  # discounted return of ~-22; benchmarks/RESULTS.md, "Pusher: RPL ... on the CPU").
+  # Targets averaged every update: once per cycle (the library default, polyak 0.95) moves them
+  # only 24 times in the GPU run (12 epochs x 2 cycles), too few for Q to approach the ~-22
+  # discounted return (benchmarks/RESULTS.md, Pusher). Other coefficients: library defaults.
   target_update: step
   polyak: 0.995
 train:
   num_envs: 8
-  num_eval_envs: 100   # the seed evaluates 100 random final angles
-  epochs: 25
+  num_eval_envs: 100   # the paper evaluates 100 random final angles
+  epochs: 25  # 25 epochs x 10 cycles x 8 envs: the paper's 2,000 episodes
   cycles_per_epoch: 10
   updates_per_cycle: 50
-  buffer_size: 1000000  # all 2000 episodes
+  buffer_size: 1000000  # all 2,000 episodes
   her_strategy: none
 # Applied when JAX runs on a GPU (rpl_jax.config.ACCELERATOR); --set still wins. 128 envs per
-# seed collect 128 episodes of 500 steps per cycle: the seed's 2,000 episodes after 16 cycles
-# (8 epochs); the 12 epochs below run 3,072.
+# seed collect 128 episodes of 500 steps per cycle: the paper's 2,000 episodes after 16 cycles
+# (8 epochs); the 12 epochs below collect 3,072.
 accelerator:
   train.num_envs: 128
   train.epochs: 12
