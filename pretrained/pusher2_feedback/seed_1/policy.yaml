@@ -1,4 +1,5 @@
 format: 1
+params_sha256: ce042ffef4a017ec489af8b6104aed2502cadfeb876caf3fffd6b19ef2ce0a39
 env: PusherPolicy2
 controller: feedback
 seed: 1

@@ -1,4 +1,5 @@
 format: 1
+params_sha256: 9c36865ff7f9581d883e5a579f68c0265715d1a5d009763187cae5a1ba7518ba
 env: ScrewCap
 controller: pd
 seed: 1
