@@ -12,14 +12,15 @@ round trip per iteration), or both ("fused+fixed"). Measurements, one JSON row e
   matrices (``nv`` of the task's model) inside one jitted loop: microseconds per batched call,
   and the fusions (about the kernels) and instructions of one compiled pair on this backend.
 - ``raw_full_solver``: ``env_throughput.py``'s raw physics with every solver iteration, the
-  ceiling the training runs at (RESULTS "FetchPush on the H200, session 25").
+  ceiling the training runs at (benchmarks/RESULTS.md, "Fetch physics throughput").
 - ``env+controller``: ``env_throughput.py``'s controller episodes, with their success rate.
 
 The patched rows record how many times the physics traced through the replacements
 (``fused_calls_traced``, ``fixed_loops_traced``; a patched variant with none is an error: the
 physics did not use them), and an ``agreement`` row per patched variant the largest difference
 in ``qpos`` from stock after one control step from the same state. The library keeps stock
-MJX; this says what is worth proposing to MJX (NOTES.md sections 14 and 16).
+MJX; this says what is worth proposing to MJX (docs/performance.md, "Measured and
+not kept" and "Not built, and what is known").
 """
 
 from __future__ import annotations

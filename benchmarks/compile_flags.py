@@ -1,7 +1,7 @@
 """Cold compile time of one training epoch under several XLA flag sets, one fresh process each.
 
   python benchmarks/compile_flags.py configs/fetch_push/rpl_ddpg_her.yaml --seeds 5 \\
-      --flags= --flags="--xla_gpu_enable_llvm_module_compilation_parallelism=true" --out f.json
+      --flags= --flags="--xla_gpu_autotune_level=0" --out f.json
 
 XLA reads ``XLA_FLAGS`` once, when JAX starts, so each flag set runs this script again in a child
 process (``--child``) with the flags appended to the caller's ``XLA_FLAGS`` and JAX's

@@ -9,7 +9,7 @@ control, vmapped, no task logic, from one reset state copied to every env (the c
 solver stops early once it has converged, and a scene at rest converges almost at once, while
 a controller pushing the object keeps it near its full count (vmapped, the loop runs until the
 slowest env converges): ``raw`` is a ceiling for less solver work than the task does, and
-``raw_full_solver`` one for at least as much (benchmarks/NOTES.md section 12).
+``raw_full_solver`` one for at least as much (docs/performance.md, "What it costs, and why").
 ``env+controller``: ``VecEnv.step`` with the baseline controller's actions (observation,
 reward, auto-reset included). Figures are control steps per second (one control step =
 ``n_substeps`` physics steps).
@@ -46,7 +46,7 @@ def _time(fn, *args, repeats: int):
 def control_step_fn(env, full_solver: bool = False):
     """``d -> d``: one control step of env-batched MJX data, ``n_substeps`` vmapped ``mjx.step``
     calls of the task's model; ``full_solver``: with ``opt.tolerance`` 0, so every solver
-    iteration runs (NOTES.md section 12)."""
+    iteration runs (docs/performance.md, "What it costs, and why")."""
     from envs.mjx_quiet import mjx
 
     model = env.mjx_model

@@ -5,7 +5,8 @@ until it converges or reaches ``opt.iterations``. On a GPU a loop whose trip cou
 prove waits for the device at every iteration: the predicate is copied to the host and the
 host blocks until the stream drains (XLA's ``WhileThunk``), about 5 times per substep and 100
 per FetchPush control step. Under ``vmap`` the batched loop already runs until the slowest env
-converges, which under a controller is nearly always the full count (NOTES.md section 12), so
+converges, which under a controller is nearly always the full count (docs/performance.md,
+"What it costs, and why"), so
 a ``lax.scan`` of ``opt.iterations`` steps that keeps each env's state once its own condition
 fails computes the same states without waiting on the host.
 

@@ -4,9 +4,10 @@ MJX's Newton solver factorises its ``nv x nv`` Hessian with ``jax.scipy.linalg.c
 solves with ``cho_solve`` in every solver iteration (``smooth.factor_m`` and ``solve_m`` do the
 same with the mass matrix). Under ``vmap`` over thousands of envs the GPU runs that as a
 cuSOLVER batched ``potrf``, two cuBLAS batched ``trsm`` and four pointer-table kernels, ~70 us
-per call for FetchPush's 11 x 11 (RESULTS "FetchPush, session 26"). Here the same arithmetic is
-spelled out on the matrix's entries, each a scalar per env, so that under ``vmap`` it is plain
-elementwise work on ``(batch,)`` vectors, which XLA can fuse into a few kernels.
+per call for FetchPush's 11 x 11 (a profiler trace of its training epoch on an H100). Here the
+same arithmetic is spelled out on the matrix's entries, each a scalar per env, so that under
+``vmap`` it is plain elementwise work on ``(batch,)`` vectors, which XLA can fuse into a few
+kernels.
 
 This is a measurement aid, not part of the library: ``patched()`` swaps the two
 ``jax.scipy.linalg`` functions process-wide while a benchmark traces the physics (as

@@ -95,8 +95,8 @@ def import_brax():
     except ImportError as e:
         print(
             f"peer_brax: cannot import brax ({e}). Install brax 0.14.2 and the packages its "
-            "training code imports (jaxopt, ml-collections), e.g. the wheels in .whl/ "
-            "(benchmarks/PENDING_BENCH.md lists them): `. benchmarks/device_setup.sh`.",
+            "training code imports: `pip install brax==0.14.2 jaxopt ml-collections`, or, offline, "
+            "wheels carried in .whl/ (`. benchmarks/device_setup.sh` installs them).",
             file=sys.stderr,
         )
         raise SystemExit(2) from None

@@ -1,4 +1,4 @@
-"""Seed 000 figure 2b/2c for our pusher: translation and rotation error over time.
+"""Chen, Dai and Kövecses' figure 2b/2c for our pusher: translation and rotation error over time.
 
   python benchmarks/plot_pusher_tracking.py --env PusherPolicy1 --angle 25 --episodes 8 \
       [--controller baseline --controller feedback] [--policy RUN_DIR ...] --out benchmarks/pusher_tracking

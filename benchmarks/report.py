@@ -15,11 +15,11 @@ steps/s against num_envs (matplotlib: ``pip install '.[plot]'``; ``--plot ''`` s
 
 Solver settings (``physics``: substeps, timestep, Newton and line-search iterations) key every
 ceiling, so a training row is divided only by ceilings of the physics it ran. ``env_throughput.py``
-writes them in its meta; ``train_throughput.py`` in each row since session 27. For an older
-training or peer file they are inferred: the settings of the ceilings measured at the task's
-defaults on the same device and task, with the file's ``env.overrides`` applied. When
-those defaults are not one setting (files from before and after a default changed), the row
-gets no ratio rather than a wrong one.
+writes them in its meta; ``train_throughput.py`` in each row. For a training or peer file
+without them they are inferred: the settings of the ceilings measured at the task's defaults
+on the same device and task, with the file's ``env.overrides`` applied. When those
+defaults are not one setting (files from before and after a default changed), the row gets
+no ratio rather than a wrong one.
 
 ``--time-to`` mode reads run directories (their ``metrics.csv``, searched recursively, so a
 sweep folder gives one line per run), ``metrics.csv`` files, or ``peer_brax.py`` JSON files,

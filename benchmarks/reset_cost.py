@@ -5,7 +5,7 @@
 The auto-reset is a ``lax.cond`` on "some env ended" (``rpl_jax.env``). Vmapped over runs
 without an axis name, that predicate is batched and the cond becomes a select: every env is
 reset at every control step and the fresh state thrown away where no episode ended. Under
-``rpl_jax.env.RUN_AXIS`` (what ``rpl_jax.train`` binds since session 27) the predicate is taken
+``rpl_jax.env.RUN_AXIS`` (what ``rpl_jax.train`` binds) the predicate is taken
 over all runs and the cond stays a cond. One JSON row per variant, the baseline controller's
 whole episodes (``rpl_jax.rollout.make_episode_fn``) in each:
 

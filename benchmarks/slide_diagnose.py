@@ -1,4 +1,4 @@
-"""FetchSlide controller diagnosis: why a strike misses (issue 6).
+"""FetchSlide controller diagnosis: why a strike misses.
 
 Runs one batch of episodes of a slide controller with every physics substep recorded (puck
 and gripper position and velocity), then reports per episode: the planned launch speed

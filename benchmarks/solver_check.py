@@ -14,7 +14,7 @@ small biases. ``--set solver_iterations=I --set ls_iterations=L`` tests another 
         --num-envs 128 --noise 0.3 [--set KEY=VALUE ...]
 
 Prints one JSON line per setting. Tasks that report a ``thread_error`` metric (the screw
-caps: the episode's worst ``|q_slide - pitch * q_hinge|``, m, which the issue bounds by
+caps: the episode's worst ``|q_slide - pitch * q_hinge|``, m, which should stay under
 1e-4) add its maximum and the share of episodes over 1e-4.
 """
 

@@ -72,7 +72,7 @@ def main() -> None:
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
     p.add_argument("--sample-chunk-bytes", type=int, default=None,
                    help="bytes of update batches drawn at once (rpl_jax.train.SAMPLE_CHUNK_BYTES; 0 = one "
-                        "update's batch at a time, as before session 28)")
+                        "update's batch at a time)")
     p.add_argument("--out", default=None)
     args = p.parse_args()
     if args.sample_chunk_bytes is not None:

@@ -1,8 +1,8 @@
 """Experiment configuration: frozen dataclasses, YAML loading, dotted overrides, validation.
 
-Defaults are seed 002 appendix A.1 (DDPG + HER). Every error of a config (unknown keys with
-a did-you-mean, wrong types, impossible values) is collected and raised at once, in one
-``ValueError``, before anything is traced or compiled.
+Defaults are the Residual Policy Learning report's appendix A.1 (DDPG + HER). Every error of
+a config (unknown keys with a did-you-mean, wrong types, impossible values) is collected and
+raised at once, in one ``ValueError``, before anything is traced or compiled.
 
 Scaling to thousands of envs: one cycle collects ``num_envs * T`` transitions (A.1 with 2
 envs: 100 per cycle for 50 updates of 256, a replay ratio of ~128 sampled per new
@@ -121,7 +121,7 @@ class AlgoConfig:
     instead of the actor's r, and train the actor (and the critic's target action) through that
     clip, with f recomputed on the sampled (HER-relabelled) observations. A dimension that the
     controller saturates then has no critic gradient, and the L2 penalty pulls its residual back
-    (benchmarks/RESULTS.md, FetchPickAndPlace session 10). For a stateful controller, f at replay
+    (benchmarks/RESULTS.md, FetchPickAndPlace). For a stateful controller, f at replay
     is its fresh action (its initial state). Off: the classic RPL path, bit for bit."""
     observe_base: bool = False
     """Residual mode: the actor and the critic also see the controller's action f (the one it

@@ -1,4 +1,6 @@
-"""Baseline controllers: pure ``jnp`` functions ``f(obs, params) -> action`` (seed 002 eq. 7).
+"""Baseline controllers: pure ``jnp`` functions ``f(obs, params) -> action``.
+
+The controller ``f`` of the Residual Policy Learning report's eq. 7.
 
 A :class:`Controller` bundles the function with its default parameters (a pytree), the
 ranges of its tunable scalar parameters (:mod:`rpl_jax.controller_params` validates,

@@ -11,10 +11,10 @@ episodes for comparison. :func:`tune` runs projected Adam on ``phi``.
 
 Through contact the analytic gradient can be useless: the per-episode loss jumps where a
 contact starts or a phase gate flips, and the derivative of each episode says nothing about
-the slope of their mean (benchmarks/RESULTS.md, issue 11). :func:`smoothed_value_and_grad_fn`
-is the zeroth-order alternative with the same signature: the gradient of the loss smoothed by
-a Gaussian in the parameters (antithetic pairs, the same episodes on both sides of each pair),
-through the DEPLOYED controller (hard gates), so what it tunes is what runs.
+the slope of their mean. :func:`smoothed_value_and_grad_fn` is the zeroth-order alternative
+with the same signature: the gradient of the loss smoothed by a Gaussian in the parameters
+(antithetic pairs, the same episodes on both sides of each pair), through the DEPLOYED
+controller (hard gates), so what it tunes is what runs.
 """
 
 from __future__ import annotations

@@ -50,8 +50,8 @@ class GaussianActor(nn.Module):
     """``x [B, x_dim] -> (mean, log_std)``, each ``[B, action_size]``, pre-tanh (SAC).
 
     ``log_std`` is the network's output plus ``init_log_std`` (so a zero-initialised last layer
-    starts at std ``exp(init_log_std)``), clipped to ``[log_std_min, log_std_max]`` (seed 002
-    A.2: [-20, 2]).
+    starts at std ``exp(init_log_std)``), clipped to ``[log_std_min, log_std_max]`` (Residual
+    Policy Learning report, appendix A.2: [-20, 2]).
     """
 
     hidden: Sequence[int]

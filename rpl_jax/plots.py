@@ -1,11 +1,12 @@
 """Training and evaluation plots (matplotlib, Agg canvas; PNG and SVG).
 
-- :func:`plot_curves`: any metric over training (return, critic loss, average Q: seed 001
-  figures 2-4), median over seeds with a +-1 standard-error band, one curve per run;
-- :func:`plot_success`: success rate against env steps (residual vs scratch, seed 002
-  figures 2-4), with each baseline controller's success as a constant dashed line;
+- :func:`plot_curves`: any metric over training (return, critic loss, average Q: the Twist-RL
+  report's figures 2-4), median over seeds with a +-1 standard-error band, one curve per run;
+- :func:`plot_success`: success rate against env steps (residual vs scratch, the Residual
+  Policy Learning report's figures 2-4), with each baseline controller's success as a
+  constant dashed line;
 - :func:`plot_tracking_errors`: the pusher's translation and rotation error over an
-  episode, one line per approach (seed 000 figure 2b/2c).
+  episode, one line per approach (Chen, Dai and Kövecses' pusher paper, figure 2b/2c).
 
 A curve is ``(x [E], y [E] or [S seeds, E])``. :func:`curves_from_csvs` builds curves from the
 ``metrics.csv`` files that ``rpl-jax train`` writes (one row per seed and epoch).

@@ -17,8 +17,8 @@ def batched_like(tree: Any, key: jax.Array) -> Any:
     carry starts with leaves that do not depend on the run (the reset's constant MJX fields), so
     the body, MJX step and all, was batched twice. With every leaf batched from the start it is
     batched once (FetchPush RPL's epoch traced in 12.1 s instead of 16.2 s on a 2-core CPU).
-    The results are the same, bit for bit (benchmarks/NOTES.md section 9): the scan broadcast
-    those leaves on the run axis anyway.
+    The results are the same, bit for bit (docs/performance.md, "The rollout's carry is batched
+    once"): the scan broadcast those leaves on the run axis anyway.
 
     Each leaf passes through ``lax.select(p, x, x)`` with ``p`` computed from ``key``: exact for
     every dtype (no ``x + 0`` turning ``-0.0`` into ``0.0``), and XLA folds it away. Not

@@ -12,7 +12,7 @@ CONFIG = os.path.join(HERE, "..", "configs", "fetch_push", "rpl_ddpg_her.yaml")
 
 def run(*args):
     env = dict(os.environ, JAX_PLATFORMS="cpu")
-    env.pop("XLA_FLAGS", None)  # the session's flags would be appended to each set
+    env.pop("XLA_FLAGS", None)  # the test session's flags would be appended to each set
     return subprocess.run([sys.executable, SCRIPT, CONFIG, *args], env=env, capture_output=True, text=True,
                           timeout=300)
 

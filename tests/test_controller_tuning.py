@@ -137,8 +137,9 @@ def test_the_unguarded_recipe_is_the_classic_path_bit_for_bit():
     got["metrics"] = [{k: m[k] for k in r} for m, r in zip(got["metrics"], reference["metrics"])]
     if json.dumps(got) == json.dumps(reference):
         return  # bit for bit: the CPU the reference was recorded on, or one that rounds alike
-    # Another CPU's XLA rounds the same program differently (session 16's AMD EPYC: 1-ulp metric
-    # differences, other params bits, e7d035e's code included), so elsewhere it is to float rounding.
+    # Another CPU's XLA rounds the same program differently (a 2-core AMD EPYC: 1-ulp metric
+    # differences, other params bits, the recording code included), so elsewhere it is to float
+    # rounding.
     for epoch, (g, r) in enumerate(zip(got["metrics"], reference["metrics"])):
         for k in r:
             np.testing.assert_allclose(g[k], r[k], rtol=1e-5, atol=1e-7, equal_nan=True, err_msg=f"epoch {epoch} {k}")

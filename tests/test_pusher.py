@@ -1,4 +1,5 @@
-"""Pusher (seed 000): design, baseline controllers, residual joint mask, config checks.
+"""Pusher (Chen, Dai and Kövecses' pusher paper): design, baseline controllers, residual joint
+mask, config checks.
 
 One compiled physics rollout (PusherPolicy1, 4 envs, one full episode: 2 under the open-loop
 baseline, 2 under the feedback controller) is shared; the rest needs no physics compilation.

@@ -9,10 +9,10 @@ updates): the only difference is the order of floating-point sums, measured at 6
 largest parameter difference (parameters up to 1.14), 2.6e-7 relative for the metrics and
 3.6e-7 for the replay (2-core AMD EPYC with AVX-512, jax 0.10.2); the test allows 1e-5 for
 parameters and rtol 1e-5 / atol 1e-5 for metrics, with counts and success rates equal.
-Training moved the parameters by up to 0.044, over 1e3 times the tolerance (asserted). The
-probe trained 4 cycles x 20 updates per epoch until session 23: on that CPU seed 0's actor then
-ended the first epoch 3.8e-4 apart on 1 and on 4 devices (critic and replay 1e-7 apart), where
-another CPU had measured 2.2e-7. Over many updates small-batch training amplifies last-bit
+Training moved the parameters by up to 0.044, over 1e3 times the tolerance (asserted). A
+probe of 4 cycles x 20 updates per epoch is too long: on that CPU seed 0's actor ended the
+first epoch 3.8e-4 apart on 1 and on 4 devices (critic and replay 1e-7 apart), where another
+CPU measured 2.2e-7. Over many updates small-batch training amplifies last-bit
 differences (Adam's steps on near-zero gradients are one way in: with its epsilon at 1e-4 that
 seed agreed, but in tests/test_train.py's vmapped-seeds check another seed then diverged), so
 the probe keeps each comparison short. Two processes of two CPU devices each stand in for two
@@ -44,11 +44,12 @@ EXACT = ("actor_on", "actor_start_epoch", "buffer_episodes", "env_steps", "epoch
 @pytest.fixture(scope="module")
 def probe():
     env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONPATH=os.path.dirname(HERE),
-               # XLA's default CPU flags, not the session's faster-compiling ones (conftest.py): the
-               # tolerances above were measured under them. Under either of the session's flags,
-               # seed 0 of the earlier 4 x 20-update probe parted from its 1-device run already in the
-               # first evaluation (eval_return 2e-5 relative; the parameters ended 2e-3 apart) while
-               # seed 1 still agreed to 1e-7: a rounding difference amplified on one seed.
+               # XLA's default CPU flags, not the test session's faster-compiling ones
+               # (conftest.py): the tolerances above were measured under them. Under either of the
+               # test session's flags, seed 0 of a 4 x 20-update probe parted from its 1-device run
+               # already in the first evaluation (eval_return 2e-5 relative; the parameters ended
+               # 2e-3 apart) while seed 1 still agreed to 1e-7: a rounding difference amplified on
+               # one seed.
                XLA_FLAGS="--xla_force_host_platform_device_count=4")
     done = subprocess.run([sys.executable, "-m", "rpl_jax.testing.sharding_probe"], env=env, capture_output=True,
                           text=True, timeout=600)

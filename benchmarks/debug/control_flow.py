@@ -4,8 +4,8 @@
 
 On a GPU, XLA's conditional copies its predicate to the host and waits for the stream to drain;
 so does every iteration of a while loop whose trip count XLA cannot prove (``lax.scan`` and
-static ``fori_loop`` are not such loops; ``lax.while_loop`` is). See benchmarks/NOTES.md section
-16. This traces one epoch (nothing is compiled or run) at toy sizes, once unbatched
+static ``fori_loop`` are not such loops; ``lax.while_loop`` is). See docs/performance.md, "No host
+round trip per update". This traces one epoch (nothing is compiled or run) at toy sizes, once unbatched
 (``train_epoch``) and once with two seeds vmapped (``train_runs_epoch``), and prints each
 ``cond`` / ``while`` with where it is traced from and how often it appears in the program: a
 ``cond`` that a batched predicate turned into a select is not listed, since it is none.

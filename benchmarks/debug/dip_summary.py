@@ -1,10 +1,12 @@
-"""Per-seed summary of the post-burn-in dip from a run's metrics.csv.
+"""Per-seed summary of a residual run's dip in eval success once its actor starts, from metrics.csv.
 
     python benchmarks/debug/dip_summary.py RUN_DIR_OR_METRICS_CSV [...]
 
-For each seed: the epoch the actor started, the eval success of the epoch before and after,
-the lowest 10-epoch mean of eval success after the start, the last 10-epoch mean, and the mean
-train (exploring) success during burn-in.
+For each seed: the epoch the actor started (``actor_start_epoch``: the critic gate opened),
+the eval success of the epoch before and after, the lowest 10-epoch mean of eval success after
+the start and where it begins, the last 10-epoch mean, and the mean train (exploring) success
+while the actor was frozen (``frozen_train``) and over the last 10 epochs. A seed whose actor
+never started shows its frozen epochs only.
 """
 
 import csv
@@ -30,12 +32,12 @@ def summary(rows):
     mean = lambda xs: sum(xs) / len(xs) if xs else float("nan")  # noqa: E731
     out = {"epochs": len(rows), "start": start, "last10": mean(ev[-10:])}
     if start is None:
-        out.update(burn_train=mean(tr))
+        out.update(frozen_train=mean(tr))
         return out
     windows = [(mean(ev[i:i + 10]), i) for i in range(start, max(start + 1, len(ev) - 9))]
     low, at = min(windows)
     out.update(before=ev[start - 1] if start > 0 else float("nan"), after=ev[start] if start < len(ev) else float("nan"),
-               low10=low, low10_at=at, burn_train=mean(tr[:start]), train_last10=mean(tr[-10:]))
+               low10=low, low10_at=at, frozen_train=mean(tr[:start]), train_last10=mean(tr[-10:]))
     return out
 
 

@@ -1,4 +1,4 @@
-"""What the residual does to the controller around the end of burn-in.
+"""What the residual does to the controller around the epoch its actor starts.
 
     PYTHONPATH=. python benchmarks/debug/rpl_dip.py [--config CONFIG] [--seed 2] [--epochs 6] [KEY=VALUE ...]
 
@@ -10,8 +10,7 @@ learner's units). With ``--buckets K`` it also prints, on the states of one dete
 rollout taken after the first epoch (the controller's own episodes while the actor is frozen,
 the same states every epoch), the mean |residual| per action dimension over each K-step window
 of the episode: which phase of the task the residual moves. A consistent gradient sign on an
-immature critic is what drives the residual away from the controller (benchmarks/RESULTS.md,
-FetchPush RPL on the CPU).
+immature critic is what drives the residual away from the controller.
 """
 
 from __future__ import annotations

@@ -2,10 +2,10 @@
 
     python benchmarks/debug/solver_fidelity.py cg 8 8 > row.json   # SOLVER ITERATIONS LS_ITERATIONS
 
-Same protocol as RESULTS "The cheaper settings change the task": 1,024 controller episodes on
-256 envs from seed 0. The Fetch tasks have no solver-type option (the asset's Newton solver), so
-this script sets ``opt.solver`` on the loaded model before MJX sees it; a debugging aid, not a
-task option.
+Prints one JSON row: the evaluation of 1,024 controller episodes on 256 envs from seed 0, with
+the solver settings and the wall-clock. The Fetch tasks have no solver-type option (the asset's
+Newton solver), so this script sets ``opt.solver`` on the loaded model before MJX sees it; a
+debugging aid, not a task option.
 """
 
 import json

@@ -64,8 +64,8 @@ class FetchConfig:
       solver_iterations: MJX Newton iterations (opt.iterations).
       ls_iterations: MJX line-search iterations (opt.ls_iterations). 4, not MuJoCo's usual 8:
         under ``vmap`` the line search runs all of them at every Newton iteration, and every
-        Fetch controller keeps its success at 4 (benchmarks/NOTES.md section 15; 8 until
-        session 27). FetchPush's riding 4k epoch is ~15 % shorter on an H200 at 4.
+        Fetch controller keeps its success at 4 (docs/solver.md). FetchPush's
+        4,096-env training epoch is ~15 % shorter on an H200 at 4 than at 8.
       block_gripper: keep the fingers closed and ignore the grip action.
       initial_gripper: the grip site's position after a reset (the real v4 env's, measured:
         it depends on the task, see docs/fetch_fidelity.md).

@@ -146,7 +146,7 @@ def slide_slap_fn(obs, params, differentiable, cstate, key):
 
 
 # ---- FetchSlide, tuned slap -------------------------------------------------------------------
-# Two facts of our simulation that the appendix's model misses (benchmarks/RESULTS.md, issue 6):
+# Two facts of our simulation that the appendix's model misses (benchmarks/RESULTS.md, FetchSlide):
 # 1. The puck-table contact uses MuJoCo's pyramidal friction cone (condim 3), whose friction
 #    force at sliding speeds sits on a pyramid vertex: it acts along the world axis (x or y)
 #    on which the puck moves fastest, with magnitude mu m g, or, once |vx| = |vy|, along the

@@ -1,1 +1,4 @@
-"""Planar three-link arm pushing a box along a designed trajectory (seed 000)."""
+"""Planar three-link arm pushing a box along a designed trajectory.
+
+The task of Chen, Dai and Kövecses' pusher paper.
+"""

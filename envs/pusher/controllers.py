@@ -1,6 +1,6 @@
-"""Baseline ``tau_ctl`` controllers of the pusher (seed 000 eq. 2).
+"""Baseline ``tau_ctl`` controllers of the pusher (Chen, Dai and Kövecses' pusher paper, eq. 2).
 
-**"baseline"**: trajectory planning + position control (the seed's law, the configs'
+**"baseline"**: trajectory planning + position control (the paper's law, the configs'
 default). From the phase and the goal in the observation, the design of
 :mod:`envs.pusher.trajectory` gives the tip target ``x_d``, its velocity ``v_d`` and the force
 ``F_d`` the tip should apply on the box. Task-space PD on ``(x, y, phi)`` (tip centre and tip

@@ -1,17 +1,18 @@
-r"""PusherPolicy1 / PusherPolicy2: a planar three-link arm pushes a box along a design (seed 000).
+r"""PusherPolicy1 / PusherPolicy2: a planar three-link arm pushes a box along a
+design (Chen, Dai and Kövecses' pusher paper, "the paper" below).
 
 **Physics** (``assets/pusher.xml``). Three revolute joints with torque motors
 ``tau = TAU_MAX * ctrl``; a box on the floor (slide x, slide y, hinge z, plus slide z so the
 floor carries its weight); a sphere tip; explicit contact pairs tip-box and box-floor, both
 frictional (condim 3, elliptic cones). MuJoCo's constraint solver stands in for the LCP of
-seed eq. (1). Per physics step ``h`` it solves, for the contact forces, the convex problem
+the paper's eq. (1). Per physics step ``h`` it solves, for the contact forces, the convex problem
 
     min_{v+}  1/2 (v+ - v_s)^T M (v+ - v_s) + soft-constraint cost,   v_s = v + h M^{-1} (Q_a - c),
 
 whose optimality conditions are eq. (1) with regularised complementarity:
 
 ============  ==========================================================================
-seed eq. (1)  MuJoCo / MJX
+eq. (1)       MuJoCo / MJX
 ============  ==========================================================================
 M             joint-space inertia ``M(q)`` of the arm and the box together (7 dofs)
 c             bias forces ``qfrc_bias`` (Coriolis, centrifugal; gravity loads only slide z)
@@ -29,11 +30,11 @@ h             ``opt.timestep`` = 2 ms (semi-implicit Euler), 5 substeps per cont
 
 **Control step** 10 ms (5 x 2 ms): the reward tracks contact forces whose tip-box dynamics
 have a 20 ms time constant, so a slower control step could not regulate them; 500 steps make
-the seed's episode and the design's 5 s duration (box speed ~ 9 cm/s, quasi-static: m a is
+the paper's episode and the design's 5 s duration (box speed ~ 9 cm/s, quasi-static: m a is
 under 0.5% of the floor friction).
 
 **MDP.** Action ``[3]`` in [-1, 1]: normalised torques of all three joints (``tau_ctl /
-TAU_MAX`` plus the residual, seed eq. 2). ``residual_joints`` selects the joints the policy
+TAU_MAX`` plus the residual, the paper's eq. 2). ``residual_joints`` selects the joints the policy
 may change: on the others the task replaces the action by the controller's own
 (``masked_controller``: the baseline, or the feedback law when the residual sits on it, with
 default parameters), i.e. the residual there is masked to zero. Observation ``[18]`` (layout in :mod:`envs.pusher.spec`): joint
@@ -41,7 +42,7 @@ angles, velocities and bias forces, box pose and velocity, the tip's contact for
 box (world frame, mean over the step's substeps) and the phase ``t / push_duration``. Goal
 form: ``achieved_goal`` = box pose ``(x, y, theta)``, ``desired_goal`` = final pose.
 
-**Reward** (``reward_type``): "force" is the seed's, ``-|lambda - F_d|`` (N) per step with
+**Reward** (``reward_type``): "force" is the paper's, ``-|lambda - F_d|`` (N) per step with
 ``F_d`` the designed force (:mod:`envs.pusher.trajectory`, for the ranges' midpoint mass and
 friction) and ``lambda`` the measured contact force; it is not a function of the goals, so
 train it with ``train.her_strategy: none``. The goal forms work with HER: "sparse" ``-(not
@@ -50,7 +51,7 @@ under ``success_threshold`` percent.
 
 **Metrics** per step: ``translation_error_pct = 100 |p - p_f| / |p_f - p_0|``,
 ``rotation_error_pct = 100 |theta - theta_f| / |theta_f - theta_0|`` (their value at the last
-step is the seed's final error), ``force_error`` (N), ``mean_force_error`` (episode mean so
+step is the paper's final error), ``force_error`` (N), ``mean_force_error`` (episode mean so
 far), ``is_success``.
 
 **Reset.** The box rests at the start pose; the arm starts at rest with its tip touching the
@@ -96,7 +97,7 @@ class PusherConfig:
     """Task settings; every field can be overridden through ``envs.make(name, **overrides)``.
 
     Attributes:
-      reward_type: "sparse" (-(not success)), "dense" (-|ag - dg|) or "force" (the seed's).
+      reward_type: "sparse" (-(not success)), "dense" (-|ag - dg|) or "force" (the paper's).
       success_threshold: success when both final errors are below this many percent.
       episode_length: control steps per episode (truncation).
       n_substeps: physics steps per control step.

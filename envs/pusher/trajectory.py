@@ -1,4 +1,5 @@
-r"""Designed box trajectory and the contact point / force that realise it (seed 000).
+r"""Designed box trajectory and the contact point / force that realise it (Chen, Dai and
+Kövecses' pusher paper).
 
 Poses are ``(x, y, theta)``; 2-D cross product ``a x b = a_x b_y - a_y b_x``; ``J = [[0, -1],
 [1, 0]]`` turns a vector by +90 deg; ``R(a)`` is the rotation by ``a``.

@@ -1,14 +1,15 @@
-"""ScrewCap / ScrewCapTighten: turn a grasped bottle cap on a helical joint (seed 001).
+"""ScrewCap / ScrewCapTighten: turn a grasped bottle cap on a helical joint (after the
+Twist-RL report, "the report" below).
 
 Physics (``assets/cap.xml``). The cap body carries a hinge and a slide about the same axis,
 coupled by the joint equality ``q_slide = pitch * q_hinge`` (polycoef ``0 pitch 0 0 0``,
-``solimp 0.9999 0.9999 0.001``); ``gravcomp`` cancels its weight (the seed ignores mass). The
+``solimp 0.9999 0.9999 0.001``); ``gravcomp`` cancels its weight (the report ignores mass). The
 action is the axial torque ``tau_z = tau_max * a``, ``a`` in [-1, 1], applied by a motor on
 the hinge. The cap's inertia is the effective inertia of the grasped cap and hand about the
 axis, and a viscous hinge damping (thread lubricant, wrist compliance) bounds its speed, so
-the motion is close to the seed's quasi-static picture. Contacts are off.
+the motion is close to the report's quasi-static picture. Contacts are off.
 
-Friction (seed section 4.1). The hinge ``frictionloss`` (a Coulomb friction constraint; MJX
+Friction (the report's section 4.1). The hinge ``frictionloss`` (a Coulomb friction constraint; MJX
 supports it, and ``solimpfriction 0.999`` keeps creep below 0.01 rad/s at 90% of the limit)
 is set by the task before every physics substep:
 
@@ -26,15 +27,15 @@ smoothly but broke whenever it dropped sharply: a cap turning at 7 rad/s, its to
 constraint's kink, and the slide chattered free of the hinge, |q_slide - pitch * q_hinge|
 up to several cm (the goal is ~4 mm). At 9 it still broke on 0.1 % of random bang-bang
 episodes; 10 held them all, and 16 leaves a margin. Under vmap MJX runs the full line
-search on every step, so the margin costs time (~27 % against 8 on the CPU; measured in
-benchmarks/RESULTS.md, "Screw cap: the thread fixed"). C MuJoCo's line search needs 50 on
-the same states: ``tests/test_screw.py`` compares MJX against C at 50.
+search on every step, so the margin costs time (~27 % against 8, measured on a 2-core
+CPU; docs/solver.md). C MuJoCo's line search needs 50 on the same states:
+``tests/test_screw.py`` compares MJX against C at 50.
 
 Axis. The ``bottle`` body's orientation (``body_quat``) sets the screw axis ``h``: the
 configured ``axis`` tilted by an angle drawn from ``axis_tilt_range`` about a uniformly random
 perpendicular direction. ``h`` is read back from the simulator (``xaxis`` of the hinge).
 
-MDP (seed section 4.2). Observation, 8 floats:
+MDP (the report's section 4.2). Observation, 8 floats:
 ``[h (3), p (3), omega (1), broken (1)]`` where ``p`` is the displacement of the contact
 point (a site on the cap's rim) from its initial position, in metres. ``[h, p]`` alone is not
 Markov: the cap has inertia (``omega``, rad/s, the hinge velocity) and the friction law has
@@ -55,12 +56,12 @@ the first step the goal is reached (``info["reached"]`` latches it), the progres
 rise of the best progress so far (``info["best_progress"]``). Their sums over an episode are
 ``success_bonus`` and ``progress_share * success_bonus * best progress``, so speed earns only
 through the discount and the return is highest for the least total torque that succeeds
-(seed 001: "find the smallest torque possible"). Paid every step (the default), the bonus
+(the report: "find the smallest torque possible"). Paid every step (the default), the bonus
 rewards finishing sooner, and here that agrees with low torque: the viscous damping c makes a
 turn at torque T take D = 2 pi c / (T - f) against friction f, so its torque-time T D falls
 as T rises, and full torque up to the goal, then none, is both the fastest and the cheapest
-(0.691 N m mean against the PD law's 0.775, benchmarks/RESULTS.md "Screw cap: the thread
-fixed"). Once-paid terms depend on the episode's history, so the task is not
+(0.691 N m mean against the PD law's 0.775 on the CPU, benchmarks/RESULTS.md,
+ScrewCap). Once-paid terms depend on the episode's history, so the task is not
 ``relabelable`` (HER off), nor is ``terminate_on_success`` (HER would keep the original
 goal's termination); the observation does not carry the latches (the progress
 ``p . h`` and the goal show them as long as the cap does not turn back), and nothing pays
@@ -70,7 +71,7 @@ for staying at the goal: pair ``once`` with ``terminate_on_success``.
 success + progress; "sparse": ``-(progress < goal)``; "dense": ``-|goal - progress|``); the
 torque term is added in ``step``, so HER must relabel as ``r - c(ag', g) + c(ag', g_new)``.
 Episodes last 50 control steps of 0.04 s; no early termination unless
-``terminate_on_success``. Recommended discount (seed): ``GAMMA = 0.99``.
+``terminate_on_success``. Recommended discount (the report's): ``GAMMA = 0.99``.
 
 Per-episode randomisation (reset key): pitch, breakaway torque, static and dynamic friction,
 inertia and axis tilt, uniform in their ranges, applied by replacing MJX model fields inside
@@ -93,7 +94,7 @@ from rpl_jax import mjcf
 from rpl_jax.env import Env, EnvState
 from rpl_jax.validation import check_range
 
-GAMMA = 0.99  # seed 001 section 4.2; the discount to use in this task's configs
+GAMMA = 0.99  # the Twist-RL report's section 4.2; the discount to use in this task's configs
 OBS_SIZE = 8
 
 
@@ -104,10 +105,10 @@ class ScrewConfig:
     Attributes:
       direction: +1 unscrews (the cap rises along h under positive torque), -1 screws it in.
       turns: success after this many turns in ``direction``.
-      reward_type: "shaped" (seed 4.2), "sparse" (-(not reached)) or "dense" (-distance).
+      reward_type: "shaped" (the report's 4.2), "sparse" (-(not reached)) or "dense" (-distance).
       success_bonus: reward per step while successful ("shaped"), or once (``success_reward``).
-      success_reward: "every_step" (seed 4.2 as first read) or "once" (the bonus at the first
-        success, progress as increments of the best progress; "shaped" only).
+      success_reward: "every_step" (one reading of the report's 4.2) or "once" (the bonus at
+        the first success, progress as increments of the best progress; "shaped" only).
       progress_share: progress reward at full progress, as a share of the success bonus.
       torque_penalty: penalty per unit |a| (a = tau_z / tau_max), every reward type.
       terminate_on_success: end the episode (done = 1) at success.

@@ -159,7 +159,8 @@ def gated_adam_step(on: jax.Array, params: Any, opt_state: Any, grads: Any, lr: 
 
 
 def polyak(target: Any, online: Any, coef: jax.Array) -> Any:
-    """``coef * target + (1 - coef) * online`` (seed 002 A.1: coef 0.95)."""
+    """``coef * target + (1 - coef) * online`` (Residual Policy Learning report, appendix A.1:
+    coef 0.95)."""
     return jax.tree_util.tree_map(lambda t, o: coef * t + (1.0 - coef) * o, target, online)
 
 
@@ -184,9 +185,9 @@ def noise_scale(shape: tuple[int, ...], spread: jax.Array) -> jax.Array:
 
 
 def explore(key: jax.Array, action: jax.Array, hp: HParams) -> jax.Array:
-    """Seed 002 A.1 exploration: Gaussian noise (scale ``noise_eps``), clip to [-1, 1], then
-    a uniform random action with probability ``random_eps``; both scaled per env by
-    :func:`noise_scale` (``noise_spread``)."""
+    """Exploration of the Residual Policy Learning report, appendix A.1: Gaussian noise (scale
+    ``noise_eps``), clip to [-1, 1], then a uniform random action with probability
+    ``random_eps``; both scaled per env by :func:`noise_scale` (``noise_spread``)."""
     k_noise, k_rand, k_mask = jax.random.split(key, 3)
     scale = noise_scale(action.shape, hp.noise_spread)
     noisy = jnp.clip(action + scale * hp.noise_eps * jax.random.normal(k_noise, action.shape), -1.0, 1.0)

@@ -21,10 +21,10 @@ and guard switched off (:func:`rpl_jax.testing.tiny.unguarded`).
 
 The reference holds for the jax it was recorded with (``jax_version``); another jax compiles
 other float programs, so the test skips there rather than compare bits across versions.
-It is bitwise only on a CPU that rounds as the recording one did: on session 16's 2-core AMD
-EPYC, e7d035e's code and today's both gave other params bits and metrics 1 ulp apart (epoch 0's
-``eval_return``, epoch 1's ``critic_loss``), so on such a CPU the test compares the metrics to
-float rounding (rtol 1e-5) instead.
+It is bitwise only on a CPU that rounds as the recording one did: on a 2-core AMD EPYC, the
+code it was recorded with and the current code both gave other params bits and metrics 1 ulp
+apart (epoch 0's ``eval_return``, epoch 1's ``critic_loss``), so on such a CPU the test
+compares the metrics to float rounding (rtol 1e-5) instead.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-<!-- Planar three-link arm pushing a box on a plane (seed 000), primitives only.
+<!-- Planar three-link arm pushing a box on a plane (after Chen, Dai and Kövecses' pusher
+     paper), primitives only.
      The arm moves in the horizontal plane z = 0.05 (joint axes vertical, so gravity loads
      no joint); each joint is driven by a torque motor whose ctrl in [-1, 1] is the
      normalised torque (gear = torque limit in N m). The tip is a sphere on link 3.

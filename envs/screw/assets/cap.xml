@@ -3,7 +3,8 @@
      coupled by the joint equality q_slide = pitch * q_hinge (polycoef 0 pitch 0 0 0).
      The "bottle" body is welded to the world; the task sets its orientation per episode
      (body_quat), which turns the screw axis h. The cap's inertia is the effective inertia of
-     the grasped cap and hand about h; gravcomp cancels its weight (the seed ignores mass).
+     the grasped cap and hand about h; gravcomp cancels its weight (the Twist-RL report ignores
+     mass).
      The hinge frictionloss is a placeholder: the task sets it every substep (breakaway,
      static or dynamic friction). The pitch, inertia and damping below are placeholders too: the
      task sets them from its config (the damping when it loads the model, the pitch and the
