@@ -1,17 +1,22 @@
 #!/usr/bin/env bash
-# Packs the small files of every run under SRC (default /tmp/runs) into DEST/runs.tgz (DEST
-# default $OUT): metrics.csv, config.yaml, summary.csv (sweeps), *.log and *.json, and the
+# Packs the small files of every run under SRC into one tarball, DEST/runs.tgz, to copy back
+# from a GPU machine (the last step of benchmarks/gpu_jobs.sh's procedure):
+#
+#   bash benchmarks/collect_runs.sh [SRC [DEST]]      # SRC default /tmp/runs, DEST default $OUT
+#   tar xzf runs.tgz                                  # on your machine
+#
+# What goes in: metrics.csv, config.yaml, summary.csv (sweeps), *.log and *.json, and the
 # exported policies whose params.npz is under ${POLICY_KB:-512} KiB (the pusher's 32-unit
 # actors, for benchmarks/plot_pusher_tracking.py --policy; the 256-unit Fetch actors stay
-# behind, as do checkpoints and TensorBoard events). One file, because the device returns at
-# most 8 files per call. Unpack with `tar xzf runs.tgz`. Joint training's learned controller
+# behind, as do checkpoints and TensorBoard events). Joint training's learned controller
 # parameters (``controller/*`` of every params.npz, big or small) are written beside it as
-# policy/seed_N/phi.json first. The tarball is written under a name of its own (per process) and
-# renamed, so a snapshot loop and the final call never mix their files, and
-# a call cut by its limit while packing still returns the last complete one: run this in a
-# loop in the background during long jobs (`while sleep 60; do bash ... >/dev/null; done &`).
+# policy/seed_N/phi.json first, and packed. The tarball is written under a name of its own
+# (per process) and renamed, so a snapshot loop and a final call never mix their files, and a
+# job killed while packing leaves the last complete one: during long jobs, run it in a loop in
+# the background (`while sleep 60; do bash benchmarks/collect_runs.sh >/dev/null; done &`).
 src=${1:-/tmp/runs}
-dest=${2:-$OUT}
+dest=${2:-${OUT:-}}
+[ -n "$dest" ] || { echo "collect_runs: give DEST or set OUT" >&2; exit 2; }
 kb=${POLICY_KB:-512}
 mkdir -p "$dest"
 find "$src" -path '*/policy/seed_*' -name params.npz -print0 | xargs -0 -r python3 -c '

@@ -6,8 +6,9 @@
 #   bash benchmarks/gpu_determinism.sh OUT_DIR [EPOCHS] [CONFIG]
 #
 # Prints one line per pair: "default: identical" or "default: differ at ...", the first
-# differing row. Session 15 saw two H100 machines differ in the critic loss's third digit
-# (RESULTS.md); this tells whether one machine repeats itself and whether the flags fix it.
+# differing row. Two H100 machines have differed in the critic loss's third digit on the same
+# run; this tells whether one machine repeats itself and whether the flags fix it. Job
+# gpu_determinism of benchmarks/jobs/push_fast.jobs runs it (setup: benchmarks/gpu_jobs.sh).
 set -u
 out=$1
 epochs=${2:-3}

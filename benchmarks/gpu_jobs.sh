@@ -1,18 +1,36 @@
 #!/usr/bin/env bash
-# Runs several jobs at once on one GPU, each with its own share of GPU memory and its own log.
+# Runs the jobs of a job file at the same time on one GPU, each with its own share of GPU
+# memory, its own time limit and its own log.
 #
 #   bash benchmarks/gpu_jobs.sh JOBFILE [SECONDS]
 #
-# JOBFILE: one job per line, "NAME COMMAND ..." (blank lines and # comments skipped). Every
-# job runs under `timeout SECONDS` (default 540; SIGTERM, then SIGKILL GRACE=15 s later, so
-# leave the device call SECONDS + GRACE + the packing's few seconds), with XLA_PYTHON_CLIENT_MEM_FRACTION set to
-# 0.9 / number of jobs; its stdout+stderr go to ${RUNS:-/tmp/runs}/NAME.log. "{RUNS}" in a
-# command is replaced by that folder. The device returns at most 8 files per call, so pack the
-# results afterwards: `bash benchmarks/collect_runs.sh` (one tarball in $OUT).
-# Wall-clock figures of jobs that shared the GPU are not single-job figures: RESULTS.md says
-# which jobs ran together.
-# Sharing does not pay for training jobs: in session 8 six 5-seed jobs on one H100 each ran 7-8x
-# slower than alone (less total throughput than one after another). Give it one job per call.
+# Running the benchmark and training jobs on a CUDA machine (this script and seq_jobs.sh):
+#
+#   1. Install the project with a CUDA jax, from the repository root:
+#        python3 -m pip install "jax[cuda12]" -e .
+#      or, without network access, carry the wheels in .whl/ (benchmarks/device_setup.sh says
+#      how to build them; the next step installs them with pip --no-index).
+#   2. Prepare the shell: `. benchmarks/device_setup.sh` (a persistent compile cache in
+#      .jax_cache/; prints the GPU and fails if jax sees none).
+#   3. Choose jobs. benchmarks/jobs/*.jobs hold one job per line, "NAME COMMAND ..."; each file's
+#      header says what its jobs measure. Select some by name:
+#        grep -E '^(push_rpl|push_scratch) ' benchmarks/jobs/push.jobs > /tmp/j
+#   4. Run them. Training jobs one after another: `bash benchmarks/seq_jobs.sh /tmp/j 540`
+#      (sharing a GPU does not pay for them: six 5-seed training jobs on one H100 each ran 7-8x
+#      slower than alone, less total throughput than in turn). Jobs that leave the GPU mostly
+#      idle can share it: `bash benchmarks/gpu_jobs.sh /tmp/j 540`. Time each job's figures
+#      on an otherwise idle GPU; figures of jobs that shared one are not single-job figures.
+#      benchmarks/jobs/throughput.sh runs its own fixed list within a time budget.
+#   5. Collect: every job writes under ${RUNS:-/tmp/runs} (its log is NAME.log there);
+#      `bash benchmarks/collect_runs.sh /tmp/runs DEST` packs the runs' small files into one
+#      tarball, DEST/runs.tgz, to copy back (seq_jobs.sh does it after every job when $OUT is
+#      set). Read them with benchmarks/report.py and benchmarks/recipe_table.py.
+#
+# JOBFILE: one job per line, "NAME COMMAND ..." (blank lines and # comments skipped); "{RUNS}"
+# in a command is replaced by the runs folder. Here every job runs under `timeout SECONDS`
+# (default 540; SIGTERM, then SIGKILL GRACE=15 s later, so a job takes at most SECONDS + GRACE)
+# with XLA_PYTHON_CLIENT_MEM_FRACTION set to 0.9 / number of jobs; its stdout+stderr go to
+# ${RUNS:-/tmp/runs}/NAME.log. The exit status is 1 if any job failed or timed out.
 set -u
 jobfile=$1
 limit=${2:-540}

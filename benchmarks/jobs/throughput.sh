@@ -1,9 +1,13 @@
 #!/usr/bin/env bash
-# Issue 3 and 9 figures, one after another on an otherwise idle GPU, within BUDGET seconds
-# (default 420) in all:
+# Throughput figures, one after another on an otherwise idle GPU, within BUDGET seconds
+# (default 420) in all: FetchReach SAC and TD3 full training against num_envs
+# (train_throughput.py), a FetchReach DDPG training run at 1,024 envs (its metrics.csv), HER
+# sampling and the update step (her_throughput.py), and brax's SAC training our FetchPush, the
+# peer (peer_brax.py, needs brax). On a CUDA machine (setup: benchmarks/gpu_jobs.sh):
 #   . benchmarks/device_setup.sh && BUDGET=420 bash benchmarks/jobs/throughput.sh
-# Writes JSON under ${OUT:-runs}. Each step gets at most its own limit and never more than
-# the time left, so a slow step cannot eat the later ones' time; steps are in priority order.
+# Writes JSON under ${OUT:-runs}, for `python benchmarks/report.py ${OUT:-runs}`. Each step
+# gets at most its own limit and never more than the time left, so a slow step cannot eat the
+# later ones' time; steps are in priority order.
 out=${OUT:-runs}
 mkdir -p "$out" /tmp/runs
 deadline=$((SECONDS + ${BUDGET:-420}))
