@@ -129,7 +129,7 @@ class AlgoConfig:
     clip(f + r) and the residual can correct a stochastic or stateful controller's draw (e.g.
     Sticky's repeat). The buffer stores f and the controller's state after the step; at replay
     the next step's f is the controller on the next (relabelled) observation from that state.
-    Off: the classic RPL path, bit for bit (benchmarks/NOTES.md section 8)."""
+    Off: the classic RPL path, bit for bit (benchmarks/NOTES.md, "What the critic sees")."""
     train_controller: bool = False
     """Residual mode: also learn the controller's tunable parameters through the actor loss
     (rpl_jax.controller_learning); needs a stateless controller with ranges."""
@@ -161,7 +161,7 @@ class TrainConfig:
     policy). 'ride': as num_eval_envs extra envs of each cycle's collection rollout, acting
     deterministically and never stored; the first cycle's score the policy the epoch STARTED
     with (the previous epoch's result, one epoch late) and add no chained steps, which is what
-    a latency-bound GPU epoch pays for (benchmarks/NOTES.md section 13). Needs eval_every 1,
+    a latency-bound GPU epoch pays for (docs/performance.md). Needs eval_every 1,
     train.devices 1, and neither residual training nor keep_best (they judge the epoch's own
     update). Training is the same as with 'phase': the exploring envs' resets, noise and
     controller draws are those of a rollout of them alone (tests/test_eval_ride.py)."""
