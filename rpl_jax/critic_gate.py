@@ -3,33 +3,35 @@
 A residual actor climbs the critic's action gradient. Where the critic is wrong, that gradient
 points anywhere, and one epoch of updates can move a good controller's actions far enough to
 wreck it (benchmarks/RESULTS.md: the residual collapses at its start over FetchPush on the CPU
-and FetchSlide everywhere). The one check used here is whether the critic predicts the return
-that the deterministic policy's evaluation episodes actually get.
+and FetchSlide everywhere). Two rules keep a run's policy safe:
 
-At every evaluation, per episode of ``L`` valid steps, with ``Q`` the critic (the minimum of
-its ensemble) at the stored step inputs and actions:
+1. **Gate**: the actor is frozen (the policy is the controller) until the critic predicts the
+   return that the deterministic policy's evaluation episodes actually get. At every
+   evaluation, per episode of ``L`` valid steps, with ``Q`` the critic (the minimum of its
+   ensemble) at the stored step inputs and actions::
 
-    predicted = Q(s_0, a_0)
-    seen      = sum_{t < L-1} gamma^t r_t + gamma^(L-1) Q(s_{L-1}, a_{L-1})
+       predicted = Q(s_0, a_0)
+       seen      = sum_{t < L-1} gamma^t r_t + gamma^(L-1) Q(s_{L-1}, a_{L-1})
 
-``seen`` is the episode's discounted return, its tail past the horizon bootstrapped from the
-critic at the last step (training bootstraps through the time limit too, so this is what
-``Q(s_0, a_0)`` estimates). The gap is ``(mean predicted - mean seen) / mean |seen|`` over the
-evaluation's episodes: a bias test, not a per-episode one, so a stochastic outcome does not
-count against the critic. Two rules use it, with one threshold, :data:`GAP`:
-
-1. **Gate**: the actor is frozen (the policy is the controller) until the first evaluation
-   whose ``|gap|`` is below ``GAP``: the critic knows the controller's value.
+   ``seen`` is the episode's discounted return, its tail past the horizon bootstrapped from
+   the critic at the last step (training bootstraps through the time limit too, so this is
+   what ``Q(s_0, a_0)`` estimates). The gap is ``(mean predicted - mean seen) / mean |seen|``
+   over the evaluation's episodes, a bias test; the gate opens at the first evaluation whose
+   ``|gap|`` is below :data:`GAP`.
 2. **Guard**: after every epoch in which the actor trained, the epoch's actor is kept only if
-   the critic does not overestimate it, ``gap <= GAP``: an actor that exploited the critic's
-   errors is the one whose predicted value exceeds what it got. A rejected epoch's actor side
-   (actor, target actor, optimiser state, SAC's temperature, learned controller parameters)
-   goes back to the last kept one. The critic keeps what it learned, including the rejected
-   actor's exploring episodes, which show it where it was wrong.
+   its evaluation is no worse than the reference by more than :data:`SUCCESS_DROP` in success
+   and :data:`RETURN_DROP` (relative) in return. The reference is the controller's mean
+   evaluation over the frozen epochs, raised to each kept epoch's evaluation when that is
+   higher: the kept policy never falls more than the tolerance below the controller, and a
+   later epoch is measured against the best kept one, so small losses cannot add up. A
+   rejected epoch's actor side (actor, target actor, optimiser state, SAC's temperature,
+   learned controller parameters) goes back to the last kept one. The critic keeps what it
+   learned, including the rejected actor's exploring episodes, which show it where it was
+   wrong.
 
-The policy a run exports is the kept one. Both tests are in the task's own value units: no
-loss threshold to tune per task, no epoch count that means one thing on a CPU and another on
-a GPU.
+The policy a run exports is the kept one. The gate reads the task's own value units and the
+guard the evaluation the run makes anyway: no loss threshold to tune per task, no epoch count
+that means one thing on a CPU and another on a GPU.
 """
 
 from __future__ import annotations
@@ -41,12 +43,17 @@ import jax.numpy as jnp
 from flax import struct
 
 GAP = 0.25
-"""The largest relative gap between the critic's prediction and the evaluation's bootstrapped
-return: below it (in magnitude) the actor may start, above it (an overestimate) an actor epoch
-is rejected. Measured (docs/residual_recipe.md): on the GPU, epochs that cost 0.2 success or
-more showed gaps of 0.28-0.45 and epochs within 0.05 of the controller 0.03-0.18 (up to 0.37
-in the CPU quick start, whose critic has seen far fewer updates), and a calibrated critic over
-FetchPush stays about 0.2 below the return it sees."""
+"""The largest relative gap (in magnitude) between the critic's prediction and the evaluation's
+bootstrapped return at which the actor may start. Measured (docs/residual_recipe.md): a
+calibrated critic over FetchPush stays 0.16-0.29 below the return it sees on a GPU."""
+
+SUCCESS_DROP = 0.05
+"""How far an actor epoch's evaluation success may fall below the reference and still be kept."""
+
+RETURN_DROP = 0.05
+"""How far an actor epoch's evaluation return may fall below the reference, as a share of the
+reference's magnitude, and still be kept (the guard on tasks whose success saturates: the
+screw cap's torque, the pusher's errors)."""
 
 # AlgoState fields that make up the policy side (kept or restored together).
 ACTOR_FIELDS = ("actor", "target_actor", "actor_opt", "log_alpha", "alpha_opt", "controller")
@@ -57,13 +64,18 @@ class Gate:
     """``actor_on``: bool scalar; ``start_epoch``: int32, the first epoch with the actor
     training (-1 while frozen); ``gap``: the last evaluation's gap (NaN before one);
     ``kept``: the policy side of the last kept epoch (a dict of :data:`ACTOR_FIELDS`);
-    ``kept_success``: its evaluation (NaN before one)."""
+    ``kept_success``: its evaluation (NaN before one); ``ref_success``, ``ref_return``: the
+    guard's reference (NaN before an evaluation); ``frozen_evals``: int32, the evaluations
+    averaged into it while the actor was frozen."""
 
     actor_on: jax.Array
     start_epoch: jax.Array
     gap: jax.Array
     kept: Any
     kept_success: jax.Array
+    ref_success: jax.Array
+    ref_return: jax.Array
+    frozen_evals: jax.Array
 
 
 def policy_side(algo: Any) -> dict:
@@ -74,7 +86,8 @@ def init_gate(gated: bool, algo: Any) -> Gate:
     """A frozen actor when ``gated`` (residual training), else one training from epoch 0."""
     f32 = lambda v: jnp.asarray(v, jnp.float32)  # noqa: E731
     return Gate(actor_on=jnp.asarray(not gated), start_epoch=jnp.asarray(-1 if gated else 0, jnp.int32),
-                gap=f32(jnp.nan), kept=policy_side(algo), kept_success=f32(jnp.nan))
+                gap=f32(jnp.nan), kept=policy_side(algo), kept_success=f32(jnp.nan), ref_success=f32(jnp.nan),
+                ref_return=f32(jnp.nan), frozen_evals=jnp.asarray(0, jnp.int32))
 
 
 def episode_values(q_first: jax.Array, q_last: jax.Array, reward: jax.Array, valid: jax.Array,
@@ -100,20 +113,40 @@ def gap(metrics: dict) -> jax.Array:
     return (metrics["eval_critic_value"] - metrics["eval_seen_value"]) / scale
 
 
-def gate_step(gate: Gate, algo: Any, gap_now: jax.Array, success: jax.Array, epoch: jax.Array,
+def holds(success: jax.Array, ret: jax.Array, ref_success: jax.Array, ref_return: jax.Array) -> jax.Array:
+    """Whether an evaluation (``success``, ``ret``) is within the guard's tolerance of the
+    reference. A NaN on either side (no evaluation, no reference yet) holds."""
+    low_success = success < ref_success - SUCCESS_DROP
+    low_return = ret < ref_return - RETURN_DROP * jnp.abs(ref_return)
+    return ~(low_success | low_return)
+
+
+def gate_step(gate: Gate, algo: Any, gap_now: jax.Array, success: jax.Array, ret: jax.Array, epoch: jax.Array,
               guarded: bool = True):
-    """After epoch ``epoch``, whose closing evaluation measured ``gap_now`` and ``success`` of
-    ``algo``'s policy: the guard's verdict on the epoch's actor (if it trained; ``guarded``
-    False, from-scratch training, keeps every epoch), then the gate. Returns ``(gate, algo,
-    metrics)``; ``algo``'s policy side is the kept one."""
+    """After epoch ``epoch``, whose closing evaluation measured ``gap_now``, ``success`` and the
+    return ``ret`` of ``algo``'s policy: the guard's verdict on the epoch's actor (if it
+    trained; ``guarded`` False, from-scratch training, keeps every epoch), then the gate.
+    Returns ``(gate, algo, metrics)``; ``algo``'s policy side is the kept one."""
+    f32 = lambda v: jnp.asarray(v, jnp.float32)  # noqa: E731
     trained = gate.actor_on & guarded
-    keep = ~trained | ~(gap_now > GAP)  # a NaN gap (no evaluation) keeps
+    keep = ~trained | holds(success, ret, gate.ref_success, gate.ref_return)
     side = jax.tree_util.tree_map(lambda new, old: jnp.where(keep, new, old), policy_side(algo), gate.kept)
-    kept_success = jnp.where(keep & ~jnp.isnan(success), success, gate.kept_success)
+    evaluated = ~jnp.isnan(success) & ~jnp.isnan(ret)
+    kept_success = jnp.where(keep & evaluated, success, gate.kept_success)
+    # The reference: the frozen epochs' running mean, then the best kept evaluation.
+    frozen = ~gate.actor_on & evaluated
+    n = gate.frozen_evals + frozen.astype(jnp.int32)
+    mean = lambda ref, x: jnp.where(n == 1, x, ref + (x - ref) / jnp.maximum(n, 1))  # noqa: E731
+    best = lambda ref, x: jnp.where(jnp.isnan(ref), x, jnp.maximum(ref, x))  # noqa: E731
+    raise_ref = trained & keep & evaluated
+    ref_success = jnp.where(frozen, mean(gate.ref_success, success),
+                            jnp.where(raise_ref, best(gate.ref_success, success), gate.ref_success))
+    ref_return = jnp.where(frozen, mean(gate.ref_return, ret),
+                           jnp.where(raise_ref, best(gate.ref_return, ret), gate.ref_return))
     opens = ~gate.actor_on & (jnp.abs(gap_now) < GAP)
     new = Gate(actor_on=gate.actor_on | opens,
                start_epoch=jnp.where(opens, epoch + 1, gate.start_epoch).astype(jnp.int32),
-               gap=jnp.asarray(gap_now, jnp.float32), kept=side,
-               kept_success=jnp.asarray(kept_success, jnp.float32))
+               gap=f32(gap_now), kept=side, kept_success=f32(kept_success), ref_success=f32(ref_success),
+               ref_return=f32(ref_return), frozen_evals=n)
     metrics = {"actor_kept": keep.astype(jnp.float32), "kept_eval_success": new.kept_success}
     return new, algo.replace(**side), metrics

@@ -646,7 +646,8 @@ def close_epoch(setup: Setup, ts: TrainState, train_out: dict, eval_out: dict) -
     metrics = {k: over_cycles(k, v) for k, v in train_out.items()}
     metrics.update(eval_metrics(setup, eval_out))
     gap = critic_gate.gap(metrics)
-    gate, algo, gate_metrics = critic_gate.gate_step(ts.gate, ts.algo, gap, metrics["eval_success"], ts.epoch,
+    gate, algo, gate_metrics = critic_gate.gate_step(ts.gate, ts.algo, gap, metrics["eval_success"],
+                                                   metrics["eval_return"], ts.epoch,
                                                    guarded=setup.controller is not None)
     metrics.update(gate_metrics)
     metrics.update(

@@ -47,8 +47,10 @@ def test_a_cycle_a_missing_base_and_a_bad_base_value_are_clear_errors(tmp_path):
 # result no longer describes it. Keys removed since a run (config.RETIRED) are dropped from what
 # it saved, and the residual bound is compared as resolved (null means config.RESIDUAL_SCALE).
 MEASURED = {
-    "configs/fetch_pick_and_place/rpl_ddpg_her_sticky.yaml": (
-        "benchmarks/results/recipe/h200_pick_sticky_guard/config.yaml", ["train.epochs=10"]),
+    "configs/fetch_pick_and_place/rpl_ddpg_her_sticky.yaml": ("benchmarks/results/recipe/h200_pick_sticky_gap25/config.yaml", []),
+    "configs/fetch_push/rpl_ddpg_her.yaml": ("benchmarks/results/recipe/h200_push_imperfect_gap25/config.yaml", []),
+    "configs/fetch_push/rpl_ddpg_her_slippery.yaml": ("benchmarks/results/recipe/h200_push_slippery_gap25/config.yaml", []),
+    "configs/fetch_slide/rpl_ddpg_her_slap_tuned.yaml": ("benchmarks/results/recipe/h200_slide_slap_tuned_gap25/config.yaml", []),
 }
 
 
@@ -64,6 +66,8 @@ def test_shipped_config_on_a_gpu_is_the_one_measured(path, monkeypatch):
     for key in config.RETIRED:
         section, field = key.split(".")
         ran[section].pop(field, None)
+    if cfg.algo.residual and ran["algo"].get("residual_scale") is None:
+        ran["algo"]["residual_scale"] = config.RESIDUAL_SCALE  # saved unresolved: null means the default
     if not cfg.algo.residual and ran["algo"].get("residual_scale") == 1.0:
         ran["algo"]["residual_scale"] = None  # from scratch: unused, now null
     diffs = {f"{s}.{k}": (v, got[s][k]) for s in ran for k, v in ran[s].items() if not _same(v, got[s][k])}

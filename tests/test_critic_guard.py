@@ -4,8 +4,8 @@ immature critic and wrecks a perfect controller is not kept (rpl_jax.critic_gate
 The probe: a 2-D point reaching its goal, under a proportional controller that succeeds in
 every episode. An unsafe actor update (learning rate 0.1, no L2 anchor, a full-range
 residual, a critic that has seen one epoch) provably drops the evaluation's success; the
-guard must hand back the controller's actor, bit for bit. With the guard switched off
-(``GAP`` infinite) the same epoch keeps the wrecked actor, so this test fails without it.
+guard must hand back the controller's actor, bit for bit. With the guard switched off (its
+tolerances infinite) the same epoch keeps the wrecked actor, so this test fails without it.
 """
 
 import jax
@@ -47,7 +47,7 @@ def test_an_actor_epoch_that_wrecks_the_controller_is_not_kept():
     frozen, m, before, after = unsafe_epoch()
     controller = float(frozen["eval_success"])
     assert controller == 1.0
-    # The threat is real: the epoch's own actor drops the success, and the critic overestimates it.
+    # The threat is real: the epoch's own actor drops the success (and the critic overestimates it).
     assert float(m["eval_success"]) < controller - 0.3
     assert float(m["critic_gap"]) > critic_gate.GAP
     # The guard hands back the controller's actor and reports the kept policy's success.
@@ -57,7 +57,8 @@ def test_an_actor_epoch_that_wrecks_the_controller_is_not_kept():
 
 
 def test_without_the_guard_the_wrecked_actor_is_kept(monkeypatch):
-    monkeypatch.setattr(critic_gate, "GAP", float("inf"))
+    monkeypatch.setattr(critic_gate, "SUCCESS_DROP", float("inf"))
+    monkeypatch.setattr(critic_gate, "RETURN_DROP", float("inf"))
     frozen, m, before, after = unsafe_epoch()
     assert float(m["actor_kept"]) == 1.0 and not same(before, after)
     assert float(m["kept_eval_success"]) < float(frozen["eval_success"]) - 0.3

@@ -34,8 +34,9 @@ def make(mode, cycles, sticky, env=None):
     return train.make_train(cfg, env or PointGoal(reward_type="sparse"), STICKY if sticky else None)
 
 
-# What an epoch's evaluation writes into the state: the critic gap of its own episodes.
-EVALUATED = ("['gate']['gap']", "['gate']['kept_success']")
+# What an epoch's evaluation writes into the state: the critic gap of its own episodes and the
+# guard's figures.
+EVALUATED = ("['gate']['gap']", "['gate']['kept_success']", "['gate']['ref_success']", "['gate']['ref_return']")
 
 
 @pytest.mark.parametrize("cycles", [1, 2])

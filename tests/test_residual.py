@@ -69,14 +69,15 @@ def test_gate_opens_once_the_critic_predicts_the_return_and_never_closes():
     assert not bool(gate.actor_on) and bool(critic_gate.init_gate(False, algo).actor_on)
     for epoch, (pred, seen) in enumerate([(0.0, -10.0), (-5.0, -10.0), (-9.0, -10.0)]):
         gap = critic_gate.gap(_gap_metrics(pred, seen))
-        gate, algo, m = critic_gate.gate_step(gate, algo, gap, jnp.float32(0.9), jnp.int32(epoch))
+        gate, algo, m = critic_gate.gate_step(gate, algo, gap, jnp.float32(0.9), jnp.float32(-5.0), jnp.int32(epoch))
         assert float(m["actor_kept"]) == 1.0  # a frozen actor is nothing to judge
     # gaps 1.0, 0.5, 0.1: the third is below GAP, so the actor trains from epoch 3.
     assert bool(gate.actor_on) and int(gate.start_epoch) == 3
     np.testing.assert_allclose(float(gate.gap), 0.1, rtol=1e-6)
     nan = critic_gate.gap(_gap_metrics(jnp.nan, -10.0))
     shut = critic_gate.init_gate(True, algo)
-    assert not bool(critic_gate.gate_step(shut, algo, nan, jnp.float32(jnp.nan), jnp.int32(0))[0].actor_on)
+    assert not bool(critic_gate.gate_step(shut, algo, nan, jnp.float32(jnp.nan), jnp.float32(jnp.nan),
+                                          jnp.int32(0))[0].actor_on)
 
 
 def _algo_state(value):
@@ -85,31 +86,55 @@ def _algo_state(value):
                      log_alpha=(), alpha_opt=(), step=jnp.int32(0))
 
 
-def test_guard_restores_the_kept_actor_after_an_overestimated_epoch():
+def _step(gate, algo, success, ret, guarded=True):
+    return critic_gate.gate_step(gate, algo, jnp.float32(0.1), jnp.float32(success), jnp.float32(ret), jnp.int32(5),
+                                 guarded=guarded)
+
+
+def test_the_reference_is_the_frozen_mean_then_the_best_kept_evaluation():
+    algo = _algo_state(1.0)
+    gate = critic_gate.init_gate(True, algo).replace(frozen_evals=jnp.int32(0))
+    for success, ret in ((0.40, -30.0), (0.50, -20.0)):  # two frozen evaluations of the controller
+        gate = gate.replace(actor_on=jnp.asarray(False))
+        gate, algo, _ = _step(gate, algo, success, ret)
+    assert float(gate.ref_success) == pytest.approx(0.45) and float(gate.ref_return) == pytest.approx(-25.0)
+    assert int(gate.frozen_evals) == 2
+    gate = gate.replace(actor_on=jnp.asarray(True))
+    gate, algo, m = _step(gate, algo, 0.60, -24.0)  # better success, return within 5 %: kept, raises both
+    assert float(m["actor_kept"]) == 1.0
+    assert float(gate.ref_success) == pytest.approx(0.60) and float(gate.ref_return) == pytest.approx(-24.0)
+    gate, algo, m = _step(gate, algo, 0.57, -25.0)  # within both tolerances: kept, the reference stays
+    assert float(m["actor_kept"]) == 1.0 and float(gate.ref_success) == pytest.approx(0.60)
+    assert float(gate.ref_return) == pytest.approx(-24.0) and float(m["kept_eval_success"]) == pytest.approx(0.57)
+
+
+def test_guard_restores_the_kept_actor_after_a_worse_evaluation():
     kept = _algo_state(1.0)
-    gate = critic_gate.init_gate(False, kept).replace(kept_success=jnp.float32(0.9))  # training, kept = 1.0
+    gate = critic_gate.init_gate(False, kept).replace(kept_success=jnp.float32(0.9), ref_success=jnp.float32(0.9),
+                                                      ref_return=jnp.float32(-10.0))  # training, kept = 1.0
     moved = _algo_state(7.0).replace(critic={"w": jnp.ones(2)})
-    # The critic promises -2 for an actor whose episodes got -10: an overestimate of 0.8.
-    gate2, algo, m = critic_gate.gate_step(gate, moved, critic_gate.gap(_gap_metrics(-2.0, -10.0)),
-                                           jnp.float32(0.1), jnp.int32(5))
-    assert float(m["actor_kept"]) == 0.0 and float(m["kept_eval_success"]) == pytest.approx(0.9)
-    for field, leaf in (("actor", "w"), ("target_actor", "w"), ("actor_opt", "m")):
-        np.testing.assert_array_equal(getattr(algo, field)[leaf], [1.0, 1.0])
-    np.testing.assert_array_equal(algo.critic["w"], [1.0, 1.0])  # the critic keeps what it learned
-    # An underestimate, or a small gap, keeps the epoch and makes it the new reference.
-    for pred in (-20.0, -9.0):
-        gate3, algo, m = critic_gate.gate_step(gate, moved, critic_gate.gap(_gap_metrics(pred, -10.0)),
-                                               jnp.float32(0.95), jnp.int32(5))
-        assert float(m["actor_kept"]) == 1.0 and float(m["kept_eval_success"]) == pytest.approx(0.95)
+    # Success 0.1 against 0.9, or a return 20 % below the reference: the epoch goes back.
+    for success, ret in ((0.1, -10.0), (0.9, -12.0)):
+        gate2, algo, m = _step(gate, moved, success, ret)
+        assert float(m["actor_kept"]) == 0.0 and float(m["kept_eval_success"]) == pytest.approx(0.9)
+        for field, leaf in (("actor", "w"), ("target_actor", "w"), ("actor_opt", "m")):
+            np.testing.assert_array_equal(getattr(algo, field)[leaf], [1.0, 1.0])
+        np.testing.assert_array_equal(algo.critic["w"], [1.0, 1.0])  # the critic keeps what it learned
+        assert float(gate2.ref_success) == pytest.approx(0.9) and float(gate2.ref_return) == pytest.approx(-10.0)
+    # Within the tolerances (0.05 success, 5 % return) the epoch is kept and is the new kept side.
+    for success, ret in ((0.86, -10.4), (0.95, -9.0)):
+        gate3, algo, m = _step(gate, moved, success, ret)
+        assert float(m["actor_kept"]) == 1.0 and float(m["kept_eval_success"]) == pytest.approx(success)
         np.testing.assert_array_equal(algo.actor["w"], [7.0, 7.0])
         np.testing.assert_array_equal(gate3.kept["actor"]["w"], [7.0, 7.0])
-    # From scratch (guarded False) every epoch is kept, whatever the gap.
-    _, algo, m = critic_gate.gate_step(gate, moved, jnp.float32(5.0), jnp.float32(0.0), jnp.int32(5), guarded=False)
+    # From scratch (guarded False) every epoch is kept, whatever its evaluation.
+    _, algo, m = _step(gate, moved, 0.0, -50.0, guarded=False)
     assert float(m["actor_kept"]) == 1.0 and float(algo.actor["w"][0]) == 7.0
 
 
 def test_gate_freezes_the_actor_inside_the_jitted_epoch(monkeypatch):
-    monkeypatch.setattr(critic_gate, "GAP", float("inf"))  # any finite gap opens (and keeps)
+    for name in ("GAP", "SUCCESS_DROP", "RETURN_DROP"):  # any finite gap opens, every epoch is kept
+        monkeypatch.setattr(critic_gate, name, float("inf"))
     trainer = make_train(residual_cfg("ddpg"), PointGoal(), TOY)
     ts = trainer.init(jax.random.key(0))
     actor0 = jax.tree_util.tree_map(np.asarray, ts.algo.actor)

@@ -26,15 +26,18 @@ def tiny_cfg(*overrides: str, **extra):
 @contextlib.contextmanager
 def unguarded():
     """The residual recipe's gate and guard switched off for what is traced inside: any finite
-    critic gap opens the gate and keeps every actor epoch (``rpl_jax.critic_gate.GAP``
-    infinite), so with :func:`actor_on` and ``algo.residual_scale=1.0`` a residual run is the
-    classic RPL path."""
-    old = critic_gate.GAP
-    critic_gate.GAP = math.inf
+    critic gap opens the gate (``rpl_jax.critic_gate.GAP`` infinite) and every actor epoch is
+    kept (the guard's tolerances infinite), so with :func:`actor_on` and
+    ``algo.residual_scale=1.0`` a residual run is the classic RPL path."""
+    names = ("GAP", "SUCCESS_DROP", "RETURN_DROP")
+    old = {n: getattr(critic_gate, n) for n in names}
+    for n in names:
+        setattr(critic_gate, n, math.inf)
     try:
         yield
     finally:
-        critic_gate.GAP = old
+        for n, v in old.items():
+            setattr(critic_gate, n, v)
 
 
 def actor_on(ts):
