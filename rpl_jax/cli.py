@@ -114,6 +114,27 @@ def _run_rollout(args) -> int:
     return 0
 
 
+def _add_export(sub) -> None:
+    from rpl_jax.deploy import FORMATS
+
+    p = sub.add_parser("export", help="write a trained policy as one ONNX model or jax.export file, with a JSON "
+                                      "sidecar of its inputs and outputs (docs/deploy.md)")
+    p.add_argument("policy", metavar="RUN_OR_POLICY",
+                   help="a trained run (its seed with the best last evaluation) or one policy directory")
+    p.add_argument("--format", required=True, choices=FORMATS,
+                   help="onnx (jax2onnx; pip install 'rpl_jax[onnx]') or jax (a serialized jax.export artifact)")
+    p.add_argument("--out", required=True, metavar="PATH", help="the file to write; the sidecar is PATH.json")
+    p.add_argument("--check", type=positive_int_arg, default=1000, metavar="N",
+                   help="observations the written file is compared on against the JAX policy (default 1000)")
+    p.set_defaults(func=_run_export)
+
+
+def _run_export(args) -> int:
+    from rpl_jax import deploy
+
+    return deploy.run_export(args.policy, args.format, args.out, args.check)
+
+
 def _add_envs(sub) -> None:
     p = sub.add_parser("envs", help="list the registered tasks and their controllers")
     p.set_defaults(func=_run_envs)
@@ -143,6 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     _add_rollout(sub)
     _add_envs(sub)
+    _add_export(sub)
     if importlib.util.find_spec("rpl_jax.train_cli") is not None:
         from rpl_jax import train_cli
 
