@@ -22,10 +22,13 @@ Auto-reset convention (what the learner sees after ``VecEnv.step``):
   where the episode ended, else equal to ``info["final_obs"]``.
 
 Divergence: an env whose step leaves non-finite physics (``qpos`` / ``qvel`` of an
-``mjx.Data``, every float leaf of any other ``data``), observation or reward is reset like an
-ended episode (``info["episode_end"]`` = 1, neither ``done`` nor ``truncated``) and flagged
-with ``info["diverged"]`` = 1; that transition's reward and ``final_obs`` are the non-finite
-ones, so a learner must drop it (``rpl_jax.evaluate.rollout`` does).
+``mjx.Data``, every float leaf of any other ``data``), observation or reward, or physics or an
+observation beyond the task's finite bound (``Env.divergence_bound``, :data:`DIVERGENCE_BOUND`
+in absolute value by default: a simulation that blows up passes through huge finite values
+first), is reset like an ended episode (``info["episode_end"]`` = 1, neither ``done`` nor
+``truncated``) and flagged with ``info["diverged"]`` = 1; that transition's reward and
+``final_obs`` are the diverged ones, so a learner must drop it (``rpl_jax.evaluate.rollout``
+does; training counts these resets as ``nan_resets``).
 
 Tasks are vmapped with the axis name :data:`ENV_AXIS`: ``jax.lax.axis_index(ENV_AXIS)`` is an
 env's index in its batch (tests use it to inject faults into chosen envs).
@@ -40,6 +43,7 @@ over all runs of the call, which keeps the cond (a run with no ended env keeps i
 from __future__ import annotations
 
 import abc
+import math
 from typing import Any, Mapping
 
 import jax
@@ -54,6 +58,11 @@ WRAPPER_INFO_KEYS = ("t", "rng", "final_obs", "episode_end", "diverged")
 ENV_AXIS = "env"
 # vmap axis name of the runs (seeds, sweep points) that one training call steps together.
 RUN_AXIS = "runs"
+# Largest |value| of a physics or observation entry before an env counts as diverged (see the
+# module docstring): far above any position (m), velocity (m/s, rad/s) or force (N) of these
+# tasks, far below the float32 overflow that follows a blow-up. A task may set its own
+# ``divergence_bound``.
+DIVERGENCE_BOUND = 1e6
 
 
 def vmap_runs(fn, in_axes=0, out_axes=0):
@@ -119,6 +128,8 @@ class Env(abc.ABC):
     goal_free_reward: bool = False
     relabelable: bool = True
     dt: float = 0.04
+    # |physics| or |observation| above this counts as a divergence (module docstring).
+    divergence_bound: float = DIVERGENCE_BOUND
 
     @abc.abstractmethod
     def reset(self, key: jax.Array) -> EnvState:
@@ -155,9 +166,10 @@ def _where_tree(mask: jax.Array, a: Any, b: Any) -> Any:
     return jax.tree_util.tree_map(sel, a, b)
 
 
-def finite_mask(state: EnvState) -> jax.Array:
+def finite_mask(state: EnvState, bound: float = math.inf) -> jax.Array:
     """``[N]`` bool: the physics (``qpos`` and ``qvel`` when ``data`` has them, else every
-    float leaf of ``data``), observation and reward of each env of a batch are finite."""
+    float leaf of ``data``), observation and reward of each env of a batch are finite, and the
+    physics and observation within ``bound`` in absolute value."""
     data = state.data
     physics = (data.qpos, data.qvel) if hasattr(data, "qpos") and hasattr(data, "qvel") else data
     n = state.reward.shape[0]
@@ -165,6 +177,10 @@ def finite_mask(state: EnvState) -> jax.Array:
     for x in jax.tree_util.tree_leaves((physics, state.obs, state.reward)):
         if jnp.issubdtype(x.dtype, jnp.inexact):
             ok = ok & jnp.all(jnp.isfinite(jnp.reshape(x, (n, -1))), axis=1)
+    if math.isfinite(bound):
+        for x in jax.tree_util.tree_leaves((physics, state.obs)):
+            if jnp.issubdtype(x.dtype, jnp.inexact):
+                ok = ok & jnp.all(jnp.abs(jnp.reshape(x, (n, -1))) <= bound, axis=1)
     return ok
 
 
@@ -223,7 +239,7 @@ class VecEnv:
 
         t = wrapper["t"] + 1
         terminated = nxt.done > 0
-        diverged = ~finite_mask(nxt)
+        diverged = ~finite_mask(nxt, getattr(self.env, "divergence_bound", DIVERGENCE_BOUND))
         time_limit = (t >= self.episode_length) & ~terminated & ~diverged
         end = terminated | time_limit | diverged
         truncated = time_limit.astype(jnp.float32)

@@ -157,12 +157,13 @@ class PointGoal(Env):
 
 class DivergingPoint(PointGoal):
     """PointGoal whose physics diverges in the envs of batch index ``nan_envs``: their
-    position (in ``data`` and the observation) becomes NaN at step ``nan_step`` of every
-    episode (the env index is ``jax.lax.axis_index(ENV_AXIS)`` under VecEnv)."""
+    position (in ``data`` and the observation) becomes ``value`` (NaN, or a huge finite
+    number) at step ``nan_step`` of every episode (the env index is
+    ``jax.lax.axis_index(ENV_AXIS)`` under VecEnv)."""
 
-    def __init__(self, nan_envs=(), nan_step: int = 3, **kwargs):
+    def __init__(self, nan_envs=(), nan_step: int = 3, value: float = float("nan"), **kwargs):
         super().__init__(**kwargs)
-        self.nan_envs, self.nan_step = tuple(nan_envs), nan_step
+        self.nan_envs, self.nan_step, self.value = tuple(nan_envs), nan_step, float(value)
 
     def reset(self, key):
         s = super().reset(key)
@@ -175,7 +176,7 @@ class DivergingPoint(PointGoal):
         s = super().step(state.replace(data=state.data["goal"]), action)
         index = jax.lax.axis_index(ENV_AXIS)
         bad = (t == self.nan_step) & jnp.any(jnp.asarray([index == e for e in self.nan_envs] or [False]))
-        pos = jnp.where(bad, jnp.nan, s.obs["observation"])
+        pos = jnp.where(bad, self.value, s.obs["observation"])
         goal = state.data["goal"]
         return s.replace(
             data={"goal": goal, "pos": pos, "t": t},
