@@ -1,6 +1,8 @@
 """Task registry: ``make(name, **overrides)``, ``names()``, and each task's controllers.
 
-Tasks register lazily (by module path) so that importing ``envs`` compiles nothing.
+Tasks register lazily (by module path) so that importing ``envs`` compiles nothing. Each
+shipped task's options live in a module that imports no physics (``envs/*/options.py``), so
+that :func:`check_options` validates a config's ``env.overrides`` without MuJoCo or MJX.
 """
 
 from __future__ import annotations
@@ -20,6 +22,13 @@ _TASKS: dict[str, str] = {
     "ScrewCapTighten": "envs.screw.task:ScrewCapTighten",
     "PusherPolicy1": "envs.pusher.task:PusherPolicy1",
     "PusherPolicy2": "envs.pusher.task:PusherPolicy2",
+}
+
+# name -> module whose TASKS maps it to (options dataclass, defaults): light, for check_options.
+_OPTIONS: dict[str, str] = {
+    **dict.fromkeys(("FetchReach", "FetchPush", "FetchSlide", "FetchPickAndPlace"), "envs.fetch.options"),
+    **dict.fromkeys(("ScrewCap", "ScrewCapTighten"), "envs.screw.options"),
+    **dict.fromkeys(("PusherPolicy1", "PusherPolicy2"), "envs.pusher.options"),
 }
 
 # env name -> controller name -> "module:factory"; factory() returns a Controller.
@@ -53,8 +62,10 @@ _CONTROLLERS: dict[str, dict[str, str]] = {
 
 
 def register(name: str, target: str, controllers: dict[str, str] | None = None) -> None:
-    """Adds a task (``"module:factory"``) and optionally its controllers."""
+    """Adds a task (``"module:factory"``) and optionally its controllers (its options are
+    checked by building it)."""
     _TASKS[name] = target
+    _OPTIONS.pop(name, None)
     if controllers:
         _CONTROLLERS.setdefault(name, {}).update(controllers)
 
@@ -82,6 +93,21 @@ def make(name: str, **overrides: Any):
     """Builds task ``name`` with its config fields overridden (validated before any tracing)."""
     check_name(name)
     return _load(_TASKS[name])(**overrides)
+
+
+def check_options(name: str, overrides: dict) -> None:
+    """Validates task options as ``make(name, **overrides)`` does, without building the task:
+    the same ``ValueError`` for an unknown option or a bad value. A shipped task's options are
+    checked by its light options module (no MuJoCo or MJX); a task registered at run time
+    is built."""
+    check_name(name)
+    if name not in _OPTIONS:
+        make(name, **overrides)
+        return
+    from envs.fetch.options import build_config
+
+    cls, defaults = importlib.import_module(_OPTIONS[name]).TASKS[name]
+    build_config(cls, defaults, overrides)
 
 
 def make_controller(env_name: str, name: str):

@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any, Callable, Iterable
 
 import yaml
 
-from rpl_jax.validation import did_you_mean
+from rpl_jax.validation import did_you_mean, shown
 
 if TYPE_CHECKING:  # jax is imported lazily: validating a config must not wait for it
     from rpl_jax.algos.common import HParams
@@ -269,7 +269,7 @@ def _coerce(key: str, value: Any, hint: Any, errors: list[str]) -> Any:
                 if not trial:
                     return out
             names = " or ".join(m.__name__ for m in members)
-            errors.append(f"{key}: expected {names}{' or null' if optional else ''}, got {type(value).__name__} {value!r}")
+            errors.append(f"{key}: expected {names}{' or null' if optional else ''}, got {type(value).__name__} {shown(value)}")
             return value
         hint = members[0]
     if hint is float:
@@ -280,7 +280,7 @@ def _coerce(key: str, value: Any, hint: Any, errors: list[str]) -> Any:
                 pass
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             if not math.isfinite(value):
-                errors.append(f"{key}: must be finite, got {value!r}")
+                errors.append(f"{key}: must be finite, got {shown(value)}")
             return float(value)
     elif hint is int and isinstance(value, int) and not isinstance(value, bool):
         return value
@@ -291,7 +291,7 @@ def _coerce(key: str, value: Any, hint: Any, errors: list[str]) -> Any:
     elif hint is dict and isinstance(value, dict):
         return dict(value)
     name = getattr(hint, "__name__", str(hint))
-    errors.append(f"{key}: expected {name}{' or null' if optional else ''}, got {type(value).__name__} {value!r}")
+    errors.append(f"{key}: expected {name}{' or null' if optional else ''}, got {type(value).__name__} {shown(value)}")
     return value
 
 
@@ -310,7 +310,8 @@ def _section(name: str, raw: Any, errors: list[str]):
             errors.append(f"{name}.{key}: removed: {RETIRED[f'{name}.{key}']}; delete the key")
             continue
         if key not in fields:
-            errors.append(f"{name}.{key}: unknown key{did_you_mean(key, fields)}; valid: {', '.join(sorted(fields))}")
+            errors.append(f"{name}.{shown(key, quote=False)}: unknown key{did_you_mean(key, fields)}; "
+                          f"valid: {', '.join(sorted(fields))}")
             continue
         values[key] = _coerce(f"{name}.{key}", value, hints[key], errors)
     try:
@@ -329,7 +330,7 @@ def _value_errors(cfg: Config) -> list[str]:
 
     for key, allowed in CHOICES.items():
         if isinstance(get(key), str) and get(key) not in allowed:
-            errors.append(f"{key}: {get(key)!r} is not one of {', '.join(allowed)}{did_you_mean(get(key), allowed)}")
+            errors.append(f"{key}: {shown(get(key))} is not one of {', '.join(allowed)}{did_you_mean(get(key), allowed)}")
     checks = [(k, lambda v: v > 0, "must be > 0") for k in _POSITIVE]
     checks += [(k, lambda v: v >= 0, "must be >= 0") for k in _NON_NEGATIVE]
     checks += [(k, lambda v: 0 <= v <= 1, "must be in [0, 1]") for k in _UNIT]
@@ -337,7 +338,7 @@ def _value_errors(cfg: Config) -> list[str]:
         value = get(key)
         numeric = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
         if numeric and not ok(value):
-            errors.append(f"{key}: {msg}, got {value!r}")
+            errors.append(f"{key}: {msg}, got {shown(value)}")
     a, t = cfg.algo, cfg.train
     if isinstance(a.batch_size, int) and isinstance(t.buffer_size, int) and a.batch_size > t.buffer_size:
         errors.append(f"algo.batch_size: {a.batch_size} is larger than the buffer (train.buffer_size={t.buffer_size})")
@@ -352,23 +353,23 @@ def _value_errors(cfg: Config) -> list[str]:
     if a.name == "sac" and a.learn_alpha is True and isinstance(a.init_alpha, float) and a.init_alpha <= 0:
         errors.append("algo.init_alpha: must be > 0 when algo.learn_alpha is true")
     if a.name == "sac" and isinstance(a.noise_spread, float) and a.noise_spread != 0.0:
-        errors.append(f"algo.noise_spread: {a.noise_spread!r} needs algo.name ddpg or td3 (SAC explores by sampling "
+        errors.append(f"algo.noise_spread: {shown(a.noise_spread)} needs algo.name ddpg or td3 (SAC explores by sampling "
                       "its own policy and has no action noise to spread); use 0.0")
     if a.residual is True and cfg.env.controller is None:
         errors.append("algo.residual: true needs env.controller (the base policy)")
     if a.residual is False and cfg.env.controller is not None:
-        errors.append(f"env.controller: {cfg.env.controller!r} is set but algo.residual is false")
+        errors.append(f"env.controller: {shown(cfg.env.controller)} is set but algo.residual is false")
     scale = a.residual_scale
     if isinstance(scale, (int, float)) and not isinstance(scale, bool):
         if not (math.isfinite(scale) and 0 < scale <= 2):
             errors.append(f"algo.residual_scale: must be in (0, 2] (the largest change the residual may make to an "
-                          f"action in [-1, 1]), got {scale!r}")
+                          f"action in [-1, 1]), got {shown(scale)}")
         elif a.residual is not True:
-            errors.append(f"algo.residual_scale: {scale!r} needs algo.residual: true (it scales the residual on "
+            errors.append(f"algo.residual_scale: {shown(scale)} needs algo.residual: true (it scales the residual on "
                           "the controller's action); leave it null for from-scratch training")
     if a.residual is True and t.eval_every != 1:
         errors.append(f"train.eval_every: residual training needs 1 (the critic guard judges every actor epoch by "
-                      f"the evaluation that closes it, rpl_jax.critic_gate), got {t.eval_every!r}")
+                      f"the evaluation that closes it, rpl_jax.critic_gate), got {shown(t.eval_every)}")
     if a.train_controller is True and a.residual is not True:
         errors.append("algo.train_controller: true needs algo.residual: true (and env.controller)")
     if a.effective_residual is True and a.residual is not True:
@@ -379,14 +380,14 @@ def _value_errors(cfg: Config) -> list[str]:
     if t.eval_mode == "ride":
         ride = "train.eval_mode: 'ride' scores the policy an epoch started with"
         if t.eval_every != 1:
-            errors.append(f"{ride} at no extra chained steps, so it needs train.eval_every 1, got {t.eval_every!r}")
+            errors.append(f"{ride} at no extra chained steps, so it needs train.eval_every 1, got {shown(t.eval_every)}")
         if a.residual is True:
             errors.append(f"{ride}, not the epoch's update that residual training's critic guard judges; "
                           "use eval_mode 'phase'")
         if t.keep_best is True:
             errors.append(f"{ride}, not the end-of-epoch policy that train.keep_best exports; use eval_mode 'phase'")
         if t.devices != 1:
-            errors.append(f"train.eval_mode: 'ride' is not supported with train.devices {t.devices!r} yet (the riding "
+            errors.append(f"train.eval_mode: 'ride' is not supported with train.devices {shown(t.devices)} yet (the riding "
                           "envs would break the env axis's split over devices); use 1 or eval_mode 'phase'")
     if a.observe_base is True and a.residual is not True:
         errors.append("algo.observe_base: true needs algo.residual: true (and env.controller)")
@@ -405,10 +406,10 @@ def _placement_errors(cfg: Config) -> list[str]:
     devices, shards = t.devices, t.replay_shards
     errors = []
     if isinstance(devices, str) and devices != "all" or isinstance(devices, int) and devices <= 0:
-        errors.append(f"train.devices: must be a positive integer or 'all', got {devices!r}")
+        errors.append(f"train.devices: must be a positive integer or 'all', got {shown(devices)}")
         devices = None
     if isinstance(shards, int) and shards <= 0:
-        errors.append(f"train.replay_shards: must be a positive integer or null, got {shards!r}")
+        errors.append(f"train.replay_shards: must be a positive integer or null, got {shown(shards)}")
         shards = None
     if isinstance(devices, int) and isinstance(shards, int):
         errors += divisibility_errors(cfg, devices, shards)
@@ -440,11 +441,11 @@ def _env_errors(cfg: Config) -> list[str]:
     import envs  # the registry imports no task module
 
     if cfg.env.name not in envs.names():
-        return [f"env.name: unknown env {cfg.env.name!r}{did_you_mean(cfg.env.name, envs.names())}; "
+        return [f"env.name: unknown env {shown(cfg.env.name)}{did_you_mean(cfg.env.name, envs.names())}; "
                 f"valid: {', '.join(envs.names())}"]
     ctrls = envs.controller_names(cfg.env.name)
     if cfg.env.controller is not None and cfg.env.controller not in ctrls:
-        return [f"env.controller: unknown controller {cfg.env.controller!r} for {cfg.env.name}"
+        return [f"env.controller: unknown controller {shown(cfg.env.controller)} for {cfg.env.name}"
                 f"{did_you_mean(cfg.env.controller, ctrls)}; valid: {', '.join(ctrls) or '(none)'}"]
     if cfg.env.controller is None or not (cfg.env.controller_params or cfg.algo.train_controller is True):
         return []
@@ -455,7 +456,7 @@ def _env_errors(cfg: Config) -> list[str]:
     ctrl = envs.make_controller(cfg.env.name, cfg.env.controller)
     errors = [f"env.controller_params: {e}" for e in param_errors(ctrl, params)]
     if cfg.algo.train_controller is True and (ctrl.stateful or not ctrl.ranges):
-        errors.append(f"algo.train_controller: controller {ctrl.name!r} must be stateless with tunable "
+        errors.append(f"algo.train_controller: controller {shown(ctrl.name)} must be stateless with tunable "
                       f"parameters (stateful: {ctrl.stateful}, ranges: {sorted(ctrl.ranges)})")
     return errors
 
@@ -472,7 +473,8 @@ def from_dict(raw: Any, *, check_env: bool = True, check_task: Callable[[EnvConf
         raise ValueError(f"config must be a mapping, got {type(raw).__name__}")
     for key in raw:
         if key not in SECTIONS:
-            errors.append(f"{key}: unknown section{did_you_mean(key, SECTIONS)}; valid: {', '.join(SECTIONS)}")
+            errors.append(f"{shown(key, quote=False)}: unknown section{did_you_mean(key, SECTIONS)}; "
+                          f"valid: {', '.join(SECTIONS)}")
     sections = {name: _section(name, raw.get(name), errors) for name in SECTIONS}
     cfg = Config(**sections)
     errors += _value_errors(cfg)
@@ -500,7 +502,7 @@ def apply_overrides(raw: dict, overrides: Iterable[str]) -> dict:
         path, sep, text = item.partition("=")
         keys = [k.strip() for k in path.split(".")]  # ' train . epochs' is train.epochs
         if not sep or len(keys) < 2 or not all(keys):
-            errors.append(f"--set {item!r}: expected SECTION.KEY=VALUE")
+            errors.append(f"--set {shown(item)}: expected SECTION.KEY=VALUE")
             continue
         node = raw
         for k in keys[:-1]:
@@ -508,7 +510,7 @@ def apply_overrides(raw: dict, overrides: Iterable[str]) -> dict:
             if child is None:
                 child = node[k] = {}
             if not isinstance(child, dict):
-                errors.append(f"--set {item!r}: {k} is not a mapping")
+                errors.append(f"--set {shown(item)}: {k} is not a mapping")
                 break
             node = child
         else:
@@ -540,7 +542,7 @@ class DuplicateKeyError(yaml.constructor.ConstructorError):
     """A mapping names one key twice (PyYAML would keep the last value silently)."""
 
     def __init__(self, key: Any, first: yaml.Mark, again: yaml.Mark):
-        super().__init__(None, None, f"duplicate key {key!r}", again)
+        super().__init__(None, None, f"duplicate key {shown(key)}", again)
         self.key, self.first, self.again = key, (first.line + 1, first.column + 1), (again.line + 1, again.column + 1)
 
 
@@ -579,7 +581,7 @@ def safe_dump(data: Any, **kwargs) -> str:
 
 
 def _duplicate(e: DuplicateKeyError) -> str:
-    return (f"duplicate key {e.key!r} at line {e.again[0]}, column {e.again[1]} (first at line {e.first[0]}, "
+    return (f"duplicate key {shown(e.key)} at line {e.again[0]}, column {e.again[1]} (first at line {e.first[0]}, "
             f"column {e.first[1]}); a key may appear once per mapping")
 
 
@@ -589,10 +591,12 @@ def yaml_value(text: str, what: str) -> Any:
     try:
         return yaml.load(text, Loader=Loader)
     except DuplicateKeyError as e:
-        raise ValueError(f"{what}: {text!r}: {_duplicate(e)}") from None
+        raise ValueError(f"{what}: {shown(text)}: {_duplicate(e)}") from None
     except yaml.YAMLError as e:
         problem = getattr(e, "problem", None) or str(e).splitlines()[0]
-        raise ValueError(f"{what}: {text!r} is not valid YAML ({problem})") from None
+        raise ValueError(f"{what}: {shown(text)} is not valid YAML ({problem})") from None
+    except RecursionError:
+        raise ValueError(f"{what}: {shown(text)} is nested too deeply to read") from None
 
 
 def read_yaml(path: str) -> Any:
@@ -618,6 +622,8 @@ def read_yaml(path: str) -> Any:
         raise ValueError(f"{path}: {_duplicate(e)}") from None
     except yaml.YAMLError as e:
         raise ValueError(f"{path} is not valid YAML: {e}") from None
+    except RecursionError:
+        raise ValueError(f"{path}: nested too deeply to read (is it a config file?)") from None
 
 
 # Optional top-level block of a config file: ``SECTION.KEY: value`` overrides applied when
@@ -656,7 +662,7 @@ def read_config(path: str, _chain: tuple[str, ...] = ()) -> dict:
     raw = dict(raw)
     base = raw.pop(BASE)
     if not isinstance(base, str) or not base:
-        raise ValueError(f"{path}: base: expected the path of a config file (relative to {path}), got {base!r}")
+        raise ValueError(f"{path}: base: expected the path of a config file (relative to {path}), got {shown(base)}")
     return _merge(read_config(os.path.join(os.path.dirname(path), base), _chain + (real,)), raw)
 
 
@@ -680,17 +686,47 @@ def resolve(raw: dict, overrides: Iterable[str] = (), *, check_env: bool = True,
     if accel is None:
         return from_dict(apply_overrides(raw, overrides), check_env=check_env, check_task=check_task)
     if not isinstance(accel, dict) or not all(isinstance(k, str) for k in accel):
-        raise ValueError(f"{ACCELERATOR}: expected a mapping of SECTION.KEY: value, got {accel!r}")
+        raise ValueError(f"{ACCELERATOR}: expected a mapping of SECTION.KEY: value, got {shown(accel)}")
     accel_overrides = [f"{k}={safe_dump(v, default_flow_style=True).strip().removesuffix('...').strip()}"
                        for k, v in accel.items()]
     # Both variants are validated wherever the file is loaded; the user's --set wins in both.
     on_accel = from_dict(apply_overrides(raw, accel_overrides + overrides), check_env=check_env, check_task=check_task)
     on_cpu = from_dict(apply_overrides(raw, overrides), check_env=check_env, check_task=check_task)
     if backend is None:
-        import jax
-
-        backend = jax.default_backend()
+        backend = default_backend()
     return on_cpu if backend == "cpu" else on_accel
+
+
+def _accelerator_plugin_installed() -> bool:
+    """Whether a JAX accelerator backend could be loaded: a PJRT plugin (the ``jax_plugins``
+    namespace package or entry point group, as jax finds them: CUDA, ROCm, Metal...) or libtpu.
+    Found by name, without importing anything."""
+    import importlib.metadata
+    import importlib.util
+
+    if importlib.util.find_spec("libtpu") is not None:
+        return True
+    try:
+        if importlib.util.find_spec("jax_plugins") is not None:
+            return True
+    except (ImportError, ValueError):
+        pass
+    return bool(importlib.metadata.entry_points(group="jax_plugins"))
+
+
+def default_backend() -> str:
+    """``jax.default_backend()``, without importing jax (about 1 s) where the answer can only be
+    "cpu": ``JAX_PLATFORMS`` names the CPU first, or no accelerator plugin is installed
+    (:func:`_accelerator_plugin_installed`). A process that already imported jax asks it."""
+    import sys
+
+    if "jax" not in sys.modules:
+        platforms = os.environ.get("JAX_PLATFORMS", "").strip()
+        if platforms.split(",")[0].strip().lower() == "cpu" or not (platforms or _accelerator_plugin_installed()):
+            return "cpu"
+    import jax
+
+    return jax.default_backend()
 
 
 def dump(cfg: Config) -> str:

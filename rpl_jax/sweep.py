@@ -9,6 +9,9 @@ A sweep file::
       algo.actor_lr: [1.0e-3, 3.0e-4]
       algo.hidden: [64, 128]
 
+``base:`` is required (a sweep varies a config), and a grid may have at most
+:data:`MAX_POINTS` (10,000) points: a larger one is refused with one error naming its count.
+
 Points that differ only in traced coefficients (:data:`rpl_jax.config.TRACED_KEYS`, the
 ``HParams``) and seeds form a group: its runs (points x seeds) are initialised and trained
 by ONE jitted, vmapped call per epoch. Keys that change shapes or the compiled structure
@@ -25,6 +28,7 @@ import csv
 import dataclasses
 import itertools
 import json
+import math
 import os
 import shutil
 import time
@@ -35,9 +39,13 @@ import numpy as np
 from rpl_jax import config as config_lib
 from rpl_jax import runner
 from rpl_jax.config import Config
-from rpl_jax.validation import check_new_dir, check_seeds, did_you_mean
+from rpl_jax.validation import check_new_dir, check_seeds, did_you_mean, shown
 
 FIELDS = ("base", "set", "seeds", "grid")
+MAX_POINTS = 10_000
+"""The most grid points a sweep file may have: each point is a run directory and a config to
+validate (a grid of a few lists of a few dozen values each passes it; a larger one is a typo or
+several sweeps)."""
 # The longest file name most file systems take (NAME_MAX of ext4, XFS, btrfs, APFS, NTFS...):
 # a point's run directory is named after its grid values, so it must fit.
 NAME_MAX = 255
@@ -92,38 +100,47 @@ def folder_name_error(name: str) -> str | None:
 
 def load_sweep(path: str) -> Sweep:
     """Reads and validates a sweep file and every point's config; one ``ValueError`` lists
-    every problem (the task options of each point are not built here)."""
+    every problem (the task options of each point are not built here). A file without
+    ``base:`` is refused, and so is a grid of more than :data:`MAX_POINTS` points (before any
+    point is made)."""
     raw = config_lib.read_yaml(path)
     if not isinstance(raw, dict):
         raise ValueError(f"{path}: a sweep must be a mapping with keys {', '.join(FIELDS)}")
     errors = [f"{k}: unknown sweep key{did_you_mean(k, FIELDS)}; valid: {', '.join(FIELDS)}" for k in raw if k not in FIELDS]
     base = raw.get("base")
     base_raw: Any = {}
-    if base is not None and not isinstance(base, str):
-        errors.append(f"base: expected a config path, got {base!r}")
-    elif base is not None:
+    if base is None:
+        errors.append("base: missing; a sweep names the config it varies (base: CONFIG.yaml, relative to the sweep file)")
+    elif not isinstance(base, str):
+        errors.append(f"base: expected a config path, got {shown(base)}")
+    else:
         try:
             base_raw = config_lib.read_config(os.path.join(os.path.dirname(path), base))
         except ValueError as e:
             errors.append(f"base: {e}")
     overrides = raw.get("set") or {}
     if not isinstance(overrides, dict):
-        errors.append(f"set: expected a mapping of dotted keys to values, got {overrides!r}")
+        errors.append(f"set: expected a mapping of dotted keys to values, got {shown(overrides)}")
         overrides = {}
     seeds = raw.get("seeds", 1)
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds <= 0:
-        errors.append(f"seeds: must be a positive integer, got {seeds!r}")
+        errors.append(f"seeds: must be a positive integer, got {shown(seeds)}")
     grid = raw.get("grid") or {}
     if not isinstance(grid, dict) or not all(isinstance(v, list) and v for v in grid.values()):
-        errors.append(f"grid: expected a mapping of dotted keys to non-empty lists, got {grid!r}")
+        errors.append(f"grid: expected a mapping of dotted keys to non-empty lists, got {shown(grid)}")
         grid = {}
+    count = math.prod(len(v) for v in grid.values())
+    if count > MAX_POINTS:
+        sizes = " x ".join(str(len(v)) for v in grid.values())
+        raise ValueError(f"{path}: grid: {count:,} points ({sizes}), more than a sweep may have ({MAX_POINTS:,}); "
+                         "split it into several sweep files")
     points, seen = [], set()
     for combo in itertools.product(*grid.values()):
         values = dict(zip(grid, combo))
         name = _point_name(values)
         folder_error = folder_name_error(name)
         if folder_error:
-            errors.append(f"grid point {name!r}: {folder_error}")
+            errors.append(f"grid point {shown(name)}: {folder_error}")
         items = [f"{k}={json.dumps(v)}" for k, v in {**overrides, **values}.items()]
         try:
             points.append(Point(name, values, config_lib.resolve(base_raw, items)))
@@ -139,7 +156,7 @@ def load_sweep(path: str) -> Sweep:
             errors.append(f"{p.name}: {e}")
     for name, count in sorted(collections.Counter(p.name for p in points).items()):
         if count > 1:
-            errors.append(f"grid: {count} points are named {name!r} (equal values written differently, "
+            errors.append(f"grid: {count} points are named {shown(name)} (equal values written differently, "
                           "e.g. 0.001 and 1.0e-3) and would share one run directory; list each value once")
     if errors:
         raise ValueError(f"{len(errors)} sweep error(s) in {path}:\n  " + "\n  ".join(errors))

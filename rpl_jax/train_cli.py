@@ -46,18 +46,19 @@ def make_task(env_cfg):
 
 def load_checked(path: str | None, overrides):
     """``(cfg, env, controller)``: the config validated with the task's own options (all
-    errors in one ``ValueError``), and the task built, nothing compiled."""
-    built = {}
+    errors in one ``ValueError``; the options are checked without building the task, see
+    ``envs.check_options``), then the task built, nothing compiled."""
+    import envs
 
     def check_task(env_cfg):
         try:
-            built["task"] = make_task(env_cfg)
+            envs.check_options(env_cfg.name, env_cfg.overrides)
         except (ValueError, TypeError) as e:
             return str(e)
         return None
 
     cfg = config_lib.load(path, overrides, check_task=check_task)
-    env, ctrl = built.get("task") or make_task(cfg.env)
+    env, ctrl = make_task(cfg.env)
     return cfg, env, ctrl
 
 

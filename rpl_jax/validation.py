@@ -9,8 +9,22 @@ import os
 from typing import Any, Iterable
 
 
+SHOWN_CHARS = 200
+"""The longest echo of a value in an error message (:func:`shown`)."""
+
+
+def shown(value: Any, limit: int = SHOWN_CHARS, quote: bool = True) -> str:
+    """``repr(value)`` (``str`` with ``quote=False``) for an error message, cut to ``limit``
+    characters and ``...`` so that a pasted blob or a huge list stays one readable line."""
+    text = repr(value) if quote else str(value)
+    return text if len(text) <= limit else text[:limit] + f"... ({len(text):,} characters)"
+
+
 def did_you_mean(name: str, allowed: Iterable[str]) -> str:
-    """``" (did you mean 'x'?)"`` for the closest allowed name, or ``""``."""
+    """``" (did you mean 'x'?)"`` for the closest allowed name, or ``""`` (also for a name too
+    long to be a typo of one, which difflib would take long to compare)."""
+    if len(str(name)) > 100:
+        return ""
     close = difflib.get_close_matches(str(name), list(allowed), n=1, cutoff=0.6)
     return f" (did you mean {close[0]!r}?)" if close else ""
 

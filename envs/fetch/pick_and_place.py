@@ -4,14 +4,7 @@ the air (fingers driven by ``grip``)."""
 from __future__ import annotations
 
 from envs.fetch.base import FetchBase, FetchConfig, build_config
-
-DEFAULTS = dict(
-    block_gripper=False,
-    initial_gripper=(1.3418, 0.7491, 0.5347),
-    obj_range=0.15,
-    target_range=0.15,
-    target_in_the_air=True,
-)
+from envs.fetch.options import PICK_AND_PLACE as DEFAULTS
 
 
 class FetchPickAndPlace(FetchBase):

@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 from envs.fetch.base import FetchBase, FetchConfig, build_config
-
-DEFAULTS = dict(block_gripper=True, initial_gripper=(1.3455, 0.7490, 0.4136), obj_range=0.15, target_range=0.15)
+from envs.fetch.options import PUSH as DEFAULTS
 
 
 class FetchPush(FetchBase):

@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 from envs.fetch.base import FetchBase, FetchConfig, build_config
-
-DEFAULTS = dict(block_gripper=True, initial_gripper=(1.3418, 0.7491, 0.5347), target_range=0.15)
+from envs.fetch.options import REACH as DEFAULTS
 
 
 class FetchReach(FetchBase):

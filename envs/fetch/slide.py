@@ -9,18 +9,7 @@ slide, as in Fetch.
 from __future__ import annotations
 
 from envs.fetch.base import FetchBase, FetchConfig, build_config
-
-DEFAULTS = dict(
-    block_gripper=True,
-    initial_gripper=(0.9927, 0.7490, 0.4127),  # the real robot base is moved back for Slide
-    obj_range=0.1,
-    target_range=0.3,
-    target_offset=(0.4, 0.0, 0.0),
-    friction_range=(0.1, 0.1),
-    # With 4 Newton iterations the strike's contact impulse is far from converged (in C MuJoCo
-    # too): the puck leaves spinning at 20-100 rad/s, tips and jumps; 8 converge.
-    solver_iterations=8,
-)
+from envs.fetch.options import SLIDE as DEFAULTS
 
 
 class FetchSlide(FetchBase):
