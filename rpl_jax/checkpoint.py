@@ -13,6 +13,11 @@ completed; the last :data:`KEEP` are kept) with two items:
   a restore whose arrays differ from them is refused as damaged, naming the arrays, also where
   orbax decodes changed files without complaint.
 
+A damaged newest checkpoint is refused, naming it and the next-older intact one; with
+``older=True`` (``train --resume-from-older``) the restore falls back to that one and moves the
+damaged step aside to ``RUN_DIR/damaged_checkpoints/`` (orbax would otherwise skip every save
+up to its epoch).
+
 Atomicity comes from orbax: a step is written to ``<epoch>.orbax-checkpoint-tmp-<time>/``
 and renamed into place once complete, so a kill at any moment leaves the last renamed step
 intact, and an unrenamed one is never listed nor restored. Saves are asynchronous: the arrays are copied to host memory first, so the
@@ -21,7 +26,10 @@ next (donating) epoch can run while the files are written; :meth:`Checkpointer.c
 
 from __future__ import annotations
 
+import logging
 import os
+import shutil
+import sys
 import zlib
 from typing import Any
 
@@ -34,6 +42,8 @@ from rpl_jax.config import Config
 from rpl_jax.sharding import host_array
 
 DIRNAME = "checkpoints"
+# Where a damaged checkpoint that a resume fell back past is kept (train --resume-from-older).
+DAMAGED_DIRNAME = "damaged_checkpoints"
 KEEP = 2
 FORMAT = 1
 # Joint training's Adam steps phi in shares of each range (controller_params.to_unit); a
@@ -158,31 +168,154 @@ class NoCheckpoint(ValueError):
     """A run directory that holds no committed checkpoint (a run stopped before its first)."""
 
 
-def damaged(directory: str, epoch: int, error: Exception) -> ValueError:
-    """The one error for a committed checkpoint that cannot be read (files truncated or edited)."""
+class Damaged(ValueError):
+    """A committed checkpoint that cannot be read, or whose arrays differ from what was written:
+    ``reason`` says what failed, the message adds what to do (``hint``)."""
+
+    def __init__(self, directory: str, epoch: int, reason: str, hint: str | None = None):
+        self.directory, self.epoch, self.reason = directory, epoch, reason
+        hint = hint or f"move {os.path.join(directory, str(epoch))} aside to resume from the checkpoint before it"
+        super().__init__(f"checkpoint {epoch} in {directory} cannot be read ({reason}); {hint}")
+
+    def with_hint(self, hint: str) -> "Damaged":
+        return Damaged(self.directory, self.epoch, self.reason, hint)
+
+
+def damaged(directory: str, epoch: int, error: Exception, hint: str | None = None) -> Damaged:
+    """The one error for a committed checkpoint that cannot be read (files truncated or edited);
+    ``hint`` replaces the default advice (move it aside)."""
     first = (str(error).strip().splitlines() or [""])[0]
-    return ValueError(f"checkpoint {epoch} in {directory} cannot be read ({type(error).__name__}: {first[:300]}); "
-                      f"move {os.path.join(directory, str(epoch))} aside to resume from the checkpoint before it")
+    return Damaged(directory, epoch, f"{type(error).__name__}: {first[:300]}", hint)
 
 
-def latest_meta(run_dir: str) -> dict:
+def _older_hint(directory: str, epoch: int, older: int | None, steps: int = 2) -> str:
+    """The advice of :func:`damaged` once the next-older checkpoint was checked (of ``steps``)."""
+    if older is None and steps == 1:
+        return "it is the only checkpoint: restore its files from a copy, or start a new run"
+    if older is None:
+        return "no older checkpoint is intact; start a new run"
+    return (f"the next-older checkpoint, {older}, is intact: resume from it with --resume-from-older (which moves "
+            f"checkpoint {epoch} to {DAMAGED_DIRNAME}/), or move {os.path.join(directory, str(epoch))} aside")
+
+
+class _Drop(logging.Filter):
+    """Drops the log records whose message starts with one of ``prefixes``."""
+
+    def __init__(self, *prefixes: str):
+        super().__init__()
+        self.prefixes = prefixes
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not str(record.msg).startswith(self.prefixes)
+
+
+# What orbax warns about every read-only manager, which is how this module reads checkpoints.
+_READ_ONLY_NOTICE = _Drop("Given directory is read only")
+
+
+def _read_only(directory: str) -> ocp.CheckpointManager:
+    """A read-only manager of ``directory``, without orbax's notices that it is read only."""
+    _quiet_closed_loop_callbacks()
+    logger = logging.getLogger("absl")  # orbax logs through absl
+    logger.addFilter(_READ_ONLY_NOTICE)
+    try:
+        options = ocp.CheckpointManagerOptions(read_only=True, save_interval_steps=0, create=False,
+                                               cleanup_tmp_directories=False)
+        return ocp.CheckpointManager(directory, options=options)
+    finally:
+        logger.removeFilter(_READ_ONLY_NOTICE)
+
+
+def _closed_loop_callback(unraisable) -> bool:
+    """Whether an unraisable error is tensorstore completing a read after orbax's event loop
+    closed: when one array of a damaged checkpoint fails, orbax closes the loop while the other
+    reads are in flight, and each of them then reports "Event loop is closed"."""
+    if not (isinstance(unraisable.exc_value, RuntimeError) and str(unraisable.exc_value) == "Event loop is closed"):
+        return False
+    tb = unraisable.exc_traceback
+    while tb is not None:
+        if tb.tb_frame.f_code.co_name == "call_soon_threadsafe":
+            return True
+        tb = tb.tb_next
+    return False
+
+
+def _quiet_closed_loop_callbacks() -> None:
+    """Installs (once) a ``sys.unraisablehook`` that drops :func:`_closed_loop_callback` errors,
+    which would print tracebacks around the one clear error of a damaged checkpoint, and passes
+    every other one to the hook it replaces."""
+    if getattr(sys.unraisablehook, "_rpl_jax_quiet", False):
+        return
+    previous = sys.unraisablehook
+
+    def hook(unraisable):
+        if not _closed_loop_callback(unraisable):
+            previous(unraisable)
+
+    hook._rpl_jax_quiet = True
+    sys.unraisablehook = hook
+
+
+def _read_meta(manager: ocp.CheckpointManager, directory: str, epoch: int) -> dict:
+    """The metadata of step ``epoch``; :class:`Damaged` where it cannot be read."""
+    try:
+        meta = manager.restore(epoch, args=ocp.args.Composite(meta=ocp.args.JsonRestore())).meta
+    except Exception as e:  # noqa: BLE001 - orbax and json raise many kinds for a damaged file
+        raise damaged(directory, epoch, e) from None
+    if not isinstance(meta, dict) or "epoch" not in meta:
+        raise damaged(directory, epoch, ValueError(f"its metadata is {type(meta).__name__} without an epoch"))
+    return meta
+
+
+def _read_checked(manager: ocp.CheckpointManager, directory: str, epoch: int) -> tuple[dict, dict]:
+    """``(state, meta)`` of step ``epoch`` with every array's digest checked; :class:`Damaged`
+    where a file cannot be read or an array differs from what was written."""
+    meta = _read_meta(manager, directory, epoch)
+    try:
+        saved = manager.restore(epoch, args=ocp.args.Composite(state=ocp.args.StandardRestore()))
+    except Exception as e:  # noqa: BLE001 - a truncated or edited array file: tensorstore, orbax, OS errors
+        raise damaged(directory, epoch, e) from None
+    state = dict(saved.state)
+    changed = changed_arrays(state, meta.get("digests"))
+    if changed:
+        shown = ", ".join(changed[:4]) + (f" and {len(changed) - 4} more" if len(changed) > 4 else "")
+        raise damaged(directory, epoch, ValueError(f"{len(changed)} array(s) differ from what was written: {shown}"))
+    return state, meta
+
+
+def _next_intact(manager: ocp.CheckpointManager, directory: str, below: int) -> int | None:
+    """The newest step older than ``below`` whose metadata and arrays read back as written."""
+    for epoch in sorted((s for s in manager.all_steps() if s < below), reverse=True):
+        try:
+            _read_checked(manager, directory, epoch)
+        except Damaged:
+            continue
+        return epoch
+    return None
+
+
+def latest_meta(run_dir: str, older: bool = False) -> dict:
     """The metadata of a run's newest committed checkpoint (read only); :class:`NoCheckpoint`
-    where there is none, one ``ValueError`` naming it where it cannot be read."""
+    where there is none, one :class:`Damaged` naming it (and the next-older intact checkpoint)
+    where it cannot be read; with ``older``, the newest readable one's instead."""
     directory = os.path.abspath(os.path.join(run_dir, DIRNAME))
     if not os.path.isdir(directory):
         raise NoCheckpoint(f"{run_dir}: no {DIRNAME}/ directory to resume from")
-    manager = ocp.CheckpointManager(directory, options=ocp.CheckpointManagerOptions(read_only=True))
+    manager = _read_only(directory)
     try:
-        epoch = manager.latest_step()
-        if epoch is None:
+        steps = sorted(manager.all_steps(), reverse=True)
+        if not steps:
             raise NoCheckpoint(f"no committed checkpoint in {directory}")
-        try:
-            meta = manager.restore(epoch, args=ocp.args.Composite(meta=ocp.args.JsonRestore())).meta
-        except Exception as e:  # noqa: BLE001 - orbax and json raise many kinds for a damaged file
-            raise damaged(directory, epoch, e) from None
-        if not isinstance(meta, dict) or "epoch" not in meta:
-            raise damaged(directory, epoch, ValueError(f"its metadata is {type(meta).__name__} without an epoch"))
-        return meta
+        first = None
+        for epoch in steps:
+            try:
+                return _read_meta(manager, directory, epoch)
+            except Damaged as e:
+                if not older:
+                    raise e.with_hint(_older_hint(directory, epoch, _next_intact(manager, directory, epoch),
+                                                  len(steps))) from None
+                first = first or e
+        raise first.with_hint("no older checkpoint can be read either; start a new run")
     finally:
         manager.close()
 
@@ -191,7 +324,7 @@ def read_state(run_dir: str, epoch: int | None = None) -> tuple[dict, dict]:
     """``(state, meta)`` of a committed checkpoint (the newest by default) as saved: a nested
     mapping of numpy arrays (see :func:`to_host`) and the metadata (for inspection and tests)."""
     directory = os.path.abspath(os.path.join(run_dir, DIRNAME))
-    manager = ocp.CheckpointManager(directory, options=ocp.CheckpointManagerOptions(read_only=True))
+    manager = _read_only(directory)
     try:
         epoch = manager.latest_step() if epoch is None else epoch
         if epoch is None:
@@ -226,6 +359,7 @@ class Checkpointer:
             enable_async_checkpointing=True,
         )
         self.manager = ocp.CheckpointManager(self.directory, options=options)
+        self.fell_back: list[tuple[int, str, str]] = []
 
     def latest_epoch(self) -> int | None:
         """The epoch of the newest committed checkpoint, or None."""
@@ -249,7 +383,7 @@ class Checkpointer:
         self.manager.save(int(epoch), args=args, force=True)
 
     def read_meta(self, epoch: int) -> dict:
-        return self.manager.restore(epoch, args=ocp.args.Composite(meta=ocp.args.JsonRestore())).meta
+        return _read_meta(self.manager, self.directory, epoch)
 
     def check(self, meta: dict) -> None:
         """Raises a ``ValueError`` naming every difference between this run and a checkpoint."""
@@ -282,29 +416,41 @@ class Checkpointer:
             raise ValueError(f"cannot resume from {self.directory}: the run differs from the checkpoint:\n  "
                              + "\n  ".join(problems))
 
-    def restore(self, template: Any, hp: Any = None) -> tuple[Any, int]:
+    def restore(self, template: Any, hp: Any = None, older: bool = False) -> tuple[Any, int]:
         """``(state, epoch)`` of the newest committed checkpoint, checked against this run
         (:meth:`check`) and shaped like ``template`` (e.g. ``jax.eval_shape`` of the init).
+
+        A damaged newest checkpoint is one :class:`Damaged` naming it and the next-older intact
+        one; with ``older`` the restore takes that one instead, moves the damaged step(s) to
+        ``RUN_DIR/damaged_checkpoints/`` (listed in :attr:`fell_back`, ``[(epoch, reason, moved
+        to)]``) and resumes from it.
 
         ``hp``: this run's traced coefficients (the state's ``hp``, with its seed axis). A
         coefficient the checkpoint lacks (added to rpl_jax after it was written) is taken from
         ``hp``, with a warning: :meth:`check` has found the saved config, read with today's
         defaults, equal to this run's, and a new option's default is the old behaviour."""
-        epoch = self.latest_epoch()
-        if epoch is None:
+        _quiet_closed_loop_callbacks()
+        steps = sorted(self.manager.all_steps(), reverse=True)
+        if not steps:
             raise ValueError(f"no committed checkpoint in {self.directory}")
-        meta = self.read_meta(epoch)
-        self.check(meta)
-        try:
-            saved = self.manager.restore(epoch, args=ocp.args.Composite(state=ocp.args.StandardRestore()))
-        except Exception as e:  # noqa: BLE001 - a truncated or edited array file: tensorstore, orbax, OS errors
-            raise damaged(self.directory, epoch, e) from None
-        state = dict(saved.state)
-        changed = changed_arrays(state, meta.get("digests"))
-        if changed:
-            shown = ", ".join(changed[:4]) + (f" and {len(changed) - 4} more" if len(changed) > 4 else "")
-            raise damaged(self.directory, epoch, ValueError(f"{len(changed)} array(s) differ from what was written: "
-                                                            f"{shown}"))
+        skipped: list[Damaged] = []
+        for epoch in steps:
+            try:
+                meta = _read_meta(self.manager, self.directory, epoch)
+                self.check(meta)  # a config difference is no damage: it ends the restore
+                state, meta = _read_checked(self.manager, self.directory, epoch)
+            except Damaged as e:
+                if not older:
+                    raise e.with_hint(_older_hint(self.directory, epoch,
+                                                  _next_intact(self.manager, self.directory, epoch), len(steps))) from None
+                skipped.append(e)
+                continue
+            break
+        else:
+            raise skipped[0].with_hint("no older checkpoint is intact either; start a new run")
+        self.fell_back = [(e.epoch, e.reason, self._move_aside(e.epoch)) for e in skipped]
+        if skipped:
+            self.manager.reload()  # the moved steps are gone: the next save is after `epoch`
         if hp is not None:
             now = to_host(hp)
             missing = sorted(set(now) - set(state.get("hp", {})))
@@ -316,6 +462,18 @@ class Checkpointer:
                               f"({', '.join(f'{m}={now[m].ravel()[0]:g}' for m in missing)})", stacklevel=2)
                 state["hp"] = {**state.get("hp", {}), **{m: now[m] for m in missing}}
         return from_host(state, template), epoch
+
+    def _move_aside(self, epoch: int) -> str:
+        """Moves step ``epoch`` to ``RUN_DIR/damaged_checkpoints/<epoch>[-k]``; returns the path."""
+        root = os.path.join(os.path.dirname(self.directory), DAMAGED_DIRNAME)
+        os.makedirs(root, exist_ok=True)
+        target, k = os.path.join(root, str(epoch)), 0
+        while os.path.lexists(target):
+            k += 1
+            target = os.path.join(root, f"{epoch}-{k}")
+        if jax.process_index() == 0:  # one process moves the shared directory
+            shutil.move(os.path.join(self.directory, str(epoch)), target)
+        return target
 
     def close(self) -> None:
         """Waits for pending saves, then releases the manager."""

@@ -3,7 +3,9 @@
 - ``train CONFIG [--set k=v ...] [--seeds N] [--out DIR] [--resume DIR] [--devices N|all]
   [--distributed]``: one jitted, seed-vmapped call per epoch; the run directory is described
   in :mod:`rpl_jax.runner`. ``--resume DIR`` continues from DIR's last committed checkpoint
-  (CONFIG defaults to DIR/config.yaml) and fails, naming them, on config differences.
+  (CONFIG defaults to DIR/config.yaml) and fails, naming them, on config differences and on
+  a damaged checkpoint; ``--resume-from-older`` falls back past a damaged newest checkpoint to
+  the next-older intact one.
   ``--devices`` sets ``train.devices`` (:mod:`rpl_jax.sharding`); ``--distributed`` joins a
   multi-host run first (``jax.distributed.initialize``); only process 0 writes the run
   directory's logs, config and policies (all processes write the checkpoints).
@@ -23,6 +25,7 @@ import contextlib
 import itertools
 import json
 import os
+import sys
 import time
 from typing import Callable
 
@@ -119,6 +122,9 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=positive_int_arg, default=None, help="independent runs vmapped in one call (default 1)")
     p.add_argument("--out", default=None, help="run directory (default runs/<config name>-<time>)")
     p.add_argument("--resume", default=None, metavar="DIR", help="continue the run in DIR from its last checkpoint")
+    p.add_argument("--resume-from-older", action="store_true",
+                   help="with --resume: if the newest checkpoint is damaged, resume from the next-older intact one "
+                        "(the damaged one is moved to DIR/damaged_checkpoints/)")
     p.add_argument("--devices", default=None, metavar="N|all",
                    help="data-parallel over N devices or all of them (sets train.devices; default 1)")
     d = p.add_argument_group("several hosts (one process per host; see the README)")
@@ -186,6 +192,10 @@ def run_train(args) -> int:
             raise ValueError(f"--distributed: {e}; outside Slurm / Open MPI give --coordinator HOST:PORT "
                              "--num-processes N --process-id I") from None
     run_dir = args.resume or args.out
+    older = bool(getattr(args, "resume_from_older", False))
+    if older and not args.resume:
+        raise ValueError("--resume-from-older applies to a resumed run: add --resume DIR")
+    saved = None
     if args.resume:
         if not os.path.isdir(args.resume):
             raise ValueError(f"--resume {args.resume}: no such run directory")
@@ -197,7 +207,7 @@ def run_train(args) -> int:
             raise busy_error(args.resume, holder)
 
         try:  # before the config is read: a run stopped before its first checkpoint has none
-            latest_meta(args.resume)
+            saved = latest_meta(args.resume, older=older)
         except NoCheckpoint as e:
             raise ValueError(f"--resume {args.resume}: {e}; nothing to resume (a run stopped before its first "
                              "checkpoint?): train again with --out in a new or empty directory") from None
@@ -207,7 +217,8 @@ def run_train(args) -> int:
     if path is None:
         raise ValueError("a CONFIG file is required (or --resume DIR)")
     devices = getattr(args, "devices", None)
-    cfg, env, ctrl = load_checked(path, list(args.overrides) + ([f"train.devices={devices}"] if devices else []))
+    overrides = list(args.overrides) + ([f"train.devices={devices}"] if devices else [])
+    cfg, env, ctrl = load_checked(path, overrides)
     if run_dir is None:
         stem = os.path.splitext(os.path.basename(path))[0]
         run_dir = os.path.join("runs", f"{stem}-{time.strftime('%Y%m%d-%H%M%S')}")
@@ -216,7 +227,6 @@ def run_train(args) -> int:
     from rpl_jax import runner
     from rpl_jax.checkpoint import DIRNAME, NoCheckpoint, latest_meta
 
-    saved = latest_meta(run_dir) if args.resume else None
     if saved is not None and args.seeds is None:
         seeds = saved["seeds"]
     else:
@@ -266,8 +276,11 @@ def _train(args, cfg, env, ctrl, run_dir: str, seeds: list[int]) -> int:
             template = jax.eval_shape(lambda: trainer.init_seeds(seeds))
             hp = jax.tree_util.tree_map(lambda x: np.broadcast_to(x, (n_seeds,) + x.shape),
                                         config_lib.hparams(cfg, env.action_size))
-            ts, start = ckpt.restore(template, hp=hp)
+            ts, start = ckpt.restore(template, hp=hp, older=bool(getattr(args, "resume_from_older", False)))
             ts = trainer.place(ts)
+            for epoch, reason, moved in ckpt.fell_back:
+                print(f"checkpoint {epoch} is damaged ({reason}): moved to {moved}; resuming from checkpoint {start} "
+                      "(--resume-from-older)", file=sys.stderr, flush=True)
             print(f"resumed {run_dir} at epoch {start}")
         else:
             ts = trainer.init_seeds(seeds)

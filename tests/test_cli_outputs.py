@@ -120,7 +120,7 @@ def test_latest_meta_tells_no_checkpoint_from_a_damaged_one(tmp_path):
     for f in files:
         with open(f, "w") as fh:
             fh.write('{"epoch": 3, "se')  # cut short
-    with pytest.raises(ValueError, match=r"checkpoint 3 in .* cannot be read .* move .*3 aside") as e:
+    with pytest.raises(ValueError, match=r"checkpoint 3 in .* cannot be read .*; it is the only checkpoint") as e:
         latest_meta(str(run_dir))
     assert not isinstance(e.value, NoCheckpoint)
 

@@ -1,5 +1,6 @@
-"""Faults injected into a run: physics that blows up to huge finite values is reset and
-counted like NaN."""
+"""Faults injected into a run and its files: a damaged newest checkpoint (refused naming the
+next-older intact one, or skipped with --resume-from-older), the clean stderr of a damaged
+resume, and physics that blows up to huge finite values (reset and counted like NaN)."""
 
 
 import glob
@@ -18,6 +19,125 @@ import yaml
 from rpl_jax import checkpoint, runner
 from rpl_jax.cli import main
 from rpl_jax.testing import probe_cli
+
+EPOCHS = 3
+STEPS = 80  # env steps per epoch of probe_cli.tiny_config: 2 cycles x 4 envs x T = 10
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """A finished 3-epoch run (checkpoints 2 and 3 kept) and a copy of it as a kill right after
+    checkpoint 2 left it (the directory copied once that checkpoint was committed)."""
+    probe_cli.register()
+    tmp = tmp_path_factory.mktemp("faults")
+    path = tmp / "tiny.yaml"
+    path.write_text(yaml.safe_dump(probe_cli.tiny_config(epochs=EPOCHS)))
+    out, killed = tmp / "run", tmp / "killed"
+    save = checkpoint.Checkpointer.save
+
+    def save_then_copy(self, epoch, ts):
+        save(self, epoch, ts)
+        if epoch == 2:
+            self.manager.wait_until_finished()
+            shutil.copytree(out, killed)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(checkpoint.Checkpointer, "save", save_then_copy)
+        assert main(["train", str(path), "--out", str(out)]) == 0
+    return out, killed
+
+
+def copy_of(run_dir, tmp_path, name="copy"):
+    target = tmp_path / name
+    shutil.copytree(run_dir, target)
+    return target
+
+
+def truncate_arrays(run_dir, epoch):
+    """Cuts every array file of checkpoint ``epoch`` in half: orbax cannot decode them."""
+    for name in glob.glob(os.path.join(str(run_dir), checkpoint.DIRNAME, str(epoch), "state", "**", "d", "*"),
+                          recursive=True):
+        data = open(name, "rb").read()
+        open(name, "wb").write(data[: len(data) // 2])
+
+
+def epochs_in_csv(run_dir):
+    return [float(r["epoch"]) for r in runner.kept_rows(os.path.join(str(run_dir), runner.METRICS_FILE), 10**9)]
+
+
+def test_a_damaged_newest_checkpoint_names_the_older_one_and_resume_from_older_falls_back(run, tmp_path, capsys):
+    copy = copy_of(run[0], tmp_path)
+    truncate_arrays(copy, 3)
+    capsys.readouterr()
+    assert main(["train", "--resume", str(copy)]) == 2
+    err = capsys.readouterr().err
+    assert "checkpoint 3 in" in err and "cannot be read" in err, err
+    assert "the next-older checkpoint, 2, is intact: resume from it with --resume-from-older" in err, err
+    assert sorted(os.listdir(copy / checkpoint.DIRNAME)) == ["2", "3"]  # nothing moved without the flag
+
+    assert main(["train", "--resume", str(copy), "--resume-from-older"]) == 0
+    out = capsys.readouterr()
+    assert "checkpoint 3 is damaged" in out.err and "resuming from checkpoint 2 (--resume-from-older)" in out.err
+    assert "resumed" in out.out and "at epoch 2" in out.out
+    assert os.listdir(copy / checkpoint.DAMAGED_DIRNAME) == ["3"]
+    assert sorted(os.listdir(copy / checkpoint.DIRNAME)) == ["2", "3"]  # epoch 3 trained again and saved
+    assert checkpoint.latest_meta(str(copy))["epoch"] == 3
+    assert epochs_in_csv(copy) == [0, 1, 2]
+
+
+def test_without_an_intact_older_checkpoint_the_error_says_so(run, tmp_path, capsys):
+    copy = copy_of(run[0], tmp_path)
+    truncate_arrays(copy, 3)
+    truncate_arrays(copy, 2)
+    capsys.readouterr()
+    assert main(["train", "--resume", str(copy)]) == 2
+    assert "no older checkpoint is intact; start a new run" in capsys.readouterr().err
+    assert main(["train", "--resume", str(copy), "--resume-from-older"]) == 2
+    assert "no older checkpoint is intact either" in capsys.readouterr().err
+    assert main(["train", str(copy / "config.yaml"), "--resume-from-older", "--out", str(tmp_path / "x")]) == 2
+    assert "--resume-from-older applies to a resumed run" in capsys.readouterr().err
+
+
+def test_a_damaged_checkpoint_resume_prints_one_line_without_tracebacks(run, tmp_path):
+    copy = copy_of(run[0], tmp_path)
+    truncate_arrays(copy, 3)
+    env = dict(os.environ, PYTHONPATH=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    proc = subprocess.run([sys.executable, "-m", "rpl_jax.testing.probe_cli", "train", "--resume", str(copy)],
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("rpl-jax train: error: checkpoint 3 in"), proc.stderr
+    assert "Traceback" not in proc.stderr and "WARNING" not in proc.stderr
+
+
+def test_closed_loop_callbacks_are_dropped_and_other_unraisable_errors_kept(monkeypatch):
+    import asyncio
+    import threading
+
+    seen = []
+    monkeypatch.setattr(sys, "unraisablehook", lambda u: seen.append(str(u.exc_value)))
+    checkpoint._quiet_closed_loop_callbacks()
+    checkpoint._quiet_closed_loop_callbacks()  # once only
+    loop = asyncio.new_event_loop()
+    loop.close()
+
+    def late_callback():  # what tensorstore does when a read completes after the loop closed
+        try:
+            loop.call_soon_threadsafe(lambda: None)
+        except RuntimeError as e:
+            sys.unraisablehook(type("U", (), {"exc_type": type(e), "exc_value": e, "exc_traceback": e.__traceback__,
+                                              "err_msg": None, "object": None})())
+        try:
+            raise RuntimeError("something else")
+        except RuntimeError as e:
+            sys.unraisablehook(type("U", (), {"exc_type": type(e), "exc_value": e, "exc_traceback": e.__traceback__,
+                                              "err_msg": None, "object": None})())
+
+    t = threading.Thread(target=late_callback)
+    t.start()
+    t.join()
+    assert seen == ["something else"]
+
 
 N, BAD, STEP = 6, (1, 4), 6  # T = 10: a bad env diverges once per rollout, at its 6th step
 
