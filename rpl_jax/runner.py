@@ -2,15 +2,17 @@
 
 A run directory holds ``config.yaml`` (resolved), ``metrics.csv`` (one row per epoch per
 seed), ``tb/seed_<s>/`` (TensorBoard events, when ``tensorboardX`` is installed),
-``checkpoints/`` (:mod:`rpl_jax.checkpoint`), ``policy/seed_<s>/`` (:mod:`rpl_jax.export`)
-and plots (``rpl-jax plot``); while a process trains in it, ``.train.lock``
-(:func:`claim_run_dir`).
+``checkpoints/`` (:mod:`rpl_jax.checkpoint`), ``policy/seed_<s>/`` (:mod:`rpl_jax.export`),
+``library.log`` (orbax's log, :func:`library_log`), ``damaged_checkpoints/`` (after a resume
+fell back past a damaged checkpoint) and plots (``rpl-jax plot``); while a process trains in
+it, ``.train.lock`` (:func:`claim_run_dir`).
 """
 
 from __future__ import annotations
 
 import contextlib
 import csv
+import io
 import logging
 import math
 import os
@@ -31,16 +33,52 @@ CONFIG_FILE = "config.yaml"
 INTERRUPTED = 128 + signal.SIGTERM
 
 
+class EventFile:
+    """One TensorBoard event file under ``logdir``, written synchronously: each
+    :meth:`add_scalars` is one event record, on disk (flushed to the OS) when it returns, so a
+    kill loses no event of an epoch that a checkpoint covers. (tensorboardX's SummaryWriter
+    hands events to a background thread, and its ``flush`` does not wait for the events still
+    queued: a kill after a checkpoint could lose the last epochs' events for good, since the
+    resumed run starts after them.) ``purge_step`` starts the file with TensorBoard's
+    restart marker: events at that step or later in earlier files are dropped on reading."""
+
+    def __init__(self, logdir: str, purge_step: int | None = None):
+        from tensorboardX.event_file_writer import EventsWriter
+        from tensorboardX.proto.event_pb2 import Event, SessionLog
+        from tensorboardX.proto.summary_pb2 import Summary
+
+        self._event, self._summary = Event, Summary
+        os.makedirs(logdir, exist_ok=True)
+        # tensorboardX names a file by the second and the host: a suffix in nanoseconds keeps a
+        # resume started within the same second from overwriting it, and the names in time order.
+        self._writer = EventsWriter(os.path.join(logdir, "events"), filename_suffix=f".{time.time_ns()}")
+        if purge_step is not None:
+            self._writer.write_event(Event(step=purge_step, wall_time=time.time(),
+                                           session_log=SessionLog(status=SessionLog.START)))
+        self._writer.flush()
+
+    def add_scalars(self, values: dict[str, float], step: int) -> None:
+        """One event at ``step`` holding every scalar of ``values``, flushed."""
+        summary = self._summary(value=[self._summary.Value(tag=k, simple_value=float(v)) for k, v in values.items()])
+        self._writer.write_event(self._event(step=int(step), wall_time=time.time(), summary=summary))
+        self._writer.flush()
+
+    def flush(self) -> None:
+        self._writer.flush()
+
+    def close(self) -> None:
+        self._writer.close()
+
+
 def _summary_writer():
+    """:class:`EventFile`, or None (saying so once) without tensorboardX."""
     try:
-        from tensorboardX import SummaryWriter
+        import tensorboardX  # noqa: F401
     except ImportError:
         print("TensorBoard events are not written: tensorboardX is not installed (pip install "
               "\"rpl_jax[tensorboard]\"); metrics.csv has every metric", file=sys.stderr)
         return None
-    # Epochs without evaluation log NaN by design (eval_every, critic_gap): no warning per value.
-    logging.getLogger("tensorboardX.x2num").setLevel(logging.ERROR)
-    return SummaryWriter
+    return EventFile
 
 
 def row_epoch(row: dict) -> float | None:
@@ -61,12 +99,95 @@ def kept_rows(path: str, resume_epoch: int) -> list[dict]:
         return [r for r in csv.DictReader(f) if (e := row_epoch(r)) is not None and e < resume_epoch]
 
 
+# Columns every metrics.csv has: RunLog writes "seed", "wall_s", then the metrics sorted.
+LEADING_COLUMNS = ("seed", "wall_s")
+REQUIRED_COLUMNS = ("epoch", "env_steps")
+
+
+def _epochs_text(epochs: list[int]) -> str:
+    """``[0, 1, 2, 5]`` as ``"0-2, 5"``."""
+    spans: list[list[int]] = []
+    for e in epochs:
+        if spans and e == spans[-1][1] + 1:
+            spans[-1][1] = e
+        else:
+            spans.append([e, e])
+    return ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in spans)
+
+
+def resumed_rows(path: str, resume_epoch: int, seeds: Sequence[int]) -> list[dict]:
+    """:func:`kept_rows` of a resumed run's ``metrics.csv``, after checking that the file is
+    the one its run wrote: UTF-8 CSV text, the header RunLog writes (``seed``, ``wall_s``,
+    then the metric names sorted, ``epoch`` and ``env_steps`` among them), whole rows (only
+    the last one may be cut short by a kill) and one row per seed for every epoch before
+    ``resume_epoch``. Anything else is one ``ValueError`` naming the file and what is wrong,
+    so that a damaged or cut file is not silently rewritten with fewer rows."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except OSError as e:
+        raise ValueError(f"cannot read {path}: {e.strerror}") from None
+    redo = (f"restore it from a copy, or move it aside to start a new one at epoch {resume_epoch} (the rows of the "
+            "earlier epochs are then not in it)")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{path}: not UTF-8 text (byte 0x{data[e.start]:02x} at line {data[:e.start].count(10) + 1}): "
+                         f"it is damaged; {redo}") from None
+    if "\0" in text:
+        line = text[:text.index("\0")].count("\n") + 1
+        raise ValueError(f"{path}: contains NUL bytes (at line {line}): it is damaged; {redo}")
+    try:
+        table = list(csv.reader(io.StringIO(text, newline="")))
+    except csv.Error as e:
+        raise ValueError(f"{path}: not a CSV table ({e}): it is damaged; {redo}") from None
+    needed = resume_epoch * len(seeds)
+    if not table:
+        raise ValueError(f"{path}: empty, but the checkpoint is after epoch {resume_epoch}: {needed} row(s) "
+                         f"({resume_epoch} epoch(s) x {len(seeds)} seed(s)) are missing; {redo}")
+    header = table[0]
+    metrics = header[len(LEADING_COLUMNS):]
+    problems = []
+    if tuple(header[:len(LEADING_COLUMNS)]) != LEADING_COLUMNS:
+        problems.append(f"it starts with {', '.join(header[:2]) or '(nothing)'}, not {', '.join(LEADING_COLUMNS)}")
+    missing = [c for c in REQUIRED_COLUMNS if c not in header]
+    if missing:
+        problems.append(f"no {' or '.join(missing)} column")
+    if metrics != sorted(metrics) or len(set(header)) != len(header) or not all(header):
+        problems.append("its metric columns are not the sorted, distinct names that a run writes")
+    if problems:
+        shown = ",".join(header)
+        shown = shown if len(shown) <= 200 else shown[:200] + "..."
+        raise ValueError(f"{path}: the header is not one that a run writes ({'; '.join(problems)}): {shown}; {redo}")
+    for i, row in enumerate(table[1:-1], start=2):  # the last row may be one that a kill cut short
+        if len(row) != len(header):
+            raise ValueError(f"{path}: line {i} has {len(row)} field(s), the header {len(header)}: it is damaged; "
+                             f"{redo}")
+    kept = kept_rows(path, resume_epoch)
+    have = set()
+    for r in kept:
+        try:
+            have.add((int(r["seed"]), int(float(r["epoch"]))))
+        except ValueError:
+            raise ValueError(f"{path}: a row's seed or epoch is not a number (seed {r['seed']!r:.40}, epoch "
+                             f"{r['epoch']!r:.40}): it is damaged; {redo}") from None
+    lost = {s: [e for e in range(resume_epoch) if (int(s), e) not in have] for s in seeds}
+    lost = {s: es for s, es in lost.items() if es}
+    if lost:
+        count = sum(len(es) for es in lost.values())
+        where = "; ".join(f"seed {s}: epoch(s) {_epochs_text(es)}" for s, es in lost.items())
+        raise ValueError(f"{path}: {count} of its {needed} row(s) before the checkpoint's epoch {resume_epoch} are "
+                         f"missing ({where}); the file was cut or emptied: {redo}")
+    return kept
+
+
 class RunLog:
     """``metrics.csv`` and TensorBoard events of one run directory whose seeds are ``seeds``.
 
     With ``resume_epoch`` the CSV keeps only the rows of earlier epochs (later ones were
     written after the checkpoint and are run again) and TensorBoard discards the later
-    events (``purge_step``).
+    events (``purge_step``). A damaged or cut CSV is refused first (:func:`resumed_rows`); a
+    missing one (moved aside) starts anew at ``resume_epoch``, saying so.
     """
 
     def __init__(self, run_dir: str, seeds: Sequence[int], resume_epoch: int = 0, steps_per_epoch: int = 0):
@@ -75,7 +196,7 @@ class RunLog:
         path = os.path.join(run_dir, METRICS_FILE)
         self._writer = None
         if resume_epoch and os.path.exists(path):
-            kept = kept_rows(path, resume_epoch)
+            kept = resumed_rows(path, resume_epoch, self.seeds)
             # The kept rows replace the file in one rename: a kill meanwhile loses none of them.
             tmp = path + ".tmp"
             with open(tmp, "w", newline="") as f:
@@ -88,6 +209,9 @@ class RunLog:
             if kept:
                 self._writer = csv.DictWriter(self._file, fieldnames=list(kept[0]))
         else:
+            if resume_epoch:
+                print(f"{path} is missing: a new one starts at epoch {resume_epoch} (the earlier epochs' rows are "
+                      "not in it)", file=sys.stderr)
             self._file = open(path, "w", newline="")
         writer_cls = _summary_writer()
         self._tb = []
@@ -104,14 +228,18 @@ class RunLog:
         """One epoch: ``metrics`` leaves ``[len(seeds)]``."""
         if self._writer is None:
             self._start(["seed", "wall_s", *sorted(metrics)])
+        elif list(self._writer.fieldnames) != ["seed", "wall_s", *sorted(metrics)]:  # a resumed file's header
+            now = {"seed", "wall_s", *metrics}
+            extra = sorted(set(self._writer.fieldnames) - now)
+            lacks = sorted(now - set(self._writer.fieldnames))
+            raise ValueError(f"{self._file.name}: its columns are not this run's metrics (not in the file: "
+                             f"{', '.join(lacks) or '-'}; only in the file: {', '.join(extra) or '-'}): was its "
+                             "header edited? Restore it, or move it aside to start a new one")
         for i, seed in enumerate(self.seeds):
             self._writer.writerow({"seed": seed, "wall_s": f"{wall_s:.3f}", **{k: float(v[i]) for k, v in metrics.items()}})
         self._file.flush()
-        for i, tb in enumerate(self._tb):
-            step = int(metrics["env_steps"][i])
-            for k, v in metrics.items():
-                tb.add_scalar(k, float(v[i]), step)
-            tb.flush()
+        for i, tb in enumerate(self._tb):  # on disk before the epoch's checkpoint starts
+            tb.add_scalars({k: float(v[i]) for k, v in metrics.items()}, int(metrics["env_steps"][i]))
 
     def close(self) -> None:
         self._file.close()
@@ -271,6 +399,43 @@ def claim_run_dir(run_dir: str):
         if made:
             with contextlib.suppress(OSError):  # not empty (the run wrote its files), or gone
                 os.rmdir(run_dir)
+
+
+LIBRARY_LOG = "library.log"
+# Loggers of the libraries a run uses whose INFO records go to RUN_DIR/library.log (orbax logs
+# through absl's logger; jax's own warnings keep their handlers).
+LIBRARY_LOGGERS = ("absl",)
+
+
+@contextlib.contextmanager
+def library_log(run_dir: str):
+    """While training in ``run_dir``: the records of :data:`LIBRARY_LOGGERS` (orbax's save
+    and restore notes) go to ``RUN_DIR/library.log`` (from INFO on, created at the first one),
+    and only their warnings and errors to stderr as well, as before. The loggers' levels,
+    handlers and propagation are restored on exit."""
+    fmt = logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s")
+    to_file = logging.FileHandler(os.path.join(run_dir, LIBRARY_LOG), delay=True)
+    to_file.setFormatter(fmt)
+    to_stderr = logging.StreamHandler(sys.stderr)
+    to_stderr.setLevel(logging.WARNING)
+    to_stderr.setFormatter(logging.Formatter("%(levelname)s:%(name)s:%(message)s"))
+    saved = []
+    for name in LIBRARY_LOGGERS:
+        logger = logging.getLogger(name)
+        saved.append((logger, logger.level, logger.propagate))
+        logger.setLevel(logging.INFO)
+        logger.propagate = False
+        logger.addHandler(to_file)
+        logger.addHandler(to_stderr)
+    try:
+        yield
+    finally:
+        for logger, level, propagate in saved:
+            logger.removeHandler(to_file)
+            logger.removeHandler(to_stderr)
+            logger.setLevel(level)
+            logger.propagate = propagate
+        to_file.close()
 
 
 def write_config(run_dir: str, cfg: Config) -> None:

@@ -3,9 +3,9 @@
 - ``train CONFIG [--set k=v ...] [--seeds N] [--out DIR] [--resume DIR] [--devices N|all]
   [--distributed]``: one jitted, seed-vmapped call per epoch; the run directory is described
   in :mod:`rpl_jax.runner`. ``--resume DIR`` continues from DIR's last committed checkpoint
-  (CONFIG defaults to DIR/config.yaml) and fails, naming them, on config differences and on
-  a damaged checkpoint; ``--resume-from-older`` falls back past a damaged newest checkpoint to
-  the next-older intact one.
+  (CONFIG defaults to DIR/config.yaml) and fails, naming them, on config differences, and
+  naming the file on a damaged checkpoint, ``config.yaml`` or ``metrics.csv``;
+  ``--resume-from-older`` falls back past a damaged newest checkpoint to the next-older intact one.
   ``--devices`` sets ``train.devices`` (:mod:`rpl_jax.sharding`); ``--distributed`` joins a
   multi-host run first (``jax.distributed.initialize``); only process 0 writes the run
   directory's logs, config and policies (all processes write the checkpoints).
@@ -175,6 +175,30 @@ def _check_before_joining(args) -> None:
             raise ValueError(f"--coordinator {args.coordinator}: cannot resolve {host} ({e})") from None
 
 
+def _load_run_config(path: str, overrides, saved: dict):
+    """:func:`load_checked` of a run directory's ``config.yaml`` on resume: every error names
+    the file, and so does a config that differs from the one its newest checkpoint saved (an
+    edited or damaged file), before anything is built."""
+    from rpl_jax import checkpoint
+
+    try:
+        cfg, env, ctrl = load_checked(path, overrides)
+    except ValueError as e:
+        text = str(e)
+        raise ValueError(text if path in text else f"{path}: {text}") from None
+    try:
+        differences = checkpoint.config_differences(saved["config"], config_lib.load(path, check_env=False,
+                                                                                     backend="cpu"))
+    except (ValueError, KeyError, TypeError):  # a checkpoint of another version: the restore says why
+        differences = []
+    if differences:
+        shown = differences[:6] + ([f"... and {len(differences) - 6} more"] if len(differences) > 6 else [])
+        raise ValueError(f"{path} differs from the config saved in checkpoint {saved['epoch']} (was it edited or "
+                         f"damaged?):\n  " + "\n  ".join(shown) + "\nrestore the file, or give the config to resume "
+                         "with as CONFIG")
+    return cfg, env, ctrl
+
+
 def run_train(args) -> int:
     """Runs the ``train`` command; config errors raise one ``ValueError`` before compiling."""
     given = [f for f, v in (("--coordinator", getattr(args, "coordinator", None)),
@@ -218,7 +242,10 @@ def run_train(args) -> int:
         raise ValueError("a CONFIG file is required (or --resume DIR)")
     devices = getattr(args, "devices", None)
     overrides = list(args.overrides) + ([f"train.devices={devices}"] if devices else [])
-    cfg, env, ctrl = load_checked(path, overrides)
+    if args.resume and not args.config:
+        cfg, env, ctrl = _load_run_config(path, overrides, saved)
+    else:
+        cfg, env, ctrl = load_checked(path, overrides)
     if run_dir is None:
         stem = os.path.splitext(os.path.basename(path))[0]
         run_dir = os.path.join("runs", f"{stem}-{time.strftime('%Y%m%d-%H%M%S')}")
@@ -252,7 +279,8 @@ def run_train(args) -> int:
                 hint = f" ({e})"
         check_new_dir(run_dir, hint=hint)
     with runner.claim_run_dir(run_dir) if jax.process_index() == 0 else contextlib.nullcontext():
-        return _train(args, cfg, env, ctrl, run_dir, seeds)
+        with runner.library_log(run_dir) if jax.process_index() == 0 else contextlib.nullcontext():
+            return _train(args, cfg, env, ctrl, run_dir, seeds)
 
 
 def _train(args, cfg, env, ctrl, run_dir: str, seeds: list[int]) -> int:
@@ -284,14 +312,15 @@ def _train(args, cfg, env, ctrl, run_dir: str, seeds: list[int]) -> int:
             print(f"resumed {run_dir} at epoch {start}")
         else:
             ts = trainer.init_seeds(seeds)
+        steps = trainer.setup.steps_per_epoch
+        # A resumed run's metrics.csv is checked first: a damaged one is refused before anything is written.
+        log = runner.RunLog(run_dir, seeds, resume_epoch=start, steps_per_epoch=steps) if primary else None
         if primary:
             runner.write_config(run_dir, cfg)
         per_seed = trainer.buffer_nbytes
         print(f"replay buffer: {trainer.setup.buffer.capacity} episodes x T={trainer.setup.buffer.episode_length}, "
               f"{per_seed / 2**20:.1f} MiB per seed, {n_seeds * per_seed / 2**20:.1f} MiB for {n_seeds} seed(s)")
         print(f"devices: {placement.describe()}; run dir: {run_dir}")
-        steps = trainer.setup.steps_per_epoch
-        log = runner.RunLog(run_dir, seeds, resume_epoch=start, steps_per_epoch=steps) if primary else None
         from rpl_jax.best_policy import BestPolicies
 
         best = BestPolicies(run_dir, cfg, seeds, resume=bool(args.resume)) if primary and cfg.train.keep_best else None
