@@ -17,6 +17,8 @@ LINK = re.compile(r"\]\(([^)#\s]+)\)")
 
 def _placeholder(path):
     """A pattern or a path with a name to fill in (RUN, TASK_NAME, seed_S, ...), not a file."""
+    if re.search(r"-v\d+$", path):  # a registered env id (rpl_jax/FetchPush-v0), not a file
+        return True
     return any(c in path for c in "*{}<>") or re.search(r"[A-Z]{2,}|seed_S\b|_N\b|\bN/", path) is not None
 
 
