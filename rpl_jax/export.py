@@ -2,7 +2,8 @@
 that rebuilds them, without the training state.
 
 Layout of a policy directory (``rpl-jax train`` writes ``RUN_DIR/policy/seed_<s>/``):
-``policy.yaml`` (format, env, controller, seed, epoch and the resolved config) and
+``policy.yaml`` (format, env, controller, seed, the last epoch trained counted from 0, and the
+resolved config) and
 ``params.npz`` (the actor parameters and normaliser statistics, named by pytree path, and
 with joint training the learned controller parameters ``controller/<name>``).
 

@@ -91,10 +91,12 @@ def epoch_line(steps_per_epoch: int, updates_per_epoch: int = 0) -> Callable[[in
     return line
 
 
-def export_policies(run_dir: str, cfg, ts, seeds, epoch: int, part: slice | None = None, *,
+def export_policies(run_dir: str, cfg, ts, seeds, done: int, part: slice | None = None, *,
                     folder: str = "policy", scores: dict | None = None) -> None:
-    """Writes ``run_dir/<folder>/seed_<s>/`` for each seed (``part`` of the run axis); with
-    ``scores`` (``{j: eval_success}``, j indexing ``seeds``) only those seeds, with their score."""
+    """Writes ``run_dir/<folder>/seed_<s>/`` for each seed (``part`` of the run axis), after
+    ``done`` epochs: its ``policy.yaml`` records ``epoch: done - 1``, the last epoch trained,
+    counted from 0 as ``metrics.csv`` and the epoch lines count. With ``scores``
+    (``{j: eval_success}``, j indexing ``seeds``) only those seeds, with their score."""
     import jax
 
     from rpl_jax.export import save_policy
@@ -109,7 +111,7 @@ def export_policies(run_dir: str, cfg, ts, seeds, epoch: int, part: slice | None
             continue
         actor_i, norm_i, phi_i = jax.tree_util.tree_map(lambda x: x[i], (actor, norm, phi))
         save_policy(os.path.join(run_dir, folder, f"seed_{seed}"), cfg, actor_i, norm_i, controller=phi_i,
-                    seed=seed, epoch=epoch, eval_success=None if scores is None else scores[j])
+                    seed=seed, epoch=done - 1, eval_success=None if scores is None else scores[j])
 
 
 def add_train_parser(subparsers) -> argparse.ArgumentParser:

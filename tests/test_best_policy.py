@@ -39,15 +39,15 @@ def test_the_best_epoch_is_kept_and_skipped_or_rejected_epochs_are_not(tmp_path)
     keep = BestPolicies(str(tmp_path), cfg, [7, 9])
     for done, (s, a) in enumerate(zip(success, accepted), start=1):
         keep(done, fake_state(done), {"eval_success": np.array(s), "actor_kept": np.array(a, np.float32)})
-    assert saved(tmp_path, 7) == (3, 0.7) and saved_marker(tmp_path, 7) == 3  # a tie (epoch 4) keeps the first
-    assert saved(tmp_path, 9) == (5, 0.4) and saved_marker(tmp_path, 9) == 5  # epoch 3's 0.9 was rejected
+    assert saved(tmp_path, 7) == (2, 0.7) and saved_marker(tmp_path, 7) == 3  # a tie (epoch 4) keeps the first
+    assert saved(tmp_path, 9) == (4, 0.4) and saved_marker(tmp_path, 9) == 5  # epoch 3's 0.9 was rejected
     # A resumed run starts from the exported scores; a sweep point's keeper its slice of the runs.
     again = BestPolicies(str(tmp_path), cfg, [7, 9], resume=True)
     assert again.best == [0.7, 0.4]
     assert again.improved({"eval_success": np.array([0.7, 0.45])}) == {1: 0.45}
     point = BestPolicies(str(tmp_path / "b"), cfg, [9], slice(1, 2))
     point(1, fake_state(1), {"eval_success": np.array([0.9, 0.1])})
-    assert saved(tmp_path / "b", 9) == (1, 0.1) and saved_marker(tmp_path / "b", 9) == 1
+    assert saved(tmp_path / "b", 9) == (0, 0.1) and saved_marker(tmp_path / "b", 9) == 1
 
 
 TINY = probe_cli.tiny_config(epochs=4, checkpoint_every=0, keep_best=True)
@@ -69,7 +69,7 @@ def test_train_keeps_the_policy_of_each_runs_best_epoch(tmp_path, capsys):
     for seed in (0, 1):
         scores = [float(r["eval_success"]) for r in rows if r["seed"] == str(seed)]
         e = int(np.argmax(scores))  # the first of equal bests
-        assert saved(run, seed) == (e + 1, scores[e])
+        assert saved(run, seed) == (e, scores[e])  # the epoch as metrics.csv counts it
         best[seed] = e + 1
     # The kept policy is the one the run held after that epoch: a run stopped there exports it.
     short = tmp_path / "short"

@@ -173,11 +173,11 @@ def test_sigterm_writes_a_final_checkpoint(runs):
     assert "continue with: rpl-jax train --resume" in out
     meta = checkpoint.latest_meta(run)
     assert 1 <= meta["epoch"] < 400 and meta["epoch"] == len(rows(run))
-    # The stopped run's policies are exported, stamped with the epochs they had.
+    # The stopped run's policies are exported, stamped with the last epoch they trained.
     from rpl_jax.export import find_policies, read_meta
 
     policies = find_policies(str(run))
-    assert len(policies) == 1 and read_meta(policies[0])["epoch"] == meta["epoch"], (policies, out)
+    assert len(policies) == 1 and read_meta(policies[0])["epoch"] == meta["epoch"] - 1, (policies, out)
 
 
 def test_a_checkpoint_from_before_an_option_existed_resumes_with_its_default(runs, tmp_path, capsys):

@@ -3,7 +3,7 @@ params_sha256: 345dfef03e452e935b662af58986ad6f23cedb863859fd5066bd85f9e26a1aa5
 env: PusherPolicy1
 controller: feedback
 seed: 0
-epoch: 12
+epoch: 11
 config:
   env:
     name: PusherPolicy1

@@ -3,7 +3,7 @@ params_sha256: b01f432b7e2f6d5913e256f80fe0f942a8f5199f9dafe77da2e68ed9c2091b97
 env: PusherPolicy1
 controller: feedback
 seed: 1
-epoch: 12
+epoch: 11
 config:
   env:
     name: PusherPolicy1

@@ -3,7 +3,7 @@ params_sha256: ad3ffccd8b091c9939885e5fc28eae0fca1fb05bc1b61c51251221401279187f
 env: PusherPolicy1
 controller: feedback
 seed: 2
-epoch: 12
+epoch: 11
 config:
   env:
     name: PusherPolicy1

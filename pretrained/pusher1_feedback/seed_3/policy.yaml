@@ -3,7 +3,7 @@ params_sha256: f58e28f803b9b079f2c6b8093e6cb3ae5141b84aa387d67891f59f26801cd25c
 env: PusherPolicy1
 controller: feedback
 seed: 3
-epoch: 12
+epoch: 11
 config:
   env:
     name: PusherPolicy1

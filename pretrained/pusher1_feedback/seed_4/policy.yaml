@@ -3,7 +3,7 @@ params_sha256: 0e6282342c6c7ade83921f73173dc4a4cdc137c7d6bd2c691fe5b1555d06f082
 env: PusherPolicy1
 controller: feedback
 seed: 4
-epoch: 12
+epoch: 11
 config:
   env:
     name: PusherPolicy1

@@ -3,7 +3,7 @@ params_sha256: 0cff4fbc333d419b6dc52736551881081f6e358d72958182cfd8503c6465fa5f
 env: PusherPolicy2
 controller: feedback
 seed: 0
-epoch: 12
+epoch: 11
 config:
   env:
     name: PusherPolicy2

@@ -3,7 +3,7 @@ params_sha256: ce042ffef4a017ec489af8b6104aed2502cadfeb876caf3fffd6b19ef2ce0a39
 env: PusherPolicy2
 controller: feedback
 seed: 1
-epoch: 12
+epoch: 11
 config:
   env:
     name: PusherPolicy2

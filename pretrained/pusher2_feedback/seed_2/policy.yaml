@@ -3,7 +3,7 @@ params_sha256: 62e50a1d59a07b887d6f5aa72a64094b2885adaab0494b74945978407ec2d4c1
 env: PusherPolicy2
 controller: feedback
 seed: 2
-epoch: 12
+epoch: 11
 config:
   env:
     name: PusherPolicy2

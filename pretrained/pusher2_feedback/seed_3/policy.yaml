@@ -3,7 +3,7 @@ params_sha256: e2c5ff58aaf16e0a98eb77e4e7f093f73d31c6e613c83164306da311f6da97fc
 env: PusherPolicy2
 controller: feedback
 seed: 3
-epoch: 12
+epoch: 11
 config:
   env:
     name: PusherPolicy2

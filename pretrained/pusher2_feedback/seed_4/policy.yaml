@@ -3,7 +3,7 @@ params_sha256: de927c7dd209128a6c877389629f8503771a465cc816d08366a5156726489ef9
 env: PusherPolicy2
 controller: feedback
 seed: 4
-epoch: 12
+epoch: 11
 config:
   env:
     name: PusherPolicy2

@@ -3,7 +3,7 @@ params_sha256: 38ae3d7cb9bba3fd9662ab475cf5367136e66c293ce314590ee8f399a302841b
 env: ScrewCap
 controller: pd
 seed: 0
-epoch: 30
+epoch: 29
 config:
   env:
     name: ScrewCap

@@ -3,7 +3,7 @@ params_sha256: 9c36865ff7f9581d883e5a579f68c0265715d1a5d009763187cae5a1ba7518ba
 env: ScrewCap
 controller: pd
 seed: 1
-epoch: 30
+epoch: 29
 config:
   env:
     name: ScrewCap

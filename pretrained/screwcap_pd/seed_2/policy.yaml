@@ -3,7 +3,7 @@ params_sha256: 6d2734630b0206c4ca5b7a232e02c937e76983980ba4aa3d09a2dbababedb93b
 env: ScrewCap
 controller: pd
 seed: 2
-epoch: 30
+epoch: 29
 config:
   env:
     name: ScrewCap

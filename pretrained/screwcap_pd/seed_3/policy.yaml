@@ -3,7 +3,7 @@ params_sha256: b2ad8fb2c06c5cf036ea02e5adef9295c1c1ea199879c7063dab98641133d701
 env: ScrewCap
 controller: pd
 seed: 3
-epoch: 30
+epoch: 29
 config:
   env:
     name: ScrewCap

@@ -3,7 +3,7 @@ params_sha256: 0d625474244510a7f29c039fe46d7048bc38da355f8045c71f8783970493c4e3
 env: ScrewCap
 controller: pd
 seed: 4
-epoch: 30
+epoch: 29
 config:
   env:
     name: ScrewCap
