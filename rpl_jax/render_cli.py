@@ -27,7 +27,7 @@ def add_render_parser(subparsers) -> argparse.ArgumentParser:
     who = p.add_mutually_exclusive_group()
     who.add_argument("--controller", default=None, help="baseline controller of the task; 'random' or none for random actions")
     who.add_argument("--policy", default=None, metavar="RUN_DIR", help="trained run (first exported seed) or policy directory")
-    p.add_argument("--episodes", type=positive_int_arg, default=4)
+    p.add_argument("--episodes", type=positive_int_arg, default=4, help="episodes drawn, one tile each (default 4)")
     p.add_argument("--num-envs", type=positive_int_arg, default=None, help="episodes simulated at once (default: all)")
     p.add_argument("--steps", type=positive_int_arg, default=None, help="steps per episode (default: the task's horizon)")
     p.add_argument("--out", required=True, help="output file, .gif or .mp4")
@@ -36,7 +36,7 @@ def add_render_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--every", type=positive_int_arg, default=1, help="keep every k-th frame")
     p.add_argument("--fps", type=float, default=None, help="frames per second (default: real time)")
     p.add_argument("--layout", choices=("grid", "sequence"), default="grid")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="PRNG seed of the episodes (default 0)")
     p.add_argument("--set", dest="overrides", type=_override, action="append", default=[],
                    metavar="KEY=VALUE", help="task option override, e.g. --set friction_range=[0.5,1.0]")
     p.set_defaults(func=run_render)

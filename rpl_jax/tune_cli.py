@@ -27,7 +27,7 @@ def add_tune_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("tune", help="tune a controller's parameters by gradients through the simulator")
     p.add_argument("--env", required=True, help="task name (see `rpl-jax envs`)")
     p.add_argument("--controller", required=True, help="baseline controller of the task")
-    p.add_argument("--episodes", type=positive_int_arg, default=16, help="randomised episodes per gradient")
+    p.add_argument("--episodes", type=positive_int_arg, default=16, help="randomised episodes per gradient estimate (default 16)")
     p.add_argument("--steps", type=positive_int_arg, default=50, help="control steps per episode")
     p.add_argument("--iters", type=positive_int_arg, default=20, help="Adam iterations")
     p.add_argument("--lr", type=positive_float_arg, default=0.01, help="Adam step size, a share of each parameter's range")
@@ -38,7 +38,7 @@ def add_tune_parser(subparsers) -> argparse.ArgumentParser:
                    help="smoothed: perturbation scale, a share of each parameter's range, at most 0.5 (default 0.05)")
     p.add_argument("--pairs", type=positive_int_arg, default=None,
                    help="smoothed: antithetic pairs per gradient (default 4)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="PRNG seed of the episodes (default 0)")
     p.add_argument("--out", default=None, help="write the tuned parameters as YAML")
     p.set_defaults(func=run_tune)
     return p

@@ -218,3 +218,21 @@ def test_rollout_and_eval_share_their_estimate_defaults():
     evaluate = parser.parse_args(["eval", "RUN"])
     for flag in ("episodes", "num_envs", "seed"):
         assert getattr(rollout, flag) == getattr(evaluate, flag), flag
+
+
+def test_shared_flags_have_help_and_seed_defaults_to_zero_everywhere():
+    import argparse
+
+    from rpl_jax.cli import build_parser
+
+    parser = build_parser()
+    subs = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    seen = 0
+    for name, sub in subs.choices.items():
+        for action in sub._actions:
+            if set(action.option_strings) & {"--episodes", "--num-envs", "--seed"}:
+                seen += 1
+                assert action.help, f"{name} {action.option_strings[0]} has no help text"
+                if "--seed" in action.option_strings:
+                    assert action.default == 0, name
+    assert seen >= 8  # rollout, eval, render and tune share them
