@@ -159,7 +159,8 @@ class OneLineParser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     from rpl_jax import __version__
 
-    parser = OneLineParser(prog="rpl-jax", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="rpl-jax", description="Residual policy learning on MuJoCo MJX: roll out controllers "
+                           "and policies, train, sweep, evaluate, plot, render, tune controllers and export policies.")
     parser.add_argument("--version", action="version", version=f"rpl-jax {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_rollout(sub)

@@ -236,3 +236,16 @@ def test_shared_flags_have_help_and_seed_defaults_to_zero_everywhere():
                 if "--seed" in action.option_strings:
                     assert action.default == 0, name
     assert seen >= 8  # rollout, eval, render and tune share them
+
+
+def test_help_is_plain_text(capsys):
+    from rpl_jax.cli import build_parser, main
+
+    subs = [a for a in build_parser()._actions if a.__class__.__name__ == "_SubParsersAction"][0]
+    for command in [[]] + [[name] for name in subs.choices]:
+        with pytest.raises(SystemExit):
+            main([*command, "--help"])
+        out = capsys.readouterr().out
+        assert "usage: rpl-jax" in out
+        for markup in ("``", ":func:", ":class:", ":mod:"):
+            assert markup not in out, (command, markup)
