@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 
 from rpl_jax.validation import check_out_file, positive_int_arg, positive_float_arg
 
@@ -77,10 +78,57 @@ def run_tune(args) -> int:
     phi, history = tune(grad_fn, ctrl, episodes=args.episodes, iters=args.iters, lr=args.lr,
                         key=jax.random.key(args.seed), log=log)
     tuned = {k: phi[k] for k in names}
+    before, after = success_rates(env, ctrl, [{k: ctrl.params[k] for k in names}, tuned], args.seed)
+    at_bound = bounds_reached(ctrl, tuned)
     print(json.dumps({"env": args.env, "controller": args.controller, "estimator": args.estimator, "first_loss": history[0],
-                      "last_loss": history[-1], "params": tuned, "device": jax.devices()[0].platform}))
+                      "last_loss": history[-1], "params": tuned, "success_before": before, "success_after": after,
+                      "at_bound": at_bound, "device": jax.devices()[0].platform}))
+    for k in names:
+        lo, hi = ctrl.ranges[k]
+        note = f"  (at its {at_bound[k]} bound)" if k in at_bound else ""
+        print(f"{k}: {float(ctrl.params[k]):.4g} -> {tuned[k]:.4g} in [{lo:g}, {hi:g}]{note}", file=sys.stderr)
+    print(f"success over {SUCCESS_EPISODES} episodes: {before:.3f} at the defaults, {after:.3f} tuned", file=sys.stderr)
     if args.out:
         os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
         with open(args.out, "w") as f:
             f.write(config_lib.safe_dump(tuned, sort_keys=True))
+        print(f"wrote {args.out}", file=sys.stderr)
     return 0
+
+
+SUCCESS_EPISODES = 256  # episodes of the success figure before and after tuning
+
+
+def success_rates(env, ctrl, params: list[dict], seed: int) -> list[float]:
+    """The controller's success over the same :data:`SUCCESS_EPISODES` episodes for each of
+    ``params`` (one compiled program: the parameters are its input)."""
+    import jax
+    import jax.numpy as jnp
+
+    from rpl_jax.env import VecEnv
+    from rpl_jax.rollout import evaluate_episodes, make_episode_fn
+
+    venv = VecEnv(env, 64)
+    base = {k: jnp.asarray(v, jnp.float32) for k, v in ctrl.params.items() if k in params[0]}
+    run = make_episode_fn(venv, lambda p, obs, s, k: ctrl.step(obs, s, k, params={**ctrl.params, **p}),
+                          ctrl.init_state(), takes_params=True)
+    out = []
+    for values in params:
+        p = {k: jnp.asarray(values[k], base[k].dtype) for k in base}
+        out.append(evaluate_episodes(venv, None, None, SUCCESS_EPISODES, jax.random.key(seed), episode_fn=run,
+                                     params=p)["success_rate"])
+    return out
+
+
+def bounds_reached(ctrl, values: dict) -> dict[str, str]:
+    """``{name: "lower" | "upper"}`` for each tuned value within 1e-6 of its range's width of
+    a bound: the tuning stopped there, and the best value may lie outside the range."""
+    out = {}
+    for k, v in values.items():
+        lo, hi = ctrl.ranges[k]
+        tol = 1e-6 * (hi - lo)
+        if v <= lo + tol:
+            out[k] = "lower"
+        elif v >= hi - tol:
+            out[k] = "upper"
+    return out

@@ -3,6 +3,7 @@
 import dataclasses
 import json
 import os
+import types
 
 import jax
 import jax.numpy as jnp
@@ -294,3 +295,22 @@ def test_a_controller_with_a_bad_range_is_refused_when_built(ranges, params, mat
 
     with pytest.raises(ValueError, match=match):
         Controller(name="toy", fn=lambda obs, p, d: obs, params=params, ranges=ranges)
+
+
+def test_tune_reports_success_before_and_after_the_bounds_reached_and_what_it_wrote(tmp_path, capsys):
+    out = tmp_path / "p.yaml"
+    assert cli.main(["tune", "--env", "FetchReach", "--controller", "p", "--iters", "2", "--episodes", "2",
+                     "--steps", "6", "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out.strip().splitlines()[-1])
+    assert 0.0 <= summary["success_before"] <= 1.0 and 0.0 <= summary["success_after"] <= 1.0
+    assert summary["success_before"] == 1.0  # the p controller alone reaches every goal
+    assert "success over 256 episodes" in captured.err and f"wrote {out}" in captured.err
+    assert "gain:" in captured.err and out.exists()
+
+
+def test_a_tuned_value_on_its_bound_is_flagged():
+    from rpl_jax.tune_cli import bounds_reached
+
+    ctrl = types.SimpleNamespace(ranges={"a": (0.0, 1.0), "b": (0.1, 0.5), "c": (0.0, 2.0)})
+    assert bounds_reached(ctrl, {"a": 0.0, "b": 0.5, "c": 1.0}) == {"a": "lower", "b": "upper"}
