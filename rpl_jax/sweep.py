@@ -253,13 +253,33 @@ def _run_groups(args, sweep: Sweep, groups, built, out: str) -> int:
             print(f"stopped in group {gi + 1} after epoch {done - 1} (sweeps are not checkpointed); the runs so far "
                   f"are exported and in {out}/summary.csv", flush=True)
             return runner.INTERRUPTED
-    _write_summary(out, summary, [p.name for p in sweep.points])
+    rows = _write_summary(out, summary, [p.name for p in sweep.points])
     print(f"sweep done: {len(sweep.points)} point(s) in {len(groups)} group(s); see {out}/summary.csv")
+    best = best_point(rows)
+    if best:
+        print(best)
     return 0
 
 
-def _write_summary(out: str, rows: list[dict], names: list[str]) -> None:
-    """``summary.csv``: each run's grid values and the last epoch's metrics."""
+def best_point(rows: list[dict]) -> str | None:
+    """One line naming the point whose last evaluation was best (the median over its seeds of
+    the kept policy's success where the runs have one, else of ``eval_success``; ties: the
+    first point), or None when no run was evaluated."""
+    by_point: dict[str, list[float]] = {}
+    for r in rows:
+        v = r.get("kept_eval_success", r.get("eval_success"))
+        if v is not None and np.isfinite(v):
+            by_point.setdefault(r["run"], []).append(float(v))
+    if not by_point:
+        return None
+    medians = {name: float(np.median(v)) for name, v in by_point.items()}
+    name = max(medians, key=lambda n: (medians[n], -list(medians).index(n)))
+    return (f"best point: {name}, median final success {medians[name]:.3f} over {len(by_point[name])} seed(s) "
+            f"(next: {', '.join(f'{n} {m:.3f}' for n, m in sorted(medians.items(), key=lambda x: -x[1])[1:3]) or 'none'})")
+
+
+def _write_summary(out: str, rows: list[dict], names: list[str]) -> list[dict]:
+    """``summary.csv``: each run's grid values and the last epoch's metrics; returns the rows."""
     from rpl_jax.plots import read_metrics
 
     for row in rows:
@@ -273,4 +293,5 @@ def _write_summary(out: str, rows: list[dict], names: list[str]) -> None:
         writer = csv.DictWriter(f, fieldnames=fields)
         writer.writeheader()
         writer.writerows(rows)
+    return rows
 

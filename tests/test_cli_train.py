@@ -171,9 +171,14 @@ def test_sweep_runs_a_group_in_one_vmapped_call(tmp_path, capsys):
                                           "grid": {"algo.actor_lr": [0.001, 0.01]}}))
     out = tmp_path / "sweep"
     assert main(["sweep", str(sweep_file), "--out", str(out)]) == 0
-    assert "group 1/1: 2 point(s) x 2 seed(s) = 4 runs in one call" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "group 1/1: 2 point(s) x 2 seed(s) = 4 runs in one call" in printed
     with open(out / "summary.csv", newline="") as f:
         summary = list(csv.DictReader(f))
+    medians = {lr: float(np.median([float(r["eval_success"]) for r in summary if r["run"] == f"actor_lr={lr}"]))
+               for lr in ("0.001", "0.01")}
+    best = max(medians, key=lambda lr: (medians[lr], lr == "0.001"))  # ties: the first point
+    assert f"best point: actor_lr={best}, median final success {medians[best]:.3f} over 2 seed(s)" in printed
     assert [(r["run"], r["seed"]) for r in summary] == [
         (f"actor_lr={lr}", s) for lr in ("0.001", "0.01") for s in ("0", "1")]
     loss = {(r["run"], r["seed"]): float(r["actor_loss"]) for r in summary}
@@ -442,3 +447,14 @@ def test_a_policy_file_cut_short_is_one_clear_error_for_eval_and_rollout(run, tm
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert f"{copy / 'policy.yaml'}: lacks config.train.num_envs, config.train.num_eval_envs (cut short" in err, err
+
+
+def test_the_best_point_reads_the_kept_success_and_skips_unevaluated_runs():
+    from rpl_jax.sweep import best_point
+
+    rows = [{"run": "a", "seed": 0, "eval_success": 0.9, "kept_eval_success": 0.5},
+            {"run": "a", "seed": 1, "eval_success": 0.9, "kept_eval_success": 0.7},
+            {"run": "b", "seed": 0, "eval_success": 0.1, "kept_eval_success": 0.8},
+            {"run": "c", "seed": 0, "eval_success": float("nan")}]
+    assert best_point(rows).startswith("best point: b, median final success 0.800 over 1 seed(s) (next: a 0.600)")
+    assert best_point([{"run": "c", "seed": 0, "eval_success": float("nan")}]) is None
