@@ -98,12 +98,13 @@ def _run_rollout(args) -> int:
     import jax
 
     from rpl_jax.env import VecEnv
-    from rpl_jax.rollout import controller_policy, evaluate_episodes, random_policy
+    from rpl_jax.rollout import controller_policy, evaluate_episodes, progress_printer, random_policy
 
     venv = VecEnv(env, args.num_envs)
     if args.policy is None:
         policy, pstate = controller_policy(ctrl) if ctrl else random_policy(env.action_size)
-    summary = evaluate_episodes(venv, policy, pstate, args.episodes, jax.random.PRNGKey(args.seed))
+    summary = evaluate_episodes(venv, policy, pstate, args.episodes, jax.random.PRNGKey(args.seed),
+                                progress=progress_printer("rollout"))
     summary.update(env=env_name, controller=label, seed=args.seed, device=str(jax.devices()[0].platform))
     if args.json:
         print(json.dumps(summary))

@@ -22,6 +22,32 @@ def controller_policy(ctrl: Controller) -> tuple[PolicyFn, Any]:
     return (lambda obs, s, k: ctrl.step(obs, s, k)), ctrl.init_state()
 
 
+def progress_printer(label: str, every: float = 10.0, stream: Any = None,
+                     compiles: bool = True) -> Callable[[int, int, float], None]:
+    """A ``progress`` callback for :func:`evaluate_episodes` that writes to ``stream`` (stderr):
+    a line when the first batch (with its compile, unless ``compiles`` is False) starts, then
+    at most one every ``every`` seconds with the batches done and the time left."""
+    import sys
+
+    out = stream or sys.stderr
+    last = [0.0]
+
+    def report(done: int, batches: int, seconds: float) -> None:
+        if done == 0:
+            what = "compiling the episode program, then " if compiles else ""
+            print(f"{label}: {what}{batches} batch(es) of episodes", file=out, flush=True)
+        elif done == 1:
+            last[0] = seconds
+            if batches > 1:
+                print(f"{label}: batch 1/{batches} after {seconds:.0f} s (compile included)", file=out, flush=True)
+        elif seconds - last[0] >= every or done == batches:
+            last[0] = seconds
+            left = (seconds / done) * (batches - done)  # a rough share, the first batch's compile included
+            print(f"{label}: batch {done}/{batches} after {seconds:.0f} s, about {left:.0f} s left", file=out, flush=True)
+
+    return report
+
+
 def random_policy(action_size: int) -> tuple[PolicyFn, Any]:
     return (lambda obs, s, k: (jax.random.uniform(k, (action_size,), minval=-1.0, maxval=1.0), s)), ()
 
@@ -88,24 +114,31 @@ def _episode_runner(venv: VecEnv, policy: Callable, pstate0: Any, n: int, horizo
 
 
 def evaluate_episodes(venv: VecEnv, policy: PolicyFn, pstate0: Any, episodes: int, key: jax.Array, *,
-                      episode_fn: Callable | None = None, params: Any = None) -> dict:
+                      episode_fn: Callable | None = None, params: Any = None,
+                      progress: Callable[[int, int, float], None] | None = None) -> dict:
     """Runs ``ceil(episodes / num_envs)`` batches and averages the first ``episodes``.
 
     ``episode_fn``: an already compiled :func:`make_episode_fn` of ``venv`` to reuse (then
     ``policy`` and ``pstate0`` are unused); with ``params`` it is the ``takes_params`` kind and
-    runs these parameters."""
+    runs these parameters. ``progress(done, batches, seconds)`` is called before the first
+    batch (``done`` 0) and after each one, ``seconds`` since the start."""
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes <= 0:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     run = episode_fn or make_episode_fn(venv, policy, pstate0)
     fn = run if params is None else (lambda k: run(k, params))
     batches = math.ceil(episodes / venv.num_envs)
+    report = progress or (lambda done, total, seconds: None)
     t0 = time.perf_counter()
+    report(0, batches, 0.0)
     first = jax.block_until_ready(fn(jax.random.fold_in(key, 0)))
     compile_and_first = time.perf_counter() - t0
+    report(1, batches, compile_and_first)
     results = [first]
     t1 = time.perf_counter()
     for i in range(1, batches):
-        results.append(fn(jax.random.fold_in(key, i)))
+        results.append(jax.block_until_ready(fn(jax.random.fold_in(key, i))) if progress else fn(jax.random.fold_in(key, i)))
+        if progress:
+            report(i + 1, batches, time.perf_counter() - t0)
     results = jax.block_until_ready(results)
     steady = time.perf_counter() - t1
     stacked = {k: np.concatenate([np.asarray(r[k]) for r in results])[:episodes] for k in first}

@@ -382,7 +382,7 @@ def run_eval(args) -> int:
 
     from rpl_jax.env import VecEnv
     from rpl_jax.export import config_key, load_policy_apply
-    from rpl_jax.rollout import evaluate_episodes, make_episode_fn
+    from rpl_jax.rollout import evaluate_episodes, make_episode_fn, progress_printer
 
     results = []
     compiled: dict = {}  # one episode program per config and batch size, shared by the seeds
@@ -391,10 +391,12 @@ def run_eval(args) -> int:
         n = min(args.num_envs, args.episodes)
         venv = VecEnv(env, n)
         key = (config_key(path, params), n)
-        if key not in compiled:
+        fresh = key not in compiled
+        if fresh:
             compiled[key] = make_episode_fn(venv, apply, cstate0, takes_params=True)
         summary = evaluate_episodes(venv, None, cstate0, args.episodes, jax.random.key(args.seed),
-                                    episode_fn=compiled[key], params=params)
+                                    episode_fn=compiled[key], params=params,
+                                    progress=progress_printer(f"eval {os.path.basename(path)}", compiles=fresh))
         summary.update(policy=path, seed=meta["seed"], env=meta["env"], controller=meta["controller"])
         results.append(summary)
         print(f"{path}: success {summary['success_rate']:.3f}  return {summary['return']:.4g}  "
