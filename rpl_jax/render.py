@@ -21,6 +21,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import os
 import pathlib
 from typing import Any
 
@@ -242,8 +243,8 @@ def check_video_path(path: str | pathlib.Path) -> pathlib.Path:
 
 def write_video(frames: np.ndarray, path: str | pathlib.Path, fps: float) -> pathlib.Path:
     """Saves ``[F, H, W, 3]`` uint8 frames as a looping GIF (Pillow, which merges identical
-    consecutive frames into one longer frame) or an H.264 MP4 (imageio-ffmpeg; odd sizes are
-    padded by one black pixel)."""
+    consecutive frames into one longer frame) or an H.264 MP4 (the ffmpeg of imageio-ffmpeg;
+    odd sizes are padded by one black pixel)."""
     path = check_video_path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix.lower() == ".gif":
@@ -252,9 +253,33 @@ def write_video(frames: np.ndarray, path: str | pathlib.Path, fps: float) -> pat
         images = [Image.fromarray(f) for f in frames]
         images[0].save(path, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
     else:
-        import imageio.v2 as imageio
-
         h, w = frames.shape[1:3]
-        frames = np.pad(frames, ((0, 0), (0, h % 2), (0, w % 2), (0, 0)))
-        imageio.mimwrite(path, list(frames), fps=fps, macro_block_size=1)
+        _write_mp4(np.pad(frames, ((0, 0), (0, h % 2), (0, w % 2), (0, 0))), path, fps)
     return path
+
+
+def _write_mp4(frames: np.ndarray, path: pathlib.Path, fps: float) -> None:
+    """Pipes raw RGB frames into ffmpeg started with ``posix_spawn``: a forked child of this
+    multithreaded process (JAX's) could deadlock, and Python warns on every fork."""
+    import imageio_ffmpeg
+
+    exe = imageio_ffmpeg.get_ffmpeg_exe()
+    f, h, w = frames.shape[:3]
+    args = [exe, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{w}x{h}", "-r", f"{fps:g}",
+            "-i", "-", "-an", "-vcodec", "libx264", "-pix_fmt", "yuv420p", str(path)]
+    read, write = os.pipe()
+    try:
+        pid = os.posix_spawn(exe, args, os.environ, file_actions=[(os.POSIX_SPAWN_DUP2, read, 0),
+                                                                  (os.POSIX_SPAWN_CLOSE, write)])
+    finally:
+        os.close(read)
+    try:
+        with os.fdopen(write, "wb") as pipe:
+            pipe.write(np.ascontiguousarray(frames, np.uint8).tobytes())
+    except BrokenPipeError:
+        pass  # ffmpeg stopped reading: its exit status below says why
+    finally:
+        _, status = os.waitpid(pid, 0)
+    code = os.waitstatus_to_exitcode(status)
+    if code != 0:
+        raise RuntimeError(f"ffmpeg exited with status {code} writing {path}")

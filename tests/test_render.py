@@ -5,7 +5,9 @@ import ctypes.util
 import os
 import subprocess
 import sys
+import warnings
 
+import jax
 import numpy as np
 import pytest
 
@@ -138,7 +140,11 @@ def test_write_mp4(tmp_path):
     from rpl_jax.render import write_video
 
     frames = np.random.default_rng(0).integers(0, 255, (6, 31, 40, 3), dtype=np.uint8)
-    path = write_video(frames, tmp_path / "clip.mp4", fps=25)
+    jax.block_until_ready(jax.numpy.ones(3) * 2)  # JAX's threads are up, as in `rpl-jax render`
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        path = write_video(frames, tmp_path / "clip.mp4", fps=25)
+    assert not [w for w in caught if "fork" in str(w.message)]  # ffmpeg is spawned, not forked
     reader = imageio.get_reader(path)
     got = [f for f in reader]
     reader.close()
