@@ -285,6 +285,31 @@ def run_train(args) -> int:
             return _train(args, cfg, env, ctrl, run_dir, seeds)
 
 
+def device_memory_bytes() -> int | None:
+    """The memory one device may allocate: XLA's limit on an accelerator, the host's physical
+    memory on the CPU (None where neither is known)."""
+    import jax
+
+    stats = jax.devices()[0].memory_stats() or {}
+    if "bytes_limit" in stats:
+        return int(stats["bytes_limit"])
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def check_replay_fits(total_bytes: int, devices: int) -> None:
+    """Refuses, before anything is allocated, a replay buffer whose share on one device is
+    larger than that device's memory (:func:`device_memory_bytes`): a MemoryError the CLI
+    reports as one out-of-memory line naming the sizes to lower."""
+    limit = device_memory_bytes()
+    per_device = total_bytes / max(devices, 1)
+    if limit is not None and per_device > limit:
+        raise MemoryError(f"the replay buffer needs {per_device / 2**30:.1f} GiB per device "
+                          f"({total_bytes / 2**30:.1f} GiB in all) and a device holds {limit / 2**30:.1f} GiB")
+
+
 def _train(args, cfg, env, ctrl, run_dir: str, seeds: list[int]) -> int:
     """``run_train`` after its checks, with the run directory claimed."""
     import jax
@@ -313,6 +338,7 @@ def _train(args, cfg, env, ctrl, run_dir: str, seeds: list[int]) -> int:
                       "(--resume-from-older)", file=sys.stderr, flush=True)
             print(f"resumed {run_dir} at epoch {start}")
         else:
+            check_replay_fits(trainer.buffer_nbytes * n_seeds, placement.devices)
             ts = trainer.init_seeds(seeds)
         steps = trainer.setup.steps_per_epoch
         # A resumed run's metrics.csv is checked first: a damaged one is refused before anything is written.

@@ -249,3 +249,19 @@ def test_help_is_plain_text(capsys):
         assert "usage: rpl-jax" in out
         for markup in ("``", ":func:", ":class:", ":mod:"):
             assert markup not in out, (command, markup)
+
+
+def test_a_replay_buffer_larger_than_the_device_is_refused_before_allocating(tmp_path, monkeypatch, capsys):
+    from rpl_jax import train_cli
+    from rpl_jax.cli import main
+
+    probe_cli.register()
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump(probe_cli.tiny_config()))
+    monkeypatch.setattr(train_cli, "device_memory_bytes", lambda: 2**10)  # a 1 KiB device
+    run = tmp_path / "run"
+    assert main(["train", str(cfg), "--seeds", "2", "--out", str(run)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "the replay buffer needs" in err[0] and "a device holds 0.0 GiB" in err[0], err
+    assert "lower train.num_envs, train.buffer_size" in err[0]
+    assert not run.exists()  # nothing of the refused run stays behind
