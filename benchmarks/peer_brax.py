@@ -4,10 +4,11 @@
       --wall-cap 480 --out peer_sac.json
 
 The task is ``envs.make(--env)`` (``--set`` overrides it, e.g. ``reward_type=dense``), seen
-through a small adapter implementing ``brax.envs.base.Env``: the observation is
-``[observation, desired_goal]`` flattened into one vector (what our learners see, before
-normalisation), the reward is ours (``compute_reward``: sparse -1/0 by default), episodes are
-truncated at the task's horizon by brax's ``EpisodeWrapper``. There is no HER: brax has none.
+through ``rpl_jax.interop.brax.BraxEnv`` (the library's ``brax.envs.Env`` adapter, docs/interop.md)
+under a small wrapper, :class:`PeerTask`: the observation is ``[observation, desired_goal]``
+flattened into one vector (what our learners see, before normalisation), the reward is ours
+(``compute_reward``: sparse -1/0 by default), episodes are truncated at the task's horizon by
+brax's ``EpisodeWrapper``. There is no HER: brax has none.
 
 Reported: brax's deterministic evaluation every ``--env-steps / --num-evals`` env steps,
 with ``eval_success`` = our ``is_success`` at the episode's last step (the Fetch convention
@@ -18,15 +19,17 @@ of stdout).
 
 Resets: brax's stock ``AutoResetWrapper`` returns every env to ITS FIRST reset state, so a
 run would see only ``num_envs`` fixed (object, goal) layouts. ``--reset fresh`` (default)
-wraps with an auto-reset that draws a fresh episode (new object, goal and randomised
-parameters) from a per-env key stream, as our ``VecEnv`` does; ``--reset brax`` keeps brax's.
+wraps with ``rpl_jax.interop.brax.wrap``, whose auto-reset draws a fresh episode (new object,
+goal and randomised parameters) from a per-env key stream, as our ``VecEnv`` does;
+``--reset brax`` keeps brax's.
 
 Compatibility: brax 0.14.2 calls ``jax.device_put_replicated``, which current JAX removed.
 This script (only this script) puts back a stand-in that stacks the tree along a new leading
 axis, one slice per device (placed on the one device, or sharded over several).
 
 Divergence: a step whose physics, observation or reward is not finite ends its episode
-(done = 1, values zeroed), counted in the ``diverged`` metric, so brax resets that env.
+(done = 1, values zeroed), counted in the ``diverged`` metric, so brax resets that env (the
+adapter's ``end_on_divergence``).
 
 Wall-clock cap: brax's ``train()`` cannot be stopped between its evaluations, so the cap is
 checked at each evaluation (``progress_fn``): the run stops at the first evaluation past
@@ -85,143 +88,69 @@ def install_device_put_replicated_shim() -> bool:
 def import_brax():
     """brax's modules used here, or SystemExit(2) with what to do."""
     try:
+        from rpl_jax.interop import brax as rpl_brax  # first: it imports MJX without its Warp probe's lines
+
         import brax
         from brax.envs import base as brax_base
-        from brax.envs.wrappers import training as brax_wrappers
         from brax.training.agents.ppo import networks as ppo_networks
         from brax.training.agents.ppo import train as ppo
         from brax.training.agents.sac import networks as sac_networks
         from brax.training.agents.sac import train as sac
     except ImportError as e:
         print(
-            f"peer_brax: cannot import brax ({e}). Install brax 0.14.2 and the packages its "
-            "training code imports: `pip install brax==0.14.2 jaxopt ml-collections`, or, offline, "
+            f"peer_brax: cannot import brax ({e}). Install brax 0.14.2 (it pulls jaxopt and "
+            "ml-collections, which its training code imports): `pip install '.[brax]'`, or, offline, "
             "wheels carried in .whl/ (`. benchmarks/device_setup.sh` installs them).",
             file=sys.stderr,
         )
         raise SystemExit(2) from None
     return {
-        "brax": brax, "base": brax_base, "wrappers": brax_wrappers, "sac": sac, "ppo": ppo,
+        "brax": brax, "base": brax_base, "rpl_brax": rpl_brax, "sac": sac, "ppo": ppo,
         "sac_networks": sac_networks, "ppo_networks": ppo_networks,
     }
 
 
-def _finite(tree) -> jax.Array:
-    ok = jnp.array(True)
-    for x in jax.tree_util.tree_leaves(tree):
-        if jnp.issubdtype(x.dtype, jnp.inexact):
-            ok = ok & jnp.all(jnp.isfinite(x))
-    return ok
-
-
 def make_adapter(b, env):
-    """A ``brax.envs.base.Env`` over one of our single-instance goal tasks.
-
-    ``pipeline_state`` holds our whole ``EnvState`` (physics, goal, per-episode parameters)
-    and the step count, so brax's resets (which replace ``pipeline_state`` and ``obs``)
-    replace the episode whole. Metrics (summed over an episode by brax's wrappers):
-    ``success`` = is_success at the last step, ``is_success`` = successful steps,
-    ``final_distance`` = object-goal distance at the last step, ``diverged``."""
+    """Our single-instance goal task as a ``brax.envs.base.Env``: the library's
+    ``rpl_jax.interop.brax.BraxEnv`` (physics, goal and per-episode parameters in
+    ``pipeline_state``, so brax's resets replace the episode whole; a non-finite step ends its
+    episode with values zeroed and ``diverged`` = 1) under :class:`PeerTask`, which gives the
+    policy ``[observation, desired_goal]`` and the metrics of the evaluation (summed over an
+    episode by brax's wrappers): ``success`` = is_success at the last step, ``is_success`` =
+    successful steps, ``final_distance`` = object-goal distance at the last step, ``diverged``."""
     if not env.goal_conditioned:
         raise ValueError(f"{type(env).__name__} is not goal-conditioned; the adapter expects goal observations")
-    State = b["base"].State
+    base_env = b["rpl_brax"].BraxEnv(env)
     horizon = int(env.episode_length)
     obs_size = int(sum(env.observation_spec()[k][0] for k in ("observation", "desired_goal")))
 
-    class BraxTask(b["base"].Env):
-        def __init__(self):
-            self.task = env
+    class PeerTask(b["base"].Wrapper):
+        def _peer(self, state, last):
+            obs = flatten_obs(base_env.unflatten_obs(state.obs))  # zeros where the step diverged
+            metrics = dict(state.metrics)
+            distance = metrics.pop("distance")
+            metrics.update(success=metrics["is_success"] * last, final_distance=distance * last)
+            return state.replace(obs=obs, metrics=metrics)
 
         def reset(self, rng):
-            s = env.reset(rng)
-            zero = jnp.zeros((), jnp.float32)
-            metrics = {"success": zero, "is_success": zero, "final_distance": zero, "diverged": zero}
-            return State(pipeline_state={"env": s, "t": jnp.zeros((), jnp.int32)}, obs=flatten_obs(s.obs),
-                         reward=zero, done=zero, metrics=metrics, info={})
+            return self._peer(self.env.reset(rng), jnp.zeros((), jnp.float32))
 
         def step(self, state, action):
-            s = env.step(state.pipeline_state["env"], action)
-            t = state.pipeline_state["t"] + 1
-            last = (t >= horizon).astype(jnp.float32)
-            obs = flatten_obs(s.obs)
-            reward = s.reward.astype(jnp.float32)
-            ok = _finite((s.data.qpos, s.data.qvel, obs, reward))
-            okf = ok.astype(jnp.float32)
-            success = s.metrics["is_success"] * okf
-            # Update in place: brax's wrappers add keys of their own (EvalWrapper: "reward").
-            metrics = dict(state.metrics)
-            metrics.update({
-                "success": success * last,
-                "is_success": success,
-                "final_distance": jnp.where(ok, s.metrics["distance"], 0.0) * last,
-                "diverged": 1.0 - okf,
-            })
-            return state.replace(
-                pipeline_state={"env": s, "t": t},
-                obs=jnp.where(ok, obs, 0.0),
-                reward=jnp.where(ok, reward, 0.0),
-                done=jnp.maximum(s.done, 1.0 - okf).astype(jnp.float32),
-                metrics=metrics,
-            )
+            state = self.env.step(state, action)
+            return self._peer(state, (state.pipeline_state.t >= horizon).astype(jnp.float32))
 
         @property
         def observation_size(self):
             return obs_size
 
-        @property
-        def action_size(self):
-            return int(env.action_size)
-
-        @property
-        def backend(self):
-            return "mjx"
-
-    return BraxTask()
+    return PeerTask(base_env)
 
 
 def make_fresh_wrap(b):
     """``wrap_env_fn`` for brax's trainers: vmap, episode horizon, and an auto-reset that
-    draws a NEW episode from a per-env key stream (brax's own returns to the first state)."""
-    W = b["wrappers"]
-
-    class FreshAutoReset(b["base"].Wrapper):
-        def reset(self, rng):
-            state = self.env.reset(rng)
-            state.info["reset_rng"] = jax.vmap(lambda k: jax.random.fold_in(k, 0x5EED))(rng)
-            return state
-
-        def step(self, state, action):
-            if "steps" in state.info:
-                state.info.update(steps=jnp.where(state.done, jnp.zeros_like(state.info["steps"]), state.info["steps"]))
-            state = state.replace(done=jnp.zeros_like(state.done))
-            state = self.env.step(state, action)
-            split = jax.vmap(lambda k: jax.random.split(k))(state.info["reset_rng"])
-            stream, keys = split[:, 0], split[:, 1]
-            done = state.done > 0
-
-            def where_done(x, y):
-                return jnp.where(jnp.reshape(done, (done.shape[0],) + (1,) * (x.ndim - 1)), x, y)
-
-            def fresh(_):
-                new = self.env.reset(keys)
-                return jax.tree_util.tree_map(where_done, (new.pipeline_state, new.obs), (state.pipeline_state, state.obs))
-
-            def keep(_):
-                return state.pipeline_state, state.obs
-
-            # Episodes of the batch end together (fixed horizon): reset only when one ended.
-            pipeline_state, obs = jax.lax.cond(jnp.any(done), fresh, keep, None)
-            state.info["reset_rng"] = stream
-            return state.replace(pipeline_state=pipeline_state, obs=obs)
-
-    def wrap(env, episode_length=1000, action_repeat=1, randomization_fn=None):
-        if randomization_fn is not None:
-            raise ValueError("randomization_fn is not supported by the fresh-reset wrapper")
-        env = W.VmapWrapper(env)
-        env = W.EpisodeWrapper(env, episode_length, action_repeat)
-        return FreshAutoReset(env)
-
-    return wrap
+    draws a NEW episode from a per-env key stream (``rpl_jax.interop.brax.wrap``; brax's own
+    returns to the first state)."""
+    return b["rpl_brax"].wrap
 
 
 def _scalar(v):
