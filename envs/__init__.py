@@ -61,6 +61,10 @@ _CONTROLLERS: dict[str, dict[str, str]] = {
 }
 
 
+BUILTIN = tuple(sorted(_TASKS))
+"""The tasks this package ships; :func:`names` also lists those added with :func:`register`."""
+
+
 def register(name: str, target: str, controllers: dict[str, str] | None = None) -> None:
     """Adds a task (``"module:factory"``) and optionally its controllers (its options are
     checked by building it)."""

@@ -290,7 +290,10 @@ def device_memory_bytes() -> int | None:
     memory on the CPU (None where neither is known)."""
     import jax
 
-    stats = jax.devices()[0].memory_stats() or {}
+    try:
+        stats = jax.local_devices()[0].memory_stats() or {}
+    except Exception:  # a backend that keeps no statistics  # noqa: BLE001
+        stats = {}
     if "bytes_limit" in stats:
         return int(stats["bytes_limit"])
     try:

@@ -214,7 +214,7 @@ def test_an_interrupted_sweep_exports_and_summarises_what_it_ran(tmp_path, monke
             (f"actor_lr={lr}", s, "0.0") for lr in ("0.001", "0.01") for s in ("0", "1")]
     for lr in ("0.001", "0.01"):
         policies = export.find_policies(str(out / f"actor_lr={lr}"))
-        assert [export.read_meta(p)["epoch"] for p in policies] == [1, 1]
+        assert [export.read_meta(p)["epoch"] for p in policies] == [0, 0]  # the last epoch trained
 
 
 def test_sweep_errors_are_all_reported(tmp_path, capsys):

@@ -66,8 +66,9 @@ def runs(env):
 
 
 def test_registered_names_and_sizes(env):
-    assert rpl_brax.REGISTERED == [f"rpl_jax_{n}" for n in envs.names()]
-    assert rpl_brax.register() == rpl_brax.REGISTERED  # idempotent
+    shipped = [f"rpl_jax_{n}" for n in envs.BUILTIN]  # a test may have added probe tasks
+    assert set(shipped) <= set(rpl_brax.REGISTERED)
+    assert rpl_brax.register(list(envs.BUILTIN)) == shipped  # idempotent
     assert isinstance(env, rpl_brax.BraxEnv) and isinstance(env, brax.envs.Env)
     assert type(env.task).__name__ == "FetchReach"
     assert (env.observation_size, env.action_size, env.backend, env.episode_length) == (16, 4, "mjx", 50)

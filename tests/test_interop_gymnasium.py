@@ -47,8 +47,8 @@ def run_episode(venv, seed, steps):
 
 
 def test_registered_ids():
-    ids = [f"rpl_jax/{n}-v0" for n in envs.names()]
-    assert rpl_gym.REGISTERED == ids and rpl_gym.register() == ids
+    ids = [f"rpl_jax/{n}-v0" for n in envs.BUILTIN]  # the shipped tasks (a test may have added probes)
+    assert set(ids) <= set(rpl_gym.REGISTERED) and rpl_gym.register(list(envs.BUILTIN)) == ids
     for i in ids:
         spec = gymnasium.spec(i)
         assert spec.vector_entry_point and spec.max_episode_steps is None

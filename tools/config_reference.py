@@ -229,7 +229,7 @@ def render() -> str:
     out += ["## Tasks and controllers", "",
             "The values of `env.name`, and of `env.controller` for each task.", "",
             "| `env.name` | `env.controller` |", "|---|---|"]
-    for task in envs.names():
+    for task in envs.BUILTIN:  # not tasks a process registered (tests' probe tasks)
         out.append(f"| `{task}` | {', '.join(f'`{c}`' for c in envs.controller_names(task)) or '(none)'} |")
     out += ["", "## Removed keys", "",
             "A config that names one of these keys is refused with this explanation; delete the key.", "",
