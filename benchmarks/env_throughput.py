@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs
-from rpl_jax.env import VecEnv
+from envs.env import VecEnv
 from rpl_jax.rollout import controller_policy, make_episode_fn
 
 

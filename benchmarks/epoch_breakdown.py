@@ -27,8 +27,8 @@ import time
 import jax
 import jax.numpy as jnp
 
+from envs.env import vmap_runs
 from rpl_jax import config as config_lib
-from rpl_jax.env import vmap_runs
 from rpl_jax.train import collect, eval_chunks, evaluation, train_runs_epoch, updates
 
 try:  # run as a script (benchmarks/ on sys.path) or as a module

@@ -34,8 +34,8 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs
-from rpl_jax.env import VecEnv
-from rpl_jax.validation import positive_int_arg
+from envs.env import VecEnv
+from rpl_jax.commands.args import positive_int_arg
 
 
 def _timed(fn) -> float:

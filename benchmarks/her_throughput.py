@@ -45,8 +45,8 @@ import envs
 from rpl_jax import config as config_lib
 from rpl_jax import her
 from rpl_jax import train as train_lib
+from rpl_jax.commands.args import positive_int_arg
 from rpl_jax.normalizer import update_stats
-from rpl_jax.validation import positive_int_arg
 
 try:  # run as a script (benchmarks/ on sys.path) or as a module
     import trace_summary

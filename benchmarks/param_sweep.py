@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 
 import envs
-from rpl_jax.cli import params_arg
+from rpl_jax.commands.args import params_arg
 from rpl_jax.controller_params import check_params, initial_phi, with_params
 from rpl_jax.controller_tuning import episode_loss_fn
 

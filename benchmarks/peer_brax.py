@@ -56,8 +56,8 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs
-from rpl_jax.env import flatten_obs
-from rpl_jax.validation import positive_float_arg, positive_int_arg
+from envs.env import flatten_obs
+from rpl_jax.commands.args import positive_float_arg, positive_int_arg
 
 
 class WallCapReached(Exception):

@@ -20,7 +20,7 @@ import jax
 import numpy as np
 
 import envs
-from rpl_jax.env import VecEnv
+from envs.env import VecEnv
 from rpl_jax.export import config_key, find_policies, load_policy_apply, read_meta
 from rpl_jax.plots import plot_tracking_errors
 from rpl_jax.rollout import controller_policy, make_episode_fn

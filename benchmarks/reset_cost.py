@@ -2,10 +2,10 @@
 
   python benchmarks/reset_cost.py --env FetchPush --runs 5 --num-envs 2048 --repeats 2 --out f.json
 
-The auto-reset is a ``lax.cond`` on "some env ended" (``rpl_jax.env``). Vmapped over runs
+The auto-reset is a ``lax.cond`` on "some env ended" (``envs.env``). Vmapped over runs
 without an axis name, that predicate is batched and the cond becomes a select: every env is
 reset at every control step and the fresh state thrown away where no episode ended. Under
-``rpl_jax.env.RUN_AXIS`` (what ``rpl_jax.train`` binds) the predicate is taken
+``envs.env.RUN_AXIS`` (what ``rpl_jax.train`` binds) the predicate is taken
 over all runs and the cond stays a cond. One JSON row per variant, the baseline controller's
 whole episodes (``rpl_jax.rollout.make_episode_fn``) in each:
 
@@ -30,7 +30,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import env_throughput  # noqa: E402
 import envs  # noqa: E402
-from rpl_jax.env import RUN_AXIS, VecEnv  # noqa: E402
+from envs.env import RUN_AXIS, VecEnv  # noqa: E402
 from rpl_jax.rollout import controller_policy, make_episode_fn  # noqa: E402
 
 

@@ -29,9 +29,9 @@ import yaml
 from envs.mjx_quiet import mjx
 
 import envs
+from envs.env import VecEnv, WRAPPER_INFO_KEYS
 from envs.fetch.base import DISPLACEMENT, goal_distance
 from rpl_jax.controller_params import check_params
-from rpl_jax.env import VecEnv, WRAPPER_INFO_KEYS
 
 G = 9.81
 

@@ -50,7 +50,7 @@ def main(argv=None) -> None:
     import yaml
 
     import envs
-    from rpl_jax.env import VecEnv
+    from envs.env import VecEnv
     from rpl_jax.rollout import make_episode_fn
 
     overrides = {}

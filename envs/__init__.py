@@ -10,7 +10,7 @@ from __future__ import annotations
 import importlib
 from typing import Any, Callable
 
-from rpl_jax.validation import unknown_name_error
+from envs.validation import unknown_name_error
 
 # name -> "module:factory"; the factory takes the keyword overrides and returns an Env.
 _TASKS: dict[str, str] = {
@@ -115,7 +115,7 @@ def check_options(name: str, overrides: dict) -> None:
 
 
 def make_controller(env_name: str, name: str):
-    """Returns the named baseline :class:`~rpl_jax.controller.Controller` of ``env_name``."""
+    """Returns the named baseline :class:`~envs.controller.Controller` of ``env_name``."""
     check_name(env_name)
     table = _CONTROLLERS.get(env_name, {})
     if name not in table:
@@ -126,7 +126,7 @@ def make_controller(env_name: str, name: str):
 def make_with_controller(env_name: str, controller: str | None, **overrides: Any):
     """``(env, controller)`` where the controller's env overrides (e.g. a slippery table)
     are applied under the user's own overrides, and the controller follows the env's
-    ``controller_params`` (:meth:`rpl_jax.controller.Controller.following`)."""
+    ``controller_params`` (:meth:`envs.controller.Controller.following`)."""
     ctrl = make_controller(env_name, controller) if controller else None
     merged = dict(ctrl.env_overrides) if ctrl else {}
     merged.update(overrides)

@@ -1,5 +1,5 @@
 import sys
 
-from rpl_jax.cli import main
+from rpl_jax.commands.main import main
 
 sys.exit(main())

@@ -57,7 +57,7 @@ class BestPolicies:
     def __call__(self, done: int, ts: Any, metrics: dict) -> None:
         scores = self.improved(metrics)
         if scores:
-            from rpl_jax.train_cli import export_policies
+            from rpl_jax.export import export_policies
 
             export_policies(self.run_dir, self.cfg, ts, self.seeds, done, self.part, folder=FOLDER, scores=scores)
             for j, v in scores.items():

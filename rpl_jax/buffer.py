@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from rpl_jax.validation import check_positive_int
+from envs.validation import check_positive_int
 
 
 

@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any, Callable, Iterable
 
 import yaml
 
-from rpl_jax.validation import did_you_mean, shown
+from envs.validation import did_you_mean, shown
 
 if TYPE_CHECKING:  # jax is imported lazily: validating a config must not wait for it
     from rpl_jax.algos.common import HParams

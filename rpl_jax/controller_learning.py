@@ -34,8 +34,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from envs.controller import Controller
 from rpl_jax.algos.common import ADAM, Algo, AlgoState, HParams, gated_adam_step, residual_action
-from rpl_jax.controller import Controller
 from rpl_jax.controller_params import bind, from_unit, initial_phi, to_unit, unit_grads
 
 

@@ -17,8 +17,8 @@ from typing import Any, Mapping
 import jax.numpy as jnp
 import numpy as np
 
-from rpl_jax.controller import Controller
-from rpl_jax.validation import did_you_mean
+from envs.controller import Controller
+from envs.validation import did_you_mean
 
 
 def param_errors(controller: Controller, values: Mapping[str, Any]) -> list[str]:

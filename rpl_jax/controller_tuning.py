@@ -26,9 +26,9 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from rpl_jax.controller import Controller
+from envs.controller import Controller
+from envs.env import Env
 from rpl_jax.controller_params import bind, from_unit, initial_phi, to_unit, unit_grads
-from rpl_jax.env import Env
 
 
 def episode_loss_fn(env: Env, controller: Controller, steps: int,

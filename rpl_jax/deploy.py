@@ -57,8 +57,9 @@ def check_request(policy: str, fmt: str, out: str) -> tuple[str, str | None]:
     ``(policy directory, why)``."""
     import importlib.util
 
+    from envs.validation import unknown_name_error
     from rpl_jax.export import pick_policy
-    from rpl_jax.validation import check_out_file, unknown_name_error
+    from rpl_jax.paths import check_out_file
 
     if fmt not in FORMATS:
         raise unknown_name_error("--format", fmt, FORMATS)

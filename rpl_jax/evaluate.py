@@ -3,7 +3,7 @@
 A rollout resets every env, then scans ``T`` VecEnv steps, so each env contributes exactly
 one episode whose steps are aligned with the time axis. Steps after an early termination
 belong to an auto-reset episode and are masked out (``valid``). A step whose physics diverged
-(``info["diverged"]``, see :mod:`rpl_jax.env`) and every later step of its row are masked out
+(``info["diverged"]``, see :mod:`envs.env`) and every later step of its row are masked out
 too, and masked steps are zeroed, so no non-finite value reaches the buffer or the normaliser.
 """
 
@@ -14,7 +14,7 @@ from typing import Any, Callable
 import jax
 import jax.numpy as jnp
 
-from rpl_jax.env import VecEnv
+from envs.env import VecEnv
 from rpl_jax.residual import init_cstate, reset_cstate
 from rpl_jax.tracing import batched_like
 

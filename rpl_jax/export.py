@@ -270,3 +270,24 @@ def load_policy_apply(path: str, **env_overrides: Any) -> tuple[Any, Callable, A
         return residual_action(base, residual, hp.residual_scale), cstate
 
     return env, apply, params, (ctrl.init_state() if ctrl else ())
+
+
+def export_policies(run_dir: str, cfg, ts, seeds, done: int, part: slice | None = None, *,
+                    folder: str = "policy", scores: dict | None = None) -> None:
+    """Writes ``run_dir/<folder>/seed_<s>/`` for each seed (``part`` of the run axis), after
+    ``done`` epochs: its ``policy.yaml`` records ``epoch: done - 1``, the last epoch trained,
+    counted from 0 as ``metrics.csv`` and the epoch lines count. With ``scores``
+    (``{j: eval_success}``, j indexing ``seeds``) only those seeds, with their score."""
+    import jax
+
+    part = part or slice(0, len(seeds))
+    from rpl_jax.sharding import fetch
+
+    phi = ts.algo.controller.phi if cfg.algo.train_controller else None  # learned controller parameters
+    actor, norm, phi = fetch((ts.algo.actor, ts.norm, phi))
+    for j, (i, seed) in enumerate(zip(range(part.start, part.stop), seeds)):
+        if scores is not None and j not in scores:
+            continue
+        actor_i, norm_i, phi_i = jax.tree_util.tree_map(lambda x: x[i], (actor, norm, phi))
+        save_policy(os.path.join(run_dir, folder, f"seed_{seed}"), cfg, actor_i, norm_i, controller=phi_i,
+                    seed=seed, epoch=done - 1, eval_success=None if scores is None else scores[j])

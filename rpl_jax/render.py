@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from rpl_jax.env import Env
+from envs.env import Env
 from rpl_jax.rollout import PolicyFn
 
 VIDEO_SUFFIXES = (".gif", ".mp4")

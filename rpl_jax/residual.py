@@ -1,6 +1,6 @@
 """Residual composition ``action = clip(f(s) + scale * residual(s), -1, 1)``.
 
-The base controller ``f`` (a :class:`~rpl_jax.controller.Controller`) sees the raw
+The base controller ``f`` (a :class:`~envs.controller.Controller`) sees the raw
 observation of each env; the learner's actor sees the normalised one and outputs the
 residual. The critic is trained on the residual: the controller is part of the environment
 (Silver et al.'s view), so the buffer stores residuals and the action L2 penalty keeps the
@@ -20,8 +20,8 @@ from typing import Any, Callable
 import jax
 import jax.numpy as jnp
 
+from envs.controller import Controller
 from rpl_jax.algos.common import residual_action, through_clip
-from rpl_jax.controller import Controller
 
 
 def init_cstate(controller: Controller | None, num_envs: int) -> Any:

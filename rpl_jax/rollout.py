@@ -10,8 +10,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rpl_jax.controller import Controller
-from rpl_jax.env import VecEnv
+from envs.controller import Controller
+from envs.env import VecEnv
 
 # policy(obs_single_env, pstate, key) -> (action, pstate)
 PolicyFn = Callable[[Any, Any, jax.Array], tuple]

@@ -32,6 +32,13 @@ CONFIG_FILE = "config.yaml"
 # Exit status after SIGTERM / SIGINT (a final checkpoint was written): 128 + SIGTERM.
 INTERRUPTED = 128 + signal.SIGTERM
 
+# The per-epoch line's fields: (metric, label, format), means over the runs, in this order; the
+# counts are shown only where not 0, actor_on as the runs whose actor trained (all metrics are
+# in metrics.csv).
+SHOWN = (("eval_success", "eval", "{:.3f}"), ("eval_return", "ret", "{:.3g}"), ("critic_loss", "critic", "{:.3g}"),
+         ("actor_loss", "actor", "{:.3g}"), ("q_mean", "Q", "{:.3g}"), ("critic_gap", "gap", "{:.2f}"))
+COUNTED = (("nan_resets", "nan resets"), ("skipped_updates", "skipped updates"))
+
 
 class EventFile:
     """One TensorBoard event file under ``logdir``, written synchronously: each
@@ -499,3 +506,29 @@ def run_epochs(
         if checkpoint is not None and every and saved != done:
             checkpoint(done, ts)
     return ts, done, interrupted
+
+
+def epoch_line(steps_per_epoch: int, updates_per_epoch: int = 0) -> Callable[[int, dict, float], None]:
+    """The per-epoch printer: mean over runs of :data:`SHOWN`; with ``updates_per_epoch``, a
+    warning on stderr when some run skipped every update of the epoch (non-finite losses)."""
+    import sys
+
+    import numpy as np
+
+    def line(epoch: int, metrics: dict, rate: float) -> None:
+        fields = [f"{label} {fmt.format(float(np.mean(metrics[k])))}" for k, label, fmt in SHOWN if k in metrics]
+        if "actor_on" in metrics:
+            on = np.atleast_1d(np.asarray(metrics["actor_on"]))
+            fields.append(f"actor on {int(np.sum(on > 0))}/{on.size}")
+        fields += [f"{label} {float(np.sum(metrics[k])):.0f}" for k, label in COUNTED
+                   if k in metrics and float(np.sum(metrics[k])) != 0]
+        print(f"epoch {epoch:4d}  steps {(epoch + 1) * steps_per_epoch:,}  {'  '.join(fields)}  "
+              f"{rate:,.0f} env steps/s", flush=True)
+        skipped = np.atleast_1d(np.asarray(metrics.get("skipped_updates", 0.0)))
+        stuck = np.flatnonzero(skipped >= updates_per_epoch) if updates_per_epoch else []
+        if len(stuck):
+            print(f"warning: epoch {epoch}: run(s) {stuck.tolist()} skipped all {updates_per_epoch} updates (a loss or "
+                  "metric was not finite), so their learner did not move; look for NaN in the controller's actions "
+                  "or the observations, e.g. at HER's relabelled goals", file=sys.stderr, flush=True)
+
+    return line

@@ -28,8 +28,8 @@ from typing import Any, Callable
 import jax
 import jax.numpy as jnp
 
+from envs.validation import check_positive_int
 from rpl_jax.buffer import BufferState, EpisodeBuffer, make_episode_buffer
-from rpl_jax.validation import check_positive_int
 
 # draw(ring, ring_state, key, batch_size) -> transitions, leaves [batch_size, ...]
 Draw = Callable[[EpisodeBuffer, BufferState, jax.Array, int], Any]

@@ -42,7 +42,7 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from rpl_jax.env import Env, VecEnv
+from envs.env import Env, VecEnv
 
 # Name of the mesh axis the batch axes are split over.
 AXIS = "data"

@@ -1,4 +1,4 @@
-"""``rpl-jax sweep SWEEP.yaml``: a grid of configs x seeds, one vmapped call per group.
+"""Sweeps (``rpl-jax sweep SWEEP.yaml``): a grid of configs x seeds, one vmapped call per group.
 
 A sweep file::
 
@@ -36,10 +36,10 @@ from typing import Any
 
 import numpy as np
 
+from envs.validation import check_seeds, did_you_mean, shown
 from rpl_jax import config as config_lib
 from rpl_jax import runner
 from rpl_jax.config import Config
-from rpl_jax.validation import check_new_dir, check_seeds, did_you_mean, shown
 
 FIELDS = ("base", "set", "seeds", "grid")
 MAX_POINTS = 10_000
@@ -170,12 +170,12 @@ def error_lines(e: ValueError) -> list[str]:
     return lines[1:] if len(lines) > 1 else lines
 
 
-def run_sweep(args) -> int:
-    """Runs the ``sweep`` command (see the module docstring)."""
-    sweep = load_sweep(args.sweep_file)
-    if args.out:
-        check_new_dir(args.out)
-    from rpl_jax.train_cli import make_task
+def run_sweep(sweep_file: str, out: str | None = None) -> int:
+    """Runs the sweep of ``sweep_file`` (see the module docstring) into ``out`` (default
+    ``runs/<sweep name>-<time>``, claimed as a run directory): every group's task built and
+    config checked before anything compiles. Returns 0, or :data:`rpl_jax.runner.INTERRUPTED`."""
+    sweep = load_sweep(sweep_file)
+    from rpl_jax.loading import make_task
 
     groups = sweep.groups()
     # Every group's task is built (and its options validated), and its config checked against
@@ -194,24 +194,25 @@ def run_sweep(args) -> int:
         except ValueError as e:
             errors.extend(f"{group[0].name}: {msg}" for msg in error_lines(e))
     if errors:
-        raise ValueError(f"{len(errors)} sweep error(s) in {args.sweep_file}:\n  " + "\n  ".join(errors))
+        raise ValueError(f"{len(errors)} sweep error(s) in {sweep_file}:\n  " + "\n  ".join(errors))
 
-    out = args.out or os.path.join(
-        "runs", f"{os.path.splitext(os.path.basename(args.sweep_file))[0]}-{time.strftime('%Y%m%d-%H%M%S')}")
+    out = out or os.path.join(
+        "runs", f"{os.path.splitext(os.path.basename(sweep_file))[0]}-{time.strftime('%Y%m%d-%H%M%S')}")
     with runner.claim_run_dir(out):
-        return _run_groups(args, sweep, groups, built, out)
+        return _run_groups(sweep_file, sweep, groups, built, out)
 
 
-def _run_groups(args, sweep: Sweep, groups, built, out: str) -> int:
+def _run_groups(sweep_file: str, sweep: Sweep, groups, built, out: str) -> int:
     """``run_sweep`` after its checks, with the sweep directory claimed: the groups, one
     compiled call each, then ``summary.csv``."""
     import jax
 
     from rpl_jax.best_policy import BestPolicies
+    from rpl_jax.export import export_policies
+    from rpl_jax.runner import epoch_line
     from rpl_jax.train import make_train
-    from rpl_jax.train_cli import epoch_line, export_policies
 
-    shutil.copyfile(args.sweep_file, os.path.join(out, "sweep.yaml"))
+    shutil.copyfile(sweep_file, os.path.join(out, "sweep.yaml"))
     summary = []
     for gi, (group, (env, ctrl)) in enumerate(zip(groups, built)):
         cfg = group[0].cfg

@@ -10,7 +10,7 @@ counted), so the physics is traced and compiled once per epoch, not once for col
 and once for evaluation (:func:`train_epoch`). Nothing inside an epoch returns to the host;
 per-epoch scalar metrics do.
 
-NaN safety: diverged envs are reset by :class:`~rpl_jax.env.VecEnv` and their transitions
+NaN safety: diverged envs are reset by :class:`~envs.env.VecEnv` and their transitions
 masked out of the buffer (``nan_resets`` counts them); an update whose loss is not finite is
 skipped, leaving parameters and optimiser states unchanged (``skipped_updates`` counts them).
 Both are per-epoch sums; the other metrics are means.
@@ -33,14 +33,14 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from envs.controller import Controller
+from envs.env import Env, VecEnv, vmap_runs
 from rpl_jax import controller_learning, critic_gate, her, sharding
 from rpl_jax.algos import Algo, AlgoState, Batch, HParams, make_algo
 from rpl_jax.algos.common import actor_gate, update_targets
 from rpl_jax.buffer import BufferState, EpisodeBuffer, tree_nbytes
 from rpl_jax.config import Config, hparams
-from rpl_jax.controller import Controller
 from rpl_jax.controller_params import with_params
-from rpl_jax.env import Env, VecEnv, vmap_runs
 from rpl_jax.evaluate import episode_stats, eval_values, rollout
 from rpl_jax.normalizer import RunningStats, init_stats, normalize, update_stats
 from rpl_jax.residual import compose, fresh_base, next_base
@@ -683,8 +683,8 @@ class Trainer(NamedTuple):
       buffer_nbytes: replay storage bytes of ONE seed.
       epoch_fn: the pure, unjitted ``epoch`` (for custom transforms; under a vmap its
         ``train.eval_every`` cond runs both branches, see :func:`evaluation`; vmap over runs
-        with :func:`rpl_jax.env.vmap_runs`, as ``epoch_seeds`` does, or every env is reset at
-        every control step, see :mod:`rpl_jax.env`).
+        with :func:`envs.env.vmap_runs`, as ``epoch_seeds`` does, or every env is reset at
+        every control step, see :mod:`envs.env`).
       place: ``place(ts, runs=True) -> ts`` on the run's devices, laid out as the jitted
         functions want it (e.g. a state restored from a checkpoint); ``runs``: whether ``ts``
         has the leading seed / run axis. The identity on one device.

@@ -9,7 +9,7 @@ import yaml
 
 from rpl_jax import config, export
 from rpl_jax.best_policy import FOLDER, BestPolicies
-from rpl_jax.cli import main
+from rpl_jax.commands.main import main
 from rpl_jax.testing import probe_cli
 
 

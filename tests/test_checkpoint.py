@@ -139,7 +139,7 @@ def test_a_joint_training_checkpoint_with_raw_unit_controller_steps_is_refused(r
 
 
 def test_resume_with_incompatible_config_names_the_differences(runs, tmp_path, capsys):
-    from rpl_jax.cli import main
+    from rpl_jax.commands.main import main
 
     probe_cli.register()
     run = tmp_path / "run"
@@ -185,7 +185,7 @@ def test_a_checkpoint_from_before_an_option_existed_resumes_with_its_default(run
     # hp/noise_spread leaf, neither key in its config, and a static hash that did not cover them.
     import orbax.checkpoint as ocp
 
-    from rpl_jax.cli import main
+    from rpl_jax.commands.main import main
 
     probe_cli.register()
     run = tmp_path / "old"

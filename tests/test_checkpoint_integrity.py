@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 from rpl_jax import checkpoint
-from rpl_jax.cli import main
+from rpl_jax.commands.main import main
 from rpl_jax.testing import probe_cli
 
 

@@ -8,10 +8,10 @@ import yaml
 
 from rpl_jax import export, runner
 from rpl_jax.checkpoint import DIRNAME, NoCheckpoint, latest_meta
-from rpl_jax.cli import main
+from rpl_jax.commands.main import main
+from rpl_jax.commands.train import keep_aside
+from rpl_jax.paths import check_out_file
 from rpl_jax.testing import probe_cli
-from rpl_jax.train_cli import keep_aside
-from rpl_jax.validation import check_out_file
 
 
 def test_check_out_file_refuses_what_it_cannot_or_should_not_write(tmp_path):
@@ -155,7 +155,7 @@ def test_distributed_run_checks_its_config_and_coordinator_before_joining(tmp_pa
 def test_out_of_device_memory_is_one_line_naming_the_sizes(monkeypatch, capsys):
     import jax
 
-    from rpl_jax import cli
+    from rpl_jax.commands import main as cli
 
     def exhausted(args):
         raise jax.errors.JaxRuntimeError("RESOURCE_EXHAUSTED: Out of memory while trying to allocate 123 bytes.\nmore")
@@ -196,7 +196,7 @@ def test_out_of_device_memory_is_one_line_naming_the_sizes(monkeypatch, capsys):
 
 def test_argument_mistakes_are_one_line_and_the_version_is_printed(capsys, tmp_path):
     from rpl_jax import __version__
-    from rpl_jax.cli import main
+    from rpl_jax.commands.main import main
 
     with pytest.raises(SystemExit) as e:
         main(["train", "configs/fetch_reach/ddpg.yaml", "--seeds", "0"])
@@ -211,7 +211,7 @@ def test_argument_mistakes_are_one_line_and_the_version_is_printed(capsys, tmp_p
 
 
 def test_rollout_and_eval_share_their_estimate_defaults():
-    from rpl_jax.cli import build_parser
+    from rpl_jax.commands.main import build_parser
 
     parser = build_parser()
     rollout = parser.parse_args(["rollout", "--env", "FetchReach"])
@@ -223,7 +223,7 @@ def test_rollout_and_eval_share_their_estimate_defaults():
 def test_shared_flags_have_help_and_seed_defaults_to_zero_everywhere():
     import argparse
 
-    from rpl_jax.cli import build_parser
+    from rpl_jax.commands.main import build_parser
 
     parser = build_parser()
     subs = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
@@ -239,7 +239,7 @@ def test_shared_flags_have_help_and_seed_defaults_to_zero_everywhere():
 
 
 def test_help_is_plain_text(capsys):
-    from rpl_jax.cli import build_parser, main
+    from rpl_jax.commands.main import build_parser, main
 
     subs = [a for a in build_parser()._actions if a.__class__.__name__ == "_SubParsersAction"][0]
     for command in [[]] + [[name] for name in subs.choices]:
@@ -252,13 +252,13 @@ def test_help_is_plain_text(capsys):
 
 
 def test_a_replay_buffer_larger_than_the_device_is_refused_before_allocating(tmp_path, monkeypatch, capsys):
-    from rpl_jax import train_cli
-    from rpl_jax.cli import main
+    from rpl_jax import device_memory
+    from rpl_jax.commands.main import main
 
     probe_cli.register()
     cfg = tmp_path / "tiny.yaml"
     cfg.write_text(yaml.safe_dump(probe_cli.tiny_config()))
-    monkeypatch.setattr(train_cli, "device_memory_bytes", lambda: 2**10)  # a 1 KiB device
+    monkeypatch.setattr(device_memory, "device_memory_bytes", lambda: 2**10)  # a 1 KiB device
     run = tmp_path / "run"
     assert main(["train", str(cfg), "--seeds", "2", "--out", str(run)]) == 1
     err = capsys.readouterr().err.strip().splitlines()

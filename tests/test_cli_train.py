@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 import yaml
 
-from rpl_jax.testing import probe_cli
 from rpl_jax import config, export, runner
-from rpl_jax.cli import main
+from rpl_jax.commands.main import main
+from rpl_jax.testing import probe_cli
 
 TINY = probe_cli.tiny_config()
 
@@ -291,8 +291,8 @@ def test_eval_compiles_once_per_run_and_matches_each_seed_alone(run, capsys, mon
     # `rpl-jax eval` passes each seed's parameters to ONE compiled episode program; each
     # seed's figures must equal that seed evaluated on its own (a program with its parameters
     # baked in), so no seed is evaluated with another's parameters.
+    from envs.env import VecEnv
     from rpl_jax import rollout
-    from rpl_jax.env import VecEnv
 
     made = []
     real = rollout.make_episode_fn
@@ -310,7 +310,7 @@ def test_eval_compiles_once_per_run_and_matches_each_seed_alone(run, capsys, mon
 
 
 def test_epoch_line_warns_when_a_run_skipped_every_update(capsys):
-    from rpl_jax.train_cli import epoch_line
+    from rpl_jax.runner import epoch_line
 
     line = epoch_line(100, updates_per_epoch=40)
     line(3, {"eval_success": np.array([0.5, 0.6]), "skipped_updates": np.array([0.0, 12.0])}, 10.0)
@@ -410,7 +410,7 @@ def test_unreadable_policy_is_named_before_any_seed_is_evaluated(run, tmp_path, 
 
 
 def test_argument_mistakes_get_one_clear_error(run, tmp_path, capsys):
-    from rpl_jax.validation import positive_float_arg
+    from rpl_jax.commands.args import positive_float_arg
 
     cfg_file = tmp_path / "tiny.yaml"
     cfg_file.write_text(yaml.safe_dump(TINY))

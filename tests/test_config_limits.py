@@ -13,8 +13,8 @@ import pytest
 import yaml
 
 import envs
+from envs.validation import SHOWN_CHARS
 from rpl_jax import config, sweep
-from rpl_jax.validation import SHOWN_CHARS
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CONFIGS = sorted(os.path.relpath(p, ROOT) for p in glob.glob(os.path.join(ROOT, "configs", "**", "*.yaml"),
@@ -22,8 +22,8 @@ CONFIGS = sorted(os.path.relpath(p, ROOT) for p in glob.glob(os.path.join(ROOT, 
 
 PROBE = r"""
 import json, os, sys, time
-from rpl_jax import config, sweep
 import envs
+from rpl_jax import config, sweep
 out = {}
 for path in json.loads(sys.argv[1]):
     t0 = time.process_time()

@@ -11,11 +11,12 @@ import numpy as np
 import pytest
 
 import envs
-from rpl_jax.testing import joint_probe
 from envs.pusher import spec as pusher_spec
 from envs.pusher.controllers import baseline_torque, feedback_torque
-from rpl_jax import cli, config
+from rpl_jax import config
+from rpl_jax.commands import main as cli
 from rpl_jax.controller_params import check_params, initial_phi, project, with_params
+from rpl_jax.testing import joint_probe
 from rpl_jax.controller_tuning import (compare, finite_difference, reflect, smoothed_estimator,
                                       smoothed_value_and_grad_fn, tune,
                                       value_and_grad_fn)
@@ -291,7 +292,7 @@ def test_rollout_params_override_the_controller(tmp_path, capsys):
 ])
 def test_a_controller_with_a_bad_range_is_refused_when_built(ranges, params, match):
     # A zero-width range would make the unit coordinates the optimisers step in divide by 0.
-    from rpl_jax.controller import Controller
+    from envs.controller import Controller
 
     with pytest.raises(ValueError, match=match):
         Controller(name="toy", fn=lambda obs, p, d: obs, params=params, ranges=ranges)
@@ -310,7 +311,7 @@ def test_tune_reports_success_before_and_after_the_bounds_reached_and_what_it_wr
 
 
 def test_a_tuned_value_on_its_bound_is_flagged():
-    from rpl_jax.tune_cli import bounds_reached
+    from rpl_jax.commands.tune import bounds_reached
 
     ctrl = types.SimpleNamespace(ranges={"a": (0.0, 1.0), "b": (0.1, 0.5), "c": (0.0, 2.0)})
     assert bounds_reached(ctrl, {"a": 0.0, "b": 0.5, "c": 1.0}) == {"a": "lower", "b": "upper"}

@@ -12,8 +12,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from envs.controller import Controller
 from rpl_jax import critic_gate
-from rpl_jax.controller import Controller
 from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax.testing.tiny import tiny_cfg
 from rpl_jax.train import make_train

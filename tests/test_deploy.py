@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 import envs
-from rpl_jax import cli, config, deploy
+from rpl_jax import config, deploy
+from rpl_jax.commands import main as cli
 from rpl_jax.export import save_policy
 from rpl_jax.normalizer import RunningStats
 from rpl_jax.testing.tiny import tiny_cfg

@@ -5,15 +5,15 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from envs.controller import Controller
 from rpl_jax import config
 from rpl_jax.algos.common import Batch, through_clip
 from rpl_jax.algos.ddpg import actor_loss_fn
-from rpl_jax.controller import Controller
 from rpl_jax.networks import Critic, DeterministicActor
-from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax.residual import fresh_base
-from rpl_jax.train import init_train_state, make_policy, make_setup, make_train
+from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax.testing.tiny import tiny_cfg
+from rpl_jax.train import init_train_state, make_policy, make_setup, make_train
 
 
 def sat_fn(obs, params, differentiable):

@@ -7,7 +7,7 @@ import pytest
 from mujoco import mjx
 
 import envs
-from rpl_jax.env import VecEnv, flatten_obs
+from envs.env import VecEnv, flatten_obs
 
 N = 4
 HORIZON = 20  # short episodes so 100 steps cross several auto-resets

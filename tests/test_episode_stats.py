@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rpl_jax.env import ENV_AXIS, Env, EnvState, VecEnv
+from envs.env import ENV_AXIS, Env, EnvState, VecEnv
 from rpl_jax.evaluate import eval_values, rollout
 from rpl_jax.rollout import evaluate_episodes, make_episode_fn
 

@@ -10,10 +10,10 @@ import yaml
 import envs
 from rpl_jax import config, export
 from rpl_jax.controller_params import initial_phi
+from rpl_jax.export import export_policies
 from rpl_jax.testing import joint_probe
 from rpl_jax.testing.tiny import actor_on, unguarded
 from rpl_jax.train import make_policy, make_train
-from rpl_jax.train_cli import export_policies
 
 
 @pytest.fixture(scope="module", autouse=True)

@@ -18,7 +18,7 @@ import pytest
 import yaml
 
 from rpl_jax import checkpoint, runner
-from rpl_jax.cli import main
+from rpl_jax.commands.main import main
 from rpl_jax.testing import probe_cli
 
 EPOCHS = 3
@@ -287,7 +287,7 @@ N, BAD, STEP = 6, (1, 4), 6  # T = 10: a bad env diverges once per rollout, at i
 
 
 def test_huge_finite_physics_or_observations_count_as_diverged():
-    from rpl_jax.env import DIVERGENCE_BOUND, EnvState, VecEnv, finite_mask
+    from envs.env import DIVERGENCE_BOUND, EnvState, VecEnv, finite_mask
     from rpl_jax.testing.probe_envs import DivergingPoint
 
     def state(obs, data):

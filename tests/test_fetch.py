@@ -8,7 +8,7 @@ import pytest
 from mujoco import mjx
 
 import envs
-from rpl_jax.env import VecEnv
+from envs.env import VecEnv
 from rpl_jax.rollout import controller_policy, make_episode_fn
 
 

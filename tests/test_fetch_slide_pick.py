@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import envs
+from envs.env import VecEnv
 from envs.fetch.base import TABLE_Z
-from rpl_jax.env import VecEnv
 
 N = 32
 

@@ -7,7 +7,7 @@ import os
 import jax
 import pytest
 
-from rpl_jax.env import VecEnv
+from envs.env import VecEnv
 from rpl_jax.export import find_policies, load_policy_apply, read_meta
 from rpl_jax.rollout import evaluate_episodes, make_episode_fn
 

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 import envs
+from envs.env import VecEnv
 from envs.pusher import controllers, kinematics, spec, trajectory
 from rpl_jax.config import load
-from rpl_jax.env import VecEnv
 
 START = jnp.asarray(spec.START, jnp.float32)
 BOX = trajectory.BoxSpec(spec.MASS, spec.FRICTION, spec.HALF_SIZE, spec.TIP_RADIUS, spec.GRAVITY)

@@ -98,7 +98,7 @@ def test_missing_gl_backend_names_the_packages(tmp_path):
 
 
 def test_render_needs_a_task_or_a_policy(monkeypatch, capsys):
-    from rpl_jax.cli import main
+    from rpl_jax.commands.main import main
 
     monkeypatch.setenv("MUJOCO_GL", "egl")  # run_render would set it in this process
     assert main(["render", "--out", "x.gif"]) == 2
@@ -161,7 +161,7 @@ def test_median_stderr():
 def _write_metrics(path, seeds, epochs):
     rows = ["seed,wall_s,critic_loss,env_steps,epoch,eval_success,q_mean"]
     for e in range(epochs):
-        for s in seeds:  # train_cli writes one row per seed per epoch
+        for s in seeds:  # `train` writes one row per seed per epoch
             rows.append(f"{s},0.5,{1.0 / (e + 1)},{(e + 1) * 1000.0},{e},{min(1.0, 0.1 * e + 0.01 * s)},{-e}")
     path.write_text("\n".join(rows) + "\n")
 

@@ -3,16 +3,16 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rpl_jax.testing.probe_envs import PointGoal
+from envs.controller import Controller
 from rpl_jax import config
-from rpl_jax.controller import Controller
-from rpl_jax.normalizer import update_stats
 from rpl_jax import critic_gate
 from rpl_jax.algos.common import AlgoState
 from rpl_jax.evaluate import rollout
+from rpl_jax.normalizer import update_stats
 from rpl_jax.residual import init_cstate, reset_cstate
-from rpl_jax.train import critic_values, init_train_state, make_policy, make_setup, make_train, policy_input
+from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax.testing.tiny import tiny_cfg
+from rpl_jax.train import critic_values, init_train_state, make_policy, make_setup, make_train, policy_input
 
 
 def toy_fn(obs, params, differentiable):

@@ -7,9 +7,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from envs.controller import Controller
 from rpl_jax import config, controller_learning
 from rpl_jax.algos.common import through_clip
-from rpl_jax.controller import Controller
 from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax.testing.tiny import actor_on, tiny_cfg, unguarded
 from rpl_jax.train import init_train_state, make_policy, make_setup

@@ -6,8 +6,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from envs.env import RUN_AXIS, VecEnv, any_over_runs, vmap_runs
 from rpl_jax import config, train
-from rpl_jax.env import RUN_AXIS, VecEnv, any_over_runs, vmap_runs
 from rpl_jax.testing import probe_envs
 from rpl_jax.testing.jaxprs import primitive_names
 

@@ -96,7 +96,7 @@ def _try_claim(d):
 def test_a_live_run_before_its_first_checkpoint_is_named_not_called_stopped(tmp_path, capsys):
     import yaml
 
-    from rpl_jax.cli import main
+    from rpl_jax.commands.main import main
     from rpl_jax.testing import probe_cli
 
     probe_cli.register()

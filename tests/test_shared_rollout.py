@@ -16,8 +16,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from envs.controller import Controller
 from rpl_jax import config, train
-from rpl_jax.controller import Controller
 from rpl_jax.evaluate import episode_values, evaluate, rollout
 from rpl_jax.testing.probe_envs import PointGoal
 

@@ -5,8 +5,8 @@ import jax
 import numpy as np
 import pytest
 
-from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax import checkpoint, config
+from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax.train import make_train
 
 SMALL = ["algo.hidden=32", "algo.depth=2", "algo.batch_size=64", "algo.target_update=step", "algo.action_l2=0.05",
@@ -107,12 +107,12 @@ def test_make_train_rejects_mismatched_task():
         make_train(small_buffer, PointGoal())
 
 
-def test_train_cli_writes_config_and_metrics(tmp_path, capsys):
+def test_train_command_writes_config_and_metrics(tmp_path, capsys):
     import argparse
 
     import yaml
 
-    from rpl_jax.train_cli import add_train_parser
+    from rpl_jax.commands.train import add_train_parser
 
     cfg_path = tmp_path / "point.yaml"
     cfg_path.write_text(yaml.safe_dump({"env": {"name": "FetchReach"}}))

@@ -16,8 +16,8 @@ import jax
 import mujoco
 
 import envs
+from envs.env import VecEnv
 import envs.fetch.base as base
-from rpl_jax.env import VecEnv
 from rpl_jax.rollout import controller_policy, evaluate_episodes
 
 SOLVERS = {"cg": mujoco.mjtSolver.mjSOL_CG, "newton": mujoco.mjtSolver.mjSOL_NEWTON}

@@ -32,9 +32,9 @@ import mujoco
 import numpy as np
 from envs.mjx_quiet import mjx
 
+from envs import mjcf
+from envs.env import Env, EnvState
 from envs.fetch.options import FetchConfig, build_config  # noqa: F401 - the tasks' options, re-exported
-from rpl_jax import mjcf
-from rpl_jax.env import Env, EnvState
 
 TABLE_Z = 0.4
 DISPLACEMENT = 0.05  # m per unit action

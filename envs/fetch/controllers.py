@@ -2,7 +2,7 @@
 
 Observation indices follow the Fetch layout (docs/fetch_fidelity.md): with an object,
 ``grip = o[0:3]``, ``obj = o[3:6]``; for Reach ``grip = o[0:3]``. Phase switches are written
-once as products of gates (``rpl_jax.controller.gate``): hard steps by default, sigmoids
+once as products of gates (``envs.controller.gate``): hard steps by default, sigmoids
 when the controller is built ``differentiable``, so ``jax.grad`` flows through every phase.
 """
 
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from rpl_jax.controller import Controller, gate
+from envs.controller import Controller, gate
 
 DISPLACEMENT = 0.05  # m per unit action, as in the env
 

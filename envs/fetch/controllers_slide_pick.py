@@ -19,9 +19,9 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from envs.controller import Controller, gate
 from envs.fetch.base import GRIP_Z_MIN
 from envs.fetch.controllers import _to_action
-from rpl_jax.controller import Controller, gate
 
 CONTROL_DT = 0.04  # s between actions (20 substeps of 2 ms)
 GRAVITY = 9.81

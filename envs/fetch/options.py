@@ -8,7 +8,7 @@ import dataclasses
 import math
 from typing import Any
 
-from rpl_jax.validation import check_range, did_you_mean
+from envs.validation import check_range, did_you_mean
 
 
 @dataclasses.dataclass(frozen=True)

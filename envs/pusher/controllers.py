@@ -39,7 +39,7 @@ and the design's rates are off; the tip holds the design's final depth into the 
 
 Both: the action is ``tau_ctl / TAU_MAX`` clipped to [-1, 1]. The design uses the
 controller's own nominal box (mass, friction), not the episode's randomised one. The only
-switch is the end of the push (``phase >= 1``), a :func:`rpl_jax.controller.gate`, so with
+switch is the end of the push (``phase >= 1``), a :func:`envs.controller.gate`, so with
 ``differentiable`` both laws are smooth (``clip`` and ``wrap`` aside) in the observation and
 the parameters.
 """
@@ -48,8 +48,8 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from envs.controller import Controller, gate
 from envs.pusher import kinematics, spec, trajectory
-from rpl_jax.controller import Controller, gate
 
 BASELINE_PARAMS = {
     "links": jnp.asarray(spec.LINKS, jnp.float32),

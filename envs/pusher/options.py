@@ -9,7 +9,7 @@ import dataclasses
 import math
 
 from envs.pusher import spec
-from rpl_jax.validation import check_range
+from envs.validation import check_range
 
 # A masked joint gets one of the pusher's registered controllers (PusherConfig.masked_controller),
 # looked up in the task registry (envs/__init__.py) rather than listed twice.

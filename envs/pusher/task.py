@@ -73,11 +73,11 @@ import numpy as np
 from envs.mjx_quiet import mjx
 from mujoco.mjx._src import support  # contact_force: no public MJX equivalent yet
 
+from envs import mjcf
+from envs.env import Env, EnvState
 from envs.fetch.options import build_config
 from envs.pusher import kinematics, spec, trajectory
 from envs.pusher.options import _REGISTRY_NAME, POLICY1, POLICY2, PusherConfig, _registry
-from rpl_jax import mjcf
-from rpl_jax.env import Env, EnvState
 
 
 def _load_model(cfg: PusherConfig) -> mujoco.MjModel:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from rpl_jax.controller import Controller
+from envs.controller import Controller
 
 CONSTANT_PARAMS = {
     "torque": 0.7,      # |a|: 1.05 N m at tau_max 1.5, above the default breakaway range

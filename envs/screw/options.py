@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from rpl_jax.validation import check_range
+from envs.validation import check_range
 
 
 @dataclasses.dataclass(frozen=True)

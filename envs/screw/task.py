@@ -88,10 +88,10 @@ import mujoco
 import numpy as np
 from envs.mjx_quiet import mjx
 
+from envs import mjcf
+from envs.env import Env, EnvState
 from envs.fetch.options import build_config
 from envs.screw.options import TIGHTEN, UNSCREW, ScrewConfig
-from rpl_jax import mjcf
-from rpl_jax.env import Env, EnvState
 
 GAMMA = 0.99  # the Twist-RL report's section 4.2; the discount to use in this task's configs
 OBS_SIZE = 8

@@ -12,7 +12,7 @@ observation]``: the sorted-key order of a ``gymnasium.spaces.Dict``, so the vect
 ``gymnasium.spaces.flatten(space, obs)`` and gymnasium's ``FlattenObservation`` output on the
 same observation (gymnasium-robotics' Fetch spaces flatten in this order too).
 :func:`unflatten_goal_obs` inverts it, for HER users who need the goals back. This is not
-:func:`rpl_jax.env.flatten_obs`, the policy input of rpl_jax's own learners
+:func:`envs.env.flatten_obs`, the policy input of rpl_jax's own learners
 (``[observation, desired_goal]``, without the achieved goal).
 """
 
@@ -68,7 +68,7 @@ def unflatten_goal_obs(flat: Any, spec: Mapping[str, tuple[int, ...]]) -> dict[s
 
 
 def step_ok(task: Any, data: Any, obs: Any, reward: Any) -> jax.Array:
-    """Scalar bool: one env's step did not diverge, by the rule of ``rpl_jax.env.VecEnv``: the
+    """Scalar bool: one env's step did not diverge, by the rule of ``envs.env.VecEnv``: the
     physics (``qpos`` / ``qvel`` of an ``mjx.Data``, else every float leaf of ``data``), the
     observation and the reward are finite, and the physics and observation within the task's
     ``divergence_bound`` in absolute value where it sets one."""

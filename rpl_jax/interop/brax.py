@@ -62,8 +62,8 @@ except ImportError as e:  # pragma: no cover - exercised where the extra is abse
     ) from None
 
 import envs as _tasks
-from rpl_jax.env import Env as Task
-from rpl_jax.env import EnvState
+from envs.env import Env as Task
+from envs.env import EnvState
 from rpl_jax.interop import GOAL_KEYS, flatten_goal_obs, goal_sizes, step_ok, unflatten_goal_obs
 
 # Registered names: NAME_PREFIX + task name (brax's registry takes any string; this one is also
@@ -100,7 +100,7 @@ class BraxEnv(brax_base.Env):
     """A ``brax.envs.Env`` over one rpl_jax task (module docstring).
 
     Args:
-      task: a task name of ``envs.names()`` or a built task (an ``rpl_jax.env.Env`` whose
+      task: a task name of ``envs.names()`` or a built task (an ``envs.env.Env`` whose
         ``data`` is an ``mjx.Data``); registered subclasses fix the name.
       flatten_obs: flatten goal observations into one vector (module docstring).
       end_on_divergence: end an episode whose step is not finite (module docstring).

@@ -58,8 +58,8 @@ except ImportError as e:  # pragma: no cover - exercised where the extra is abse
     ) from None
 
 import envs as _tasks
-from rpl_jax.env import Env as Task
-from rpl_jax.env import VecEnv, _where_tree
+from envs.env import Env as Task
+from envs.env import VecEnv, _where_tree
 from rpl_jax.interop import GOAL_KEYS, goal_sizes, step_ok
 
 # Registered ids: f"{NAMESPACE}/{task}-v{VERSION}".
@@ -190,7 +190,7 @@ class GymVectorEnv(_GoalRewardMixin, gymnasium.vector.VectorEnv):
 
     @property
     def state(self):
-        """The batch's current ``rpl_jax.env.EnvState`` (device arrays)."""
+        """The batch's current ``envs.env.EnvState`` (device arrays)."""
         return self._state
 
     def _next_key(self, seed) -> jax.Array:
@@ -315,7 +315,7 @@ class GymEnv(_GoalRewardMixin, gymnasium.Env):
 
     @property
     def state(self):
-        """The env's current ``rpl_jax.env.EnvState`` (device arrays)."""
+        """The env's current ``envs.env.EnvState`` (device arrays)."""
         return self._state
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):

@@ -35,9 +35,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rpl_jax.testing.probe_envs import PointGoal
+from envs.controller import Controller
 from rpl_jax import config
-from rpl_jax.controller import Controller
+from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax.testing.tiny import actor_on, unguarded
 from rpl_jax.train import make_train
 

@@ -27,7 +27,7 @@ def register() -> None:
 
 
 if __name__ == "__main__":
-    from rpl_jax.cli import main
+    from rpl_jax.commands.main import main
 
     register()
     sys.exit(main(sys.argv[1:]))

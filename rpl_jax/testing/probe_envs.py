@@ -8,7 +8,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from rpl_jax.env import Env, EnvState
+from envs.env import Env, EnvState
 
 
 def _state(data, obs, reward=0.0, done=0.0, metrics=None) -> EnvState:
@@ -170,7 +170,7 @@ class DivergingPoint(PointGoal):
         return s.replace(data={"goal": s.data, "pos": s.obs["observation"], "t": jnp.zeros((), jnp.int32)})
 
     def step(self, state, action):
-        from rpl_jax.env import ENV_AXIS
+        from envs.env import ENV_AXIS
 
         t = state.data["t"] + 1
         s = super().step(state.replace(data=state.data["goal"]), action)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from rpl_jax.controller import Controller
+from envs.controller import Controller
 
 
 def sticky_fn(obs, params, differentiable, cstate, key):

@@ -27,92 +27,14 @@ import json
 import os
 import sys
 import time
-from typing import Callable
-
+from envs.validation import check_seeds
 from rpl_jax import config as config_lib
-from rpl_jax.validation import add_estimate_args, check_new_dir, check_out_file, check_seeds, positive_int_arg
-
-# The per-epoch line's fields: (metric, label, format), means over the runs, in this order; the
-# counts are shown only where not 0, actor_on as the runs whose actor trained (all metrics are
-# in metrics.csv).
-SHOWN = (("eval_success", "eval", "{:.3f}"), ("eval_return", "ret", "{:.3g}"), ("critic_loss", "critic", "{:.3g}"),
-         ("actor_loss", "actor", "{:.3g}"), ("q_mean", "Q", "{:.3g}"), ("critic_gap", "gap", "{:.2f}"))
-COUNTED = (("nan_resets", "nan resets"), ("skipped_updates", "skipped updates"))
-
-
-def make_task(env_cfg):
-    """``(env, controller)`` of an env config section (``envs.make`` validates the options)."""
-    import envs
-
-    return envs.make_with_controller(env_cfg.name, env_cfg.controller, **env_cfg.overrides)
-
-
-def load_checked(path: str | None, overrides):
-    """``(cfg, env, controller)``: the config validated with the task's own options (all
-    errors in one ``ValueError``; the options are checked without building the task, see
-    ``envs.check_options``), then the task built, nothing compiled."""
-    import envs
-
-    def check_task(env_cfg):
-        try:
-            envs.check_options(env_cfg.name, env_cfg.overrides)
-        except (ValueError, TypeError) as e:
-            return str(e)
-        return None
-
-    cfg = config_lib.load(path, overrides, check_task=check_task)
-    env, ctrl = make_task(cfg.env)
-    return cfg, env, ctrl
-
-
-def epoch_line(steps_per_epoch: int, updates_per_epoch: int = 0) -> Callable[[int, dict, float], None]:
-    """The per-epoch printer: mean over runs of :data:`SHOWN`; with ``updates_per_epoch``, a
-    warning on stderr when some run skipped every update of the epoch (non-finite losses)."""
-    import sys
-
-    import numpy as np
-
-    def line(epoch: int, metrics: dict, rate: float) -> None:
-        fields = [f"{label} {fmt.format(float(np.mean(metrics[k])))}" for k, label, fmt in SHOWN if k in metrics]
-        if "actor_on" in metrics:
-            on = np.atleast_1d(np.asarray(metrics["actor_on"]))
-            fields.append(f"actor on {int(np.sum(on > 0))}/{on.size}")
-        fields += [f"{label} {float(np.sum(metrics[k])):.0f}" for k, label in COUNTED
-                   if k in metrics and float(np.sum(metrics[k])) != 0]
-        print(f"epoch {epoch:4d}  steps {(epoch + 1) * steps_per_epoch:,}  {'  '.join(fields)}  "
-              f"{rate:,.0f} env steps/s", flush=True)
-        skipped = np.atleast_1d(np.asarray(metrics.get("skipped_updates", 0.0)))
-        stuck = np.flatnonzero(skipped >= updates_per_epoch) if updates_per_epoch else []
-        if len(stuck):
-            print(f"warning: epoch {epoch}: run(s) {stuck.tolist()} skipped all {updates_per_epoch} updates (a loss or "
-                  "metric was not finite), so their learner did not move; look for NaN in the controller's actions "
-                  "or the observations, e.g. at HER's relabelled goals", file=sys.stderr, flush=True)
-
-    return line
-
-
-def export_policies(run_dir: str, cfg, ts, seeds, done: int, part: slice | None = None, *,
-                    folder: str = "policy", scores: dict | None = None) -> None:
-    """Writes ``run_dir/<folder>/seed_<s>/`` for each seed (``part`` of the run axis), after
-    ``done`` epochs: its ``policy.yaml`` records ``epoch: done - 1``, the last epoch trained,
-    counted from 0 as ``metrics.csv`` and the epoch lines count. With ``scores``
-    (``{j: eval_success}``, j indexing ``seeds``) only those seeds, with their score."""
-    import jax
-
-    from rpl_jax.export import save_policy
-
-    part = part or slice(0, len(seeds))
-    from rpl_jax.sharding import fetch
-
-    phi = ts.algo.controller.phi if cfg.algo.train_controller else None  # learned controller parameters
-    actor, norm, phi = fetch((ts.algo.actor, ts.norm, phi))
-    for j, (i, seed) in enumerate(zip(range(part.start, part.stop), seeds)):
-        if scores is not None and j not in scores:
-            continue
-        actor_i, norm_i, phi_i = jax.tree_util.tree_map(lambda x: x[i], (actor, norm, phi))
-        save_policy(os.path.join(run_dir, folder, f"seed_{seed}"), cfg, actor_i, norm_i, controller=phi_i,
-                    seed=seed, epoch=done - 1, eval_success=None if scores is None else scores[j])
-
+from rpl_jax.commands.args import add_estimate_args, positive_int_arg
+from rpl_jax.device_memory import check_replay_fits
+from rpl_jax.export import export_policies
+from rpl_jax.loading import load_checked
+from rpl_jax.paths import check_new_dir, check_out_file
+from rpl_jax.runner import epoch_line
 
 def add_train_parser(subparsers) -> argparse.ArgumentParser:
     """Adds ``train``, ``sweep``, ``eval`` and ``plot`` to an ``argparse`` sub-parser group."""
@@ -137,12 +59,10 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
     d.add_argument("--process-id", type=int, default=None, help="this process's index, 0 .. num-processes - 1")
     p.set_defaults(func=run_train)
 
-    from rpl_jax import sweep
-
     s = subparsers.add_parser("sweep", help="grid over traced coefficients and seeds, one vmapped call per group")
     s.add_argument("sweep_file", help="sweep YAML (base config, grid, seeds); see rpl_jax/sweep.py")
     s.add_argument("--out", default=None, help="sweep directory (default runs/<sweep name>-<time>)")
-    s.set_defaults(func=sweep.run_sweep)
+    s.set_defaults(func=run_sweep)
 
     e = subparsers.add_parser("eval", help="evaluate a run's exported deterministic policies")
     e.add_argument("run_dir", help="run directory (or one policy directory)")
@@ -155,6 +75,15 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
     q.add_argument("--out", default=None, help="output path without suffix (default FIRST_RUN/plots/METRIC)")
     q.set_defaults(func=run_plot)
     return p
+
+
+def run_sweep(args) -> int:
+    """``rpl-jax sweep``: :func:`rpl_jax.sweep.run_sweep` into a new ``--out``."""
+    from rpl_jax import sweep
+
+    if args.out:
+        check_new_dir(args.out)
+    return sweep.run_sweep(args.sweep_file, args.out)
 
 
 def _check_before_joining(args) -> None:
@@ -285,34 +214,6 @@ def run_train(args) -> int:
             return _train(args, cfg, env, ctrl, run_dir, seeds)
 
 
-def device_memory_bytes() -> int | None:
-    """The memory one device may allocate: XLA's limit on an accelerator, the host's physical
-    memory on the CPU (None where neither is known)."""
-    import jax
-
-    try:
-        stats = jax.local_devices()[0].memory_stats() or {}
-    except Exception:  # a backend that keeps no statistics  # noqa: BLE001
-        stats = {}
-    if "bytes_limit" in stats:
-        return int(stats["bytes_limit"])
-    try:
-        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (AttributeError, OSError, ValueError):
-        return None
-
-
-def check_replay_fits(total_bytes: int, devices: int) -> None:
-    """Refuses, before anything is allocated, a replay buffer whose share on one device is
-    larger than that device's memory (:func:`device_memory_bytes`): a MemoryError the CLI
-    reports as one out-of-memory line naming the sizes to lower."""
-    limit = device_memory_bytes()
-    per_device = total_bytes / max(devices, 1)
-    if limit is not None and per_device > limit:
-        raise MemoryError(f"the replay buffer needs {per_device / 2**30:.1f} GiB per device "
-                          f"({total_bytes / 2**30:.1f} GiB in all) and a device holds {limit / 2**30:.1f} GiB")
-
-
 def _train(args, cfg, env, ctrl, run_dir: str, seeds: list[int]) -> int:
     """``run_train`` after its checks, with the run directory claimed."""
     import jax
@@ -409,7 +310,7 @@ def run_eval(args) -> int:
     import jax
     import numpy as np
 
-    from rpl_jax.env import VecEnv
+    from envs.env import VecEnv
     from rpl_jax.export import config_key, load_policy_apply
     from rpl_jax.rollout import evaluate_episodes, make_episode_fn, progress_printer
 

@@ -20,7 +20,8 @@ import json
 import os
 import sys
 
-from rpl_jax.validation import check_out_file, positive_int_arg, positive_float_arg
+from rpl_jax.commands.args import positive_int_arg, positive_float_arg
+from rpl_jax.paths import check_out_file
 
 
 def add_tune_parser(subparsers) -> argparse.ArgumentParser:
@@ -105,7 +106,7 @@ def success_rates(env, ctrl, params: list[dict], seed: int) -> list[float]:
     import jax
     import jax.numpy as jnp
 
-    from rpl_jax.env import VecEnv
+    from envs.env import VecEnv
     from rpl_jax.rollout import evaluate_episodes, make_episode_fn
 
     venv = VecEnv(env, 64)

@@ -16,8 +16,8 @@ import math
 import pathlib
 import sys
 
-from rpl_jax.cli import _override
-from rpl_jax.validation import check_out_file, positive_int_arg
+from rpl_jax.commands.args import override_arg, positive_int_arg
+from rpl_jax.paths import check_out_file
 
 
 def add_render_parser(subparsers) -> argparse.ArgumentParser:
@@ -37,7 +37,7 @@ def add_render_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--fps", type=float, default=None, help="frames per second (default: real time)")
     p.add_argument("--layout", choices=("grid", "sequence"), default="grid")
     p.add_argument("--seed", type=int, default=0, help="PRNG seed of the episodes (default 0)")
-    p.add_argument("--set", dest="overrides", type=_override, action="append", default=[],
+    p.add_argument("--set", dest="overrides", type=override_arg, action="append", default=[],
                    metavar="KEY=VALUE", help="task option override, e.g. --set friction_range=[0.5,1.0]")
     p.set_defaults(func=run_render)
     return p

@@ -50,7 +50,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from rpl_jax.validation import check_positive_int
+from envs.validation import check_positive_int
 
 # Keys of ``EnvState.info`` owned by VecEnv; tasks must not use them.
 WRAPPER_INFO_KEYS = ("t", "rng", "final_obs", "episode_end", "diverged")
