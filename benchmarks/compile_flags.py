@@ -48,7 +48,7 @@ def child(args) -> dict:
 
     cfg = config_lib.load(args.config, list(args.set))
     trainer = trainer_for(cfg)
-    ts = trainer.init_seeds(list(range(args.seeds)))
+    ts = trainer.init(list(range(args.seeds)))
     compile_s, epoch_s, (new_ts, _), trace_s = timed(lambda s: train_runs_epoch(trainer.setup, s), ts,
                                                      repeats=args.repeats)
     return {"trace_s": trace_s, "compile_s": compile_s, "xla_s": compile_s - trace_s, "epoch_s": epoch_s,

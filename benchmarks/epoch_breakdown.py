@@ -29,7 +29,8 @@ import jax.numpy as jnp
 
 from envs.env import vmap_runs
 from rpl_jax import config as config_lib
-from rpl_jax.train import collect, eval_chunks, evaluation, train_runs_epoch, updates
+from rpl_jax.testing.reference import collect, evaluation
+from rpl_jax.train import train_runs_epoch, updates
 
 try:  # run as a script (benchmarks/ on sys.path) or as a module
     import trace_summary
@@ -60,7 +61,7 @@ def timed(fn, *args, repeats: int) -> tuple[float, float, object, float]:
 def phases(cfg, n_seeds: int, repeats: int, trace: str | None) -> dict:
     trainer = trainer_for(cfg)
     setup = trainer.setup
-    ts = trainer.init_seeds(list(range(n_seeds)))
+    ts = trainer.init(list(range(n_seeds)))
     keys = jax.vmap(jax.random.key)(jnp.arange(n_seeds))
 
     def per_run(fn):  # a phase of rpl_jax.train over the runs, axis bound as in train_runs_epoch; a key per run
@@ -69,7 +70,7 @@ def phases(cfg, n_seeds: int, repeats: int, trace: str | None) -> dict:
     collect_fn, updates_fn, eval_fn = per_run(collect), per_run(updates), per_run(evaluation)
 
     row = {"num_envs": cfg.train.num_envs, "num_eval_envs": cfg.train.num_eval_envs,
-           "eval_chunks": eval_chunks(setup), "seeds": n_seeds,
+           "eval_chunks": setup.loop.eval_chunks, "seeds": n_seeds,
            "cycles_per_epoch": cfg.train.cycles_per_epoch, "updates_per_cycle": cfg.train.updates_per_cycle,
            "batch_size": cfg.algo.batch_size, "env_steps_per_epoch_per_seed": setup.steps_per_epoch}
     c, r, (ts_filled, _), tr = timed(collect_fn, ts, keys, repeats=repeats)
@@ -79,7 +80,7 @@ def phases(cfg, n_seeds: int, repeats: int, trace: str | None) -> dict:
     row.update(updates_compile_s=c, updates_trace_s=tr, updates_s=r, per_update_us=1e6 * r / cfg.train.updates_per_cycle)
     c, r, _, tr = timed(eval_fn, ts, keys, repeats=repeats)
     row.update(evaluate_compile_s=c, evaluate_trace_s=tr, evaluate_s=r)
-    def epoch_fn(ts):  # trainer.epoch_seeds without the donation (the inputs are replayed)
+    def epoch_fn(ts):  # trainer.epoch without the donation (the inputs are replayed)
         return train_runs_epoch(setup, ts)
 
     c, r, _, tr = timed(epoch_fn, ts, repeats=repeats)

@@ -123,12 +123,12 @@ def fill_norm(setup, norm, data):
 
 def sampler(setup, batch: int, normalise: bool):
     """jit(buffer_state, ts, key) -> scalar: ``inner`` HER samples (optionally normalised)."""
-    cfg = setup.cfg
+    loop = setup.loop
 
     def one(ts, k):
         k, k_base = jax.random.split(k)
-        if setup.goal and cfg.train.her_strategy != "none":
-            tr, _ = her.sample(setup.buffer, ts.buffer, k, batch, strategy=cfg.train.her_strategy, p=ts.hp.her_p,
+        if setup.goal and loop.her_strategy != "none":
+            tr, _ = her.sample(setup.buffer, ts.buffer, k, batch, strategy=loop.her_strategy, p=ts.hp.her_p,
                                compute_reward=setup.env.compute_reward, goal_free=setup.env.unwrapped.goal_free_reward)
         else:
             tr = setup.buffer.sample(ts.buffer, k, batch)
@@ -191,7 +191,7 @@ def bench_update(setup, ts, inner: int, repeats: int, trace: str | None = None) 
 def update_rates(setup, seconds: float, updates: int, compile_s: float) -> dict:
     """The rate fields of an update row: ``updates`` updates of the config's batch in ``seconds``."""
     return {"seconds": seconds, "per_iteration_us": seconds / updates * 1e6, "updates_per_second": updates / seconds,
-            "transitions_per_second": setup.cfg.algo.batch_size * updates / seconds, "compile_seconds": compile_s}
+            "transitions_per_second": setup.loop.batch_size * updates / seconds, "compile_seconds": compile_s}
 
 
 def bench_cycle(setup, ts, repeats: int, trace: str | None = None) -> dict:
@@ -200,7 +200,7 @@ def bench_cycle(setup, ts, repeats: int, trace: str | None = None) -> dict:
     keys = iter(jax.random.split(jax.random.key(2), repeats + 1))
     compile_s, best = _time(run, ts.algo, ts, next(keys), repeats=repeats,
                             feed=lambda out, args: (out[0], args[1], next(keys)))
-    return {**update_rates(setup, best, setup.cfg.train.updates_per_cycle, compile_s),
+    return {**update_rates(setup, best, setup.loop.updates_per_cycle, compile_s),
             "sample_chunk": train_lib.sample_chunk(setup), **traced(run, (ts.algo, ts, jax.random.key(5)), trace)}
 
 
@@ -251,7 +251,7 @@ def main(argv=None) -> int:
         print(json.dumps(row), flush=True)
 
     def filled(setup):
-        ts = jax.jit(lambda k: train_lib.init_train_state(setup, k, config_lib.hparams(setup.cfg, env.action_size)))(
+        ts = jax.jit(lambda k: train_lib.init_train_state(setup, k, config_lib.hparams(base, env.action_size)))(
             jax.random.key(0))
         t0 = time.perf_counter()
         buf = jax.block_until_ready(fill_buffer(setup, ts.buffer, jax.random.key(3)))
@@ -275,11 +275,11 @@ def main(argv=None) -> int:
                 s_b = trainer_state(n, b)
                 emit({"kind": "her_sample_normalise", "batch_size": b, "inner": args.inner, **info,
                       **bench_sample(s_b, ts, b, args.inner, args.repeats, normalise=True)})
-                emit({"kind": "update", "algo": s_b.cfg.algo.name, "batch_size": b, "inner": args.inner,
-                      "target_update": s_b.cfg.algo.target_update, **info,
+                emit({"kind": "update", "algo": base.algo.name, "batch_size": b, "inner": args.inner,
+                      "target_update": s_b.loop.target_update, **info,
                       **bench_update(s_b, ts, args.inner, args.repeats, sub_trace("update", b))})
-                emit({"kind": "updates_cycle", "algo": s_b.cfg.algo.name, "batch_size": b, "inner": args.inner,
-                      "target_update": s_b.cfg.algo.target_update, **info,
+                emit({"kind": "updates_cycle", "algo": base.algo.name, "batch_size": b, "inner": args.inner,
+                      "target_update": s_b.loop.target_update, **info,
                       **bench_cycle(s_b, ts, args.repeats, sub_trace("updates_cycle", b))})
         del ts
     import mujoco

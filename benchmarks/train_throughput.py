@@ -36,7 +36,7 @@ def trainer_for(cfg):
 
 def measure(cfg, epochs: int) -> dict:
     trainer = trainer_for(cfg)
-    ts = trainer.init(jax.random.key(cfg.train.seed))
+    ts = trainer.init([cfg.train.seed])  # one run (R = 1)
     t0 = time.perf_counter()
     ts, m = trainer.epoch(ts)
     jax.block_until_ready(m)
@@ -57,7 +57,7 @@ def measure(cfg, epochs: int) -> dict:
         "batch_size": cfg.algo.batch_size, "utd": updates * cfg.algo.batch_size / steps,
         "epoch_seconds": best, "env_steps_per_second": steps / best,
         "first_epoch_seconds_with_compile": compile_and_first,
-        "eval_success": float(m["eval_success"]),
+        "eval_success": float(m["eval_success"][0]),
         "buffer_bytes": trainer.buffer_nbytes,
         "physics": physics_settings(trainer.setup.env),
         "sample_chunk": train_lib.sample_chunk(trainer.setup),

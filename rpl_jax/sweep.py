@@ -238,7 +238,7 @@ def _run_groups(sweep_file: str, sweep: Sweep, groups, built, out: str) -> int:
 
         try:
             ts, done, interrupted = runner.run_epochs(
-                trainer.epoch_seeds, trainer.init_runs(seeds, hp), start=0, epochs=cfg.train.epochs, logs=logs,
+                trainer.epoch, trainer.init(seeds, hp), start=0, epochs=cfg.train.epochs, logs=logs,
                 steps_per_epoch=steps, progress=runner.Progress(cfg.train.epochs),
                 line=epoch_line(steps, trainer.setup.updates_per_epoch),
                 after_epoch=keep_best if keepers else None)

@@ -1,27 +1,25 @@
-"""The training loop: ``make_train(cfg, env) -> Trainer`` with a jitted, seed-vmappable epoch.
+"""The training loop: ``make_train(cfg, env) -> Trainer``, one jitted epoch of every run.
 
-An epoch is one jitted call: a ``lax.scan`` over ``cycles_per_epoch`` cycles, each of which
-collects one full episode per env (``num_envs x T`` steps, see :mod:`rpl_jax.evaluate`),
-inserts it in the buffer, updates the normaliser, then runs ``updates_per_cycle`` gradient
-updates (an inner ``lax.scan``). The deterministic evaluation and the critic gate close the
-epoch. The evaluation is more phases of the same scan, rolling out the same ``num_envs``
-envs (``ceil(num_eval_envs / num_envs)`` times, the first ``num_eval_envs`` episodes
-counted), so the physics is traced and compiled once per epoch, not once for collection
-and once for evaluation (:func:`train_epoch`). Nothing inside an epoch returns to the host;
-per-epoch scalar metrics do.
+An epoch is one jitted call: a ``lax.scan`` over phases (:class:`Phases`), each one rollout.
+A training phase (a cycle) collects one full episode per env (``num_envs x T`` steps, see
+:mod:`rpl_jax.evaluate`), inserts it in the buffer, updates the normaliser, then runs
+``updates_per_cycle`` gradient updates (an inner ``lax.scan``); the evaluation is more
+phases of the same scan (or envs riding along the cycles' rollouts), so the physics is traced
+and compiled once per epoch. The critic gate and guard close the epoch. Nothing inside an
+epoch returns to the host; per-epoch scalar metrics do.
 
 NaN safety: diverged envs are reset by :class:`~envs.env.VecEnv` and their transitions
 masked out of the buffer (``nan_resets`` counts them); an update whose loss is not finite is
 skipped, leaving parameters and optimiser states unchanged (``skipped_updates`` counts them).
 Both are per-epoch sums; the other metrics are means.
 
-The functions below are module-level and pure in ``(setup, state, key)``; ``Setup`` holds
-everything static (shapes, loop counts, env, learner, device layout), ``TrainState.hp`` the
-traced coefficients.
-
-Several devices (``train.devices``): the same functions, placed and constrained by
-``Setup.placement`` (:mod:`rpl_jax.sharding`); the replay is then
-:mod:`rpl_jax.sharded_buffer`'s.
+The config is resolved once, in :func:`make_setup`, into the static :class:`Setup` (specs
+:class:`Loop`, :class:`ResidualFeatures` and :class:`Phases`, the env, learner, replay and
+device layout); the functions below are module-level and pure in ``(setup, state, key)``,
+and ``TrainState.hp`` holds the traced coefficients. Runs (seeds, sweep points) are a leading
+axis of the state (:class:`Trainer`). Several devices (``train.devices``): the same
+functions, placed and constrained by ``Setup.placement`` (:mod:`rpl_jax.sharding`); the
+replay is then :mod:`rpl_jax.sharded_buffer`'s.
 """
 
 from __future__ import annotations
@@ -72,30 +70,96 @@ class TrainState:
 
 
 @dataclasses.dataclass(frozen=True)
+class Loop:
+    """The loop's sizes and schedule, resolved once from the config (static)."""
+
+    num_envs: int
+    num_eval_envs: int
+    cycles_per_epoch: int
+    updates_per_cycle: int
+    epochs: int
+    eval_every: int
+    batch_size: int
+    her_strategy: str
+    target_update: str
+    norm_eps: float
+
+    @property
+    def eval_chunks(self) -> int:
+        """Rollouts of the ``num_envs`` training envs that hold the ``num_eval_envs``
+        evaluation episodes (``train.eval_mode: phase``)."""
+        return -(-self.num_eval_envs // self.num_envs)
+
+    @classmethod
+    def of(cls, cfg: Config) -> "Loop":
+        t, a = cfg.train, cfg.algo
+        return cls(num_envs=t.num_envs, num_eval_envs=t.num_eval_envs, cycles_per_epoch=t.cycles_per_epoch,
+                   updates_per_cycle=t.updates_per_cycle, epochs=t.epochs, eval_every=t.eval_every,
+                   batch_size=a.batch_size, her_strategy=t.her_strategy, target_update=a.target_update,
+                   norm_eps=a.norm_eps)
+
+
+@dataclasses.dataclass(frozen=True)
+class ResidualFeatures:
+    """What a residual run's learner sees and learns besides the residual (static; all false
+    from scratch): ``algo.observe_base``, ``algo.effective_residual``, ``algo.train_controller``."""
+
+    observe_base: bool = False
+    effective_residual: bool = False
+    train_controller: bool = False
+
+    @classmethod
+    def of(cls, cfg: Config) -> "ResidualFeatures":
+        a = cfg.algo
+        return cls(observe_base=a.observe_base, effective_residual=a.effective_residual,
+                   train_controller=a.train_controller)
+
+
+@dataclasses.dataclass(frozen=True)
+class Phases:
+    """How an epoch's ``lax.scan`` lays out its phases, each one rollout of ``venv``.
+
+    ``train.eval_mode: phase``: ``venv`` is the ``num_envs`` training envs, rolled out by
+    ``cycles_per_epoch`` training phases and then ``eval_phases`` evaluation phases (acting
+    deterministically, storing nothing). ``ride``: ``venv`` holds ``num_envs + num_eval_envs``
+    envs and there are no evaluation phases; in every phase the first ``explore_rows`` envs
+    explore and make the cycle's episodes and the rest act deterministically, never stored;
+    the first phase's riding episodes are the epoch's evaluation (the policy the epoch
+    started with)."""
+
+    venv: VecEnv
+    eval_phases: int
+    explore_rows: int | None = None
+
+    @property
+    def riding(self) -> bool:
+        return self.explore_rows is not None
+
+
+@dataclasses.dataclass(frozen=True)
 class Setup:
     """Static part of a run, closed over by the jitted functions (never traced)."""
 
-    cfg: Config
+    loop: Loop
+    residual: ResidualFeatures
     env: Env
     controller: Controller | None
     venv: VecEnv
-    eval_venv: VecEnv
     algo: Algo
     buffer: EpisodeBuffer | ShardedBuffer
     goal: bool
     obs_shapes: Any
     x_dim: int
     placement: Placement
-    ride_venv: VecEnv | None = None
-    """``train.eval_mode: ride``: the collection's VecEnv, ``num_envs + num_eval_envs`` envs."""
+    phases: Phases
 
     @property
     def steps_per_epoch(self) -> int:
-        return self.cfg.train.cycles_per_epoch * self.venv.num_envs * self.venv.episode_length
+        return self.loop.cycles_per_epoch * self.venv.num_envs * self.venv.episode_length
 
     @property
     def updates_per_epoch(self) -> int:
-        return self.cfg.train.cycles_per_epoch * self.cfg.train.updates_per_cycle
+        return self.loop.cycles_per_epoch * self.loop.updates_per_cycle
 
 
 def make_setup(cfg: Config, env: Env, controller: Controller | None = None) -> Setup:
@@ -104,6 +168,8 @@ def make_setup(cfg: Config, env: Env, controller: Controller | None = None) -> S
     T = env.episode_length
     goal = bool(env.goal_conditioned)
     capacity = t.buffer_size // T
+    # The config alone was checked by rpl_jax.config; these need the built task (HER, episodes
+    # of T in the replay), the controller given here and the visible devices.
     errors = []
     if a.residual and controller is None:
         errors.append("algo.residual is true but no controller was given")
@@ -140,19 +206,24 @@ def make_setup(cfg: Config, env: Env, controller: Controller | None = None) -> S
     if a.observe_base:
         x_dim += env.action_size  # the controller's action, appended to the policy input
     placement = sharding.make_placement(devices, shards)
+    venv = placement.vec_env(env, t.num_envs)
+    if t.eval_mode == "ride":
+        phases = Phases(placement.vec_env(env, t.num_envs + t.num_eval_envs), 0, explore_rows=t.num_envs)
+    else:
+        phases = Phases(venv, Loop.of(cfg).eval_chunks)
     return Setup(
-        cfg=cfg,
+        loop=Loop.of(cfg),
+        residual=ResidualFeatures.of(cfg),
         env=env,
         controller=controller,
-        venv=placement.vec_env(env, t.num_envs),
-        eval_venv=placement.vec_env(env, t.num_eval_envs),
+        venv=venv,
         algo=make_algo(a, env.action_size),
         buffer=make_sharded_buffer(capacity, T, t.num_envs, shards),
         goal=goal,
         obs_shapes=obs_shapes,
         x_dim=int(x_dim),
         placement=placement,
-        ride_venv=placement.vec_env(env, t.num_envs + t.num_eval_envs) if t.eval_mode == "ride" else None,
+        phases=phases,
     )
 
 
@@ -162,7 +233,7 @@ def example_step(setup: Setup) -> Any:
     obs = setup.obs_shapes
     next_obs = {"observation": obs["observation"], "achieved_goal": obs["achieved_goal"]} if setup.goal else obs
     step = {"obs": obs, "action": f32(setup.env.action_size), "reward": f32(), "terminated": f32(), "next_obs": next_obs}
-    if setup.cfg.algo.observe_base:  # what compose(observe_base=True) records
+    if setup.residual.observe_base:  # what compose(observe_base=True) records
         step["base"] = f32(setup.env.action_size)
         if setup.controller.stateful:
             step["next_cstate"] = jax.eval_shape(setup.controller.init_state)
@@ -181,7 +252,7 @@ def init_norm(setup: Setup) -> dict:
 def policy_input(setup: Setup, norm: dict, hp: HParams, obs: Any, base: jax.Array | None = None) -> jax.Array:
     """Clipped, normalised ``[observation, desired_goal]`` (or flat obs): ``[B, x_dim]``; with
     ``algo.observe_base`` the controller's actions ``base`` ``[B, A]`` are appended as they are."""
-    if setup.cfg.algo.observe_base:
+    if setup.residual.observe_base:
         if base is None:
             raise ValueError("algo.observe_base: policy_input needs the controller's actions (base)")
         return jnp.concatenate([policy_input_obs(setup, norm, hp, obs), base], axis=-1)
@@ -190,7 +261,7 @@ def policy_input(setup: Setup, norm: dict, hp: HParams, obs: Any, base: jax.Arra
 
 def policy_input_obs(setup: Setup, norm: dict, hp: HParams, obs: Any) -> jax.Array:
     """The observation part of :func:`policy_input`."""
-    eps = setup.cfg.algo.norm_eps
+    eps = setup.loop.norm_eps
 
     def norm_one(stats: RunningStats, x):
         return normalize(stats, jnp.clip(x, -hp.obs_clip, hp.obs_clip), hp.norm_clip, eps)
@@ -238,14 +309,14 @@ def make_policy(setup: Setup, ts: TrainState, deterministic: bool | jax.Array,
         return setup.algo.act(ts.algo, x, key, ts.hp, deterministic)  # a traced bool: one forward too
 
     return compose(controller_learning.bound_controller(setup.controller, ts.algo), residual,
-                   effective=setup.cfg.algo.effective_residual, observe_base=setup.cfg.algo.observe_base,
+                   effective=setup.residual.effective_residual, observe_base=setup.residual.observe_base,
                    scale=ts.hp.residual_scale)
 
 
 def init_train_state(setup: Setup, key: jax.Array, hp: HParams) -> TrainState:
     k_algo, k_run = jax.random.split(key)
     algo = setup.algo.init(k_algo, setup.x_dim, hp)
-    if setup.cfg.algo.train_controller:
+    if setup.residual.train_controller:
         algo = algo.replace(controller=controller_learning.init(setup.controller))
     return TrainState(
         algo=algo,
@@ -256,12 +327,6 @@ def init_train_state(setup: Setup, key: jax.Array, hp: HParams) -> TrainState:
         key=k_run,
         epoch=jnp.zeros((), jnp.int32),
     )
-
-
-def collect(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, dict]:
-    """One exploring episode per env, inserted in the buffer and the normaliser."""
-    traj = rollout(setup.venv, make_policy(setup, ts, False), setup.controller, key, setup.goal)
-    return insert_episodes(setup, ts, traj)
 
 
 def insert_episodes(setup: Setup, ts: TrainState, traj: dict) -> tuple[TrainState, dict]:
@@ -278,7 +343,7 @@ def insert_episodes(setup: Setup, ts: TrainState, traj: dict) -> tuple[TrainStat
 def sample_transitions(setup: Setup, ts: TrainState, key: jax.Array) -> dict:
     """``batch_size`` raw stored steps (leaves ``[B, ...]``), HER-relabelled for goal tasks
     (each replay shard gives its share, see :mod:`rpl_jax.sharded_buffer`)."""
-    strategy = setup.cfg.train.her_strategy
+    strategy = setup.loop.her_strategy
 
     def draw(ring: EpisodeBuffer, state: BufferState, k: jax.Array, n: int) -> dict:
         if setup.goal and strategy != "none":
@@ -287,7 +352,7 @@ def sample_transitions(setup: Setup, ts: TrainState, key: jax.Array) -> dict:
                               goal_free=setup.env.unwrapped.goal_free_reward)[0]
         return ring.sample(state, k, n)
 
-    return setup.placement.constrain(draw_batch(setup.buffer, ts.buffer, key, setup.cfg.algo.batch_size, draw))
+    return setup.placement.constrain(draw_batch(setup.buffer, ts.buffer, key, setup.loop.batch_size, draw))
 
 
 def to_batch(setup: Setup, ts: TrainState, tr: dict, key: jax.Array | None = None) -> Batch:
@@ -296,7 +361,7 @@ def to_batch(setup: Setup, ts: TrainState, tr: dict, key: jax.Array | None = Non
     With ``algo.observe_base`` the stored base is the one the controller drew at the step, and
     the next step's is :func:`rpl_jax.residual.next_base` on the (relabelled) next observation
     from the stored state, drawn with ``key``; ``algo.effective_residual`` clips through those."""
-    a = setup.cfg.algo
+    a = setup.residual
     if setup.goal:
         next_obs = dict(tr["next_obs"], desired_goal=tr["obs"]["desired_goal"])
     else:
@@ -330,7 +395,7 @@ def update_keys(setup: Setup, key: jax.Array) -> tuple[jax.Array, jax.Array | No
     ``algo.observe_base`` (the classic path keeps its keys)."""
     k_batch, k_update = jax.random.split(key)
     k_base = None
-    if setup.cfg.algo.observe_base:  # static
+    if setup.residual.observe_base:  # static
         k_batch, k_base = jax.random.split(k_batch)
     return k_batch, k_base, k_update
 
@@ -357,11 +422,11 @@ def update_on(setup: Setup, ts: TrainState, tr: dict, k_base: jax.Array | None, 
     batches at once and checks the replay once a cycle (on a sharded replay, one all-reduce)."""
     batch = to_batch(setup, ts, tr, k_base)
     algo, metrics = setup.algo.update(ts.algo, batch, k_update, ts.hp, ts.gate.actor_on)
-    if setup.cfg.algo.train_controller:
+    if setup.residual.train_controller:
         on = actor_gate(ts.gate.actor_on, ts.algo.step, setup.algo.policy_delay)  # with the actor (TD3's delay)
         algo, c_metrics = controller_learning.update(setup.controller, setup.algo, algo, batch.x, tr["obs"], ts.hp, on)
         metrics = dict(metrics, **c_metrics)
-    if setup.cfg.algo.target_update == "step":
+    if setup.loop.target_update == "step":
         # With a delayed actor (TD3) the targets move with it, every policy_delay-th step
         # (Fujimoto et al. 2018), also while the critic gate holds the actor still.
         moved = update_targets(algo, ts.hp.polyak)
@@ -380,8 +445,8 @@ def sample_chunk(setup: Setup) -> int:
     """Updates whose batches :func:`updates` draws at once: the largest divisor of
     ``train.updates_per_cycle`` whose batches of raw transitions fit in
     :data:`SAMPLE_CHUNK_BYTES` (at least 1)."""
-    per_update = setup.cfg.algo.batch_size * tree_nbytes(example_step(setup))
-    n = setup.cfg.train.updates_per_cycle
+    per_update = setup.loop.batch_size * tree_nbytes(example_step(setup))
+    n = setup.loop.updates_per_cycle
     fit = max(1, SAMPLE_CHUNK_BYTES // max(per_update, 1))
     return max(c for c in range(1, min(n, fit) + 1) if n % c == 0)
 
@@ -393,7 +458,7 @@ def updates(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, di
     batches are drawn :func:`sample_chunk` at a time, one vmapped draw per chunk, each with its
     update's own batch key: the same transitions as drawing them one by one, in a few wide
     gathers instead of several small ones per update (on a GPU, a chain of small kernels)."""
-    n = setup.cfg.train.updates_per_cycle
+    n = setup.loop.updates_per_cycle
     chunk = sample_chunk(setup)
     keys = jax.random.split(key, n).reshape((n // chunk, chunk) + key.shape)
     ready = replay_ready(ts)  # the buffer does not change during the cycle
@@ -411,13 +476,6 @@ def updates(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, di
     return algo, jax.tree_util.tree_map(lambda m: m.reshape((n,) + m.shape[2:]), metrics)
 
 
-def cycle(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, dict]:
-    """Collect, then ``updates_per_cycle`` updates (inner scan), then (per-cycle) targets."""
-    k_collect, k_updates = jax.random.split(key)
-    traj = rollout(setup.venv, make_policy(setup, ts, False), setup.controller, k_collect, setup.goal)
-    return cycle_after_rollout(setup, ts, traj, k_updates)
-
-
 def cycle_after_rollout(setup: Setup, ts: TrainState, traj: dict, key: jax.Array) -> tuple[TrainState, dict]:
     """The rest of a cycle once its exploring rollout ``traj`` is done: insert, then
     :func:`learn` with ``key``."""
@@ -431,7 +489,7 @@ def learn(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, dic
     updates' metrics (NaN when every update of the cycle was skipped) and the count of
     skipped ones."""
     algo, update_metrics = updates(setup, ts, key)
-    if setup.cfg.algo.target_update == "cycle":
+    if setup.loop.target_update == "cycle":
         algo = update_targets(algo, ts.hp.polyak)
     skipped = update_metrics.pop("skipped_updates")
     applied = jnp.sum(1.0 - skipped)
@@ -466,34 +524,29 @@ def evaluated_values(setup: Setup, ts: TrainState, traj: dict) -> dict:
     return {**eval_values(traj), **critic_values(setup, ts, traj)}
 
 
-def eval_chunks(setup: Setup) -> int:
-    """Rollouts of the ``num_envs`` batch that hold the ``num_eval_envs`` evaluation episodes."""
-    return -(-setup.cfg.train.num_eval_envs // setup.venv.num_envs)
-
-
 def eval_keys(setup: Setup, key: jax.Array) -> jax.Array:
     """The evaluation rollouts' keys ``[eval_chunks]``: ``key`` itself when one rollout holds
     them all (so its first ``num_eval_envs`` episodes are those of ``evaluate`` on
-    ``setup.eval_venv`` with ``key``: a key split over N envs starts with its split over n,
+    ``num_eval_envs`` envs with ``key``: a key split over N envs starts with its split over n,
     under ``jax_threefry_partitionable``, JAX's default; with it off the episodes are other
     draws from the same distribution)."""
-    chunks = eval_chunks(setup)
+    chunks = setup.loop.eval_chunks
     return key[None] if chunks == 1 else jax.random.split(key, chunks)
 
 
 def eval_due(setup: Setup, epoch: jax.Array) -> jax.Array | bool:
     """Whether ``train.eval_every`` evaluates after epoch ``epoch`` (always after the last)."""
-    t = setup.cfg.train
-    if t.eval_every == 1:
+    loop = setup.loop
+    if loop.eval_every == 1:
         return True
-    return ((epoch + 1) % t.eval_every == 0) | (epoch + 1 >= t.epochs)
+    return ((epoch + 1) % loop.eval_every == 0) | (epoch + 1 >= loop.epochs)
 
 
 def eval_metrics(setup: Setup, values: dict) -> dict:
     """``eval_success``, ``eval_return`` and ``eval_final_<metric>`` (the env's metrics at the
     episodes' last steps): means over the first ``num_eval_envs`` episodes of the evaluation
     rollouts' per-env ``values`` (leaves ``[eval_chunks, num_envs]``)."""
-    n = setup.cfg.train.num_eval_envs
+    n = setup.loop.num_eval_envs
 
     def mean(v):
         if setup.placement.mesh is None:
@@ -505,29 +558,6 @@ def eval_metrics(setup: Setup, values: dict) -> dict:
     return {"eval_" + k: mean(v) for k, v in values.items()}
 
 
-def evaluation(setup: Setup, ts: TrainState, key: jax.Array, epoch: jax.Array | None = None) -> dict:
-    """The end-of-epoch evaluation on its own: what :func:`train_epoch`'s evaluation phases
-    compute with ``key`` (the deterministic policy on :func:`eval_chunks` rollouts of
-    ``setup.venv``, the first ``num_eval_envs`` episodes counted); NaN (and no env steps) on
-    the epochs that ``train.eval_every`` skips. ``epoch`` (default ``ts.epoch``) decides: pass
-    it unbatched when ``ts`` is one run inside a vmap, or the ``lax.cond`` becomes a select."""
-    policy = make_policy(setup, ts, True)
-
-    def chunk(_, k):
-        return None, evaluated_values(setup, ts, rollout(setup.venv, policy, setup.controller, k, setup.goal))
-
-    def run() -> dict:
-        return eval_metrics(setup, jax.lax.scan(chunk, None, eval_keys(setup, key))[1])
-
-    if setup.cfg.train.eval_every == 1:
-        return run()
-
-    def skipped() -> dict:
-        return nans(jax.eval_shape(run))
-
-    return jax.lax.cond(eval_due(setup, ts.epoch if epoch is None else epoch), run, skipped)
-
-
 def nans(tree: Any) -> Any:
     """NaN-filled arrays of ``tree``'s shapes and dtypes (arrays or shape structs)."""
     return jax.tree_util.tree_map(lambda s: jnp.full(s.shape, jnp.nan, s.dtype), tree)
@@ -535,36 +565,40 @@ def nans(tree: Any) -> Any:
 
 def epoch_keys(setup: Setup, ts: TrainState) -> tuple[TrainState, jax.Array, jax.Array, jax.Array]:
     """An epoch's keys from ``ts.key``: the state holding the next epoch's key, the cycles'
-    collect and update keys ``[C]`` (per cycle, ``split`` of the cycle's key, as :func:`cycle`
-    splits it) and the evaluation's key."""
+    collect and update keys ``[C]`` (per cycle, the ``split`` of the cycle's key, as
+    ``rpl_jax.testing.reference.cycle`` splits it) and the evaluation's key."""
     key, k_cycles, k_eval = jax.random.split(ts.key, 3)
-    pairs = jax.vmap(jax.random.split)(jax.random.split(k_cycles, setup.cfg.train.cycles_per_epoch))
+    pairs = jax.vmap(jax.random.split)(jax.random.split(k_cycles, setup.loop.cycles_per_epoch))
     return ts.replace(key=key), pairs[:, 0], pairs[:, 1], k_eval
 
 
 def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) -> tuple[TrainState, dict]:
     """One epoch (pure; jit / vmap it). Returns the new state and scalar metrics.
 
-    One ``lax.scan`` over ``cycles_per_epoch + eval_chunks`` phases, each one rollout of the
-    ``num_envs`` training envs, so the physics is traced and compiled once. A training phase
-    explores, inserts its episodes and runs the cycle's updates (:func:`cycle`); an evaluation
-    phase acts deterministically, stores nothing and updates nothing, and its per-env
-    success and return make the evaluation metrics (:func:`evaluation` computes the same).
-    The phase index is unbatched, so the ``lax.cond`` between the two stays a conditional
-    under a vmap over runs. ``epoch``: see :func:`evaluation` (whose keys this uses).
-    ``train.eval_mode: ride`` runs :func:`ride_epoch` instead."""
-    if setup.ride_venv is not None:
-        return ride_epoch(setup, ts)
-    C = setup.cfg.train.cycles_per_epoch
+    One ``lax.scan`` over the phases of ``setup.phases`` (:class:`Phases`), each one rollout,
+    so the physics is traced and compiled once. A training phase explores, inserts its
+    episodes and runs the cycle's updates (:func:`cycle_after_rollout`); an evaluation phase
+    acts deterministically, stores nothing and updates nothing, and its per-env success and
+    return make the evaluation metrics (``rpl_jax.testing.reference.evaluation`` computes the
+    same alone). The phase index is unbatched, so the ``lax.cond`` between the two stays a
+    conditional under a vmap over runs. ``epoch``: the epoch ``train.eval_every`` decides on
+    (default ``ts.epoch``); pass it unbatched when ``ts`` is one run inside a vmap."""
+    C = setup.loop.cycles_per_epoch
     ts, k_collect, k_updates, k_eval = epoch_keys(setup, ts)
-    k_eval_rollouts = eval_keys(setup, k_eval)
+    k_eval_rollouts = eval_keys(setup, k_eval)[:setup.phases.eval_phases]
     rollout_keys = jnp.concatenate([k_collect, k_eval_rollouts])
     cycle_keys = jnp.concatenate([k_updates, k_eval_rollouts])  # unused by evaluation phases
-    due = eval_due(setup, ts.epoch if epoch is None else epoch)
+    phase = _phase_fn(setup, C, eval_due(setup, ts.epoch if epoch is None else epoch))
+    ts, out = jax.lax.scan(phase, ts, (jnp.arange(rollout_keys.shape[0]), rollout_keys, cycle_keys))
+    evals = slice(0, 1) if setup.phases.riding else slice(C, None)
+    return close_epoch(setup, ts, out["train"], jax.tree_util.tree_map(lambda v: v[evals], out["eval"]))
 
-    def outputs(train_metrics, eval_values):
-        return {"train": train_metrics, "eval": eval_values}
 
+def _phase_fn(setup: Setup, C: int, due: jax.Array | bool) -> Callable:
+    """The scan body of :func:`train_epoch`: phase ``i`` with its rollout key and its cycle's
+    update key; outputs ``{"train": metrics, "eval": per-env values}``, NaN where the phase
+    has none."""
+    explore_rows = setup.phases.explore_rows
     # Shapes of a branch's outputs, recorded while lax.cond traces the branch that has them
     # (its first branch), so the other branch's NaN placeholders need no second trace of the
     # updates or the physics; eval_shape stands in if the order ever differs.
@@ -574,24 +608,30 @@ def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) ->
         shapes[name] = jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), tree)
         return tree
 
+    def riding(ts, traj, k):
+        rows = lambda lo, hi: jax.tree_util.tree_map(lambda x: x[lo:hi], traj)  # noqa: E731
+        ts, metrics = cycle_after_rollout(setup, ts, rows(0, explore_rows), k)
+        return ts, {"train": metrics, "eval": evaluated_values(setup, ts, rows(explore_rows, None))}
+
+    def training(ts, traj, k):
+        values = jax.eval_shape(lambda s: evaluated_values(setup, s, traj), ts)  # computed only when evaluating
+        ts, metrics = cycle_after_rollout(setup, ts, traj, k)
+        return ts, {"train": record("train", metrics), "eval": nans(values)}
+
+    def evaluating(ts, traj, k):
+        train = shapes.get("train") or jax.eval_shape(lambda *a: cycle_after_rollout(setup, *a), ts, traj, k)[1]
+        return ts, {"train": nans(train), "eval": evaluated_values(setup, ts, traj)}
+
     def phase(ts, xs):
         i, k_rollout, k = xs
-        evaluating = i >= C
+        is_eval = i >= C
 
         def active(ts):
-            traj = rollout(setup.venv, make_policy(setup, ts, evaluating), setup.controller, k_rollout, setup.goal)
-
-            def training(ts):
-                values = jax.eval_shape(lambda s: evaluated_values(setup, s, traj), ts)  # computed only when evaluating
-                ts, metrics = cycle_after_rollout(setup, ts, traj, k)
-                return ts, outputs(record("train", metrics), nans(values))
-
-            def evaluation_phase(ts):
-                train = shapes.get("train") or jax.eval_shape(
-                    lambda *a: cycle_after_rollout(setup, *a), ts, traj, k)[1]
-                return ts, outputs(nans(train), evaluated_values(setup, ts, traj))
-
-            return record("active", jax.lax.cond(~evaluating, training, evaluation_phase, ts))
+            policy = make_policy(setup, ts, is_eval, explore_rows=explore_rows)
+            traj = rollout(setup.phases.venv, policy, setup.controller, k_rollout, setup.goal)
+            if setup.phases.riding:
+                return riding(ts, traj, k)
+            return record("active", jax.lax.cond(~is_eval, training, evaluating, ts, traj, k))
 
         if due is True:
             return active(ts)
@@ -599,33 +639,9 @@ def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) ->
         def skipped(ts):  # an evaluation phase of an epoch that train.eval_every skips: no rollout
             return ts, nans((shapes["active"] if "active" in shapes else jax.eval_shape(active, ts))[1])
 
-        return jax.lax.cond(~evaluating | due, active, skipped, ts)
+        return jax.lax.cond(~is_eval | due, active, skipped, ts)
 
-    xs = (jnp.arange(C + k_eval_rollouts.shape[0]), rollout_keys, cycle_keys)
-    ts, out = jax.lax.scan(phase, ts, xs)
-    return close_epoch(setup, ts, out["train"], jax.tree_util.tree_map(lambda v: v[C:], out["eval"]))
-
-
-def ride_epoch(setup: Setup, ts: TrainState) -> tuple[TrainState, dict]:
-    """:func:`train_epoch` with ``train.eval_mode: ride``: a ``lax.scan`` over the cycles, each
-    one rollout of ``setup.ride_venv``. Its first ``num_envs`` envs explore and make the
-    cycle's episodes (:func:`cycle_after_rollout`; keys, resets and exploration noise as in
-    :func:`train_epoch`, since a key split over more envs starts with its split over fewer
-    under JAX's default ``jax_threefry_partitionable``; see :func:`eval_keys`);
-    the last ``num_eval_envs`` act deterministically and are never stored. The first cycle's
-    riding episodes are the epoch's evaluation: the policy the epoch started with."""
-    N = setup.cfg.train.num_envs
-    ts, k_collect, k_updates, _ = epoch_keys(setup, ts)
-
-    def phase(ts, keys):
-        k_rollout, k = keys
-        policy = make_policy(setup, ts, False, explore_rows=N)
-        traj = rollout(setup.ride_venv, policy, setup.controller, k_rollout, setup.goal)
-        ts, metrics = cycle_after_rollout(setup, ts, jax.tree_util.tree_map(lambda x: x[:N], traj), k)
-        return ts, (metrics, evaluated_values(setup, ts, jax.tree_util.tree_map(lambda x: x[N:], traj)))
-
-    ts, (train_out, values) = jax.lax.scan(phase, ts, (k_collect, k_updates))
-    return close_epoch(setup, ts, train_out, jax.tree_util.tree_map(lambda v: v[:1], values))
+    return phase
 
 
 def close_epoch(setup: Setup, ts: TrainState, train_out: dict, eval_out: dict) -> tuple[TrainState, dict]:
@@ -633,8 +649,8 @@ def close_epoch(setup: Setup, ts: TrainState, train_out: dict, eval_out: dict) -
     evaluation's (``eval_out``, per-env leaves ``[chunks, n]``), then the critic gate and guard
     (:mod:`rpl_jax.critic_gate`); the epoch counter advances. An update metric is the mean over
     the cycles that applied an update, NaN when none did."""
-    C = setup.cfg.train.cycles_per_epoch
-    live = train_out["skipped_updates"][:C] < setup.cfg.train.updates_per_cycle  # cycles that applied one
+    C = setup.loop.cycles_per_epoch
+    live = train_out["skipped_updates"][:C] < setup.loop.updates_per_cycle  # cycles that applied one
 
     def over_cycles(k, v):
         if k in COUNTS:
@@ -669,35 +685,29 @@ def train_runs_epoch(setup: Setup, ts: TrainState) -> tuple[TrainState, dict]:
 
 
 class Trainer(NamedTuple):
-    """What :func:`make_train` returns.
+    """What :func:`make_train` returns: one ``init`` / ``epoch`` pair over a leading run axis
+    (one run is R = 1).
 
     Attributes:
-      init: ``init(key, hp=None) -> TrainState`` (jitted; ``hp`` defaults to the config's).
-      epoch: ``epoch(ts) -> (ts, metrics)`` (jitted, ``ts`` donated).
-      init_seeds: ``init_seeds(seeds [S] int, hp=None) -> TrainState`` with a leading seed
-        axis; seed ``s`` equals ``init(jax.random.key(s))``.
-      epoch_seeds: ``jit(vmap(epoch))`` over the seed axis, ``ts`` donated (all runs at one epoch).
-      init_runs: ``init_runs(seeds [R] int, hp) -> TrainState`` where every ``hp`` leaf has
-        the leading run axis too (a sweep: one run per (seed, coefficients) pair).
+      init: ``init(seeds [R] int, hp=None) -> TrainState`` with a leading run axis (jitted);
+        run ``r`` is seeded with ``seeds[r]``. ``hp``: the config's coefficients (None), one
+        :class:`HParams` shared by every run, or one whose leaves have the leading run axis
+        too (a sweep: one run per (seed, coefficients) pair).
+      epoch: ``epoch(ts) -> (ts, metrics)``: one epoch of every run (jitted, ``ts`` donated;
+        metrics ``[R]``); the pure function is :func:`train_runs_epoch`.
       setup: the static :class:`Setup`.
-      buffer_nbytes: replay storage bytes of ONE seed.
-      epoch_fn: the pure, unjitted ``epoch`` (for custom transforms; under a vmap its
-        ``train.eval_every`` cond runs both branches, see :func:`evaluation`; vmap over runs
-        with :func:`envs.env.vmap_runs`, as ``epoch_seeds`` does, or every env is reset at
-        every control step, see :mod:`envs.env`).
+      hp: the config's traced coefficients (:class:`HParams`, unbatched).
+      buffer_nbytes: replay storage bytes of ONE run.
       place: ``place(ts, runs=True) -> ts`` on the run's devices, laid out as the jitted
         functions want it (e.g. a state restored from a checkpoint); ``runs``: whether ``ts``
-        has the leading seed / run axis. The identity on one device.
+        has the leading run axis. The identity on one device.
     """
 
     init: Callable
     epoch: Callable
-    init_seeds: Callable
-    epoch_seeds: Callable
     setup: Setup
+    hp: HParams
     buffer_nbytes: int
-    epoch_fn: Callable
-    init_runs: Callable
     place: Callable
 
 
@@ -711,7 +721,7 @@ def state_shardings(setup: Setup, runs: bool) -> Any:
     return TrainState(algo=rep, norm=rep, buffer=p.split(runs), gate=rep, hp=rep, key=rep, epoch=rep)
 
 
-def _jit(setup: Setup, fn: Callable, runs: bool, *, takes_state: bool) -> Callable:
+def jit_placed(setup: Setup, fn: Callable, runs: bool, *, takes_state: bool) -> Callable:
     """``jax.jit(fn)`` with the state laid out by :func:`state_shardings` (metrics replicated);
     a state argument is donated."""
     if setup.placement.mesh is None:
@@ -727,30 +737,26 @@ def make_train(cfg: Config, env: Env, controller: Controller | None = None) -> T
     setup = make_setup(cfg, env, controller)
     default_hp = hparams(cfg, env.action_size)
 
-    def init_fn(key, hp):
-        return init_train_state(setup, key, hp)
-
-    def epoch_fn(ts):
-        return train_epoch(setup, ts)
-
     def seeded(seed, hp):
-        return init_fn(jax.random.key(seed), hp)
+        return init_train_state(setup, jax.random.key(seed), hp)
+
+    shared_jit = jit_placed(setup, vmap_runs(seeded, in_axes=(0, None)), True, takes_state=False)
+    per_run_jit = jit_placed(setup, vmap_runs(seeded), True, takes_state=False)
+
+    def init(seeds, hp=None):
+        hp = default_hp if hp is None else hp
+        per_run = jax.tree_util.tree_leaves(hp)[0].ndim > 0
+        return (per_run_jit if per_run else shared_jit)(jnp.asarray(seeds, jnp.int32), hp)
 
     def place(ts, runs=True):
         shardings = state_shardings(setup, runs)
         return ts if shardings is None else sharding.put(ts, shardings)
 
-    init_jit = _jit(setup, init_fn, False, takes_state=False)
-    seeds_jit = _jit(setup, vmap_runs(seeded, in_axes=(0, None)), True, takes_state=False)
-    runs_jit = _jit(setup, vmap_runs(seeded), True, takes_state=False)
     return Trainer(
-        init=lambda key, hp=None: init_jit(key, default_hp if hp is None else hp),
-        epoch=_jit(setup, epoch_fn, False, takes_state=True),
-        init_seeds=lambda seeds, hp=None: seeds_jit(jnp.asarray(seeds, jnp.int32), default_hp if hp is None else hp),
-        epoch_seeds=_jit(setup, lambda ts: train_runs_epoch(setup, ts), True, takes_state=True),
+        init=init,
+        epoch=jit_placed(setup, lambda ts: train_runs_epoch(setup, ts), True, takes_state=True),
         setup=setup,
+        hp=default_hp,
         buffer_nbytes=setup.buffer.nbytes(example_step(setup)),
-        epoch_fn=epoch_fn,
-        init_runs=lambda seeds, hp: runs_jit(jnp.asarray(seeds, jnp.int32), hp),
         place=place,
     )

@@ -5,8 +5,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rpl_jax.testing import probe_envs
 from rpl_jax import config
+from rpl_jax.testing import probe_envs
+from rpl_jax.testing.reference import one_run
 from rpl_jax.train import make_train, policy_input
 
 GAMMA = 0.5
@@ -39,7 +40,7 @@ def probe_config(algo: str, bootstraps: bool):
 def test_q_matches_analytic_value(algo, probe):
     env_cls, obs, action = PROBES[probe]
     env = env_cls()
-    trainer = make_train(probe_config(algo, env.episode_length > 1), env)
+    trainer = one_run(make_train(probe_config(algo, env.episode_length > 1), env))
     ts = trainer.init(jax.random.key(0))
     for _ in range(5):
         ts, metrics = trainer.epoch(ts)

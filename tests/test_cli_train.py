@@ -103,7 +103,7 @@ def test_exported_policy_acts_like_the_trained_one(run):
     cfg = config.load(str(run / "config.yaml"))
     env, policy_fn, cstate0 = export.load_policy(str(run / "policy" / "seed_1"))
     trainer = make_train(cfg, env)
-    template = jax.eval_shape(lambda: trainer.init_seeds([0, 1]))
+    template = jax.eval_shape(lambda: trainer.init([0, 1]))
     ckpt = checkpoint.Checkpointer(str(run), cfg, [0, 1])
     try:
         ts, epoch = ckpt.restore(template)

@@ -20,6 +20,7 @@ from rpl_jax.testing import joint_probe
 from rpl_jax.controller_tuning import (compare, finite_difference, reflect, smoothed_estimator,
                                       smoothed_value_and_grad_fn, tune,
                                       value_and_grad_fn)
+from rpl_jax.testing.reference import one_run
 
 ALL = [(e, c) for e in envs.names() for c in envs.controller_names(e)]
 
@@ -161,12 +162,13 @@ def test_joint_training_moves_the_controller_and_keeps_it_in_range():
 
 def test_td3_moves_the_controller_only_with_the_delayed_actor():
     from rpl_jax.testing.probe_envs import PointGoal
+    from rpl_jax.testing.reference import collect
     from rpl_jax.testing.tiny import actor_on
-    from rpl_jax.train import collect, make_train, update
+    from rpl_jax.train import make_train, update
 
     cfg = config.load(None, joint_probe.SMALL + ["algo.name=td3", "algo.policy_delay=2", "algo.train_controller=true",
                                                  "algo.controller_lr=0.01"], check_env=False)
-    trainer = make_train(cfg, PointGoal(), joint_probe.tunable_toy_controller())
+    trainer = one_run(make_train(cfg, PointGoal(), joint_probe.tunable_toy_controller()))
     setup = trainer.setup
     ts = jax.jit(lambda ts, k: collect(setup, ts, k)[0])(actor_on(trainer.init(jax.random.key(0))), jax.random.key(2))
     step = jax.jit(lambda ts, k: update(setup, ts, k)[0])

@@ -15,6 +15,7 @@ import numpy as np
 from envs.controller import Controller
 from rpl_jax import critic_gate
 from rpl_jax.testing.probe_envs import PointGoal
+from rpl_jax.testing.reference import one_run
 from rpl_jax.testing.tiny import tiny_cfg
 from rpl_jax.train import make_train
 
@@ -30,7 +31,7 @@ UNSAFE = {"algo.actor_lr": 0.1, "algo.action_l2": 0.0, "algo.residual_scale": 1.
 
 def unsafe_epoch():
     """(metrics of the frozen epoch, metrics of the first actor epoch, actor before, actor after)."""
-    trainer = make_train(tiny_cfg("algo.residual=true", "env.controller=reach", **UNSAFE), PointGoal(), REACH)
+    trainer = one_run(make_train(tiny_cfg("algo.residual=true", "env.controller=reach", **UNSAFE), PointGoal(), REACH))
     ts = trainer.init(jax.random.key(0))
     ts, frozen = trainer.epoch(ts)
     ts = ts.replace(gate=ts.gate.replace(actor_on=jnp.asarray(True)))  # start the actor now

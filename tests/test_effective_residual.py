@@ -12,6 +12,7 @@ from rpl_jax.algos.ddpg import actor_loss_fn
 from rpl_jax.networks import Critic, DeterministicActor
 from rpl_jax.residual import fresh_base
 from rpl_jax.testing.probe_envs import PointGoal
+from rpl_jax.testing.reference import one_run
 from rpl_jax.testing.tiny import tiny_cfg
 from rpl_jax.train import init_train_state, make_policy, make_setup, make_train
 
@@ -49,8 +50,9 @@ def test_the_exploring_policy_stores_the_residual_that_acted():
     obs = random_obs(64)
     policies = {}
     for effective in (False, True):
-        setup = make_setup(cfg_for("ddpg", effective), PointGoal(), SAT)
-        ts = init_train_state(setup, jax.random.key(0), config.hparams(setup.cfg, 2))
+        cfg = cfg_for("ddpg", effective)
+        setup = make_setup(cfg, PointGoal(), SAT)
+        ts = init_train_state(setup, jax.random.key(0), config.hparams(cfg, 2))
         policies[effective] = make_policy(setup, ts, False)(obs, (), jax.random.key(3))
     (a0, r0, _), (a1, r1, _) = policies[False], policies[True]
     np.testing.assert_array_equal(np.asarray(a0), np.asarray(a1))  # the same actions either way
@@ -93,7 +95,7 @@ def test_actor_gets_no_critic_gradient_where_the_controller_saturates():
 @pytest.mark.parametrize("algo", ["ddpg", "sac"])
 def test_training_with_the_effective_residual_runs_and_learns_finite_values(algo):
     cfg = cfg_for(algo)
-    trainer = make_train(cfg, PointGoal(), SAT)
+    trainer = one_run(make_train(cfg, PointGoal(), SAT))
     ts, m = trainer.epoch(trainer.init(jax.random.key(0)))
     assert np.isfinite(float(m["critic_loss"])) and np.isfinite(float(m["actor_loss"]))
     assert float(m["skipped_updates"]) == 0.0

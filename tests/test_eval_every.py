@@ -18,10 +18,10 @@ HELD = ("kept_eval_success",)
 
 def run(every: int):
     trainer = make_train(config.load(None, SMALL + [f"train.eval_every={every}"], check_env=False), PointGoal())
-    ts = trainer.init_seeds([0, 1])
+    ts = trainer.init([0, 1])
     rows = []
     for _ in range(5):
-        ts, m = trainer.epoch_seeds(ts)
+        ts, m = trainer.epoch(ts)
         rows.append(jax.device_get(m))
     return trainer, ts, rows
 
@@ -59,7 +59,7 @@ def test_the_skip_is_a_real_branch_under_the_seed_vmap(runs):
     (trainer1, ts1, _), (trainer, ts, _) = runs
 
     def conditionals(t, s):
-        text = t.epoch_seeds.lower(s).as_text()
+        text = t.epoch.lower(s).as_text()
         return text.count("stablehlo.case") + text.count("stablehlo.if")
 
     assert conditionals(trainer, ts) == conditionals(trainer1, ts1) + 1

@@ -19,6 +19,7 @@ from test_shared_rollout import STICKY, MarkedPointGoal, physics_call_paths
 from rpl_jax import checkpoint, config, train
 from rpl_jax.evaluate import eval_values, rollout
 from rpl_jax.testing.probe_envs import PointGoal
+from rpl_jax.testing.reference import one_run
 
 N, E = 8, 4
 BASE = ["algo.hidden=16", "algo.depth=1", "algo.batch_size=32", "algo.target_update=step", "algo.action_l2=0.05",
@@ -41,8 +42,9 @@ EVALUATED = ("['gate']['gap']", "['gate']['kept_success']", "['gate']['ref_succe
 
 @pytest.mark.parametrize("cycles", [1, 2])
 def test_training_is_the_phase_modes(cycles):
-    phase, ride = make("phase", cycles, False), make("ride", cycles, False)
-    assert ride.setup.ride_venv.num_envs == N + E and phase.setup.ride_venv is None
+    phase, ride = one_run(make("phase", cycles, False)), one_run(make("ride", cycles, False))
+    assert ride.setup.phases.venv.num_envs == N + E and ride.setup.phases.riding
+    assert phase.setup.phases.venv.num_envs == N and not phase.setup.phases.riding
     a, b = phase.init(jax.random.key(3)), ride.init(jax.random.key(3))
     for epoch in range(2):  # short: small-batch training amplifies last-bit differences
         a, ma = phase.epoch(a)
@@ -59,12 +61,12 @@ def test_training_is_the_phase_modes(cycles):
 
 
 def test_riding_episodes_score_the_policy_the_epoch_started_with():
-    trainer = make("ride", 2, False, env=PointGoal(reward_type="dense"))  # a return that sees any change
+    trainer = one_run(make("ride", 2, False, env=PointGoal(reward_type="dense")))  # a return that sees any change
     setup = trainer.setup
     ts, _ = trainer.epoch(trainer.init(jax.random.key(5)))  # a trained actor and normaliser
     k_rollout = train.epoch_keys(setup, ts)[1][0]  # the first cycle's rollout key
     greedy = jax.jit(lambda s, k: eval_values(jax.tree_util.tree_map(
-        lambda x: x[N:], rollout(setup.ride_venv, train.make_policy(setup, s, True), setup.controller, k, True))))
+        lambda x: x[N:], rollout(setup.phases.venv, train.make_policy(setup, s, True), setup.controller, k, True))))
     ref = greedy(ts, k_rollout)
     before = checkpoint.to_host(ts.algo.actor)
     new, metrics = trainer.epoch(ts)
@@ -79,15 +81,15 @@ def test_riding_episodes_score_the_policy_the_epoch_started_with():
 def test_the_lowered_ride_epoch_calls_the_physics_from_one_place():
     env = MarkedPointGoal()
     trainer = make("ride", 2, False, env=env)
-    ts = jax.eval_shape(lambda: trainer.init_seeds([0, 1]))
-    assert physics_call_paths(trainer.epoch_seeds.lower(ts).as_text()) == 1
+    ts = jax.eval_shape(lambda: trainer.init([0, 1]))
+    assert physics_call_paths(trainer.epoch.lower(ts).as_text()) == 1
 
 
 @pytest.mark.parametrize("algo", ["ddpg", "td3", "sac"])
 def test_act_rows_explores_the_head_and_is_greedy_on_the_tail(algo):
     extra = ["algo.noise_spread=0.0"] if algo == "sac" else []
     cfg = config.load(None, BASE + [f"algo.name={algo}"] + extra, check_env=False)
-    trainer = train.make_train(cfg, PointGoal(reward_type="sparse"))
+    trainer = one_run(train.make_train(cfg, PointGoal(reward_type="sparse")))
     setup, ts = trainer.setup, trainer.init(jax.random.key(0))
     x = jax.random.normal(jax.random.key(1), (N + E, setup.x_dim))
     key = jax.random.key(2)
@@ -105,12 +107,12 @@ def test_each_rollout_step_runs_the_actor_once_over_all_its_envs(mode, rows):
     a GPU each shape is another autotuned kernel); the phase mode's two identical passes were
     merged by XLA on the CPU anyway."""
     trainer = make(mode, 2, False, env=MarkedPointGoal())
-    ts = jax.eval_shape(lambda: trainer.init_seeds([0, 1]))
-    text = trainer.epoch_seeds.lower(ts).as_text()
+    ts = jax.eval_shape(lambda: trainer.init([0, 1]))
+    text = trainer.epoch.lower(ts).as_text()
     d = trainer.setup.x_dim
     first_layer = re.findall(rf"stablehlo\.dot_general.*?: \(tensor<2x(\d+)x{d}xf32>, tensor<2x{d}x16xf32>\)", text)
     counts = {int(r): first_layer.count(r) for r in set(first_layer)}
-    assert counts.pop(trainer.setup.cfg.algo.batch_size, None)  # the updates' actor passes
+    assert counts.pop(trainer.setup.loop.batch_size, None)  # the updates' actor passes
     assert counts == {rows: 1}, f"actor first-layer passes by rows: {counts}"
 
 

@@ -12,6 +12,8 @@ from rpl_jax import config, export
 from rpl_jax.controller_params import initial_phi
 from rpl_jax.export import export_policies
 from rpl_jax.testing import joint_probe
+from rpl_jax.testing import reference
+from rpl_jax.testing.reference import one_run
 from rpl_jax.testing.tiny import actor_on, unguarded
 from rpl_jax.train import make_policy, make_train
 
@@ -27,7 +29,7 @@ def trained(overrides, epochs=1):
     cfg = config.load(None, joint_probe.SMALL + ["env.name=PointGoal"] + overrides, check_env=False)
     env, ctrl = envs.make_with_controller("PointGoal", "toy")
     with unguarded():  # the classic path: the actor trains from epoch 0 and every epoch is kept
-        trainer = make_train(cfg, env, ctrl)
+        trainer = one_run(make_train(cfg, env, ctrl))
         ts = actor_on(trainer.init(jax.random.key(0)))
         for _ in range(epochs):
             ts, _ = trainer.epoch(ts)
@@ -36,7 +38,7 @@ def trained(overrides, epochs=1):
 
 def assert_acts_like(path, setup, ts):
     _, policy_fn, cstate0 = export.load_policy(path)
-    obs = setup.eval_venv.reset(jax.random.key(5)).obs
+    obs = reference.eval_venv(setup).reset(jax.random.key(5)).obs
     want, _, _ = make_policy(setup, ts, True)(obs, (), jax.random.key(0))
     got = jax.vmap(lambda o: policy_fn(o, cstate0, jax.random.key(0))[0])(obs)
     np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-7)
@@ -51,7 +53,7 @@ def test_exported_policy_acts_with_the_configured_controller_params(tmp_path):
 
 def test_exported_policy_acts_with_the_residual_scale_it_was_trained_with(tmp_path):
     cfg, setup, ts = trained(["algo.residual_scale=0.3"])
-    obs = setup.eval_venv.reset(jax.random.key(5)).obs
+    obs = reference.eval_venv(setup).reset(jax.random.key(5)).obs
     _, residual, _ = make_policy(setup, ts, True)(obs, (), jax.random.key(0))
     assert np.abs(np.asarray(residual)).max() > 1e-3  # the actor has moved: the scale matters
     export.save_policy(str(tmp_path), cfg, ts.algo.actor, ts.norm, seed=0, epoch=1)

@@ -313,13 +313,15 @@ def test_huge_finite_physics_or_observations_count_as_diverged():
 
 def test_training_counts_huge_finite_physics_as_nan_resets_and_stores_none_of_it():
     from rpl_jax import config, train
+    from rpl_jax.testing import reference
     from rpl_jax.testing.probe_envs import DivergingPoint
 
     sets = ["algo.hidden=16", "algo.depth=1", "algo.batch_size=32", "algo.target_update=step", f"train.num_envs={N}",
             "train.num_eval_envs=6", "train.cycles_per_epoch=1", "train.updates_per_cycle=1", "train.buffer_size=400"]
-    setup = train.make_setup(config.load(None, sets, check_env=False), DivergingPoint(BAD, STEP, value=1e9))
-    ts = jax.jit(lambda k: train.init_train_state(setup, k, config.hparams(setup.cfg, 2)))(jax.random.key(0))
-    ts, metrics = jax.jit(lambda s, k: train.collect(setup, s, k))(ts, jax.random.key(1))
+    cfg = config.load(None, sets, check_env=False)
+    setup = train.make_setup(cfg, DivergingPoint(BAD, STEP, value=1e9))
+    ts = jax.jit(lambda k: train.init_train_state(setup, k, config.hparams(cfg, 2)))(jax.random.key(0))
+    ts, metrics = jax.jit(lambda s, k: reference.collect(setup, s, k))(ts, jax.random.key(1))
     assert int(metrics["nan_resets"]) == len(BAD)
     stored = jax.device_get(ts.buffer.data)
     assert all(np.all(np.abs(x) < 1e3) for x in jax.tree_util.tree_leaves(stored) if x.dtype.kind == "f")

@@ -6,8 +6,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rpl_jax.testing.probe_envs import DivergingPoint
 from rpl_jax import critic_gate, config, train
+from rpl_jax.testing import reference
+from rpl_jax.testing.probe_envs import DivergingPoint
+from rpl_jax.testing.reference import one_run
 
 N, BAD, STEP = 8, (1, 3), 6  # T = 10: each bad env diverges once per rollout, at its 6th step
 SMALL = ["algo.hidden=16", "algo.depth=1", "algo.batch_size=32", "algo.target_update=step", f"train.num_envs={N}",
@@ -15,9 +17,10 @@ SMALL = ["algo.hidden=16", "algo.depth=1", "algo.batch_size=32", "algo.target_up
 
 
 def collected(nan_envs, nan_step=STEP, sets=()):
-    setup = train.make_setup(config.load(None, SMALL + list(sets), check_env=False), DivergingPoint(nan_envs, nan_step))
-    ts = jax.jit(lambda k: train.init_train_state(setup, k, config.hparams(setup.cfg, 2)))(jax.random.key(0))
-    ts, metrics = jax.jit(lambda s, k: train.collect(setup, s, k))(ts, jax.random.key(1))
+    cfg = config.load(None, SMALL + list(sets), check_env=False)
+    setup = train.make_setup(cfg, DivergingPoint(nan_envs, nan_step))
+    ts = jax.jit(lambda k: train.init_train_state(setup, k, config.hparams(cfg, 2)))(jax.random.key(0))
+    ts, metrics = jax.jit(lambda s, k: reference.collect(setup, s, k))(ts, jax.random.key(1))
     return setup, ts, jax.device_get(metrics)
 
 
@@ -77,7 +80,7 @@ def test_non_finite_loss_skips_the_update(faulty):
 
 def test_epoch_metrics_count_resets_and_skips():
     cfg = config.load(None, SMALL, check_env=False)
-    trainer = train.make_train(cfg, DivergingPoint(BAD, STEP))
+    trainer = one_run(train.make_train(cfg, DivergingPoint(BAD, STEP)))
     ts, m = trainer.epoch(trainer.init(jax.random.key(0)))
     m = jax.device_get(m)
     assert float(m["nan_resets"]) == len(BAD) * cfg.train.cycles_per_epoch
@@ -93,7 +96,7 @@ def test_a_cycle_that_skips_every_update_has_nan_losses_and_an_epoch_of_them_kee
     setup, ts, _ = collected(BAD, sets=[])
     learn = jax.jit(lambda s, k: train.learn(setup, s, k)[1])
     dead, live = jax.device_get(learn(poisoned(ts), jax.random.key(3))), jax.device_get(learn(ts, jax.random.key(3)))
-    U = setup.cfg.train.updates_per_cycle
+    U = setup.loop.updates_per_cycle
     assert float(dead["skipped_updates"]) == U and float(live["skipped_updates"]) == 0
     losses = [k for k in dead if k != "skipped_updates"]
     assert "critic_loss" in losses and all(np.isnan(dead[k]) for k in losses)

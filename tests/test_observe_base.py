@@ -9,10 +9,12 @@ import envs
 from rpl_jax import config, export
 from rpl_jax.evaluate import rollout
 from rpl_jax.residual import next_base
+from rpl_jax.testing import reference
 from rpl_jax.testing import stateful_probe
 from rpl_jax.testing.probe_envs import PointGoal
-from rpl_jax.train import init_train_state, make_policy, make_setup, make_train, policy_input, to_batch
+from rpl_jax.testing.reference import one_run
 from rpl_jax.testing.tiny import actor_on, tiny_cfg, unguarded
+from rpl_jax.train import init_train_state, make_policy, make_setup, make_train, policy_input, to_batch
 
 
 STICKY, COUNT = stateful_probe.sticky_point(), stateful_probe.count_point()
@@ -42,7 +44,7 @@ def test_observe_base_needs_a_residual_and_no_joint_training():
 def test_input_grows_by_the_action_and_the_initial_policy_is_the_controller():
     off, on = make_setup(cfg_for(False), PointGoal(), STICKY), make_setup(cfg_for(True), PointGoal(), STICKY)
     assert on.x_dim == off.x_dim + 2
-    ts = init_train_state(on, jax.random.key(0), config.hparams(on.cfg, 2))
+    ts = init_train_state(on, jax.random.key(0), config.hparams(cfg_for(True), 2))
     venv_obs = on.venv.reset(jax.random.key(1)).obs
     cstate = {"prev": jax.random.uniform(jax.random.key(2), (8, 2), minval=-1, maxval=1), "has_prev": jnp.ones((8,))}
     action, record, new_cstate = make_policy(on, ts, True)(venv_obs, cstate, jax.random.key(3))
@@ -57,8 +59,9 @@ def test_input_grows_by_the_action_and_the_initial_policy_is_the_controller():
 @pytest.fixture(scope="module")
 def explored():
     """An exploring rollout of the observe_base policy over STICKY (with a non-zero actor)."""
-    setup = make_setup(cfg_for(True), PointGoal(), STICKY)
-    ts = init_train_state(setup, jax.random.key(0), config.hparams(setup.cfg, 2))
+    cfg = cfg_for(True)
+    setup = make_setup(cfg, PointGoal(), STICKY)
+    ts = init_train_state(setup, jax.random.key(0), config.hparams(cfg, 2))
     last = ts.algo.actor["params"]["MLP_0"]["Dense_2"]
     actor = jax.tree_util.tree_map(lambda x: x, ts.algo.actor)
     actor["params"]["MLP_0"]["Dense_2"] = {"kernel": last["kernel"] + 0.3, "bias": last["bias"]}
@@ -83,8 +86,9 @@ def test_the_stored_base_is_the_draw_that_acted(explored):
 def test_replay_next_base_continues_from_the_stored_state():
     # A deterministic stateful controller: from the stored state, the next step's base is
     # exactly the one the rollout drew at the next step (same goal, no relabelling).
-    setup = make_setup(cfg_for(True, **{"env.controller": "count_point"}), PointGoal(), COUNT)
-    ts = init_train_state(setup, jax.random.key(0), config.hparams(setup.cfg, 2))
+    cfg = cfg_for(True, **{"env.controller": "count_point"})
+    setup = make_setup(cfg, PointGoal(), COUNT)
+    ts = init_train_state(setup, jax.random.key(0), config.hparams(cfg, 2))
     traj = jax.jit(lambda k: rollout(setup.venv, make_policy(setup, ts, False), COUNT, k, True))(jax.random.key(5))
     step = traj["step"]
     n, t = step["base"].shape[:2]
@@ -104,12 +108,12 @@ def test_exported_policy_feeds_the_controller_action_to_the_actor(tmp_path):
     cfg = cfg_for(True, **{"env.name": "PointGoal", "env.controller": "count_point",
                            "algo.actor_lr": "0.01"})
     with unguarded():  # the actor trains in epoch 0 and is kept
-        trainer = make_train(cfg, PointGoal(), COUNT)
+        trainer = one_run(make_train(cfg, PointGoal(), COUNT))
         ts, _ = trainer.epoch(actor_on(trainer.init(jax.random.key(0))))
     export.save_policy(str(tmp_path), cfg, ts.algo.actor, ts.norm, seed=0, epoch=1)
     _, policy_fn, cstate0 = export.load_policy(str(tmp_path))
     setup = trainer.setup
-    obs = setup.eval_venv.reset(jax.random.key(5)).obs
+    obs = reference.eval_venv(setup).reset(jax.random.key(5)).obs
     cstate = {"t": jnp.full((8,), 3.0)}  # a later step: the base depends on the state
     want, record, _ = make_policy(setup, ts, True)(obs, cstate, jax.random.key(0))
     assert np.any(np.asarray(record["action"]) != 0.0)  # the actor moved, so its input matters
@@ -121,7 +125,7 @@ def test_exported_policy_feeds_the_controller_action_to_the_actor(tmp_path):
 @pytest.mark.parametrize("effective", [False, True])
 def test_training_with_the_observed_base_runs(effective):
     cfg = cfg_for(True, **{"algo.effective_residual": str(effective).lower()})
-    trainer = make_train(cfg, PointGoal(), STICKY)
+    trainer = one_run(make_train(cfg, PointGoal(), STICKY))
     ts, m = trainer.epoch(trainer.init(jax.random.key(0)))
     assert np.isfinite(float(m["critic_loss"])) and np.isfinite(float(m["actor_loss"]))
     assert float(m["skipped_updates"]) == 0.0

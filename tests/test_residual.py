@@ -11,6 +11,7 @@ from rpl_jax.evaluate import rollout
 from rpl_jax.normalizer import update_stats
 from rpl_jax.residual import init_cstate, reset_cstate
 from rpl_jax.testing.probe_envs import PointGoal
+from rpl_jax.testing.reference import one_run
 from rpl_jax.testing.tiny import tiny_cfg
 from rpl_jax.train import critic_values, init_train_state, make_policy, make_setup, make_train, policy_input
 
@@ -29,8 +30,9 @@ def residual_cfg(algo, **extra):
 @pytest.mark.parametrize("algo", ["ddpg", "td3", "sac"])
 def test_residual_policy_is_the_controller_at_init(algo):
     env = PointGoal()
-    setup = make_setup(residual_cfg(algo), env, TOY)
-    ts = init_train_state(setup, jax.random.key(0), config.hparams(setup.cfg, env.action_size))
+    cfg = residual_cfg(algo)
+    setup = make_setup(cfg, env, TOY)
+    ts = init_train_state(setup, jax.random.key(0), config.hparams(cfg, env.action_size))
     obs = {"observation": jax.random.normal(jax.random.key(1), (64, 2)),
            "achieved_goal": jnp.zeros((64, 2)), "desired_goal": jax.random.normal(jax.random.key(2), (64, 2))}
     # Non-trivial normaliser statistics: the residual must still be exactly 0.
@@ -135,7 +137,7 @@ def test_guard_restores_the_kept_actor_after_a_worse_evaluation():
 def test_gate_freezes_the_actor_inside_the_jitted_epoch(monkeypatch):
     for name in ("GAP", "SUCCESS_DROP", "RETURN_DROP"):  # any finite gap opens, every epoch is kept
         monkeypatch.setattr(critic_gate, name, float("inf"))
-    trainer = make_train(residual_cfg("ddpg"), PointGoal(), TOY)
+    trainer = one_run(make_train(residual_cfg("ddpg"), PointGoal(), TOY))
     ts = trainer.init(jax.random.key(0))
     actor0 = jax.tree_util.tree_map(np.asarray, ts.algo.actor)
     critic0 = jax.tree_util.tree_map(np.asarray, ts.algo.critic)
@@ -153,8 +155,9 @@ def test_gate_freezes_the_actor_inside_the_jitted_epoch(monkeypatch):
 
 
 def test_critic_values_match_the_critic_on_the_evaluation_episodes():
-    setup = make_setup(residual_cfg("ddpg"), PointGoal(), TOY)
-    ts = init_train_state(setup, jax.random.key(0), config.hparams(setup.cfg, 2))
+    cfg = residual_cfg("ddpg")
+    setup = make_setup(cfg, PointGoal(), TOY)
+    ts = init_train_state(setup, jax.random.key(0), config.hparams(cfg, 2))
     traj = rollout(setup.venv, make_policy(setup, ts, True), TOY, jax.random.key(1), True)
     values = critic_values(setup, ts, traj)
     obs0 = jax.tree_util.tree_map(lambda x: x[:, 0], traj["step"]["obs"])

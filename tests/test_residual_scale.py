@@ -11,6 +11,7 @@ from envs.controller import Controller
 from rpl_jax import config, controller_learning
 from rpl_jax.algos.common import through_clip
 from rpl_jax.testing.probe_envs import PointGoal
+from rpl_jax.testing.reference import one_run
 from rpl_jax.testing.tiny import actor_on, tiny_cfg, unguarded
 from rpl_jax.train import init_train_state, make_policy, make_setup
 
@@ -34,8 +35,9 @@ def random_obs(n, key=1):
 
 def policy_with_bias(scale, bias, effective=False):
     """The deterministic residual policy whose actor outputs tanh(bias) everywhere."""
-    setup = make_setup(scaled_cfg(scale, **{"algo.effective_residual": effective}), PointGoal(), LIN)
-    ts = init_train_state(setup, jax.random.key(0), config.hparams(setup.cfg, 2))
+    cfg = scaled_cfg(scale, **{"algo.effective_residual": effective})
+    setup = make_setup(cfg, PointGoal(), LIN)
+    ts = init_train_state(setup, jax.random.key(0), config.hparams(cfg, 2))
     actor = jax.tree_util.tree_map(lambda x: x, ts.algo.actor)
     actor["params"]["MLP_0"]["Dense_2"]["bias"] = jnp.asarray(bias, jnp.float32)
     return make_policy(setup, ts.replace(algo=ts.algo.replace(actor=actor)), True)
@@ -111,7 +113,7 @@ def test_training_with_a_scaled_residual_runs_and_moves_the_actor():
     cfg = scaled_cfg(0.3, **{"algo.name": "td3", "algo.effective_residual": True,
                              "algo.observe_base": True})
     with unguarded():  # the actor trains in epoch 0 and is kept
-        trainer = make_train(cfg, PointGoal(), LIN)
+        trainer = one_run(make_train(cfg, PointGoal(), LIN))
         ts0 = actor_on(trainer.init(jax.random.key(0)))
         before = jax.tree_util.tree_map(np.asarray, ts0.algo.actor)  # the epoch donates its input
         ts, m = trainer.epoch(ts0)

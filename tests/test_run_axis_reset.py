@@ -53,14 +53,14 @@ def test_any_over_runs_is_the_identity_outside_the_runs_vmap():
 
 
 def test_the_trainers_seed_vmap_keeps_every_reset_a_cond():
-    """``epoch_seeds`` binds the runs' axis: dropping it turns the epoch's auto-reset conds into
+    """``epoch`` binds the runs' axis: dropping it turns the epoch's auto-reset conds into
     selects (every env reset at every step), which the count of conds sees."""
     overrides = ["algo.hidden=8", "algo.depth=1", "algo.batch_size=8", "train.num_envs=3", "train.num_eval_envs=2",
                  "train.updates_per_cycle=1", "train.buffer_size=60", "train.cycles_per_epoch=1"]
     trainer = train.make_train(config.load(None, overrides, check_env=False), probe_envs.PointGoal(episode_length=T))
-    ts = trainer.init_seeds([0, 1])
+    ts = trainer.init([0, 1])
     setup = trainer.setup
     unnamed = lambda s: jax.vmap(lambda r: train.train_epoch(setup, r, s.epoch[0]))(s)  # noqa: E731
     conds = lambda fn: primitive_names(jax.make_jaxpr(fn)(ts)).count("cond")  # noqa: E731
-    assert conds(trainer.epoch_seeds) > conds(unnamed)
-    assert conds(trainer.epoch_seeds) == conds(lambda s: vmap_runs(lambda r: train.train_epoch(setup, r, s.epoch[0]))(s))
+    assert conds(trainer.epoch) > conds(unnamed)
+    assert conds(trainer.epoch) == conds(lambda s: vmap_runs(lambda r: train.train_epoch(setup, r, s.epoch[0]))(s))

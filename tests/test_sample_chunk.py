@@ -9,6 +9,7 @@ import pytest
 
 from rpl_jax import config, train
 from rpl_jax.buffer import tree_nbytes
+from rpl_jax.testing import reference
 from rpl_jax.testing.probe_envs import ObsReward, PointGoal
 from rpl_jax.testing.stateful_probe import sticky_point
 
@@ -21,13 +22,14 @@ def one_by_one(setup, ts, key):
     def body(algo, k):
         return train.update(setup, ts.replace(algo=algo), k)
 
-    return jax.lax.scan(body, ts.algo, jax.random.split(key, setup.cfg.train.updates_per_cycle))
+    return jax.lax.scan(body, ts.algo, jax.random.split(key, setup.loop.updates_per_cycle))
 
 
 def filled(env, sets, controller=None):
-    setup = train.make_setup(config.load(None, SMALL + sets, check_env=False), env, controller)
-    ts = jax.jit(lambda k: train.init_train_state(setup, k, config.hparams(setup.cfg, 2)))(jax.random.key(0))
-    ts, _ = jax.jit(lambda s, k: train.collect(setup, s, k))(ts, jax.random.key(1))
+    cfg = config.load(None, SMALL + sets, check_env=False)
+    setup = train.make_setup(cfg, env, controller)
+    ts = jax.jit(lambda k: train.init_train_state(setup, k, config.hparams(cfg, 2)))(jax.random.key(0))
+    ts, _ = jax.jit(lambda s, k: reference.collect(setup, s, k))(ts, jax.random.key(1))
     return setup, ts.replace(gate=ts.gate.replace(actor_on=jax.numpy.asarray(True)))
 
 

@@ -19,7 +19,9 @@ import pytest
 from envs.controller import Controller
 from rpl_jax import config, train
 from rpl_jax.evaluate import episode_values, evaluate, rollout
+from rpl_jax.testing import reference
 from rpl_jax.testing.probe_envs import PointGoal
+from rpl_jax.testing.reference import one_run
 
 N, C = 8, 3
 SMALL = ["algo.hidden=16", "algo.depth=1", "algo.batch_size=32", "algo.target_update=step", "algo.action_l2=0.05",
@@ -94,16 +96,16 @@ def physics_call_paths(text: str, marker: str = MARKER) -> int:
 def test_lowered_epoch_calls_the_physics_from_one_place(n_eval, every):
     env = MarkedPointGoal()
     trainer = make(n_eval, [f"train.eval_every={every}"], env=env)
-    ts = jax.eval_shape(lambda: trainer.init_seeds([0, 1]))
-    text = trainer.epoch_seeds.lower(ts).as_text()
+    ts = jax.eval_shape(lambda: trainer.init([0, 1]))
+    text = trainer.epoch.lower(ts).as_text()
     assert physics_call_paths(text) == 1
     # Traced once too: the NaN placeholders of the phases without a rollout cost no re-trace.
     assert env.traces == 1
     # The marker is sound: a separate evaluation (the structure before) adds a second place.
     setup = trainer.setup
-    two = jax.jit(lambda s, k: (train.collect(setup, s, k), evaluate(
-        setup.eval_venv, train.make_policy(setup, s, True), None, k, True))).lower(
-        jax.eval_shape(lambda: trainer.init(jax.random.key(0))), jax.random.key(1)).as_text()
+    two = jax.jit(lambda s, k: (reference.collect(setup, s, k), evaluate(
+        reference.eval_venv(setup), train.make_policy(setup, s, True), None, k, True))).lower(
+        jax.eval_shape(lambda: one_run(trainer).init(jax.random.key(0))), jax.random.key(1)).as_text()
     assert physics_call_paths(two) == 2
 
 
@@ -116,7 +118,7 @@ def eval_key(ts):
 def test_eval_metrics_equal_a_separate_evaluate_of_the_first_envs(n_eval, sticky):
     """Exact: the same episodes (per env, bit for bit) and sparse -1/0 rewards, so the means
     do not depend on the order XLA sums them in (which differs between the two programs)."""
-    trainer = make(n_eval, controller=STICKY if sticky else None, env=PointGoal(reward_type="sparse"))
+    trainer = one_run(make(n_eval, controller=STICKY if sticky else None, env=PointGoal(reward_type="sparse")))
     setup = trainer.setup
     ts = trainer.init(jax.random.key(4))
     ts, _ = trainer.epoch(ts)  # a trained actor and normaliser, so the residual is not 0
@@ -124,24 +126,24 @@ def test_eval_metrics_equal_a_separate_evaluate_of_the_first_envs(n_eval, sticky
     new, metrics = trainer.epoch(ts)
     # The evaluation ran after the cycles with the parameters the epoch ends with (it changes
     # nothing), on the first n_eval envs of the batch: the old separate program on n_eval envs.
-    ref = jax.jit(lambda s, k: evaluate(setup.eval_venv, train.make_policy(setup, s, True), setup.controller, k,
+    ref = jax.jit(lambda s, k: evaluate(reference.eval_venv(setup), train.make_policy(setup, s, True), setup.controller, k,
                                         True))(new, k_eval)
-    assert setup.eval_venv.num_envs == n_eval
+    assert reference.eval_venv(setup).num_envs == n_eval
     for k in ("eval_success", "eval_return"):
         np.testing.assert_array_equal(metrics[k], ref[k], err_msg=k)
-    alone = jax.jit(lambda s, k: train.evaluation(setup, s, k))(new, k_eval)
+    alone = jax.jit(lambda s, k: reference.evaluation(setup, s, k))(new, k_eval)
     for k in ("eval_success", "eval_return"):
         np.testing.assert_array_equal(metrics[k], alone[k], err_msg=k)
 
 
 @pytest.mark.parametrize("algo", ["td3", "sac"])
 def test_each_learner_explores_in_training_and_acts_greedily_in_evaluation(algo):
-    trainer = make(N, [f"algo.name={algo}"], env=PointGoal(reward_type="sparse"))
+    trainer = one_run(make(N, [f"algo.name={algo}"], env=PointGoal(reward_type="sparse")))
     setup = trainer.setup
     ts, _ = trainer.epoch(trainer.init(jax.random.key(8)))
     k_eval = eval_key(ts)
     new, metrics = trainer.epoch(ts)
-    ref = jax.jit(lambda s, k: evaluate(setup.eval_venv, train.make_policy(setup, s, True), None, k, True))(new, k_eval)
+    ref = jax.jit(lambda s, k: evaluate(reference.eval_venv(setup), train.make_policy(setup, s, True), None, k, True))(new, k_eval)
     for k in ("eval_success", "eval_return"):
         np.testing.assert_array_equal(metrics[k], ref[k], err_msg=k)
     # The traced flag picks the exploring residual (the same as the bool) when False.
@@ -155,9 +157,9 @@ def test_each_learner_explores_in_training_and_acts_greedily_in_evaluation(algo)
 
 def test_more_eval_envs_than_training_envs_take_several_rollouts():
     n_eval = 2 * N + N // 2  # 2.5 batches: 3 rollouts, the first 20 of their 24 episodes
-    trainer = make(n_eval)
+    trainer = one_run(make(n_eval))
     setup = trainer.setup
-    assert train.eval_chunks(setup) == 3
+    assert setup.loop.eval_chunks == 3
     ts, _ = trainer.epoch(trainer.init(jax.random.key(5)))
     k_eval = eval_key(ts)
     new, metrics = trainer.epoch(ts)
@@ -173,17 +175,17 @@ def test_more_eval_envs_than_training_envs_take_several_rollouts():
 def test_training_equals_the_cycles_run_one_by_one(n_eval):
     """The evaluation phases leave training alone: the epoch's state and training metrics are
     those of ``cycle`` run ``cycles_per_epoch`` times with the epoch's keys."""
-    trainer = make(n_eval, [])
+    trainer = one_run(make(n_eval, []))
     setup = trainer.setup
     ts0 = trainer.init(jax.random.key(6))
 
     def by_cycles(ts):
         key, k_cycles, _ = jax.random.split(ts.key, 3)
         ts = ts.replace(key=key)
-        return jax.lax.scan(lambda s, k: train.cycle(setup, s, k), ts, jax.random.split(k_cycles, C))
+        return jax.lax.scan(lambda s, k: reference.cycle(setup, s, k), ts, jax.random.split(k_cycles, C))
 
     ref_ts, ref_metrics = jax.jit(by_cycles)(ts0)
-    new, metrics = jax.jit(trainer.epoch_fn)(ts0)
+    new, metrics = jax.jit(lambda s: train.train_epoch(setup, s))(ts0)
     for a, b in zip(jax.tree_util.tree_leaves((ref_ts.algo, ref_ts.norm, ref_ts.buffer, ref_ts.key)),
                     jax.tree_util.tree_leaves((new.algo, new.norm, new.buffer, new.key))):
         np.testing.assert_array_equal(jax.random.key_data(a) if jnp.issubdtype(a.dtype, jax.dtypes.prng_key) else a,
@@ -195,7 +197,7 @@ def test_training_equals_the_cycles_run_one_by_one(n_eval):
 
 @pytest.mark.parametrize("n_eval", [N // 2, 2 * N])
 def test_each_cycle_inserts_num_envs_episodes_and_evaluation_none(n_eval):
-    trainer = make(n_eval, ["train.buffer_size=1000"])  # 100 episodes of T = 10: none dropped
+    trainer = one_run(make(n_eval, ["train.buffer_size=1000"]))  # 100 episodes of T = 10: none dropped
     ts = trainer.init(jax.random.key(7))
     T = trainer.setup.env.episode_length
     for epoch in range(2):
@@ -208,19 +210,19 @@ def test_each_cycle_inserts_num_envs_episodes_and_evaluation_none(n_eval):
 
 def test_eval_every_skips_the_evaluation_phases_fewer_eval_envs():
     trainer = make(N // 2, ["train.eval_every=3"])
-    ts = trainer.init_seeds([0, 1])
+    ts = trainer.init([0, 1])
     every1 = make(N // 2)
-    ts1 = every1.init_seeds([0, 1])
+    ts1 = every1.init([0, 1])
     for e in range(4):  # evaluated after epochs 2 (every 3rd) and 3 (the last)
-        ts, m = trainer.epoch_seeds(ts)
-        ts1, m1 = every1.epoch_seeds(ts1)
+        ts, m = trainer.epoch(ts)
+        ts1, m1 = every1.epoch(ts1)
         for k in ("eval_success", "eval_return"):
             if e in (2, 3):
                 np.testing.assert_array_equal(m[k], m1[k])
             else:
                 assert np.all(np.isnan(m[k])), (e, k)
         np.testing.assert_array_equal(m["critic_loss"], m1["critic_loss"])
-    assert "stablehlo.case" in trainer.epoch_seeds.lower(ts).as_text()
+    assert "stablehlo.case" in trainer.epoch.lower(ts).as_text()
 
 
 class DistancePointGoal(PointGoal):
@@ -241,7 +243,7 @@ class DistancePointGoal(PointGoal):
 def test_env_metrics_reach_the_evaluation_as_final_values(n_eval):
     """``eval_final_<metric>``: the env metric at each counted episode's last step, averaged
     over the first ``num_eval_envs`` episodes, checked against the rollouts' raw metric."""
-    trainer = make(n_eval, env=DistancePointGoal())
+    trainer = one_run(make(n_eval, env=DistancePointGoal()))
     setup = trainer.setup
     ts, _ = trainer.epoch(trainer.init(jax.random.key(11)))
     k_eval = eval_key(ts)

@@ -7,7 +7,8 @@ import pytest
 
 from rpl_jax import checkpoint, config
 from rpl_jax.testing.probe_envs import PointGoal
-from rpl_jax.train import make_train
+from rpl_jax.testing.reference import one_run
+from rpl_jax.train import make_train, train_epoch
 
 SMALL = ["algo.hidden=32", "algo.depth=2", "algo.batch_size=64", "algo.target_update=step", "algo.action_l2=0.05",
          "train.num_envs=8", "train.num_eval_envs=16", "train.cycles_per_epoch=4", "train.updates_per_cycle=40",
@@ -28,10 +29,10 @@ def test_epoch_is_traced_once_and_learns(trainer):
 
     def counted(ts):
         traces.append(1)
-        return trainer.epoch_fn(ts)
+        return train_epoch(trainer.setup, ts)
 
     counted_epoch = jax.jit(counted, donate_argnums=0)
-    ts = trainer.init(jax.random.key(0))
+    ts = one_run(trainer).init(jax.random.key(0))
     history = []
     for _ in range(10):
         ts, m = counted_epoch(ts)
@@ -45,7 +46,7 @@ def test_epoch_is_traced_once_and_learns(trainer):
 
 
 def test_library_epoch_compiles_once_and_donates(trainer):
-    ts = trainer.init(jax.random.key(0))
+    ts = trainer.init([0])
     for _ in range(3):
         old = ts
         ts, _ = trainer.epoch(ts)
@@ -54,7 +55,8 @@ def test_library_epoch_compiles_once_and_donates(trainer):
 
 
 def test_stored_reward_is_compute_reward_on_the_original_goal(trainer):
-    ts, _ = trainer.epoch(trainer.init(jax.random.key(3)))
+    ts, _ = trainer.epoch(trainer.init([3]))
+    ts = jax.tree_util.tree_map(lambda x: x[0], ts)  # the one run
     data, n = ts.buffer.data, int(ts.buffer.size)
     recomputed = trainer.setup.env.compute_reward(data["next_obs"]["achieved_goal"][:n], data["obs"]["desired_goal"][:n])
     np.testing.assert_allclose(data["reward"][:n], recomputed, rtol=1e-6)
@@ -80,16 +82,17 @@ def test_vmapped_seeds_equal_single_runs():
     """
     cfg = config.load(None, SMALL + ["train.cycles_per_epoch=2", "train.updates_per_cycle=10"], check_env=False)
     trainer = make_train(cfg, PointGoal())
-    ts = trainer.init_seeds([0, 1, 2])
+    single = one_run(trainer)
+    ts = trainer.init([0, 1, 2])
     for seed in (0, 2):
-        for a, b in zip(host_leaves(ts, seed), host_leaves(trainer.init(jax.random.key(seed)))):
+        for a, b in zip(host_leaves(ts, seed), host_leaves(single.init(jax.random.key(seed)))):
             np.testing.assert_array_equal(a, b)  # the same initial state, bit for bit
     for _ in range(2):
         starts = {seed: jax.tree_util.tree_map(lambda x: x[seed], ts) for seed in (0, 2)}
-        ts, m = trainer.epoch_seeds(ts)
+        ts, m = trainer.epoch(ts)
         assert len(set(np.asarray(m["critic_loss"]).tolist())) == 3  # three different runs
         for seed, start in starts.items():
-            alone, m_alone = trainer.epoch(start)
+            alone, m_alone = single.epoch(start)
             for k, v in m_alone.items():
                 np.testing.assert_allclose(m[k][seed], v, rtol=1e-5, atol=1e-6, err_msg=k)
             for a, b in zip(host_leaves(ts, seed), host_leaves(alone)):
@@ -144,7 +147,7 @@ def test_fetch_reach_dense_reaches_90_percent(path, tmp_path):
 
     cfg = config.load(path)
     env = envs.make(cfg.env.name, **cfg.env.overrides)
-    trainer = make_train(cfg, env)
+    trainer = one_run(make_train(cfg, env))
     ts = trainer.init(jax.random.key(cfg.train.seed))
     best = 0.0
     for _ in range(cfg.train.epochs):  # the best epoch counts: stop at the first one at 0.9

@@ -10,7 +10,9 @@ from rpl_jax import config
 from rpl_jax.algos.common import adam_step, gated_adam_step, ADAM
 from rpl_jax.testing import probe_envs
 from rpl_jax.testing.jaxprs import primitive_names
-from rpl_jax.train import collect, make_train, update
+from rpl_jax.testing.reference import collect
+from rpl_jax.testing.reference import one_run
+from rpl_jax.train import make_train, update
 
 
 @pytest.mark.parametrize("algo", ["ddpg", "td3", "sac"])
@@ -19,7 +21,7 @@ def test_one_update_of_an_unbatched_run_has_no_conditional(algo):
                  "train.num_eval_envs=2", "train.buffer_size=200", "train.her_strategy=none"]
     if algo == "sac":
         overrides.append("algo.learn_alpha=true")  # its temperature step is gated too
-    trainer = make_train(config.load(None, overrides, check_env=False), probe_envs.ConstantReward())
+    trainer = one_run(make_train(config.load(None, overrides, check_env=False), probe_envs.ConstantReward()))
     ts = trainer.init(jax.random.key(0))
     found = set(primitive_names(jax.make_jaxpr(lambda s, k: update(trainer.setup, s, k))(ts, jax.random.key(1))))
     assert "dot_general" in found  # the walk sees the networks
@@ -48,7 +50,7 @@ def test_per_step_targets_move_with_tds_delayed_actor(algo, moves):
     overrides = [f"algo.name={algo}", "algo.hidden=16", "algo.depth=1", "algo.batch_size=8", "train.num_envs=4",
                  "train.num_eval_envs=2", "train.buffer_size=200", "train.her_strategy=none",
                  "algo.target_update=step"]
-    trainer = make_train(config.load(None, overrides, check_env=False), probe_envs.ConstantReward())
+    trainer = one_run(make_train(config.load(None, overrides, check_env=False), probe_envs.ConstantReward()))
     setup = trainer.setup
     ts = trainer.init(jax.random.key(0))
     ts, _ = jax.jit(lambda s, k: collect(setup, s, k))(ts, jax.random.key(1))

@@ -52,7 +52,7 @@ def main() -> None:
     env, ctrl = envs.make_with_controller(cfg.env.name, cfg.env.controller, **cfg.env.overrides)
     trainer = make_train(cfg, env, ctrl if cfg.algo.residual else None)
     one = jax.eval_shape(lambda: trainer.init(jax.random.key(0)))
-    runs = jax.eval_shape(lambda: trainer.init_seeds(jnp.arange(2)))
+    runs = jax.eval_shape(lambda: trainer.init(jnp.arange(2)))
     unbatched = control_flow(jax.make_jaxpr(lambda s: train_epoch(trainer.setup, s))(one))
     vmapped = control_flow(jax.make_jaxpr(lambda s: train_runs_epoch(trainer.setup, s))(runs))
     print("| op | unbatched epoch | two seeds vmapped | traced from |")

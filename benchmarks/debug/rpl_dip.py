@@ -23,14 +23,15 @@ import numpy as np
 import envs
 from rpl_jax import config
 from rpl_jax.residual import fresh_base
+from rpl_jax.testing import reference
 from rpl_jax.train import make_train, policy_input
 
 
 def residual_stats(trainer, controller, ts) -> dict:
     setup = trainer.setup
-    obs = setup.eval_venv.reset(jax.random.key(7)).obs
+    obs = reference.eval_venv(setup).reset(jax.random.key(7)).obs
     base = fresh_base(controller, obs)
-    x = policy_input(setup, ts.norm, ts.hp, obs, base if setup.cfg.algo.observe_base else None)
+    x = policy_input(setup, ts.norm, ts.hp, obs, base if setup.residual.observe_base else None)
     residual = setup.algo.act(ts.algo, x, jax.random.key(0), ts.hp, True)
     q1 = lambda xx, aa: setup.algo.q(ts.algo, xx[None], aa[None])[0, 0]  # noqa: E731
     grad = jax.vmap(jax.grad(q1, argnums=1))(x, residual)
@@ -46,7 +47,7 @@ def bucket_stats(trainer, ts, states: dict, k: int) -> list:
     setup = trainer.setup
     n, t = states["valid"].shape
     flat = jax.tree_util.tree_map(lambda v: v.reshape((n * t,) + v.shape[2:]), {"obs": states["obs"], "base": states["base"]})
-    x = policy_input(setup, ts.norm, ts.hp, flat["obs"], flat["base"] if setup.cfg.algo.observe_base else None)
+    x = policy_input(setup, ts.norm, ts.hp, flat["obs"], flat["base"] if setup.residual.observe_base else None)
     r = np.abs(np.asarray(setup.algo.act(ts.algo, x, jax.random.key(0), ts.hp, True))).reshape(n, t, -1)
     r = float(ts.hp.residual_scale) * r  # in action units (algo.residual_scale)
     valid = np.asarray(states["valid"])[..., None]
@@ -65,7 +66,7 @@ def rollout_states(trainer, controller, ts) -> dict:
     from rpl_jax.train import make_policy
 
     setup = trainer.setup
-    traj = jax.jit(lambda s, k: rollout(setup.eval_venv, make_policy(setup, s, True), controller, k, setup.goal))(
+    traj = jax.jit(lambda s, k: rollout(reference.eval_venv(setup), make_policy(setup, s, True), controller, k, setup.goal))(
         ts, jax.random.key(11))
     step = traj["step"]
     if "base" in step:
@@ -87,7 +88,7 @@ def main() -> None:
     args = p.parse_args()
     cfg = config.load(args.config, args.overrides)
     env, controller = envs.make_with_controller(cfg.env.name, cfg.env.controller, **cfg.env.overrides)
-    trainer = make_train(cfg, env, controller)
+    trainer = reference.one_run(make_train(cfg, env, controller))
     ts = trainer.init(jax.random.key(args.seed))
     states = None
     for epoch in range(args.epochs):

@@ -232,7 +232,7 @@ def _train(args, cfg, env, ctrl, run_dir: str, seeds: list[int]) -> int:
     try:
         start = 0
         if args.resume:
-            template = jax.eval_shape(lambda: trainer.init_seeds(seeds))
+            template = jax.eval_shape(lambda: trainer.init(seeds))
             hp = jax.tree_util.tree_map(lambda x: np.broadcast_to(x, (n_seeds,) + x.shape),
                                         config_lib.hparams(cfg, env.action_size))
             ts, start = ckpt.restore(template, hp=hp, older=bool(getattr(args, "resume_from_older", False)))
@@ -243,7 +243,7 @@ def _train(args, cfg, env, ctrl, run_dir: str, seeds: list[int]) -> int:
             print(f"resumed {run_dir} at epoch {start}")
         else:
             check_replay_fits(trainer.buffer_nbytes * n_seeds, placement.devices)
-            ts = trainer.init_seeds(seeds)
+            ts = trainer.init(seeds)
         steps = trainer.setup.steps_per_epoch
         # A resumed run's metrics.csv is checked first: a damaged one is refused before anything is written.
         log = runner.RunLog(run_dir, seeds, resume_epoch=start, steps_per_epoch=steps) if primary else None
@@ -261,7 +261,7 @@ def _train(args, cfg, env, ctrl, run_dir: str, seeds: list[int]) -> int:
                   "starts after it", flush=True)
         try:
             ts, done, interrupted = runner.run_epochs(
-                trainer.epoch_seeds, ts, start=start, epochs=cfg.train.epochs,
+                trainer.epoch, ts, start=start, epochs=cfg.train.epochs,
                 logs=[(log, slice(0, n_seeds))] if log else [],
                 steps_per_epoch=steps, progress=runner.Progress(cfg.train.epochs),
                 checkpoint=ckpt.save if ckpt and cfg.train.checkpoint_every else None,

@@ -38,6 +38,7 @@ import numpy as np
 from envs.controller import Controller
 from rpl_jax import config
 from rpl_jax.testing.probe_envs import PointGoal
+from rpl_jax.testing.reference import one_run
 from rpl_jax.testing.tiny import actor_on, unguarded
 from rpl_jax.train import make_train
 
@@ -69,7 +70,7 @@ def run(overrides=(), controller: Controller | None = None, epochs: int = 2, see
     (:func:`rpl_jax.testing.tiny.unguarded`)."""
     cfg = config.load(None, SMALL + list(overrides), check_env=False)
     with unguarded():
-        trainer = make_train(cfg, PointGoal(), toy_controller() if controller is None else controller)
+        trainer = one_run(make_train(cfg, PointGoal(), toy_controller() if controller is None else controller))
         ts = actor_on(trainer.init(jax.random.key(seed)))
         history = []
         for _ in range(epochs):

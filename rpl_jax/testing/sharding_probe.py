@@ -16,8 +16,8 @@ import re
 import jax
 import numpy as np
 
-from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax import checkpoint, config
+from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax.train import make_train
 
 # 2 cycles x 10 updates per epoch: over many more updates small-batch training amplifies the
@@ -60,10 +60,10 @@ def collectives(compiled_text):
 
 
 def train(t, epochs=EPOCHS, ts=None):
-    ts = t.init_seeds(SEEDS) if ts is None else ts
+    ts = t.init(SEEDS) if ts is None else ts
     history = []
     for _ in range(epochs):
-        ts, m = t.epoch_seeds(ts)
+        ts, m = t.epoch(ts)
         history.append({k: np.asarray(v).tolist() for k, v in host(m).items()})
     return ts, history
 
@@ -80,9 +80,9 @@ def main():
     out = {"devices_visible": jax.device_count()}
     one, four = trainer(1), trainer(4)
     ts1, hist1 = train(one)
-    ts4 = four.init_seeds(SEEDS)
+    ts4 = four.init(SEEDS)
     params0 = host((ts4.algo.actor, ts4.algo.critic))
-    out["collectives"] = collectives(four.epoch_seeds.lower(ts4).compile().as_text())
+    out["collectives"] = collectives(four.epoch.lower(ts4).compile().as_text())
     ts4, hist4 = train(four, ts=ts4)
     out["metrics_1"], out["metrics_4"] = hist1, hist4
     params1 = host((ts1.algo.actor, ts1.algo.critic))
@@ -99,17 +99,17 @@ def main():
 
     # A checkpoint's host copy, restored onto 4 devices and onto 1 (same replay shards).
     saved = checkpoint.to_host(ts4)
-    template = jax.eval_shape(lambda: four.init_seeds(SEEDS))
+    template = jax.eval_shape(lambda: four.init(SEEDS))
     ts4, cont4 = train(four, 1, four.place(checkpoint.from_host(saved, template)))
     _, again4 = train(four, 1, four.place(checkpoint.from_host(saved, template)))
     _, cont1 = train(one, 1, one.place(checkpoint.from_host(saved, template)))
     out["restored_4_equal"] = again4 == cont4
     out["restored_on_1_metrics"], out["restored_on_4_metrics"] = cont1, cont4
 
-    # The single-seed epoch on 4 devices (what the benchmarks time).
-    single = four.init(jax.random.key(SEEDS[0]))
+    # One run (R = 1) on 4 devices (what the benchmarks time).
+    single = four.init(SEEDS[:1])
     single, m = four.epoch(single)
-    out["single_seed_4_metrics"] = {k: float(v) for k, v in host(m).items()}
+    out["single_seed_4_metrics"] = {k: float(np.asarray(v)[0]) for k, v in host(m).items()}
     out["single_seed_replay_split"] = len(single.buffer.data["action"].sharding.device_set)
 
     out["errors"] = {
