@@ -37,7 +37,7 @@ from rpl_jax import controller_learning, critic_gate, her, sharding
 from rpl_jax.algos import Algo, AlgoState, Batch, HParams, make_algo
 from rpl_jax.algos.common import actor_gate, update_targets
 from rpl_jax.buffer import BufferState, EpisodeBuffer, tree_nbytes
-from rpl_jax.config import Config, hparams
+from rpl_jax.config import Config, hparams, trainable_controller_errors
 from rpl_jax.controller_params import with_params
 from rpl_jax.evaluate import episode_stats, eval_values, rollout
 from rpl_jax.normalizer import RunningStats, init_stats, normalize, update_stats
@@ -189,8 +189,7 @@ def make_setup(cfg: Config, env: Env, controller: Controller | None = None) -> S
             f"train.buffer_size={t.buffer_size} holds {capacity} episodes of T={T}, fewer than "
             f"train.num_envs={t.num_envs} (one insert)"
         )
-    if a.train_controller and (controller is None or controller.stateful or not controller.ranges):
-        errors.append("algo.train_controller needs a stateless controller with tunable parameters (ranges)")
+    errors += trainable_controller_errors(a, controller)
     devices = sharding.device_count(t.devices)
     shards = t.replay_shards or devices
     errors += sharding.layout_errors(cfg, devices, shards)

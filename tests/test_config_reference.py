@@ -1,5 +1,5 @@
-"""docs/config_reference.md is what tools/config_reference.py writes from rpl_jax/config.py,
-and it documents every key of every config section."""
+"""docs/config_reference.md is what tools/config_reference.py writes from the config schema
+(rpl_jax/config/schema.py), and it documents every key of every config section."""
 
 import dataclasses
 import importlib.util
@@ -57,7 +57,7 @@ def test_check_exits_1_on_a_stale_file_and_0_on_a_current_one(tmp_path, capsys):
 
 def test_a_field_without_a_docstring_is_an_error():
     @dataclasses.dataclass(frozen=True)
-    class AlgoConfig:  # a new field: rpl_jax/config.py's AlgoConfig has no docstring for it
+    class AlgoConfig:  # a new field: the schema's AlgoConfig has no docstring for it
         brand_new_key: int = 1
 
     try:

@@ -3,12 +3,11 @@
     python tools/config_reference.py           # rewrites docs/config_reference.md
     python tools/config_reference.py --check   # exits 1 if the file is not what this writes
 
-Everything in the reference comes from :mod:`rpl_jax.config`: the sections and fields of its
-dataclasses, their types and defaults, the docstring under each field (a field without one is
-an error), the allowed values (``CHOICES`` and the range tuples), the traced keys
-(``TRACED_KEYS``) and the removed keys (``RETIRED``). The constraints that ``_value_errors``
-checks across fields are summarised by hand in :data:`CONSTRAINTS` below, next to the rule
-they describe. The task and controller names come from the ``envs`` registry.
+Everything in the reference comes from :mod:`rpl_jax.config`: the sections and fields of the
+schema's dataclasses, their types and defaults, the docstring under each field (a field without
+one is an error), each field's metadata (role, choices, range), what each check asks of the keys
+it concerns (``constraint_docs``), :data:`~rpl_jax.config.schema.SIZING` and the removed keys
+(``RETIRED``). The task and controller names come from the ``envs`` registry.
 ``tests/test_config_reference.py`` fails when the checked-in file is stale.
 """
 
@@ -30,42 +29,17 @@ if ROOT not in sys.path:  # `python tools/config_reference.py` from a checkout
 
 import envs  # noqa: E402  (the registry imports no task module)
 from rpl_jax import config as config_lib  # noqa: E402
+from rpl_jax.config import schema  # noqa: E402
 
 OUTPUT = os.path.join(ROOT, "docs", "config_reference.md")
 COMMAND = "python tools/config_reference.py"
 
-# What rpl_jax.config._value_errors / _placement_errors / divisibility_errors check beyond the
-# per-key choices and ranges, one entry per key it concerns.
-CONSTRAINTS = {
-    "env.name": "a registered task (see [Tasks and controllers](#tasks-and-controllers))",
-    "env.controller": "a controller of `env.name`, or null; set exactly when `algo.residual` is true",
-    "env.overrides": "the task's options; checked by building the task before anything compiles",
-    "env.controller_params": "names and ranges of the controller's tunable parameters; needs `env.controller`",
-    "algo.batch_size": "<= `train.buffer_size`; divisible by `train.devices` and by the replay shard count",
-    "algo.residual_scale": "(0, 2] or null; a number needs `algo.residual: true`",
-    "algo.noise_spread": "0 with `algo.name: sac`",
-    "algo.init_alpha": "> 0 with `algo.name: sac` and `algo.learn_alpha: true`",
-    "algo.log_std_min": "< `algo.log_std_max`",
-    "algo.init_log_std": "in [`algo.log_std_min`, `algo.log_std_max`]",
-    "algo.residual": "true needs `env.controller`",
-    "algo.effective_residual": "true needs `algo.residual: true`; not with `algo.train_controller`",
-    "algo.observe_base": "true needs `algo.residual: true`; not with `algo.train_controller`",
-    "algo.train_controller": "true needs `algo.residual: true` and a stateless controller with tunable parameters",
-    "algo.target_min": "< `algo.target_max` when both are set",
-    "train.num_envs": "divisible by `train.devices` and by the replay shard count",
-    "train.num_eval_envs": "divisible by `train.devices`",
-    "train.eval_every": "1 when `algo.residual` is true or `train.eval_mode` is `ride`",
-    "train.eval_mode": "`ride` needs `train.eval_every: 1`, `train.devices: 1`, `algo.residual: false` and "
-                       "`train.keep_best: false`",
-    "train.keep_best": "not with `train.eval_mode: ride`",
-    "train.devices": "a positive integer or `all`",
-    "train.replay_shards": "a positive integer or null; a multiple of `train.devices`",
-}
+SCHEMA = "rpl_jax/config/schema.py"
 
 
 def field_docs(cls: type) -> dict[str, str]:
     """``{field: docstring}`` from the string literal under each field of ``cls``'s body."""
-    tree = ast.parse(inspect.getsource(config_lib))
+    tree = ast.parse(inspect.getsource(schema))
     body = next(node.body for node in tree.body if isinstance(node, ast.ClassDef) and node.name == cls.__name__)
     docs = {}
     for stmt, after in zip(body, body[1:] + [None]):
@@ -74,7 +48,7 @@ def field_docs(cls: type) -> dict[str, str]:
             docs[stmt.target.id] = after.value.value
     missing = [f.name for f in dataclasses.fields(cls) if f.name not in docs]
     if missing:
-        raise ValueError(f"rpl_jax/config.py: {cls.__name__} field(s) {', '.join(missing)} have no docstring "
+        raise ValueError(f"{SCHEMA}: {cls.__name__} field(s) {', '.join(missing)} have no docstring "
                          "(a string literal on the line after the field); the reference needs one per field")
     return docs
 
@@ -104,30 +78,23 @@ def _default(f: dataclasses.Field) -> str:
     return f"`{_yaml(value)}`"
 
 
-def _allowed(key: str) -> str:
+def _allowed(key: str, constraints: dict[str, str]) -> str:
+    """A key's choices, range and what the cross-field checks ask of it, as one cell."""
+    spec = config_lib.SPECS[key]
     parts = []
-    if key in config_lib.CHOICES:
-        parts.append(", ".join(f"`{c}`" for c in config_lib.CHOICES[key]))
-    if key in config_lib._POSITIVE:
-        parts.append("> 0")
-    if key in config_lib._NON_NEGATIVE:
-        parts.append(">= 0")
-    if key in config_lib._UNIT:
-        parts.append("[0, 1]")
-    if key in CONSTRAINTS:
-        parts.append(CONSTRAINTS[key])
+    if spec.choices:
+        parts.append(", ".join(f"`{c}`" for c in spec.choices))
+    if spec.range:
+        parts.append(spec.range.text)
+    if key in constraints:
+        parts.append(constraints[key])
     return _cell("; ".join(parts))
 
 
 def _sizing() -> str:
-    """The paragraph of rpl_jax.config's module docstring on sizing a run for many envs ('' if none)."""
-    for paragraph in inspect.cleandoc(config_lib.__doc__ or "").split("\n\n"):
-        if paragraph.startswith("Scaling to"):
-            lines = " ".join(paragraph.split()).replace("``", "`")
-            body = lines.split(": ", 1)[1] if ": " in lines[:40] else lines
-            return _wrap(f"{body[:1].upper()}{body[1:]} (`T` is the task's episode length: a cycle collects one "
-                         "episode per env.)")
-    return ""
+    """:data:`rpl_jax.config.SIZING` as a paragraph of the reference."""
+    text = " ".join(config_lib.SIZING.split()).replace("``", "`")
+    return _wrap(f"{text} (`T` is the task's episode length: a cycle collects one episode per env.)")
 
 
 def _wrap(text: str, width: int = 100) -> str:
@@ -144,7 +111,7 @@ def _wrap(text: str, width: int = 100) -> str:
 INTRO = """\
 # Config reference
 
-Generated by `{command}` from `rpl_jax/config.py`; do not edit by hand
+Generated by `{command}` from `{schema}`; do not edit by hand
 (`{command} --check` tells whether this file is current, and the test suite runs that check).
 
 ## How a config file is laid out
@@ -188,44 +155,49 @@ The order, last one winning: defaults, the `base:` chain, the file's own section
 ## Which keys a sweep may vary
 
 A sweep file (`rpl-jax sweep SWEEP.yaml`, keys `base`, `set`, `seeds`, `grid`) may put any key of
-this reference in its grid. Points that differ only in the **traced** keys (marked in the tables;
-{n_traced} keys) and in `train.seed` share one compiled, vmapped call per epoch, together with
-their seeds. Any other key changes shapes, the compiled structure, the run length or the device
-layout, so points that differ in it form separate groups, compiled and run one after another.
+this reference in its grid. What it costs depends on the key's role (the tables' role column;
+blank means `static`):
+
+{roles}
+
+Points that differ only in the **traced** keys ({n_traced} keys) and in `train.seed` share one
+compiled, vmapped call per epoch, together with their seeds. Points that differ in any other key
+form separate groups, compiled and run one after another.
 
 Traced: {traced}.
 """
 
 
+def _intro() -> str:
+    traced = config_lib.TRACED_KEYS
+    traced_sorted = sorted(traced, key=lambda k: (list(config_lib.SECTIONS).index(k.split(".")[0]), k))
+    roles = "\n".join(f"- `{role}`: {text}" for role, text in config_lib.ROLES.items())
+    return INTRO.format(command=COMMAND, schema=SCHEMA, sections=", ".join(f"`{s}`" for s in config_lib.SECTIONS),
+                        base=config_lib.BASE, accelerator=config_lib.ACCELERATOR, roles=roles,
+                        n_traced=len(traced), traced=", ".join(f"`{k}`" for k in traced_sorted))
+
+
+def _section(name: str, cls: type, doc: str) -> list[str]:
+    """One section's table: a row per field, in field order."""
+    docs, hints, constraints = field_docs(cls), typing.get_type_hints(cls), config_lib.constraint_docs()
+    out = [f"## `{name}`", "", _cell(doc), "",
+           "| key | type | default | role | allowed values / range | description |",
+           "|---|---|---|---|---|---|"]
+    for f in dataclasses.fields(cls):
+        key = f"{name}.{f.name}"
+        role = config_lib.SPECS[key].role
+        text = _cell(docs[f.name]).replace("(:data:`SIZING`)", "(see [Sizing for many envs](#sizing-for-many-envs))")
+        out.append(f"| `{key}` | {_type_name(hints[f.name])} | {_default(f)} | "
+                   f"{'' if role == config_lib.STATIC else role} | {_allowed(key, constraints)} | {text} |")
+    return out + [""]
+
+
 def render() -> str:
     """The whole reference, deterministic for a given schema and task registry."""
-    keys = config_lib.flat(config_lib.Config())
-    stale = [key for key in CONSTRAINTS if key not in keys]
-    if stale:
-        raise ValueError(f"tools/config_reference.py: CONSTRAINTS names {', '.join(stale)}, not config keys")
-    traced = set(config_lib.TRACED_KEYS)
-    traced_sorted = sorted(traced, key=lambda k: (list(config_lib.SECTIONS).index(k.split(".")[0]), k))
-    out = [INTRO.format(command=COMMAND, sections=", ".join(f"`{s}`" for s in config_lib.SECTIONS),
-                        base=config_lib.BASE, accelerator=config_lib.ACCELERATOR, n_traced=len(traced),
-                        traced=", ".join(f"`{k}`" for k in traced_sorted))]
-    sizing = _sizing()
-    if sizing:
-        out += ["## Sizing for many envs", "", sizing, ""]
+    out = [_intro(), "## Sizing for many envs", "", _sizing(), ""]
     section_docs = field_docs(config_lib.Config)
     for name, cls in config_lib.SECTIONS.items():
-        docs = field_docs(cls)
-        hints = typing.get_type_hints(cls)
-        out += [f"## `{name}`", "", _cell(section_docs[name]), "",
-                "| key | type | default | traced | allowed values / range | description |",
-                "|---|---|---|---|---|---|"]
-        for f in dataclasses.fields(cls):
-            key = f"{name}.{f.name}"
-            text = _cell(docs[f.name])
-            if sizing:
-                text = text.replace("(module docstring)", "(see [Sizing for many envs](#sizing-for-many-envs))")
-            out.append(f"| `{key}` | {_type_name(hints[f.name])} | {_default(f)} | {'yes' if key in traced else ''} "
-                       f"| {_allowed(key)} | {text} |")
-        out.append("")
+        out += _section(name, cls, section_docs[name])
     out += ["## Tasks and controllers", "",
             "The values of `env.name`, and of `env.controller` for each task.", "",
             "| `env.name` | `env.controller` |", "|---|---|"]
@@ -240,7 +212,7 @@ def render() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description="Write (or --check) docs/config_reference.md from rpl_jax/config.py.")
+    p = argparse.ArgumentParser(description=f"Write (or --check) docs/config_reference.md from {SCHEMA}.")
     p.add_argument("--check", action="store_true", help="exit 1 if the file differs from what would be written")
     p.add_argument("--output", default=OUTPUT, help="the file to write or check (default: %(default)s)")
     args = p.parse_args(argv)
@@ -257,9 +229,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{rel} is current")
             return 0
         diff = list(difflib.unified_diff(current.splitlines(), text.splitlines(), f"{rel} (checked in)",
-                                         f"{rel} (from rpl_jax/config.py)", lineterm="", n=0))
+                                         f"{rel} (from {SCHEMA})", lineterm="", n=0))
         shown = "\n".join(diff[:40]) + ("\n..." if len(diff) > 40 else "")
-        print(f"{rel} is stale: it does not match the config schema in rpl_jax/config.py.\n"
+        print(f"{rel} is stale: it does not match the config schema in {SCHEMA}.\n"
               f"Run `{COMMAND}` and commit the result.\n{shown}", file=sys.stderr)
         return 1
     with open(args.output, "w", encoding="utf-8") as f:

@@ -19,7 +19,9 @@ from flax import struct
 
 @struct.dataclass
 class HParams:
-    """Traced scalar coefficients (float32 scalars; vmap a sweep over any of them)."""
+    """Traced scalar coefficients (float32 scalars; vmap a sweep over any of them): one field per
+    traced config key, named by ``rpl_jax.config.HPARAM_NAMES`` and built by
+    ``rpl_jax.config.hparams`` (tests/test_config_schema.py keeps the two equal)."""
 
     gamma: jax.Array
     polyak: jax.Array

@@ -1,0 +1,126 @@
+"""The config schema is one source: every field carries its metadata, and the key sets, the
+``HParams`` fields, the choice and range checks and the reference's constraints derive from it.
+The cross-field rules each report only the keys they say they constrain."""
+
+import dataclasses
+
+import pytest
+
+from rpl_jax import config
+from rpl_jax.config import checks
+
+
+def test_every_field_carries_a_spec_and_only_traced_ones_say_how_they_enter_hparams():
+    for name, cls in config.SECTIONS.items():
+        for f in dataclasses.fields(cls):
+            spec = f.metadata.get("spec")
+            assert isinstance(spec, config.Spec), f"{name}.{f.name} was not declared with config.field()"
+            assert spec.role in config.ROLES
+            assert (spec.role == config.TRACED) == (spec.hparam is not None), f"{name}.{f.name}"
+    assert list(config.SPECS) == list(config.flat(config.Config()))
+
+
+def test_the_hparams_struct_has_exactly_one_field_per_traced_key():
+    from rpl_jax.algos.common import HParams
+
+    assert len(config.HPARAM_NAMES) == len(set(config.HPARAM_NAMES)) == len(config.TRACED_KEYS)
+    assert {f.name for f in dataclasses.fields(HParams)} == set(config.HPARAM_NAMES)
+    hp = config.hparams(config.Config(), action_size=3)
+    assert {f.name for f in dataclasses.fields(hp)} == set(config.HPARAM_NAMES)
+
+
+def test_the_roles_partition_the_keys_and_static_config_keeps_only_static_ones():
+    sets = {role: set(config.keys(role)) for role in config.ROLES}
+    assert sum(len(s) for s in sets.values()) == len(config.SPECS)
+    assert set().union(*sets.values()) == set(config.SPECS)
+    assert sets[config.TRACED] == set(config.TRACED_KEYS)
+    assert sets[config.RUN] == set(config.RUN_KEYS) == {"train.epochs", "train.checkpoint_every", "train.eval_every",
+                                                        "train.keep_best"}
+    assert sets[config.PLACEMENT] == set(config.PLACEMENT_KEYS) == {"train.devices", "train.replay_shards"}
+    assert sets[config.SEED] == {"train.seed"}
+    assert set(config.static_config(config.Config())) == sets[config.STATIC]
+
+
+def test_a_static_key_changes_the_hash_and_the_others_do_not():
+    base = config.Config()
+    for key, spec in config.SPECS.items():
+        section, name = key.split(".")
+        value = getattr(getattr(base, section), name)
+        if not isinstance(value, (int, float)) or isinstance(value, bool):
+            continue
+        bumped = dataclasses.replace(base, **{section: dataclasses.replace(getattr(base, section), **{name: value + 1})})
+        assert (config.static_hash(bumped) != config.static_hash(base)) == (spec.role == config.STATIC), key
+
+
+@pytest.mark.parametrize("key", [k for k, s in config.SPECS.items() if s.choices or s.range])
+def test_each_choice_and_range_is_checked_from_the_field(key):
+    spec = config.SPECS[key]
+    bad = "not-a-choice" if spec.choices else -1
+    section, name = key.split(".")
+    with pytest.raises(ValueError) as e:
+        config.from_dict({section: {name: bad}}, check_env=False)
+    expected = (f"{key}: 'not-a-choice' is not one of" if spec.choices else f"{key}: must be {spec.range.text}, got -1")
+    assert expected in str(e.value)
+
+
+def test_field_refuses_an_unknown_role_and_a_traced_field_without_its_hparam():
+    with pytest.raises(ValueError, match="role"):
+        config.field(1, role="sometimes")
+    with pytest.raises(ValueError, match="HParams"):
+        config.field(1.0, role=config.TRACED)
+    with pytest.raises(ValueError, match="HParams"):
+        config.field(1.0, hparam=config.HParam())
+
+
+# One config that breaks each rule (built without validation, as the rules see it after coercion).
+BREAKS = {
+    "_replay_rules": {"algo.batch_size": 512, "train.buffer_size": 256},
+    "_sac_rules": {"algo.name": "sac", "algo.log_std_min": 1.0, "algo.log_std_max": 0.0, "algo.init_log_std": 5.0,
+                   "algo.init_alpha": 0.0, "algo.noise_spread": 0.5},
+    "_target_clip_rules": {"algo.target_min": 0.0, "algo.target_max": -1.0},
+    "_residual_rules": {"algo.residual": True, "algo.residual_scale": 3.0, "train.eval_every": 2},
+    "_residual_feature_rules": {"algo.train_controller": True, "algo.effective_residual": True,
+                                "algo.observe_base": True},
+    "_controller_params_rules": {"env.controller_params": {"gain": 1.0}},
+    "_placement_rules": {"train.devices": 3, "train.replay_shards": 4, "train.num_envs": 5, "train.num_eval_envs": 7},
+    "_ride_rules": {"train.eval_mode": "ride", "train.eval_every": 2, "algo.residual": True, "train.keep_best": True,
+                    "train.devices": 2},
+}
+
+
+def _unchecked(values: dict) -> config.Config:
+    sections = {name: {} for name in config.SECTIONS}
+    for key, value in values.items():
+        section, name = key.split(".")
+        sections[section][name] = value
+    return config.Config(**{name: cls(**sections[name]) for name, cls in config.SECTIONS.items()})
+
+
+def test_every_rule_is_listed_once_and_documents_what_it_constrains():
+    assert sorted(rule.__name__ for rule in checks.RULES) == sorted(BREAKS)
+    docs = config.constraint_docs()
+    assert set(docs) <= set(config.SPECS)
+    for rule in checks.RULES:
+        assert rule.docs and all(key in config.SPECS for key in rule.docs), rule.__name__
+
+
+@pytest.mark.parametrize("rule", checks.RULES, ids=lambda rule: rule.__name__)
+def test_a_rule_reports_only_keys_it_documents(rule):
+    errors = rule(_unchecked(BREAKS[rule.__name__]))
+    assert errors, f"{rule.__name__} found nothing wrong"
+    assert rule(config.Config()) == []
+    for error in errors:
+        assert error.split(":")[0] in rule.docs, (rule.__name__, error)
+
+
+def test_a_train_controller_needs_a_stateless_controller_with_ranges():
+    algo = config.AlgoConfig(residual=True, train_controller=True)
+
+    class Ctrl:
+        name, stateful, ranges = "c", True, {}
+
+    assert checks.trainable_controller_errors(config.AlgoConfig(), None) == []
+    assert "got none" in checks.trainable_controller_errors(algo, None)[0]
+    assert "needs a stateless controller with tunable parameters" in checks.trainable_controller_errors(algo, Ctrl)[0]
+    Ctrl.stateful, Ctrl.ranges = False, {"gain": (0.0, 1.0)}
+    assert checks.trainable_controller_errors(algo, Ctrl) == []
