@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from rpl_jax.export import POLICY_FILE, export_policies, read_meta
+
 FOLDER = "policy_best"
 
 
@@ -37,8 +39,6 @@ class BestPolicies:
         self.part = part or slice(0, len(self.seeds))
         self.best = [-math.inf] * len(self.seeds)
         if resume:
-            from rpl_jax.export import POLICY_FILE, read_meta
-
             for j, seed in enumerate(self.seeds):
                 path = os.path.join(run_dir, FOLDER, f"seed_{seed}")
                 if os.path.isfile(os.path.join(path, POLICY_FILE)):
@@ -57,8 +57,6 @@ class BestPolicies:
     def __call__(self, done: int, ts: Any, metrics: dict) -> None:
         scores = self.improved(metrics)
         if scores:
-            from rpl_jax.export import export_policies
-
             export_policies(self.run_dir, self.cfg, ts, self.seeds, done, self.part, folder=FOLDER, scores=scores)
             for j, v in scores.items():
                 self.best[j] = v

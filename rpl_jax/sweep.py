@@ -34,12 +34,18 @@ import shutil
 import time
 from typing import Any
 
+import jax
 import numpy as np
 
 from envs.validation import check_seeds, did_you_mean, shown
 from rpl_jax import config as config_lib
 from rpl_jax import runner
+from rpl_jax.best_policy import BestPolicies
 from rpl_jax.config import Config
+from rpl_jax.export import export_policies
+from rpl_jax.loading import make_task
+from rpl_jax.runner import epoch_line
+from rpl_jax.train import make_setup, make_train
 
 FIELDS = ("base", "set", "seeds", "grid")
 MAX_POINTS = 10_000
@@ -175,13 +181,9 @@ def run_sweep(sweep_file: str, out: str | None = None) -> int:
     ``runs/<sweep name>-<time>``, claimed as a run directory): every group's task built and
     config checked before anything compiles. Returns 0, or :data:`rpl_jax.runner.INTERRUPTED`."""
     sweep = load_sweep(sweep_file)
-    from rpl_jax.loading import make_task
-
     groups = sweep.groups()
     # Every group's task is built (and its options validated), and its config checked against
     # the task (make_setup: buffer, HER, device layout), before anything compiles.
-    from rpl_jax.train import make_setup
-
     built, errors = [], []
     for group in groups:
         try:
@@ -205,13 +207,6 @@ def run_sweep(sweep_file: str, out: str | None = None) -> int:
 def _run_groups(sweep_file: str, sweep: Sweep, groups, built, out: str) -> int:
     """``run_sweep`` after its checks, with the sweep directory claimed: the groups, one
     compiled call each, then ``summary.csv``."""
-    import jax
-
-    from rpl_jax.best_policy import BestPolicies
-    from rpl_jax.export import export_policies
-    from rpl_jax.runner import epoch_line
-    from rpl_jax.train import make_train
-
     shutil.copyfile(sweep_file, os.path.join(out, "sweep.yaml"))
     summary = []
     for gi, (group, (env, ctrl)) in enumerate(zip(groups, built)):
@@ -281,7 +276,7 @@ def best_point(rows: list[dict]) -> str | None:
 
 def _write_summary(out: str, rows: list[dict], names: list[str]) -> list[dict]:
     """``summary.csv``: each run's grid values and the last epoch's metrics; returns the rows."""
-    from rpl_jax.plots import read_metrics
+    from rpl_jax.plots import read_metrics  # plots needs matplotlib (the `plot` extra); a sweep does not
 
     for row in rows:
         m = read_metrics(os.path.join(out, row["run"], runner.METRICS_FILE))
