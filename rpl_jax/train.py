@@ -162,20 +162,18 @@ class Setup:
         return self.loop.cycles_per_epoch * self.loop.updates_per_cycle
 
 
-def make_setup(cfg: Config, env: Env, controller: Controller | None = None) -> Setup:
-    """Checks ``cfg`` against the task and builds the static pieces (nothing compiled)."""
+def task_errors(cfg: Config, env: Env, controller: Controller | None) -> list[str]:
+    """What the config asks of this task and controller (HER, episodes of T in the replay,
+    the controller given here): the config alone was checked by :mod:`rpl_jax.config`."""
     a, t = cfg.algo, cfg.train
     T = env.episode_length
-    goal = bool(env.goal_conditioned)
     capacity = t.buffer_size // T
-    # The config alone was checked by rpl_jax.config; these need the built task (HER, episodes
-    # of T in the replay), the controller given here and the visible devices.
     errors = []
     if a.residual and controller is None:
         errors.append("algo.residual is true but no controller was given")
     if controller is not None and not a.residual:
         errors.append(f"controller {controller.name!r} given but algo.residual is false")
-    if not goal and t.her_strategy != "none":
+    if not env.goal_conditioned and t.her_strategy != "none":
         errors.append(f"train.her_strategy={t.her_strategy!r} needs a goal-conditioned task; use 'none'")
     elif t.her_strategy != "none" and not env.unwrapped.relabelable:
         errors.append(f"train.her_strategy={t.her_strategy!r}: this task's reward depends on the episode's "
@@ -189,41 +187,49 @@ def make_setup(cfg: Config, env: Env, controller: Controller | None = None) -> S
             f"train.buffer_size={t.buffer_size} holds {capacity} episodes of T={T}, fewer than "
             f"train.num_envs={t.num_envs} (one insert)"
         )
-    errors += trainable_controller_errors(a, controller)
-    devices = sharding.device_count(t.devices)
-    shards = t.replay_shards or devices
-    errors += sharding.layout_errors(cfg, devices, shards)
+    return errors + trainable_controller_errors(a, controller)
+
+
+def layout_errors(cfg: Config, T: int, devices: int, shards: int) -> list[str]:
+    """What the config asks of the visible devices and of each replay shard."""
+    t = cfg.train
+    capacity = t.buffer_size // T
+    errors = sharding.layout_errors(cfg, devices, shards)
     if not errors and shards > 1 and capacity // shards < t.num_envs // shards:
         errors.append(f"train.buffer_size={t.buffer_size} holds {capacity // shards} episodes of T={T} per replay "
                       f"shard, fewer than the {t.num_envs // shards} envs feeding each of the {shards} shards")
+    return errors
+
+
+def make_setup(cfg: Config, env: Env, controller: Controller | None = None) -> Setup:
+    """Checks ``cfg`` against the task and the devices (one ``ValueError`` naming every
+    error) and builds the static pieces (nothing compiled)."""
+    a, t = cfg.algo, cfg.train
+    T = env.episode_length
+    devices = sharding.device_count(t.devices)
+    shards = t.replay_shards or devices
+    errors = task_errors(cfg, env, controller)
+    errors += layout_errors(cfg, T, devices, shards)
     if errors:
         raise ValueError(f"{len(errors)} config error(s):\n  " + "\n  ".join(errors))
     if controller is not None and cfg.env.controller_params:
         controller = with_params(controller, cfg.env.controller_params)
+    goal = bool(env.goal_conditioned)
     obs_shapes = jax.eval_shape(env.reset, jax.random.key(0)).obs
     x_dim = (obs_shapes["observation"].shape[-1] + obs_shapes["desired_goal"].shape[-1]) if goal else obs_shapes.shape[-1]
     if a.observe_base:
         x_dim += env.action_size  # the controller's action, appended to the policy input
     placement = sharding.make_placement(devices, shards)
     venv = placement.vec_env(env, t.num_envs)
+    loop = Loop.of(cfg)
     if t.eval_mode == "ride":
         phases = Phases(placement.vec_env(env, t.num_envs + t.num_eval_envs), 0, explore_rows=t.num_envs)
     else:
-        phases = Phases(venv, Loop.of(cfg).eval_chunks)
-    return Setup(
-        loop=Loop.of(cfg),
-        residual=ResidualFeatures.of(cfg),
-        env=env,
-        controller=controller,
-        venv=venv,
-        algo=make_algo(a, env.action_size),
-        buffer=make_sharded_buffer(capacity, T, t.num_envs, shards),
-        goal=goal,
-        obs_shapes=obs_shapes,
-        x_dim=int(x_dim),
-        placement=placement,
-        phases=phases,
-    )
+        phases = Phases(venv, loop.eval_chunks)
+    buffer = make_sharded_buffer(t.buffer_size // T, T, t.num_envs, shards)
+    return Setup(loop=loop, residual=ResidualFeatures.of(cfg), env=env, controller=controller, venv=venv,
+                 algo=make_algo(a, env.action_size), buffer=buffer, goal=goal, obs_shapes=obs_shapes,
+                 x_dim=int(x_dim), placement=placement, phases=phases)
 
 
 def example_step(setup: Setup) -> Any:
