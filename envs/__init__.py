@@ -10,6 +10,7 @@ from __future__ import annotations
 import importlib
 from typing import Any, Callable
 
+from envs.options import build_config
 from envs.validation import unknown_name_error
 
 # name -> "module:factory"; the factory takes the keyword overrides and returns an Env.
@@ -108,8 +109,6 @@ def check_options(name: str, overrides: dict) -> None:
     if name not in _OPTIONS:
         make(name, **overrides)
         return
-    from envs.fetch.options import build_config
-
     cls, defaults = importlib.import_module(_OPTIONS[name]).TASKS[name]
     build_config(cls, defaults, overrides)
 

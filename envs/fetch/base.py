@@ -1,28 +1,5 @@
-"""Fetch-style tasks on a primitive Cartesian gripper (shared machinery).
-
-The conventions of gymnasium-robotics Fetch are kept (docs/fetch_fidelity.md): 25 Hz
-control (20 substeps of 2 ms), 50-step episodes without early termination, action
-``[dx, dy, dz, grip]`` in [-1, 1] with a 5 cm displacement scale, the 25-D observation order,
-goal sampling, sparse reward ``-(d > 0.05)`` (dense ``-d`` as an option).
-
-The 7-DoF arm and its meshes are replaced by a gravity-compensated gripper on three
-world-aligned slide joints driven by position servos: the servo target is the current grip
-position plus the commanded displacement, what Fetch does with its mocap weld, without the
-weld's constraint rows. The servo's stiffness and damping are fitted to the real gripper's
-measured lag (0.61 of the command realised in a first step from rest, 0.66 in later ones; the
-assets say how). Resets put the gripper where the real envs' resets do (``initial_gripper``,
-measured on the v4 envs). With ``block_gripper`` the fingers are fixed closed and read 0,
-as the real env pins them; otherwise the finger servo target is the current opening plus
-``grip``, clamped to [0, 0.2] (Fetch's relative command: 0 holds, +-1 opens or closes fully).
-The table top is a plane while the object's centre is above the table's footprint, and the
-floor once it has left it, so an object pushed over an edge falls.
-
-Per-episode randomisation (driven by the reset key): table-object friction, object mass and
-object size, each uniform in its configured range, applied by replacing those fields of
-the MJX model inside ``step`` (the values live in ``EnvState.info["params"]``). The size is the
-object geom's first size entry (a box's half-size, a cylinder's radius); the geom, its
-bounding radius and its rest height above the table scale uniformly with it.
-"""
+"""The Fetch tasks' shared env, :class:`FetchBase`, on a primitive Cartesian gripper, with its
+rotation helpers; each task (``reach.py``, ``push.py``, ...) sets its scene and defaults."""
 
 from __future__ import annotations
 
@@ -34,10 +11,9 @@ from envs.mjx_quiet import mjx
 
 from envs import mjcf
 from envs.env import Env, EnvState
-from envs.fetch.options import FetchConfig, build_config  # noqa: F401 - the tasks' options, re-exported
+from envs.fetch.options import DISPLACEMENT, FetchConfig
 
 TABLE_Z = 0.4
-DISPLACEMENT = 0.05  # m per unit action
 FINGER_CTRL_MAX = 0.2  # the real finger actuators' ctrlrange is [0, 0.2]
 # The grip height at which the real pads rest on the table (Slide's reset, pressed onto it): where
 # the pads collide with the table (Push, Slide) the table stops the gripper; elsewhere the
@@ -79,7 +55,31 @@ def goal_distance(a: jax.Array, b: jax.Array) -> jax.Array:
 
 
 class FetchBase(Env):
-    """Shared Fetch machinery. Subclasses set ``ASSET`` and implement the task hooks."""
+    """Fetch-style task on a primitive Cartesian gripper; subclasses set ``ASSET`` and the hooks.
+
+    The conventions of gymnasium-robotics Fetch are kept (docs/fetch_fidelity.md): 25 Hz
+    control (20 substeps of 2 ms), 50-step episodes without early termination, action
+    ``[dx, dy, dz, grip]`` in [-1, 1] with a 5 cm displacement scale, the 25-D observation order,
+    goal sampling, sparse reward ``-(d > 0.05)`` (dense ``-d`` as an option).
+
+    The 7-DoF arm and its meshes are replaced by a gravity-compensated gripper on three
+    world-aligned slide joints driven by position servos: the servo target is the current grip
+    position plus the commanded displacement, what Fetch does with its mocap weld, without the
+    weld's constraint rows. The servo's stiffness and damping are fitted to the real gripper's
+    measured lag (0.61 of the command realised in a first step from rest, 0.66 in later ones; the
+    assets say how). Resets put the gripper where the real envs' resets do (``initial_gripper``,
+    measured on the v4 envs). With ``block_gripper`` the fingers are fixed closed and read 0,
+    as the real env pins them; otherwise the finger servo target is the current opening plus
+    ``grip``, clamped to [0, 0.2] (Fetch's relative command: 0 holds, +-1 opens or closes fully).
+    The table top is a plane while the object's centre is above the table's footprint, and the
+    floor once it has left it, so an object pushed over an edge falls.
+
+    Per-episode randomisation (driven by the reset key): table-object friction, object mass and
+    object size, each uniform in its configured range, applied by replacing those fields of
+    the MJX model inside ``step`` (the values live in ``EnvState.info["params"]``). The size is the
+    object geom's first size entry (a box's half-size, a cylinder's radius); the geom, its
+    bounding radius and its rest height above the table scale uniformly with it.
+    """
 
     ASSET: str = ""
     HAS_OBJECT: bool = True
@@ -95,7 +95,13 @@ class FetchBase(Env):
         self.dt = cfg.n_substeps * cfg.timestep
         self.mj_model = load_model(self.ASSET, cfg)
         self.mjx_model = mjx.put_model(self.mj_model)
-        m = self.mj_model
+        self._init_gripper(self.mj_model, cfg)
+        if self.HAS_OBJECT:
+            self._init_object(self.mj_model)
+        self._data0 = mjx.make_data(self.mjx_model)
+
+    def _init_gripper(self, m: mujoco.MjModel, cfg: FetchConfig) -> None:
+        """The grip's and fingers' ids and addresses, its servo range, and its reset position."""
         self._grip_site = m.site("grip").id
         self._grip_home = jnp.asarray(m.body("gripper").pos, jnp.float32)
         self._grip_qadr = jnp.asarray([m.joint(n).qposadr[0] for n in ("grip_x", "grip_y", "grip_z")])
@@ -120,36 +126,37 @@ class FetchBase(Env):
         if not np.all((lo_xyz <= cfg.initial_gripper) & (np.asarray(cfg.initial_gripper) <= hi_xyz)):
             raise ValueError(f"initial_gripper {cfg.initial_gripper} is outside the gripper's reach "
                              f"{lo_xyz.round(4).tolist()} .. {hi_xyz.round(4).tolist()}")
-        if self.HAS_OBJECT:
-            self._obj_body = m.body("object").id
-            self._obj_geom = m.geom("object").id
-            self._obj_qadr = int(m.joint("object").qposadr[0])
-            self._obj_vadr = int(m.joint("object").dofadr[0])
-            self._table_pair = m.pair("object_table").id
-            self._table_top = m.geom("table_top").id
-            table = m.geom("table_vis")
-            centre = np.asarray(m.body("table").pos)[:2] + np.asarray(table.pos)[:2]
-            self._table_lo = jnp.asarray(centre - table.size[:2], jnp.float32)
-            self._table_hi = jnp.asarray(centre + table.size[:2], jnp.float32)
-            size0 = m.geom_size[self._obj_geom]
-            # Per unit of size[0]: the geom's size vector, bounding radius and rest height.
-            self._geom_size_per_size = jnp.asarray(size0 / size0[0], jnp.float32)
-            self._rbound_per_size = float(m.geom_rbound[self._obj_geom] / size0[0])
-            gtype = int(m.geom_type[self._obj_geom])
-            if gtype not in _HALF_HEIGHT_INDEX:
-                raise ValueError(f"{self.ASSET}: object geom must be a box or a cylinder, got type {gtype}")
-            self._rest_per_size = float(size0[_HALF_HEIGHT_INDEX[gtype]] / size0[0])
-            self._inertia_per_mass_size2 = jnp.asarray(
-                m.body_inertia[self._obj_body] / (m.body_mass[self._obj_body] * size0[0] ** 2),
-                jnp.float32,
-            )
-            # mj_setConst's inverse weights of the free object (MJX scales the contacts'
-            # softness by them) are 1/mass for its translation and 1/(mass size[0]^2) for its
-            # rotation: these are their factors, so a randomised box gets its own.
-            mass0, v = m.body_mass[self._obj_body], self._obj_vadr
-            self._body_invweight_per = m.body_invweight0[self._obj_body] * mass0 * np.array([1.0, size0[0] ** 2])
-            self._dof_invweight_per = m.dof_invweight0[v:v + 6] * mass0 * np.repeat([1.0, size0[0] ** 2], 3)
-        self._data0 = mjx.make_data(self.mjx_model)
+
+    def _init_object(self, m: mujoco.MjModel) -> None:
+        """The object's and table's ids and addresses, and the per-size factors of its randomisation."""
+        self._obj_body = m.body("object").id
+        self._obj_geom = m.geom("object").id
+        self._obj_qadr = int(m.joint("object").qposadr[0])
+        self._obj_vadr = int(m.joint("object").dofadr[0])
+        self._table_pair = m.pair("object_table").id
+        self._table_top = m.geom("table_top").id
+        table = m.geom("table_vis")
+        centre = np.asarray(m.body("table").pos)[:2] + np.asarray(table.pos)[:2]
+        self._table_lo = jnp.asarray(centre - table.size[:2], jnp.float32)
+        self._table_hi = jnp.asarray(centre + table.size[:2], jnp.float32)
+        size0 = m.geom_size[self._obj_geom]
+        # Per unit of size[0]: the geom's size vector, bounding radius and rest height.
+        self._geom_size_per_size = jnp.asarray(size0 / size0[0], jnp.float32)
+        self._rbound_per_size = float(m.geom_rbound[self._obj_geom] / size0[0])
+        gtype = int(m.geom_type[self._obj_geom])
+        if gtype not in _HALF_HEIGHT_INDEX:
+            raise ValueError(f"{self.ASSET}: object geom must be a box or a cylinder, got type {gtype}")
+        self._rest_per_size = float(size0[_HALF_HEIGHT_INDEX[gtype]] / size0[0])
+        self._inertia_per_mass_size2 = jnp.asarray(
+            m.body_inertia[self._obj_body] / (m.body_mass[self._obj_body] * size0[0] ** 2),
+            jnp.float32,
+        )
+        # mj_setConst's inverse weights of the free object (MJX scales the contacts' softness
+        # by them) are 1/mass for its translation and 1/(mass size[0]^2) for its rotation:
+        # these are their factors, so a randomised box gets its own.
+        mass0, v = m.body_mass[self._obj_body], self._obj_vadr
+        self._body_invweight_per = m.body_invweight0[self._obj_body] * mass0 * np.array([1.0, size0[0] ** 2])
+        self._dof_invweight_per = m.dof_invweight0[v:v + 6] * mass0 * np.repeat([1.0, size0[0] ** 2], 3)
 
     # ---- randomisation -------------------------------------------------------------------
     def _sample_params(self, key: jax.Array) -> dict:

@@ -11,8 +11,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from envs.controller import Controller, gate
-
-DISPLACEMENT = 0.05  # m per unit action, as in the env
+from envs.fetch.options import DISPLACEMENT
 
 
 def _to_action(delta_xyz, grip_cmd):

@@ -1,18 +1,7 @@
-"""Baseline controllers of FetchSlide (Slap, Friction) and FetchPickAndPlace (Perfect, Sticky).
-
-The Residual Policy Learning report, sections 5.1, 5.2 and appendices B.1, B.2. Same style as
-``controllers.py``: one code path per controller, phases blended by products of ``gate``s
-(hard steps by default, sigmoids when built ``differentiable``). Observation indices (one env, Fetch layout):
-``grip = o[0:3]``, ``object = o[3:6]``, finger joint positions ``o[9:11]``.
-
-The slide controllers are stateful: the appendix plans the strike from the puck's INITIAL
-position and times it from the start of the acceleration, and once the puck moves neither is
-in the observation. Their state (per env, reset with the episode) is
-``{"puck0": [3], "latched", "armed", "t", "released"}``: the puck position latched on the first
-call, whether the gripper has reached its start point, the number of control steps since,
-and whether the puck has been struck/released. The state is carried, not differentiated;
-gradients flow through the current step's gates.
-"""
+"""Baseline controllers of FetchSlide (Slap, Friction) and FetchPickAndPlace (Perfect, Sticky):
+the Residual Policy Learning report, sections 5.1, 5.2 and appendices B.1, B.2, in the style of
+``controllers.py`` (phases blended by products of ``gate``s). Observation indices (one env,
+Fetch layout): ``grip = o[0:3]``, ``object = o[3:6]``, finger joint positions ``o[9:11]``."""
 
 from __future__ import annotations
 
@@ -46,6 +35,15 @@ IMPACT_RATIO = 1.0
 
 
 def slide_init_state() -> dict:
+    """The slide controllers' state (per env, reset with the episode).
+
+    They are stateful: the appendix plans the strike from the puck's INITIAL position and times
+    it from the start of the acceleration, and once the puck moves neither is in the
+    observation. ``{"puck0": [3], "latched", "armed", "t", "released"}``: the puck position
+    latched on the first call, whether the gripper has reached its start point, the number of
+    control steps since, and whether the puck has been struck/released. The state is carried,
+    not differentiated; gradients flow through the current step's gates.
+    """
     zero = jnp.zeros((), jnp.float32)
     return {"puck0": jnp.zeros((3,), jnp.float32), "latched": zero, "armed": zero, "t": zero, "released": zero}
 

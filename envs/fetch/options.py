@@ -1,18 +1,17 @@
-"""The Fetch tasks' options (``envs.make(name, **overrides)``) and their defaults, in a module
-that imports no physics: ``envs.check_options`` validates a config's ``env.overrides`` with them
-before MuJoCo, MJX or JAX is imported (the tasks in ``envs/fetch/`` build on them)."""
+"""The Fetch tasks' options and defaults, and the action's displacement scale; no physics, so
+``envs.check_options`` validates a config's ``env.overrides`` before MuJoCo or JAX is imported."""
 
 from __future__ import annotations
 
 import dataclasses
-import math
-from typing import Any
 
-from envs.validation import check_range, did_you_mean
+from envs.options import TaskOptions, choice, nonnegative, positive, positive_int, value_range, vector
+
+DISPLACEMENT = 0.05  # m of grip motion per unit action (the env's step, the controllers' inverse)
 
 
 @dataclasses.dataclass(frozen=True)
-class FetchConfig:
+class FetchConfig(TaskOptions):
     """Task settings; every field can be overridden through ``envs.make(name, **overrides)``.
 
     Attributes:
@@ -39,74 +38,22 @@ class FetchConfig:
         cube's half-size, a cylinder's radius); the geom scales uniformly from its XML size.
     """
 
-    reward_type: str = "sparse"
-    distance_threshold: float = 0.05
-    episode_length: int = 50
-    n_substeps: int = 20
-    timestep: float = 0.002
-    solver_iterations: int = 4
-    ls_iterations: int = 4
+    reward_type: str = choice("sparse", ("sparse", "dense"))
+    distance_threshold: float = positive(0.05)
+    episode_length: int = positive_int(50)
+    n_substeps: int = positive_int(20)
+    timestep: float = positive(0.002)
+    solver_iterations: int = positive_int(4)
+    ls_iterations: int = positive_int(4)
     block_gripper: bool = True
-    initial_gripper: tuple = (1.3418, 0.7491, 0.5347)
-    obj_range: float = 0.15
-    target_range: float = 0.15
-    target_offset: tuple = (0.0, 0.0, 0.0)
+    initial_gripper: tuple = vector((1.3418, 0.7491, 0.5347))
+    obj_range: float = nonnegative(0.15)
+    target_range: float = nonnegative(0.15)
+    target_offset: tuple = vector((0.0, 0.0, 0.0))
     target_in_the_air: bool = False
-    friction_range: tuple = (1.0, 1.0)
-    mass_range: tuple = (2.0, 2.0)
-    size_range: tuple = (0.025, 0.025)
-
-    def validated(self) -> "FetchConfig":
-        errors = []
-
-        def check(cond, msg):
-            if not cond:
-                errors.append(msg)
-
-        check(self.reward_type in ("sparse", "dense"),
-              f"reward_type must be 'sparse' or 'dense', got {self.reward_type!r}")
-        for name in ("episode_length", "n_substeps", "solver_iterations", "ls_iterations"):
-            v = getattr(self, name)
-            check(isinstance(v, int) and not isinstance(v, bool) and v > 0,
-                  f"{name} must be a positive integer, got {v!r}")
-        for name in ("distance_threshold", "timestep"):
-            v = getattr(self, name)
-            check(isinstance(v, (int, float)) and math.isfinite(v) and v > 0,
-                  f"{name} must be a positive finite number, got {v!r}")
-        for name in ("obj_range", "target_range"):
-            v = getattr(self, name)
-            check(isinstance(v, (int, float)) and math.isfinite(v) and v >= 0,
-                  f"{name} must be a finite number >= 0, got {v!r}")
-        for name in ("target_offset", "initial_gripper"):
-            v = getattr(self, name)
-            check(isinstance(v, (tuple, list)) and len(v) == 3
-                  and all(isinstance(x, (int, float)) and math.isfinite(x) for x in v),
-                  f"{name} must be 3 finite numbers, got {v!r}")
-        ranges = {}
-        for name, low in (("friction_range", 0.0), ("mass_range", 1e-6), ("size_range", 0.005)):
-            try:
-                ranges[name] = check_range(name, getattr(self, name), low=low)
-            except ValueError as e:
-                errors.append(str(e))
-        if errors:
-            raise ValueError("invalid task config: " + "; ".join(errors))
-        return dataclasses.replace(
-            self, target_offset=tuple(float(x) for x in self.target_offset),
-            initial_gripper=tuple(float(x) for x in self.initial_gripper), **ranges
-        )
-
-
-def build_config(cls: type, defaults: dict, overrides: dict) -> Any:
-    """A validated config of ``cls`` from task defaults and user overrides."""
-    fields = {f.name for f in dataclasses.fields(cls)}
-    unknown = [k for k in overrides if k not in fields]
-    if unknown:
-        raise ValueError(
-            "unknown task option(s): "
-            + ", ".join(f"{k!r}{did_you_mean(k, fields)}" for k in unknown)
-            + f"; valid: {', '.join(sorted(fields))}"
-        )
-    return cls(**{**defaults, **overrides}).validated()
+    friction_range: tuple = value_range((1.0, 1.0), low=0.0)
+    mass_range: tuple = value_range((2.0, 2.0), low=1e-6)
+    size_range: tuple = value_range((0.025, 0.025), low=0.005)
 
 
 # Each task's defaults over FetchConfig's; TASKS: task name -> (config class, defaults).

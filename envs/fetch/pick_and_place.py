@@ -3,8 +3,9 @@ the air (fingers driven by ``grip``)."""
 
 from __future__ import annotations
 
-from envs.fetch.base import FetchBase, FetchConfig, build_config
-from envs.fetch.options import PICK_AND_PLACE as DEFAULTS
+from envs.fetch.base import FetchBase
+from envs.fetch.options import PICK_AND_PLACE as DEFAULTS, FetchConfig
+from envs.options import build_config
 
 
 class FetchPickAndPlace(FetchBase):

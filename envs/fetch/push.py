@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from envs.fetch.base import FetchBase, FetchConfig, build_config
-from envs.fetch.options import PUSH as DEFAULTS
+from envs.fetch.base import FetchBase
+from envs.fetch.options import PUSH as DEFAULTS, FetchConfig
+from envs.options import build_config
 
 
 class FetchPush(FetchBase):

@@ -8,8 +8,9 @@ slide, as in Fetch.
 
 from __future__ import annotations
 
-from envs.fetch.base import FetchBase, FetchConfig, build_config
-from envs.fetch.options import SLIDE as DEFAULTS
+from envs.fetch.base import FetchBase
+from envs.fetch.options import SLIDE as DEFAULTS, FetchConfig
+from envs.options import build_config
 
 
 class FetchSlide(FetchBase):

@@ -1,48 +1,9 @@
-"""Baseline ``tau_ctl`` controllers of the pusher (Chen, Dai and Kövecses' pusher paper, eq. 2).
-
-**"baseline"**: trajectory planning + position control (the paper's law, the configs'
-default). From the phase and the goal in the observation, the design of
-:mod:`envs.pusher.trajectory` gives the tip target ``x_d``, its velocity ``v_d`` and the force
-``F_d`` the tip should apply on the box. Task-space PD on ``(x, y, phi)`` (tip centre and tip
-link heading, which resolves the arm's redundancy: the tip link points into the pushed face)
-with ``F_d`` fed forward, mapped by the Jacobian transpose, plus the bias forces
-``qfrc_bias`` from the observation:
-
-    tau_ctl = J(q)^T [kp (x_d - x) + kd (v_d - J_xy qd) + F_d ;
-                      kr (phi_d - phi) + dr (omega_d - phi_dot)] + qfrc_bias
-
-It tracks the design in the world frame, open loop in the box pose.
-
-**"feedback"**: the same task-space PD, placed on the ACTUAL box face (the observed pose
-``p, theta`` and twist ``v, omega``) with the contact offset fed back. With ``R = R(theta)``
-(body x: the pushed face's normal, body y: along the face), the design's pose ``p_d,
-theta_d``, velocity ``v_d`` and its constant body-frame plan (force ``F``, offset ``s_c``,
-rate ``omega_d``; :func:`envs.pusher.trajectory.body_plan`):
-
-    e = R^T (p_d - p),  e_v = R^T (v_d - v)                   box position / velocity error
-    e_th = wrap(theta_d + k_steer e_y - theta),  e_w = omega_d - omega
-    s = clip(s_c + k_th e_th + k_w e_w + k_lat e_y + k_vlat e_v,y,  |s| <= hy - r_tip)
-    x* = p + R (depth, s),  depth = [R^T (x_tip,d - p)]_x      push progress kept from the design
-    F_tip = R diag(kp, kp_face) R^T (x* - x) + kd (v_tip,d - J_xy qd) + force_ff R F
-    tau_ctl = J^T [F_tip ; kr wrap(theta + pi - phi) + dr (omega - phi_dot)] + qfrc_bias
-
-Torque balance about the box centre: the push is on the +x face with ``F_x < 0``, torque
-``hx F_y - s F_x``, so a larger ``s`` turns the box counter-clockwise (``k_th, k_w > 0``).
-The tip sticks to the face (tip-box friction 0.5), so a change of ``s`` acts first as a
-lateral force on the box (the along-face stiffness ``kp_face`` against the face) and moves
-the contact point only once it leaves the friction cone and the tip slides; the lateral
-terms ``k_lat, k_vlat, k_steer`` correct the sideways drift this leaves. The default gains
-come from a search over simulated episodes of both tasks (benchmarks/RESULTS.md); because
-the channels interact through the sticking contact, the signs of the lateral terms are
-empirical rather than derived one by one. After the push (``phase >= 1``) the feed-forward
-and the design's rates are off; the tip holds the design's final depth into the face.
-
-Both: the action is ``tau_ctl / TAU_MAX`` clipped to [-1, 1]. The design uses the
-controller's own nominal box (mass, friction), not the episode's randomised one. The only
-switch is the end of the push (``phase >= 1``), a :func:`envs.controller.gate`, so with
-``differentiable`` both laws are smooth (``clip`` and ``wrap`` aside) in the observation and
-the parameters.
-"""
+"""Baseline ``tau_ctl`` controllers of the pusher (Chen, Dai and Kövecses' pusher paper, eq. 2):
+"baseline" (:func:`baseline_torque`) and "feedback" (:func:`feedback_torque`). Both act
+``tau_ctl / TAU_MAX`` clipped to [-1, 1], design against their own nominal box (mass, friction;
+not the episode's randomised one) and switch only at the end of the push (``phase >= 1``, a
+:func:`envs.controller.gate`), so with ``differentiable`` they are smooth (``clip`` and ``wrap``
+aside) in the observation and the parameters."""
 
 from __future__ import annotations
 
@@ -91,7 +52,20 @@ def design(obs, params, differentiable) -> trajectory.Desired:
 
 
 def baseline_torque(obs, params, differentiable):
-    """``tau_ctl [3]`` (N m) for one env's goal observation."""
+    """``tau_ctl [3]`` (N m) of the "baseline" law for one env's goal observation.
+
+    Trajectory planning + position control (the paper's law, the configs' default). From the
+    phase and the goal in the observation, the design of :mod:`envs.pusher.trajectory` gives the
+    tip target ``x_d``, its velocity ``v_d`` and the force ``F_d`` the tip should apply on the box.
+    Task-space PD on ``(x, y, phi)`` (tip centre and tip link heading, which resolves the arm's
+    redundancy: the tip link points into the pushed face) with ``F_d`` fed forward, mapped by the
+    Jacobian transpose, plus the bias forces ``qfrc_bias`` from the observation:
+
+        tau_ctl = J(q)^T [kp (x_d - x) + kd (v_d - J_xy qd) + F_d ;
+                          kr (phi_d - phi) + dr (omega_d - phi_dot)] + qfrc_bias
+
+    It tracks the design in the world frame, open loop in the box pose.
+    """
     d = design(obs, params, differentiable)
     tip, phi, jac, xd = _arm(obs, params)
     force = params["kp"] * (d.tip - tip) + params["kd"] * (d.tip_vel - xd[:2]) + params["force_ff"] * d.force
@@ -155,7 +129,32 @@ FEEDBACK_RANGES = {
 
 
 def feedback_torque(obs, params, differentiable):
-    """``tau_ctl [3]`` (N m) of the closed-loop law for one env (see the module docstring)."""
+    """``tau_ctl [3]`` (N m) of the closed-loop "feedback" law for one env.
+
+    The same task-space PD, placed on the ACTUAL box face (the observed pose ``p, theta`` and
+    twist ``v, omega``) with the contact offset fed back. With ``R = R(theta)``
+    (body x: the pushed face's normal, body y: along the face), the design's pose ``p_d,
+    theta_d``, velocity ``v_d`` and its constant body-frame plan (force ``F``, offset ``s_c``,
+    rate ``omega_d``; :func:`envs.pusher.trajectory.body_plan`):
+
+        e = R^T (p_d - p),  e_v = R^T (v_d - v)                   box position / velocity error
+        e_th = wrap(theta_d + k_steer e_y - theta),  e_w = omega_d - omega
+        s = clip(s_c + k_th e_th + k_w e_w + k_lat e_y + k_vlat e_v,y,  |s| <= hy - r_tip)
+        x* = p + R (depth, s),  depth = [R^T (x_tip,d - p)]_x      push progress kept from the design
+        F_tip = R diag(kp, kp_face) R^T (x* - x) + kd (v_tip,d - J_xy qd) + force_ff R F
+        tau_ctl = J^T [F_tip ; kr wrap(theta + pi - phi) + dr (omega - phi_dot)] + qfrc_bias
+
+    Torque balance about the box centre: the push is on the +x face with ``F_x < 0``, torque
+    ``hx F_y - s F_x``, so a larger ``s`` turns the box counter-clockwise (``k_th, k_w > 0``).
+    The tip sticks to the face (tip-box friction 0.5), so a change of ``s`` acts first as a
+    lateral force on the box (the along-face stiffness ``kp_face`` against the face) and moves
+    the contact point only once it leaves the friction cone and the tip slides; the lateral
+    terms ``k_lat, k_vlat, k_steer`` correct the sideways drift this leaves. The default gains
+    come from a search over simulated episodes of both tasks (benchmarks/RESULTS.md); because
+    the channels interact through the sticking contact, the signs of the lateral terms are
+    empirical rather than derived one by one. After the push (``phase >= 1``) the feed-forward
+    and the design's rates are off; the tip holds the design's final depth into the face.
+    """
     o = obs["observation"]
     pose, twist = o[spec.POSE], o[spec.TWIST]
     moving = gate(1.0 - o[spec.PHASE], differentiable)

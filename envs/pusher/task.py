@@ -1,66 +1,5 @@
-r"""PusherPolicy1 / PusherPolicy2: a planar three-link arm pushes a box along a
-design (Chen, Dai and Kövecses' pusher paper, "the paper" below).
-
-**Physics** (``assets/pusher.xml``). Three revolute joints with torque motors
-``tau = TAU_MAX * ctrl``; a box on the floor (slide x, slide y, hinge z, plus slide z so the
-floor carries its weight); a sphere tip; explicit contact pairs tip-box and box-floor, both
-frictional (condim 3, elliptic cones). MuJoCo's constraint solver stands in for the LCP of
-the paper's eq. (1). Per physics step ``h`` it solves, for the contact forces, the convex problem
-
-    min_{v+}  1/2 (v+ - v_s)^T M (v+ - v_s) + soft-constraint cost,   v_s = v + h M^{-1} (Q_a - c),
-
-whose optimality conditions are eq. (1) with regularised complementarity:
-
-============  ==========================================================================
-eq. (1)       MuJoCo / MJX
-============  ==========================================================================
-M             joint-space inertia ``M(q)`` of the arm and the box together (7 dofs)
-c             bias forces ``qfrc_bias`` (Coriolis, centrifugal; gravity loads only slide z)
-Q_a           ``qfrc_actuator = TAU_MAX * ctrl`` on the three joints (tau1, tau2, tau3)
-A             contact Jacobian ``efc_J``: rows of each contact's normal and two tangents
-lambda_n      normal rows of ``efc_force`` (>= 0: unilateral)
-lambda_t      tangential rows, inside the elliptic cone ``|lambda_t| <= mu lambda_n``
-w = A v+      constraint velocities; complementarity ``w_n lambda_n = 0`` is softened by
-              ``solref`` / ``solimp`` (a spring-damper of time constant 0.02 s tip-box,
-              0.1 s box-floor), so contacts penetrate slightly and sliding contacts separate
-              at a small rate (see the XML note)
-mu            ``pair friction``: 0.5 tip-box, 0.3 box-floor (randomisable)
-h             ``opt.timestep`` = 2 ms (semi-implicit Euler), 5 substeps per control step
-============  ==========================================================================
-
-**Control step** 10 ms (5 x 2 ms): the reward tracks contact forces whose tip-box dynamics
-have a 20 ms time constant, so a slower control step could not regulate them; 500 steps make
-the paper's episode and the design's 5 s duration (box speed ~ 9 cm/s, quasi-static: m a is
-under 0.5% of the floor friction).
-
-**MDP.** Action ``[3]`` in [-1, 1]: normalised torques of all three joints (``tau_ctl /
-TAU_MAX`` plus the residual, the paper's eq. 2). ``residual_joints`` selects the joints the policy
-may change: on the others the task replaces the action by the controller's own
-(``masked_controller``: the baseline, or the feedback law when the residual sits on it, with
-default parameters), i.e. the residual there is masked to zero. Observation ``[18]`` (layout in :mod:`envs.pusher.spec`): joint
-angles, velocities and bias forces, box pose and velocity, the tip's contact force on the
-box (world frame, mean over the step's substeps) and the phase ``t / push_duration``. Goal
-form: ``achieved_goal`` = box pose ``(x, y, theta)``, ``desired_goal`` = final pose.
-
-**Reward** (``reward_type``): "force" is the paper's, ``-|lambda - F_d|`` (N) per step with
-``F_d`` the designed force (:mod:`envs.pusher.trajectory`, for the ranges' midpoint mass and
-friction) and ``lambda`` the measured contact force; it is not a function of the goals, so
-train it with ``train.her_strategy: none``. The goal forms work with HER: "sparse" ``-(not
-success)``, "dense" ``-|achieved - desired|``. Success: final translation AND rotation errors
-under ``success_threshold`` percent.
-
-**Metrics** per step: ``translation_error_pct = 100 |p - p_f| / |p_f - p_0|``,
-``rotation_error_pct = 100 |theta - theta_f| / |theta_f - theta_0|`` (their value at the last
-step is the paper's final error), ``force_error`` (N), ``mean_force_error`` (episode mean so
-far), ``is_success``.
-
-**Reset.** The box rests at the start pose; the arm starts at rest with its tip touching the
-designed contact point (inverse kinematics, :meth:`PusherTask.home_pose`).
-
-**Randomisation** (reset key): the final angle, uniform in ``final_angle_range`` (degrees);
-box mass and box-floor friction uniform in their ranges (degenerate by default), applied by
-replacing MJX model fields.
-"""
+"""PusherPolicy1 / PusherPolicy2: a planar three-link arm pushes a box along a design (Chen, Dai
+and Kövecses' pusher paper), on MJX; :class:`PusherTask` documents the physics and the MDP."""
 
 from __future__ import annotations
 
@@ -75,7 +14,7 @@ from mujoco.mjx._src import support  # contact_force: no public MJX equivalent y
 
 from envs import mjcf
 from envs.env import Env, EnvState
-from envs.fetch.options import build_config
+from envs.options import build_config
 from envs.pusher import kinematics, spec, trajectory
 from envs.pusher.options import _REGISTRY_NAME, POLICY1, POLICY2, PusherConfig, _registry
 
@@ -131,7 +70,70 @@ def rotation_error_pct(achieved, desired, start):
 
 
 class PusherTask(Env):
-    """Shared pusher machinery; subclasses set ``DEFAULTS`` (final pose and angle range)."""
+    r"""Shared pusher machinery ("the paper": Chen, Dai and Kövecses' pusher paper); subclasses set
+    ``DEFAULTS`` (final pose and angle range).
+
+    **Physics** (``assets/pusher.xml``). Three revolute joints with torque motors
+    ``tau = TAU_MAX * ctrl``; a box on the floor (slide x, slide y, hinge z, plus slide z so the
+    floor carries its weight); a sphere tip; explicit contact pairs tip-box and box-floor, both
+    frictional (condim 3, elliptic cones). MuJoCo's constraint solver stands in for the LCP of
+    the paper's eq. (1). Per physics step ``h`` it solves, for the contact forces, the convex problem
+
+        min_{v+}  1/2 (v+ - v_s)^T M (v+ - v_s) + soft-constraint cost,   v_s = v + h M^{-1} (Q_a - c),
+
+    whose optimality conditions are eq. (1) with regularised complementarity:
+
+    ============  ==========================================================================
+    eq. (1)       MuJoCo / MJX
+    ============  ==========================================================================
+    M             joint-space inertia ``M(q)`` of the arm and the box together (7 dofs)
+    c             bias forces ``qfrc_bias`` (Coriolis, centrifugal; gravity loads only slide z)
+    Q_a           ``qfrc_actuator = TAU_MAX * ctrl`` on the three joints (tau1, tau2, tau3)
+    A             contact Jacobian ``efc_J``: rows of each contact's normal and two tangents
+    lambda_n      normal rows of ``efc_force`` (>= 0: unilateral)
+    lambda_t      tangential rows, inside the elliptic cone ``|lambda_t| <= mu lambda_n``
+    w = A v+      constraint velocities; complementarity ``w_n lambda_n = 0`` is softened by
+                  ``solref`` / ``solimp`` (a spring-damper of time constant 0.02 s tip-box,
+                  0.1 s box-floor), so contacts penetrate slightly and sliding contacts separate
+                  at a small rate (see the XML note)
+    mu            ``pair friction``: 0.5 tip-box, 0.3 box-floor (randomisable)
+    h             ``opt.timestep`` = 2 ms (semi-implicit Euler), 5 substeps per control step
+    ============  ==========================================================================
+
+    **Control step** 10 ms (5 x 2 ms): the reward tracks contact forces whose tip-box dynamics
+    have a 20 ms time constant, so a slower control step could not regulate them; 500 steps make
+    the paper's episode and the design's 5 s duration (box speed ~ 9 cm/s, quasi-static: m a is
+    under 0.5% of the floor friction).
+
+    **MDP.** Action ``[3]`` in [-1, 1]: normalised torques of all three joints
+    (``tau_ctl / TAU_MAX`` plus the residual, the paper's eq. 2). ``residual_joints`` selects the
+    joints the policy may change: on the others the task replaces the action by the controller's
+    own (``masked_controller``: the baseline, or the feedback law when the residual sits on it,
+    with default parameters), i.e. the residual there is masked to zero. Observation ``[18]``
+    (layout in :mod:`envs.pusher.spec`): joint angles, velocities and bias forces, box pose and
+    velocity, the tip's contact force on the box (world frame, mean over the step's substeps)
+    and the phase ``t / push_duration``. Goal form: ``achieved_goal`` = box pose
+    ``(x, y, theta)``, ``desired_goal`` = final pose.
+
+    **Reward** (``reward_type``): "force" is the paper's, ``-|lambda - F_d|`` (N) per step with
+    ``F_d`` the designed force (:mod:`envs.pusher.trajectory`, for the ranges' midpoint mass and
+    friction) and ``lambda`` the measured contact force; it is not a function of the goals, so
+    train it with ``train.her_strategy: none``. The goal forms work with HER: "sparse" ``-(not
+    success)``, "dense" ``-|achieved - desired|``. Success: final translation AND rotation errors
+    under ``success_threshold`` percent.
+
+    **Metrics** per step: ``translation_error_pct = 100 |p - p_f| / |p_f - p_0|``,
+    ``rotation_error_pct = 100 |theta - theta_f| / |theta_f - theta_0|`` (their value at the last
+    step is the paper's final error), ``force_error`` (N), ``mean_force_error`` (episode mean so
+    far), ``is_success``.
+
+    **Reset.** The box rests at the start pose; the arm starts at rest with its tip touching the
+    designed contact point (inverse kinematics, :meth:`PusherTask.home_pose`).
+
+    **Randomisation** (reset key): the final angle, uniform in ``final_angle_range`` (degrees);
+    box mass and box-floor friction uniform in their ranges (degenerate by default), applied by
+    replacing MJX model fields.
+    """
 
     DEFAULTS: dict = {}
     action_size = 3

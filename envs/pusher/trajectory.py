@@ -1,41 +1,8 @@
-r"""Designed box trajectory and the contact point / force that realise it (Chen, Dai and
-Kövecses' pusher paper).
+"""Designed box trajectory and the contact point / force that realise it (Chen, Dai and
+Kövecses' pusher paper): :func:`pose` derives the motion, :func:`body_plan` the wrench.
 
 Poses are ``(x, y, theta)``; 2-D cross product ``a x b = a_x b_y - a_y b_x``; ``J = [[0, -1],
 [1, 0]]`` turns a vector by +90 deg; ``R(a)`` is the rotation by ``a``.
-
-**Motion.** Any planar displacement from ``(p0, theta0)`` to ``(pf, thetaf)`` with
-``D = thetaf - theta0 != 0`` is a rotation by ``D`` about one fixed point, the pole ``c``:
-``pf - c = R(D) (p0 - c)``, so
-
-    c = (I - R(D))^{-1} (pf - R(D) p0),   (I - R(D))^{-1} = [[1 - cos D, -sin D],
-                                                           [sin D, 1 - cos D]] / (2 - 2 cos D).
-
-Along the design the box turns about ``c`` at the constant rate ``omega = D / T`` (T the
-duration, phase ``s = t / T`` in [0, 1]):
-
-    theta(s) = theta0 + D s,   p(s) = c + R(D s) (p0 - c),
-    v = omega J (p - c),       a = -omega^2 (p - c)   (centripetal; alpha = 0).
-
-**Wrench (quasi-static).** In the box frame the pole ``c_b = R(theta0)^T (c - p0)`` is fixed,
-so every body-frame quantity below is constant along the trajectory. The floor carries the
-box on its four bottom corners ``x_i = (+-hx, +-hy)`` (exactly MuJoCo's box-plane contacts),
-each loaded with ``N = m g / 4``; Coulomb friction opposes each corner's sliding velocity
-``v_i = omega J (x_i - c_b)``:
-
-    f_i = -mu N v_i / |v_i|,   F_fr = sum_i f_i,   tau_fr = sum_i x_i x f_i.
-
-Newton-Euler with the pushing force ``F`` applied at ``r_c`` on the box:
-
-    F + F_fr = m a_b = m omega^2 c_b,        r_c x F + tau_fr = I alpha = 0.
-
-The push acts on the box's +x face, ``r_c = (hx, s_c)``; the torque balance is linear in the
-offset along the face: ``hx F_y - s_c F_x + tau_fr = 0``, so ``s_c = (hx F_y + tau_fr) / F_x``
-(clipped to the face). The contact is unilateral: it can only push, ``F_x < 0`` (into the
-face), and sticks if ``|F_y| <= mu_tip |F_x|``; :func:`body_plan` reports both quantities and
-the tests check them over the tasks' goal ranges. In the world frame ``F_w = R(theta) F``, and
-the tip centre (radius ``r``) tracks ``x_tip = p + R(theta) (hx + r, s_c)`` at velocity
-``omega J (x_tip - c)``.
 """
 
 from __future__ import annotations
@@ -112,14 +79,49 @@ def pole(start, goal):
 
 
 def pose(start, goal, s):
-    """Designed box pose ``[3]`` at phase ``s`` in [0, 1]."""
+    """Designed box pose ``[3]`` at phase ``s`` in [0, 1].
+
+    Any planar displacement from ``(p0, theta0)`` to ``(pf, thetaf)`` with
+    ``D = thetaf - theta0 != 0`` is a rotation by ``D`` about one fixed point, the pole ``c``:
+    ``pf - c = R(D) (p0 - c)``, so
+
+        c = (I - R(D))^{-1} (pf - R(D) p0),   (I - R(D))^{-1} = [[1 - cos D, -sin D],
+                                                               [sin D, 1 - cos D]] / (2 - 2 cos D).
+
+    Along the design the box turns about ``c`` at the constant rate ``omega = D / T`` (T the
+    duration, phase ``s = t / T`` in [0, 1]):
+
+        theta(s) = theta0 + D s,   p(s) = c + R(D s) (p0 - c),
+        v = omega J (p - c),       a = -omega^2 (p - c)   (centripetal; alpha = 0).
+    """
     c = pole(start, goal)
     a = (goal[2] - start[2]) * s
     return jnp.concatenate([c + rot(a) @ (start[:2] - c), jnp.reshape(start[2] + a, (1,))])
 
 
 def body_plan(start, goal, duration, box: BoxSpec) -> BodyPlan:
-    """The constant body-frame pushing force and contact offset of the design (see module)."""
+    """The constant body-frame pushing force and contact offset of the design (quasi-static).
+
+    In the box frame the pole ``c_b = R(theta0)^T (c - p0)`` is fixed, so every body-frame
+    quantity below is constant along the trajectory. The floor carries the box on its four bottom
+    corners ``x_i = (+-hx, +-hy)`` (exactly MuJoCo's box-plane contacts), each loaded with
+    ``N = m g / 4``; Coulomb friction opposes each corner's sliding velocity
+    ``v_i = omega J (x_i - c_b)``:
+
+        f_i = -mu N v_i / |v_i|,   F_fr = sum_i f_i,   tau_fr = sum_i x_i x f_i.
+
+    Newton-Euler with the pushing force ``F`` applied at ``r_c`` on the box:
+
+        F + F_fr = m a_b = m omega^2 c_b,        r_c x F + tau_fr = I alpha = 0.
+
+    The push acts on the box's +x face, ``r_c = (hx, s_c)``; the torque balance is linear in the
+    offset along the face: ``hx F_y - s_c F_x + tau_fr = 0``, so ``s_c = (hx F_y + tau_fr) / F_x``
+    (clipped to the face). The contact is unilateral: it can only push, ``F_x < 0`` (into the
+    face), and sticks if ``|F_y| <= mu_tip |F_x|``; the plan's force tells both, and the tests
+    check them over the tasks' goal ranges. In the world frame ``F_w = R(theta) F``, and
+    the tip centre (radius ``r``) tracks ``x_tip = p + R(theta) (hx + r, s_c)`` at velocity
+    ``omega J (x_tip - c)``.
+    """
     hx, hy = box.half_size
     omega = (goal[2] - start[2]) / duration
     c_b = rot(start[2]).T @ (pole(start, goal) - start[:2])

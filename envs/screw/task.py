@@ -1,82 +1,5 @@
-"""ScrewCap / ScrewCapTighten: turn a grasped bottle cap on a helical joint (after the
-Twist-RL report, "the report" below).
-
-Physics (``assets/cap.xml``). The cap body carries a hinge and a slide about the same axis,
-coupled by the joint equality ``q_slide = pitch * q_hinge`` (polycoef ``0 pitch 0 0 0``,
-``solimp 0.9999 0.9999 0.001``); ``gravcomp`` cancels its weight (the report ignores mass). The
-action is the axial torque ``tau_z = tau_max * a``, ``a`` in [-1, 1], applied by a motor on
-the hinge. The cap's inertia is the effective inertia of the grasped cap and hand about the
-axis, and a viscous hinge damping (thread lubricant, wrist compliance) bounds its speed, so
-the motion is close to the report's quasi-static picture. Contacts are off.
-
-Friction (the report's section 4.1). The hinge ``frictionloss`` (a Coulomb friction constraint; MJX
-supports it, and ``solimpfriction 0.999`` keeps creep below 0.01 rad/s at 90% of the limit)
-is set by the task before every physics substep:
-
-- sealed (``broken == 0``): the breakaway torque;
-- broken free, ``|omega| < stick_velocity``: the static friction torque;
-- broken free and turning: the (lower) dynamic friction torque.
-
-The seal breaks, for good, at the first control step whose ``|tau_z|`` exceeds the breakaway
-torque (either sign); the flag lives in ``EnvState.info["broken"]``.
-
-Solver. The Newton solver runs ``solver_iterations`` 4 with ``ls_iterations`` 16. At 8
-line-search iterations (the Fetch tasks' setting) the thread held while the torque changed
-smoothly but broke whenever it dropped sharply: a cap turning at 7 rad/s, its torque cut to
-0, stopped within a few substeps while the line search failed near the stiff friction
-constraint's kink, and the slide chattered free of the hinge, |q_slide - pitch * q_hinge|
-up to several cm (the goal is ~4 mm). At 9 it still broke on 0.1 % of random bang-bang
-episodes; 10 held them all, and 16 leaves a margin. Under vmap MJX runs the full line
-search on every step, so the margin costs time (~27 % against 8, measured on a 2-core
-CPU; docs/solver.md). C MuJoCo's line search needs 50 on the same states:
-``tests/test_screw.py`` compares MJX against C at 50.
-
-Axis. The ``bottle`` body's orientation (``body_quat``) sets the screw axis ``h``: the
-configured ``axis`` tilted by an angle drawn from ``axis_tilt_range`` about a uniformly random
-perpendicular direction. ``h`` is read back from the simulator (``xaxis`` of the hinge).
-
-MDP (the report's section 4.2). Observation, 8 floats:
-``[h (3), p (3), omega (1), broken (1)]`` where ``p`` is the displacement of the contact
-point (a site on the cap's rim) from its initial position, in metres. ``[h, p]`` alone is not
-Markov: the cap has inertia (``omega``, rad/s, the hinge velocity) and the friction law has
-memory (``broken``). The per-episode physical parameters (pitch, frictions, inertia) are not
-observed: as usual under domain randomisation the task is partially observed in them, and
-Markov when their ranges are degenerate.
-Goal: ``achieved_goal = [direction * (p . h)]`` (progress along the turning direction, m),
-``desired_goal = [turns * 2 pi * pitch]`` (the rise of ``turns`` turns). Success when the
-progress reaches the goal (overshoot counts: the cap has come off / is on).
-Reward, named terms logged in ``metrics``:
-
-- ``reward_success = success_bonus * is_success``;
-- ``reward_progress = progress_share * success_bonus * clip(progress / goal, 0, 1)``;
-- ``reward_torque = -torque_penalty * |a|``.
-
-With ``success_reward: once`` the two goal terms are paid as increments instead: the bonus at
-the first step the goal is reached (``info["reached"]`` latches it), the progress term as the
-rise of the best progress so far (``info["best_progress"]``). Their sums over an episode are
-``success_bonus`` and ``progress_share * success_bonus * best progress``, so speed earns only
-through the discount and the return is highest for the least total torque that succeeds
-(the report: "find the smallest torque possible"). Paid every step (the default), the bonus
-rewards finishing sooner, and here that agrees with low torque: the viscous damping c makes a
-turn at torque T take D = 2 pi c / (T - f) against friction f, so its torque-time T D falls
-as T rises, and full torque up to the goal, then none, is both the fastest and the cheapest
-(0.691 N m mean against the PD law's 0.775 on the CPU, benchmarks/RESULTS.md,
-ScrewCap). Once-paid terms depend on the episode's history, so the task is not
-``relabelable`` (HER off), nor is ``terminate_on_success`` (HER would keep the original
-goal's termination); the observation does not carry the latches (the progress
-``p . h`` and the goal show them as long as the cap does not turn back), and nothing pays
-for staying at the goal: pair ``once`` with ``terminate_on_success``.
-
-``compute_reward(achieved, desired)`` returns the goal terms only (``reward_type`` "shaped":
-success + progress; "sparse": ``-(progress < goal)``; "dense": ``-|goal - progress|``); the
-torque term is added in ``step``, so HER must relabel as ``r - c(ag', g) + c(ag', g_new)``.
-Episodes last 50 control steps of 0.04 s; no early termination unless
-``terminate_on_success``. Recommended discount (the report's): ``GAMMA = 0.99``.
-
-Per-episode randomisation (reset key): pitch, breakaway torque, static and dynamic friction,
-inertia and axis tilt, uniform in their ranges, applied by replacing MJX model fields inside
-``step`` (values in ``EnvState.info["params"]``).
-"""
+"""ScrewCap / ScrewCapTighten: turn a grasped bottle cap on a helical joint (after the Twist-RL
+report), on MJX; :class:`ScrewCap` documents the physics, the friction law and the MDP."""
 
 from __future__ import annotations
 
@@ -90,7 +13,7 @@ from envs.mjx_quiet import mjx
 
 from envs import mjcf
 from envs.env import Env, EnvState
-from envs.fetch.options import build_config
+from envs.options import build_config
 from envs.screw.options import TIGHTEN, UNSCREW, ScrewConfig
 
 GAMMA = 0.99  # the Twist-RL report's section 4.2; the discount to use in this task's configs
@@ -111,7 +34,84 @@ def quat_mul(a: jax.Array, b: jax.Array) -> jax.Array:
 
 
 class ScrewCap(Env):
-    """Unscrew the cap by ``turns`` turns (``direction`` +1); see the module docstring."""
+    """Unscrew the cap by ``turns`` turns (``direction`` +1; "the report": the Twist-RL report).
+
+    Physics (``assets/cap.xml``). The cap body carries a hinge and a slide about the same axis,
+    coupled by the joint equality ``q_slide = pitch * q_hinge`` (polycoef ``0 pitch 0 0 0``,
+    ``solimp 0.9999 0.9999 0.001``); ``gravcomp`` cancels its weight (the report ignores mass). The
+    action is the axial torque ``tau_z = tau_max * a``, ``a`` in [-1, 1], applied by a motor on
+    the hinge. The cap's inertia is the effective inertia of the grasped cap and hand about the
+    axis, and a viscous hinge damping (thread lubricant, wrist compliance) bounds its speed, so
+    the motion is close to the report's quasi-static picture. Contacts are off.
+
+    Friction (the report's section 4.1). The hinge ``frictionloss`` (a Coulomb friction constraint; MJX
+    supports it, and ``solimpfriction 0.999`` keeps creep below 0.01 rad/s at 90% of the limit)
+    is set by the task before every physics substep:
+
+    - sealed (``broken == 0``): the breakaway torque;
+    - broken free, ``|omega| < stick_velocity``: the static friction torque;
+    - broken free and turning: the (lower) dynamic friction torque.
+
+    The seal breaks, for good, at the first control step whose ``|tau_z|`` exceeds the breakaway
+    torque (either sign); the flag lives in ``EnvState.info["broken"]``.
+
+    Solver. The Newton solver runs ``solver_iterations`` 4 with ``ls_iterations`` 16. At 8
+    line-search iterations (the Fetch tasks' setting) the thread held while the torque changed
+    smoothly but broke whenever it dropped sharply: a cap turning at 7 rad/s, its torque cut to
+    0, stopped within a few substeps while the line search failed near the stiff friction
+    constraint's kink, and the slide chattered free of the hinge, |q_slide - pitch * q_hinge|
+    up to several cm (the goal is ~4 mm). At 9 it still broke on 0.1 % of random bang-bang
+    episodes; 10 held them all, and 16 leaves a margin. Under vmap MJX runs the full line
+    search on every step, so the margin costs time (~27 % against 8, measured on a 2-core
+    CPU; docs/solver.md). C MuJoCo's line search needs 50 on the same states:
+    ``tests/test_screw.py`` compares MJX against C at 50.
+
+    Axis. The ``bottle`` body's orientation (``body_quat``) sets the screw axis ``h``: the
+    configured ``axis`` tilted by an angle drawn from ``axis_tilt_range`` about a uniformly random
+    perpendicular direction. ``h`` is read back from the simulator (``xaxis`` of the hinge).
+
+    MDP (the report's section 4.2). Observation, 8 floats:
+    ``[h (3), p (3), omega (1), broken (1)]`` where ``p`` is the displacement of the contact
+    point (a site on the cap's rim) from its initial position, in metres. ``[h, p]`` alone is not
+    Markov: the cap has inertia (``omega``, rad/s, the hinge velocity) and the friction law has
+    memory (``broken``). The per-episode physical parameters (pitch, frictions, inertia) are not
+    observed: as usual under domain randomisation the task is partially observed in them, and
+    Markov when their ranges are degenerate.
+    Goal: ``achieved_goal = [direction * (p . h)]`` (progress along the turning direction, m),
+    ``desired_goal = [turns * 2 pi * pitch]`` (the rise of ``turns`` turns). Success when the
+    progress reaches the goal (overshoot counts: the cap has come off / is on).
+    Reward, named terms logged in ``metrics``:
+
+    - ``reward_success = success_bonus * is_success``;
+    - ``reward_progress = progress_share * success_bonus * clip(progress / goal, 0, 1)``;
+    - ``reward_torque = -torque_penalty * |a|``.
+
+    With ``success_reward: once`` the two goal terms are paid as increments instead: the bonus at
+    the first step the goal is reached (``info["reached"]`` latches it), the progress term as the
+    rise of the best progress so far (``info["best_progress"]``). Their sums over an episode are
+    ``success_bonus`` and ``progress_share * success_bonus * best progress``, so speed earns only
+    through the discount and the return is highest for the least total torque that succeeds
+    (the report: "find the smallest torque possible"). Paid every step (the default), the bonus
+    rewards finishing sooner, and here that agrees with low torque: the viscous damping c makes a
+    turn at torque T take D = 2 pi c / (T - f) against friction f, so its torque-time T D falls
+    as T rises, and full torque up to the goal, then none, is both the fastest and the cheapest
+    (0.691 N m mean against the PD law's 0.775 on the CPU, benchmarks/RESULTS.md,
+    ScrewCap). Once-paid terms depend on the episode's history, so the task is not
+    ``relabelable`` (HER off), nor is ``terminate_on_success`` (HER would keep the original
+    goal's termination); the observation does not carry the latches (the progress
+    ``p . h`` and the goal show them as long as the cap does not turn back), and nothing pays
+    for staying at the goal: pair ``once`` with ``terminate_on_success``.
+
+    ``compute_reward(achieved, desired)`` returns the goal terms only (``reward_type`` "shaped":
+    success + progress; "sparse": ``-(progress < goal)``; "dense": ``-|goal - progress|``); the
+    torque term is added in ``step``, so HER must relabel as ``r - c(ag', g) + c(ag', g_new)``.
+    Episodes last 50 control steps of 0.04 s; no early termination unless
+    ``terminate_on_success``. Recommended discount (the report's): ``GAMMA = 0.99``.
+
+    Per-episode randomisation (reset key): pitch, breakaway torque, static and dynamic friction,
+    inertia and axis tilt, uniform in their ranges, applied by replacing MJX model fields inside
+    ``step`` (values in ``EnvState.info["params"]``).
+    """
 
     action_size = 1
     goal_conditioned = True
