@@ -122,20 +122,20 @@ def _epochs_text(epochs: list[int]) -> str:
     return ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in spans)
 
 
-def resumed_rows(path: str, resume_epoch: int, seeds: Sequence[int]) -> list[dict]:
-    """:func:`kept_rows` of a resumed run's ``metrics.csv``, after checking that the file is
-    the one its run wrote: UTF-8 CSV text, the header RunLog writes (``seed``, ``wall_s``,
-    then the metric names sorted, ``epoch`` and ``env_steps`` among them), whole rows (only
-    the last one may be cut short by a kill) and one row per seed for every epoch before
-    ``resume_epoch``. Anything else is one ``ValueError`` naming the file and what is wrong,
-    so that a damaged or cut file is not silently rewritten with fewer rows."""
+def _redo(resume_epoch: int) -> str:
+    """What to do about a damaged ``metrics.csv``: the end of each of :func:`resumed_rows`'s errors."""
+    return (f"restore it from a copy, or move it aside to start a new one at epoch {resume_epoch} (the rows of the "
+            "earlier epochs are then not in it)")
+
+
+def _read_table(path: str, redo: str) -> list[list[str]]:
+    """The CSV table of ``path``: a ``ValueError`` for a file that cannot be read, is not
+    UTF-8, holds NUL bytes or is not CSV."""
     try:
         with open(path, "rb") as f:
             data = f.read()
     except OSError as e:
         raise ValueError(f"cannot read {path}: {e.strerror}") from None
-    redo = (f"restore it from a copy, or move it aside to start a new one at epoch {resume_epoch} (the rows of the "
-            "earlier epochs are then not in it)")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as e:
@@ -145,14 +145,13 @@ def resumed_rows(path: str, resume_epoch: int, seeds: Sequence[int]) -> list[dic
         line = text[:text.index("\0")].count("\n") + 1
         raise ValueError(f"{path}: contains NUL bytes (at line {line}): it is damaged; {redo}")
     try:
-        table = list(csv.reader(io.StringIO(text, newline="")))
+        return list(csv.reader(io.StringIO(text, newline="")))
     except csv.Error as e:
         raise ValueError(f"{path}: not a CSV table ({e}): it is damaged; {redo}") from None
-    needed = resume_epoch * len(seeds)
-    if not table:
-        raise ValueError(f"{path}: empty, but the checkpoint is after epoch {resume_epoch}: {needed} row(s) "
-                         f"({resume_epoch} epoch(s) x {len(seeds)} seed(s)) are missing; {redo}")
-    header = table[0]
+
+
+def _check_header(path: str, header: list[str], redo: str) -> None:
+    """A ``ValueError`` unless ``header`` is one that :class:`RunLog` writes."""
     metrics = header[len(LEADING_COLUMNS):]
     problems = []
     if tuple(header[:len(LEADING_COLUMNS)]) != LEADING_COLUMNS:
@@ -166,11 +165,10 @@ def resumed_rows(path: str, resume_epoch: int, seeds: Sequence[int]) -> list[dic
         shown = ",".join(header)
         shown = shown if len(shown) <= 200 else shown[:200] + "..."
         raise ValueError(f"{path}: the header is not one that a run writes ({'; '.join(problems)}): {shown}; {redo}")
-    for i, row in enumerate(table[1:-1], start=2):  # the last row may be one that a kill cut short
-        if len(row) != len(header):
-            raise ValueError(f"{path}: line {i} has {len(row)} field(s), the header {len(header)}: it is damaged; "
-                             f"{redo}")
-    kept = kept_rows(path, resume_epoch)
+
+
+def _check_complete(path: str, kept: list[dict], resume_epoch: int, seeds: Sequence[int], redo: str) -> None:
+    """A ``ValueError`` unless ``kept`` has one row per seed for every epoch before ``resume_epoch``."""
     have = set()
     for r in kept:
         try:
@@ -183,8 +181,31 @@ def resumed_rows(path: str, resume_epoch: int, seeds: Sequence[int]) -> list[dic
     if lost:
         count = sum(len(es) for es in lost.values())
         where = "; ".join(f"seed {s}: epoch(s) {_epochs_text(es)}" for s, es in lost.items())
-        raise ValueError(f"{path}: {count} of its {needed} row(s) before the checkpoint's epoch {resume_epoch} are "
-                         f"missing ({where}); the file was cut or emptied: {redo}")
+        raise ValueError(f"{path}: {count} of its {resume_epoch * len(seeds)} row(s) before the checkpoint's epoch "
+                         f"{resume_epoch} are missing ({where}); the file was cut or emptied: {redo}")
+
+
+def resumed_rows(path: str, resume_epoch: int, seeds: Sequence[int]) -> list[dict]:
+    """:func:`kept_rows` of a resumed run's ``metrics.csv``, after checking that the file is
+    the one its run wrote: UTF-8 CSV text, the header RunLog writes (``seed``, ``wall_s``,
+    then the metric names sorted, ``epoch`` and ``env_steps`` among them), whole rows (only
+    the last one may be cut short by a kill) and one row per seed for every epoch before
+    ``resume_epoch``. Anything else is one ``ValueError`` naming the file and what is wrong,
+    so that a damaged or cut file is not silently rewritten with fewer rows."""
+    redo = _redo(resume_epoch)
+    table = _read_table(path, redo)
+    if not table:
+        raise ValueError(f"{path}: empty, but the checkpoint is after epoch {resume_epoch}: "
+                         f"{resume_epoch * len(seeds)} row(s) ({resume_epoch} epoch(s) x {len(seeds)} seed(s)) are "
+                         f"missing; {redo}")
+    header = table[0]
+    _check_header(path, header, redo)
+    for i, row in enumerate(table[1:-1], start=2):  # the last row may be one that a kill cut short
+        if len(row) != len(header):
+            raise ValueError(f"{path}: line {i} has {len(row)} field(s), the header {len(header)}: it is damaged; "
+                             f"{redo}")
+    kept = kept_rows(path, resume_epoch)
+    _check_complete(path, kept, resume_epoch, seeds, redo)
     return kept
 
 
@@ -451,6 +472,31 @@ def write_config(run_dir: str, cfg: Config) -> None:
         f.write(config_lib.dump(cfg))
 
 
+def _timed_epoch(epoch_fn: Callable, ts: Any) -> tuple[Any, dict, float]:
+    """One call of ``epoch_fn``: the new state, its metrics fetched to the host and the
+    seconds both took."""
+    from rpl_jax.sharding import fetch
+
+    t0 = time.perf_counter()
+    ts, metrics = epoch_fn(ts)
+    metrics = fetch(metrics)
+    return ts, metrics, time.perf_counter() - t0
+
+
+def _show_epoch(progress: Progress, line: Callable[[int, dict, float], None] | None, done: int, metrics: dict,
+                rate: float, steps_per_epoch: int, shown: float) -> float:
+    """The epoch's line (when ``line``) and the progress bar after ``done`` epochs; returns the
+    bar's success figure: this epoch's mean ``eval_success``, or ``shown`` where it has none."""
+    if line is not None:
+        progress.clear()
+        line(done - 1, metrics, rate)
+    success = float(np.mean(metrics["eval_success"]))
+    if not np.isnan(success):  # an epoch that train.eval_every skipped keeps the last figure
+        shown = success
+    progress.update(done, done * steps_per_epoch, rate, shown)
+    return shown
+
+
 def run_epochs(
     epoch_fn: Callable,
     ts: Any,
@@ -474,28 +520,17 @@ def run_epochs(
 
     Returns ``(ts, epochs_done, interrupted)``.
     """
-    from rpl_jax.sharding import fetch
-
     done, saved = start, start
     runs = sum(s.stop - s.start for _, s in logs)
     shown = math.nan  # the progress bar's success figure
     with stop_requests() as stop:
         while done < epochs and not stop:
-            t0 = time.perf_counter()
-            ts, metrics = epoch_fn(ts)
-            metrics = fetch(metrics)
-            elapsed = time.perf_counter() - t0
+            ts, metrics, elapsed = _timed_epoch(epoch_fn, ts)
             done += 1
             for log, part in logs:
                 log.write({k: np.asarray(v)[part] for k, v in metrics.items()}, elapsed)
             rate = runs * steps_per_epoch / elapsed
-            if line is not None:
-                progress.clear()
-                line(done - 1, metrics, rate)
-            success = float(np.mean(metrics["eval_success"]))
-            if not np.isnan(success):  # an epoch that train.eval_every skipped keeps the last figure
-                shown = success
-            progress.update(done, done * steps_per_epoch, rate, shown)
+            shown = _show_epoch(progress, line, done, metrics, rate, steps_per_epoch, shown)
             if after_epoch is not None:
                 after_epoch(done, ts, metrics)
             if checkpoint is not None and every and done % every == 0:

@@ -34,7 +34,6 @@ import shutil
 import time
 from typing import Any
 
-import jax
 import numpy as np
 
 from envs.validation import check_seeds, did_you_mean, shown
@@ -45,7 +44,6 @@ from rpl_jax.config import Config
 from rpl_jax.export import export_policies
 from rpl_jax.loading import make_task
 from rpl_jax.runner import epoch_line
-from rpl_jax.train import make_setup, make_train
 
 FIELDS = ("base", "set", "seeds", "grid")
 MAX_POINTS = 10_000
@@ -104,15 +102,10 @@ def folder_name_error(name: str) -> str | None:
     return None
 
 
-def load_sweep(path: str) -> Sweep:
-    """Reads and validates a sweep file and every point's config; one ``ValueError`` lists
-    every problem (the task options of each point are not built here). A file without
-    ``base:`` is refused, and so is a grid of more than :data:`MAX_POINTS` points (before any
-    point is made)."""
-    raw = config_lib.read_yaml(path)
-    if not isinstance(raw, dict):
-        raise ValueError(f"{path}: a sweep must be a mapping with keys {', '.join(FIELDS)}")
-    errors = [f"{k}: unknown sweep key{did_you_mean(k, FIELDS)}; valid: {', '.join(FIELDS)}" for k in raw if k not in FIELDS]
+def _read_fields(path: str, raw: dict, errors: list[str]) -> tuple[Any, dict, Any, dict]:
+    """The sweep file's ``base:`` (read), ``set:``, ``seeds:`` and ``grid:``, each problem
+    appended to ``errors`` (a bad ``set:`` or ``grid:`` is then empty)."""
+    errors += [f"{k}: unknown sweep key{did_you_mean(k, FIELDS)}; valid: {', '.join(FIELDS)}" for k in raw if k not in FIELDS]
     base = raw.get("base")
     base_raw: Any = {}
     if base is None:
@@ -135,6 +128,13 @@ def load_sweep(path: str) -> Sweep:
     if not isinstance(grid, dict) or not all(isinstance(v, list) and v for v in grid.values()):
         errors.append(f"grid: expected a mapping of dotted keys to non-empty lists, got {shown(grid)}")
         grid = {}
+    return base_raw, overrides, seeds, grid
+
+
+def _expand_grid(path: str, base_raw: Any, overrides: dict, grid: dict, errors: list[str]) -> list[Point]:
+    """Every combination of the grid's values as a :class:`Point` of the base config with
+    ``set:`` and the point's values applied; a grid over :data:`MAX_POINTS` raises at once,
+    other problems are appended to ``errors`` (each config error once)."""
     count = math.prod(len(v) for v in grid.values())
     if count > MAX_POINTS:
         sizes = " x ".join(str(len(v)) for v in grid.values())
@@ -155,6 +155,11 @@ def load_sweep(path: str) -> Sweep:
                 if msg not in seen:
                     seen.add(msg)
                     errors.append(f"{name}: {msg}")
+    return points
+
+
+def _check_points(points: list[Point], seeds: Any, errors: list[str]) -> None:
+    """Appends to ``errors`` a point whose seeds are out of range and points that share a name."""
     for p in points:
         try:
             check_seeds(p.cfg.train.seed, seeds if isinstance(seeds, int) and seeds > 0 else 1)
@@ -164,6 +169,20 @@ def load_sweep(path: str) -> Sweep:
         if count > 1:
             errors.append(f"grid: {count} points are named {shown(name)} (equal values written differently, "
                           "e.g. 0.001 and 1.0e-3) and would share one run directory; list each value once")
+
+
+def load_sweep(path: str) -> Sweep:
+    """Reads and validates a sweep file and every point's config; one ``ValueError`` lists
+    every problem (the task options of each point are not built here). A file without
+    ``base:`` is refused, and so is a grid of more than :data:`MAX_POINTS` points (before any
+    point is made)."""
+    raw = config_lib.read_yaml(path)
+    if not isinstance(raw, dict):
+        raise ValueError(f"{path}: a sweep must be a mapping with keys {', '.join(FIELDS)}")
+    errors: list[str] = []
+    base_raw, overrides, seeds, grid = _read_fields(path, raw, errors)
+    points = _expand_grid(path, base_raw, overrides, grid, errors)
+    _check_points(points, seeds, errors)
     if errors:
         raise ValueError(f"{len(errors)} sweep error(s) in {path}:\n  " + "\n  ".join(errors))
     return Sweep(points=points, seeds=seeds)
@@ -180,6 +199,10 @@ def run_sweep(sweep_file: str, out: str | None = None) -> int:
     """Runs the sweep of ``sweep_file`` (see the module docstring) into ``out`` (default
     ``runs/<sweep name>-<time>``, claimed as a run directory): every group's task built and
     config checked before anything compiles. Returns 0, or :data:`rpl_jax.runner.INTERRUPTED`."""
+    # jax comes with the training loop, when a sweep runs: reading and checking a sweep file
+    # (load_sweep) imports no physics and no backend.
+    from rpl_jax.train import make_setup
+
     sweep = load_sweep(sweep_file)
     groups = sweep.groups()
     # Every group's task is built (and its options validated), and its config checked against
@@ -204,27 +227,45 @@ def run_sweep(sweep_file: str, out: str | None = None) -> int:
         return _run_groups(sweep_file, sweep, groups, built, out)
 
 
+def _group_runs(group: list[Point], n_seeds: int, action_size: int) -> tuple[list[int], Any]:
+    """A group's runs, point by point and ``n_seeds`` seeds each: their seeds and their
+    stacked ``HParams`` (a leading run axis)."""
+    import jax
+
+    seeds = [p.cfg.train.seed + i for p in group for i in range(n_seeds)]
+    hps = [config_lib.hparams(p.cfg, action_size) for p in group for _ in range(n_seeds)]
+    return seeds, jax.tree_util.tree_map(lambda *x: jax.numpy.stack(x), *hps)
+
+
+def _open_points(out: str, group: list[Point], seeds: list[int], n_seeds: int) -> tuple[list, list]:
+    """Each point's run directory ``OUT/<point name>/`` with its ``config.yaml``: the
+    ``(RunLog, slice of the run axis)`` pairs, and a :class:`BestPolicies` per point with
+    ``train.keep_best``."""
+    logs, keepers = [], []
+    for pi, p in enumerate(group):
+        run_dir = os.path.join(out, p.name)
+        runner.write_config(run_dir, p.cfg)
+        part = slice(pi * n_seeds, (pi + 1) * n_seeds)
+        logs.append((runner.RunLog(run_dir, seeds[part]), part))
+        if p.cfg.train.keep_best:
+            keepers.append(BestPolicies(run_dir, p.cfg, seeds[part], part))
+    return logs, keepers
+
+
 def _run_groups(sweep_file: str, sweep: Sweep, groups, built, out: str) -> int:
     """``run_sweep`` after its checks, with the sweep directory claimed: the groups, one
     compiled call each, then ``summary.csv``."""
+    from rpl_jax.train import make_train
+
     shutil.copyfile(sweep_file, os.path.join(out, "sweep.yaml"))
     summary = []
     for gi, (group, (env, ctrl)) in enumerate(zip(groups, built)):
         cfg = group[0].cfg
         trainer = make_train(cfg, env, ctrl)
-        seeds = [p.cfg.train.seed + i for p in group for i in range(sweep.seeds)]
-        hps = [config_lib.hparams(p.cfg, env.action_size) for p in group for _ in range(sweep.seeds)]
-        hp = jax.tree_util.tree_map(lambda *x: jax.numpy.stack(x), *hps)
+        seeds, hp = _group_runs(group, sweep.seeds, env.action_size)
         print(f"group {gi + 1}/{len(groups)}: {len(group)} point(s) x {sweep.seeds} seed(s) = {len(seeds)} runs "
               f"in one call: {', '.join(p.name for p in group)}", flush=True)
-        logs, keepers = [], []
-        for pi, p in enumerate(group):
-            run_dir = os.path.join(out, p.name)
-            runner.write_config(run_dir, p.cfg)
-            part = slice(pi * sweep.seeds, (pi + 1) * sweep.seeds)
-            logs.append((runner.RunLog(run_dir, seeds[part]), part))
-            if p.cfg.train.keep_best:
-                keepers.append(BestPolicies(run_dir, p.cfg, seeds[part], part))
+        logs, keepers = _open_points(out, group, seeds, sweep.seeds)
         steps = trainer.setup.steps_per_epoch
 
         def keep_best(done, ts, metrics):

@@ -130,8 +130,9 @@ def _load_run_config(path: str, overrides, saved: dict):
     return cfg, env, ctrl
 
 
-def run_train(args) -> int:
-    """Runs the ``train`` command; config errors raise one ``ValueError`` before compiling."""
+def _join_if_distributed(args) -> None:
+    """``--distributed``: the checks that can come first, then ``jax.distributed.initialize``
+    (before anything initialises a JAX backend); the host flags without it are an error."""
     given = [f for f, v in (("--coordinator", getattr(args, "coordinator", None)),
                             ("--num-processes", getattr(args, "num_processes", None)),
                             ("--process-id", getattr(args, "process_id", None))) if v is not None]
@@ -146,44 +147,81 @@ def run_train(args) -> int:
         except (ValueError, RuntimeError) as e:
             raise ValueError(f"--distributed: {e}; outside Slurm / Open MPI give --coordinator HOST:PORT "
                              "--num-processes N --process-id I") from None
-    run_dir = args.resume or args.out
+
+
+def _resumed_meta(args) -> dict | None:
+    """With ``--resume DIR``: the metadata of DIR's checkpoint to resume from, after checking
+    that no process trains there and that ``--out`` (if given) names DIR; else None."""
     older = bool(getattr(args, "resume_from_older", False))
     if older and not args.resume:
         raise ValueError("--resume-from-older applies to a resumed run: add --resume DIR")
-    saved = None
-    if args.resume:
-        if not os.path.isdir(args.resume):
-            raise ValueError(f"--resume {args.resume}: no such run directory")
-        from rpl_jax.checkpoint import NoCheckpoint, latest_meta
-        from rpl_jax.runner import busy_error, lock_holder
+    if not args.resume:
+        return None
+    if not os.path.isdir(args.resume):
+        raise ValueError(f"--resume {args.resume}: no such run directory")
+    from rpl_jax.checkpoint import NoCheckpoint, latest_meta
+    from rpl_jax.runner import busy_error, lock_holder
 
-        holder = lock_holder(args.resume)  # a live run before its first checkpoint has none either
-        if holder is not None:
-            raise busy_error(args.resume, holder)
+    holder = lock_holder(args.resume)  # a live run before its first checkpoint has none either
+    if holder is not None:
+        raise busy_error(args.resume, holder)
 
-        try:  # before the config is read: a run stopped before its first checkpoint has none
-            saved = latest_meta(args.resume, older=older)
-        except NoCheckpoint as e:
-            raise ValueError(f"--resume {args.resume}: {e}; nothing to resume (a run stopped before its first "
-                             "checkpoint?): train again with --out in a new or empty directory") from None
-        if args.out and os.path.abspath(args.out) != os.path.abspath(args.resume):
-            raise ValueError("--out and --resume name different directories; --resume continues in place")
+    try:  # before the config is read: a run stopped before its first checkpoint has none
+        saved = latest_meta(args.resume, older=older)
+    except NoCheckpoint as e:
+        raise ValueError(f"--resume {args.resume}: {e}; nothing to resume (a run stopped before its first "
+                         "checkpoint?): train again with --out in a new or empty directory") from None
+    if args.out and os.path.abspath(args.out) != os.path.abspath(args.resume):
+        raise ValueError("--out and --resume name different directories; --resume continues in place")
+    return saved
+
+
+def _load_config(args, saved: dict | None):
+    """``(path, cfg, env, controller)`` of CONFIG (or a resumed run's ``config.yaml``) with
+    ``--set`` and ``--devices`` applied."""
     path = args.config or (os.path.join(args.resume, "config.yaml") if args.resume else None)
     if path is None:
         raise ValueError("a CONFIG file is required (or --resume DIR)")
     devices = getattr(args, "devices", None)
     overrides = list(args.overrides) + ([f"train.devices={devices}"] if devices else [])
     if args.resume and not args.config:
-        cfg, env, ctrl = _load_run_config(path, overrides, saved)
-    else:
-        cfg, env, ctrl = load_checked(path, overrides)
+        return (path, *_load_run_config(path, overrides, saved))
+    return (path, *load_checked(path, overrides))
+
+
+def _check_new_run_dir(run_dir: str) -> None:
+    """A new run's directory must be free: no process training there, nothing a run wrote
+    (the error says whether ``--resume`` would continue it)."""
+    from rpl_jax import runner
+    from rpl_jax.checkpoint import DIRNAME, NoCheckpoint, latest_meta
+
+    hint = ""
+    holder = runner.lock_holder(run_dir) if os.path.isdir(run_dir) else None
+    if holder is not None:
+        raise runner.busy_error(run_dir, holder)
+    if os.path.isdir(os.path.join(run_dir, DIRNAME)):
+        try:
+            latest_meta(run_dir)
+            hint = f" (continue its training with --resume {run_dir})"
+        except NoCheckpoint:
+            hint = " (it holds no committed checkpoint: a run stopped before its first; remove it to start again)"
+        except ValueError as e:
+            hint = f" ({e})"
+    check_new_dir(run_dir, hint=hint)
+
+
+def run_train(args) -> int:
+    """Runs the ``train`` command; config errors raise one ``ValueError`` before compiling."""
+    _join_if_distributed(args)
+    run_dir = args.resume or args.out
+    saved = _resumed_meta(args)
+    path, cfg, env, ctrl = _load_config(args, saved)
     if run_dir is None:
         stem = os.path.splitext(os.path.basename(path))[0]
         run_dir = os.path.join("runs", f"{stem}-{time.strftime('%Y%m%d-%H%M%S')}")
     import jax
 
     from rpl_jax import runner
-    from rpl_jax.checkpoint import DIRNAME, NoCheckpoint, latest_meta
 
     if saved is not None and args.seeds is None:
         seeds = saved["seeds"]
@@ -196,84 +234,74 @@ def run_train(args) -> int:
             raise ValueError(f"train.epochs={cfg.train.epochs}: {run_dir} has already trained {done} epochs; give "
                              f"--set train.epochs={done} or more (a larger value continues the run)")
     elif jax.process_index() == 0:
-        hint = ""
-        holder = runner.lock_holder(run_dir) if os.path.isdir(run_dir) else None
-        if holder is not None:
-            raise runner.busy_error(run_dir, holder)
-        if os.path.isdir(os.path.join(run_dir, DIRNAME)):
-            try:
-                latest_meta(run_dir)
-                hint = f" (continue its training with --resume {run_dir})"
-            except NoCheckpoint:
-                hint = " (it holds no committed checkpoint: a run stopped before its first; remove it to start again)"
-            except ValueError as e:
-                hint = f" ({e})"
-        check_new_dir(run_dir, hint=hint)
+        _check_new_run_dir(run_dir)
     with runner.claim_run_dir(run_dir) if jax.process_index() == 0 else contextlib.nullcontext():
         with runner.library_log(run_dir) if jax.process_index() == 0 else contextlib.nullcontext():
             return _train(args, cfg, env, ctrl, run_dir, seeds)
 
 
-def _train(args, cfg, env, ctrl, run_dir: str, seeds: list[int]) -> int:
-    """``run_train`` after its checks, with the run directory claimed."""
+def _initial_state(args, cfg, env, trainer, ckpt, seeds: list[int], run_dir: str):
+    """``(ts, start)``: the state restored from the run's checkpoint with ``--resume`` (saying
+    so, and naming any damaged checkpoint passed over), else a new one at epoch 0."""
     import jax
     import numpy as np
 
+    if not args.resume:
+        check_replay_fits(trainer.buffer_nbytes * len(seeds), trainer.setup.placement.devices)
+        return trainer.init(seeds), 0
+    template = jax.eval_shape(lambda: trainer.init(seeds))
+    hp = jax.tree_util.tree_map(lambda x: np.broadcast_to(x, (len(seeds),) + x.shape),
+                                config_lib.hparams(cfg, env.action_size))
+    ts, start = ckpt.restore(template, hp=hp, older=bool(getattr(args, "resume_from_older", False)))
+    ts = trainer.place(ts)
+    for epoch, reason, moved in ckpt.fell_back:
+        print(f"checkpoint {epoch} is damaged ({reason}): moved to {moved}; resuming from checkpoint {start} "
+              "(--resume-from-older)", file=sys.stderr, flush=True)
+    print(f"resumed {run_dir} at epoch {start}")
+    return ts, start
+
+
+def _run_loop(args, cfg, trainer, ckpt, ts, start: int, seeds: list[int], run_dir: str, primary: bool):
+    """The epochs from ``start`` on (:func:`rpl_jax.runner.run_epochs`), process 0 writing the
+    logs, the config and the best policies; returns ``(ts, epochs_done, interrupted)``."""
     from rpl_jax import runner
-    from rpl_jax.checkpoint import Checkpointer
-    from rpl_jax.train import make_train
 
     n_seeds = len(seeds)
-    trainer = make_train(cfg, env, ctrl)
     placement = trainer.setup.placement
-    primary = jax.process_index() == 0
-    ckpt = (Checkpointer(run_dir, cfg, seeds, replay_shards=placement.shards)
-            if (cfg.train.checkpoint_every or args.resume) else None)
-    try:
-        start = 0
-        if args.resume:
-            template = jax.eval_shape(lambda: trainer.init(seeds))
-            hp = jax.tree_util.tree_map(lambda x: np.broadcast_to(x, (n_seeds,) + x.shape),
-                                        config_lib.hparams(cfg, env.action_size))
-            ts, start = ckpt.restore(template, hp=hp, older=bool(getattr(args, "resume_from_older", False)))
-            ts = trainer.place(ts)
-            for epoch, reason, moved in ckpt.fell_back:
-                print(f"checkpoint {epoch} is damaged ({reason}): moved to {moved}; resuming from checkpoint {start} "
-                      "(--resume-from-older)", file=sys.stderr, flush=True)
-            print(f"resumed {run_dir} at epoch {start}")
-        else:
-            check_replay_fits(trainer.buffer_nbytes * n_seeds, placement.devices)
-            ts = trainer.init(seeds)
-        steps = trainer.setup.steps_per_epoch
-        # A resumed run's metrics.csv is checked first: a damaged one is refused before anything is written.
-        log = runner.RunLog(run_dir, seeds, resume_epoch=start, steps_per_epoch=steps) if primary else None
-        if primary:
-            runner.write_config(run_dir, cfg)
-        per_seed = trainer.buffer_nbytes
-        print(f"replay buffer: {trainer.setup.buffer.capacity} episodes x T={trainer.setup.buffer.episode_length}, "
-              f"{per_seed / 2**20:.1f} MiB per seed, {n_seeds * per_seed / 2**20:.1f} MiB for {n_seeds} seed(s)")
-        print(f"devices: {placement.describe()}; run dir: {run_dir}")
-        from rpl_jax.best_policy import BestPolicies
+    steps = trainer.setup.steps_per_epoch
+    # A resumed run's metrics.csv is checked first: a damaged one is refused before anything is written.
+    log = runner.RunLog(run_dir, seeds, resume_epoch=start, steps_per_epoch=steps) if primary else None
+    if primary:
+        runner.write_config(run_dir, cfg)
+    per_seed = trainer.buffer_nbytes
+    print(f"replay buffer: {trainer.setup.buffer.capacity} episodes x T={trainer.setup.buffer.episode_length}, "
+          f"{per_seed / 2**20:.1f} MiB per seed, {n_seeds * per_seed / 2**20:.1f} MiB for {n_seeds} seed(s)")
+    print(f"devices: {placement.describe()}; run dir: {run_dir}")
+    from rpl_jax.best_policy import BestPolicies
 
-        best = BestPolicies(run_dir, cfg, seeds, resume=bool(args.resume)) if primary and cfg.train.keep_best else None
-        if primary and start < cfg.train.epochs:
-            print(f"epoch {start:4d}: compiling (or loading from the compilation cache), then running; the ETA "
-                  "starts after it", flush=True)
-        try:
-            ts, done, interrupted = runner.run_epochs(
-                trainer.epoch, ts, start=start, epochs=cfg.train.epochs,
-                logs=[(log, slice(0, n_seeds))] if log else [],
-                steps_per_epoch=steps, progress=runner.Progress(cfg.train.epochs),
-                checkpoint=ckpt.save if ckpt and cfg.train.checkpoint_every else None,
-                every=cfg.train.checkpoint_every, line=epoch_line(steps, trainer.setup.updates_per_epoch) if primary else None,
-                after_epoch=best,
-            )
-        finally:
-            if log:
-                log.close()
+    best = BestPolicies(run_dir, cfg, seeds, resume=bool(args.resume)) if primary and cfg.train.keep_best else None
+    if primary and start < cfg.train.epochs:
+        print(f"epoch {start:4d}: compiling (or loading from the compilation cache), then running; the ETA "
+              "starts after it", flush=True)
+    try:
+        return runner.run_epochs(
+            trainer.epoch, ts, start=start, epochs=cfg.train.epochs,
+            logs=[(log, slice(0, n_seeds))] if log else [],
+            steps_per_epoch=steps, progress=runner.Progress(cfg.train.epochs),
+            checkpoint=ckpt.save if ckpt and cfg.train.checkpoint_every else None,
+            every=cfg.train.checkpoint_every, line=epoch_line(steps, trainer.setup.updates_per_epoch) if primary else None,
+            after_epoch=best,
+        )
     finally:
-        if ckpt is not None:
-            ckpt.close()
+        if log:
+            log.close()
+
+
+def _finish(cfg, ts, seeds: list[int], run_dir: str, start: int, done: int, interrupted: bool, primary: bool) -> int:
+    """Exports the policies and prints the per-seed table (process 0; a stopped run's too, and
+    a finished run's again on resume), then the exit status."""
+    from rpl_jax import runner
+
     if primary and (done > start or not interrupted):  # a stopped run's too; a finished run re-exports on resume
         export_policies(run_dir, cfg, ts, seeds, done)
         print(f"policy exported to {os.path.join(run_dir, 'policy')} (after epoch {done - 1})", flush=True)
@@ -287,6 +315,27 @@ def _train(args, cfg, env, ctrl, run_dir: str, seeds: list[int]) -> int:
         print(f"stopped after epoch {done - 1}; continue with: rpl-jax train --resume {run_dir}", flush=True)
         return runner.INTERRUPTED
     return 0
+
+
+def _train(args, cfg, env, ctrl, run_dir: str, seeds: list[int]) -> int:
+    """``run_train`` after its checks, with the run directory claimed: build and place the
+    state, run the epochs, export the policies."""
+    import jax
+
+    from rpl_jax.checkpoint import Checkpointer
+    from rpl_jax.train import make_train
+
+    trainer = make_train(cfg, env, ctrl)
+    primary = jax.process_index() == 0
+    ckpt = (Checkpointer(run_dir, cfg, seeds, replay_shards=trainer.setup.placement.shards)
+            if (cfg.train.checkpoint_every or args.resume) else None)
+    try:
+        ts, start = _initial_state(args, cfg, env, trainer, ckpt, seeds, run_dir)
+        ts, done, interrupted = _run_loop(args, cfg, trainer, ckpt, ts, start, seeds, run_dir, primary)
+    finally:
+        if ckpt is not None:
+            ckpt.close()
+    return _finish(cfg, ts, seeds, run_dir, start, done, interrupted, primary)
 
 
 def keep_aside(path: str) -> str | None:
