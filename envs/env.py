@@ -27,7 +27,7 @@ observation beyond the task's finite bound (``Env.divergence_bound``, :data:`DIV
 in absolute value by default: a simulation that blows up passes through huge finite values
 first), is reset like an ended episode (``info["episode_end"]`` = 1, neither ``done`` nor
 ``truncated``) and flagged with ``info["diverged"]`` = 1; that transition's reward and
-``final_obs`` are the diverged ones, so a learner must drop it (``rpl_jax.evaluate.rollout``
+``final_obs`` are the diverged ones, so a learner must drop it (``rpl_jax.rollout.rollout``
 does; training counts these resets as ``nan_resets``).
 
 Tasks are vmapped with the axis name :data:`ENV_AXIS`: ``jax.lax.axis_index(ENV_AXIS)`` is an

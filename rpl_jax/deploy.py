@@ -1,25 +1,8 @@
-"""A trained policy as one file that runs without this project: an ONNX model (``jax2onnx``)
-or a serialized ``jax.export`` artifact that plain JAX loads (``rpl-jax export``).
-
-What is exported is the deterministic policy of :func:`rpl_jax.export.load_policy_apply`
-with its parameters inside: the observation clip and normalisation, the controller (with
-the config's or the learned parameters), the residual actor's deterministic action (no
-exploration noise), ``algo.residual_scale`` and the clip to [-1, 1]; batched over a leading
-axis of any size. The contract (docs/deploy.md):
-
-- inputs, in this order: a goal-conditioned task's observation as one input per key,
-  ``observation``, ``achieved_goal``, ``desired_goal`` (gymnasium-robotics' order; every
-  key is an input, used or not), or a flat task's one ``obs``; then a stateful controller's
-  state, one input per leaf, ``state.<key>`` (keys sorted, as JAX flattens a dict);
-- outputs: ``action`` then ``next_state.<key>`` for each state input;
-- every input and output is ``[batch, ...]`` in the policy's dtypes (float32); the state of
-  a new episode is the sidecar's ``initial_state``, broadcast over the batch;
-- the sidecar ``OUT.json`` lists the inputs and outputs (names, shapes, dtypes, in order),
-  the initial state, the source policy and the check against the JAX policy.
-
-A controller whose action depends on the PRNG key (FetchPickAndPlace's ``sticky``) is
-refused: the exported function has no key, and the ONNX random operators would not replay
-JAX's stream anyway.
+"""A trained policy as one file that runs without this project (``rpl-jax export``): an ONNX
+model (``jax2onnx``) or a serialized ``jax.export`` artifact that plain JAX loads. It holds the
+deterministic :meth:`rpl_jax.policy.ResidualPolicy.act` with its parameters inside, batched
+over a leading axis, and is checked against the JAX policy as it is written; the contract of
+its inputs and outputs: :class:`DeployPolicy` (and docs/deploy.md).
 """
 
 from __future__ import annotations
@@ -74,10 +57,29 @@ def check_request(policy: str, fmt: str, out: str) -> tuple[str, str | None]:
 class DeployPolicy:
     """The exported function and its contract.
 
+    What is exported: the observation clip and normalisation, the controller (with the
+    config's or the learned parameters), the residual actor's deterministic action (no
+    exploration noise), ``algo.residual_scale`` and the clip to [-1, 1].
+
+    - inputs, in this order: a goal-conditioned task's observation as one input per key,
+      ``observation``, ``achieved_goal``, ``desired_goal`` (gymnasium-robotics' order; every
+      key is an input, used or not), or a flat task's one ``obs``; then a stateful
+      controller's state, one input per leaf, ``state.<key>`` (keys sorted, as JAX flattens
+      a dict);
+    - outputs: ``action`` then ``next_state.<key>`` for each state input;
+    - every input and output is ``[batch, ...]`` in the policy's dtypes (float32); the state
+      of a new episode is the sidecar's ``initial_state``, broadcast over the batch;
+    - the sidecar ``OUT.json`` lists the inputs and outputs (names, shapes, dtypes, in order),
+      the initial state, the source policy and the check against the JAX policy.
+
+    A controller whose action depends on the PRNG key (FetchPickAndPlace's ``sticky``) is
+    refused: the exported function has no key, and the ONNX random operators would not replay
+    JAX's stream anyway.
+
     Attributes:
       fn: ``fn(*inputs) -> (action, *next_state)``, every array ``[batch, ...]``.
-      reference: the same through :func:`rpl_jax.export.load_policy_apply`'s ``apply``
-        (``jax.vmap``-ed), what an export is checked against.
+      reference: the same through :meth:`rpl_jax.policy.ResidualPolicy.act` (``jax.vmap``-ed),
+        what an export is checked against.
       inputs, outputs: ``[{"name", "shape" (without the batch axis), "dtype"}]`` in order.
       num_obs: how many of the inputs are the observation (the rest is the state).
       initial_state: ``{input name: value}`` of a new episode's controller state.
@@ -112,20 +114,13 @@ def build(path: str) -> DeployPolicy:
 
     Raises ``ValueError`` for a controller whose action depends on the PRNG key."""
     import jax
-    import jax.numpy as jnp
-    from jax.extend.core import ClosedJaxpr, jaxpr_as_fun
 
-    from rpl_jax.export import load_policy_apply, read_meta
+    from rpl_jax.export import load_residual_policy, read_meta
 
     meta = read_meta(path)
-    env, apply, params, cstate0 = load_policy_apply(path)
-    obs_shape = jax.eval_shape(env.reset, jax.random.key(0)).obs
-    if isinstance(obs_shape, dict):
-        keys = [k for k in GOAL_KEYS if k in obs_shape] + sorted(k for k in obs_shape if k not in GOAL_KEYS)
-        obs_leaves = [obs_shape[k] for k in keys]
-    else:
-        keys, obs_leaves = None, [obs_shape]
-    state_paths, state_tree = jax.tree_util.tree_flatten_with_path(cstate0)
+    env, policy = load_residual_policy(path)
+    keys, obs_leaves = _obs_inputs(env)
+    state_paths, state_tree = jax.tree_util.tree_flatten_with_path(policy.init_cstate())
     state_leaves = [np.asarray(v) for _, v in state_paths]
     state_names = [_leaf_name("state", p) for p, _ in state_paths]
     n_obs = len(obs_leaves)
@@ -133,11 +128,49 @@ def build(path: str) -> DeployPolicy:
     def single(*xs):  # one env: (*obs, *state, raw key) -> (action, *next_state)
         obs = dict(zip(keys, xs[:n_obs])) if keys else xs[0]
         cstate = jax.tree_util.tree_unflatten(state_tree, xs[n_obs:-1])
-        action, cstate = apply(params, obs, cstate, xs[-1])
+        action, cstate = policy.act(obs, cstate, xs[-1])
         return (action, *jax.tree_util.tree_leaves(cstate))
 
     specs = [jax.ShapeDtypeStruct(o.shape, o.dtype) for o in obs_leaves]
     specs += [jax.ShapeDtypeStruct(v.shape, v.dtype) for v in state_leaves]
+    inner, action_shape = _keyless(single, specs, path, meta)
+
+    def fn(*xs):
+        return tuple(jax.vmap(lambda *x: tuple(inner(*x)))(*xs))
+
+    def reference(*xs):
+        return tuple(jax.vmap(lambda *x: single(*x, jax.random.PRNGKey(0)))(*xs))
+
+    inputs = [_spec(n, o) for n, o in zip(keys or ["obs"], obs_leaves)]
+    inputs += [_spec(n, v) for n, v in zip(state_names, state_leaves)]
+    outputs = [_spec("action", action_shape)] + [_spec("next_" + n, v) for n, v in zip(state_names, state_leaves)]
+    return DeployPolicy(fn=fn, reference=reference, inputs=inputs, outputs=outputs, num_obs=n_obs,
+                        initial_state={n: v.tolist() for n, v in zip(state_names, state_leaves)},
+                        obs_stats=_obs_stats(policy.norm, keys), meta={
+                            "policy": os.path.abspath(path), **{k: meta.get(k) for k in (
+                                "env", "controller", "seed", "epoch", "params_sha256")}})
+
+
+def _obs_inputs(env: Any) -> tuple[list | None, list]:
+    """``(keys, shapes)`` of the observation inputs: a goal task's keys in :data:`GOAL_KEYS`
+    order, then any others sorted; ``(None, [shape])`` for a flat observation."""
+    import jax
+
+    obs_shape = jax.eval_shape(env.reset, jax.random.key(0)).obs
+    if not isinstance(obs_shape, dict):
+        return None, [obs_shape]
+    keys = [k for k in GOAL_KEYS if k in obs_shape] + sorted(k for k in obs_shape if k not in GOAL_KEYS)
+    return keys, [obs_shape[k] for k in keys]
+
+
+def _keyless(single: Callable, specs: list, path: str, meta: dict) -> tuple[Callable, Any]:
+    """``single`` traced on ``specs`` and a raw key, with the key and dead code taken out:
+    ``(fn(*inputs) -> outputs, the action's shape)``; ``ValueError`` where the action still
+    depends on the key."""
+    import jax
+    import jax.numpy as jnp
+    from jax.extend.core import ClosedJaxpr, jaxpr_as_fun
+
     closed = jax.make_jaxpr(single)(*specs, jax.ShapeDtypeStruct((2,), jnp.uint32))
     # Dead code out (e.g. a key split nothing uses; jax2onnx would convert it), every observation
     # and state input kept; whether the key is still used tells a stochastic policy.
@@ -147,23 +180,7 @@ def build(path: str) -> DeployPolicy:
             f"{path}: its controller {meta['controller']!r} ({meta['env']}) draws random numbers at every step "
             "(its action depends on the PRNG key); an exported policy is a deterministic function of its inputs, "
             "so export a policy trained over a deterministic controller")
-    inner = jaxpr_as_fun(ClosedJaxpr(dced, closed.consts))
-
-    def fn(*xs):
-        return tuple(jax.vmap(lambda *x: tuple(inner(*x)))(*xs))
-
-    def reference(*xs):
-        return tuple(jax.vmap(lambda *x: single(*x, jax.random.PRNGKey(0)))(*xs))
-
-    action_shape = closed.out_avals[0]
-    inputs = [_spec(n, o) for n, o in zip(keys or ["obs"], obs_leaves)]
-    inputs += [_spec(n, v) for n, v in zip(state_names, state_leaves)]
-    outputs = [_spec("action", action_shape)] + [_spec("next_" + n, v) for n, v in zip(state_names, state_leaves)]
-    return DeployPolicy(fn=fn, reference=reference, inputs=inputs, outputs=outputs, num_obs=n_obs,
-                        initial_state={n: v.tolist() for n, v in zip(state_names, state_leaves)},
-                        obs_stats=_obs_stats(params["norm"], keys), meta={
-                            "policy": os.path.abspath(path), **{k: meta.get(k) for k in (
-                                "env", "controller", "seed", "epoch", "params_sha256")}})
+    return jaxpr_as_fun(ClosedJaxpr(dced, closed.consts)), closed.out_avals[0]
 
 
 def _dce(jaxpr: Any, keep: int) -> tuple[Any, list]:

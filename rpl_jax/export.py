@@ -1,16 +1,10 @@
-"""A trained policy on its own: controller name, residual actor, normaliser and the config
-that rebuilds them, without the training state.
+"""Exported policies: one seed's trained policy written to a directory, found there, and loaded
+back as a :class:`~rpl_jax.policy.ResidualPolicy`, without the training state.
 
-Layout of a policy directory (``rpl-jax train`` writes ``RUN_DIR/policy/seed_<s>/``):
-``policy.yaml`` (format, env, controller, seed, the last epoch trained counted from 0, and the
-resolved config) and
-``params.npz`` (the actor parameters and normaliser statistics, named by pytree path, and
-with joint training the learned controller parameters ``controller/<name>``).
-
-The controller acts with the config's parameters (its defaults, overridden by
-``env.controller_params``), or with the learned ones where ``params.npz`` has them. An export
-of a joint-training run written before these were saved lacks them: it loads with the config's
-(the values training started from), with a warning.
+A policy directory (``rpl-jax train`` writes ``RUN_DIR/policy/seed_<s>/``) holds ``policy.yaml``
+(format, env, controller, seed, the last epoch trained counted from 0, the resolved config) and
+``params.npz`` (the actor parameters, the normaliser statistics and, with joint training, the
+learned controller parameters ``controller/<name>``, named by pytree path).
 """
 
 from __future__ import annotations
@@ -171,12 +165,13 @@ def read_meta(path: str) -> dict:
 
 
 def load_policy(path: str, **env_overrides: Any) -> tuple[Any, Callable, Any]:
-    """Rebuilds an exported policy: :func:`load_policy_apply` with its parameters bound.
+    """Rebuilds an exported policy as one env's function (:func:`load_residual_policy`).
 
-    Returns ``(env, policy_fn, cstate0)``, ``policy_fn(obs, cstate, key) -> (action, cstate)``.
+    Returns ``(env, policy_fn, cstate0)``, ``policy_fn(obs, cstate, key) -> (action, cstate)``
+    the deterministic :meth:`~rpl_jax.policy.ResidualPolicy.act`.
     """
-    env, apply, params, cstate0 = load_policy_apply(path, **env_overrides)
-    return env, (lambda obs, cstate, key: apply(params, obs, cstate, key)), cstate0
+    env, policy = load_residual_policy(path, **env_overrides)
+    return env, policy.act, policy.init_cstate()
 
 
 def config_key(path: str, params: Any = None, **env_overrides: Any) -> str:
@@ -204,39 +199,59 @@ def load_policy_apply(path: str, **env_overrides: Any) -> tuple[Any, Callable, A
 
     Returns:
       ``(env, apply, params, cstate0)`` with ``apply(params, obs, cstate, key) -> (action,
-      cstate)`` for ONE env (the :mod:`rpl_jax.rollout` convention; deterministic residual on
-      top of the controller, with the parameters it was trained with: see the module
-      docstring), ``params`` this policy's (actor, normaliser and any learned controller
-      parameters) and ``cstate0`` the controller's initial state. ``apply`` does not depend
-      on ``params``' values, so one compile serves every seed of a run.
+      cstate)`` for ONE env (:data:`rpl_jax.rollout.PolicyFn` with the parameters first): the
+      deterministic :meth:`~rpl_jax.policy.ResidualPolicy.act` with ``params`` in place of its
+      own; ``params`` this policy's (:attr:`~rpl_jax.policy.ResidualPolicy.params`: actor,
+      normaliser and any learned controller parameters) and ``cstate0`` the controller's
+      initial state. ``apply`` does not depend on ``params``' values, so one compile serves
+      every seed of a run.
     """
-    import envs
-    import jax
-    import jax.numpy as jnp
+    env, policy = load_residual_policy(path, **env_overrides)
 
-    from rpl_jax.algos import AlgoState
-    from rpl_jax.algos.common import residual_action
+    def apply(params, obs, cstate, key):
+        return policy.with_params(params).act(obs, cstate, key)
+
+    return env, apply, policy.params, policy.init_cstate()
+
+
+def load_residual_policy(path: str, **env_overrides: Any) -> tuple[Any, Any]:
+    """``(env, policy)``: the task of an exported policy (``env_overrides`` over its training
+    config's options) and the :class:`~rpl_jax.policy.ResidualPolicy` it exported. Builds the
+    env, the controller, the actor and the normaliser, nothing of training (no replay, nothing
+    compiled).
+
+    The controller acts with the config's parameters (its defaults, overridden by
+    ``env.controller_params``), or with the learned ones where ``params.npz`` has them. An
+    export of a joint-training run written before these were saved lacks them: it loads with
+    the config's (the values training started from), with a warning."""
+    import envs
     from rpl_jax.checkpoint import from_host
-    from rpl_jax.controller_params import bind, initial_phi
-    from rpl_jax.train import init_norm, make_setup, policy_input
+    from rpl_jax.controller_params import initial_phi
+    from rpl_jax.policy import initial_policy
 
     meta = read_meta(path)
     cfg = config_lib.from_dict(config_lib.upgrade_resolved(meta["config"]))
-    overrides = {**cfg.env.overrides, **env_overrides}
-    env, ctrl = envs.make_with_controller(cfg.env.name, cfg.env.controller, **overrides)
-    setup = make_setup(cfg, env, ctrl)
-    ctrl = setup.controller  # with env.controller_params
-    hp = config_lib.hparams(cfg, env.action_size)
-    template = {
-        "actor": jax.eval_shape(lambda k: setup.algo.init(k, setup.x_dim, hp), jax.random.key(0)).actor,
-        "norm": init_norm(setup),
-    }
-    nested: dict = {}
+    env, ctrl = envs.make_with_controller(cfg.env.name, cfg.env.controller, **{**cfg.env.overrides, **env_overrides})
+    policy = initial_policy(cfg, env, ctrl)  # shapes only
+    nested = read_params(path, meta)
+    template = {"actor": policy.actor, "norm": policy.norm}
+    if "controller" in nested:
+        template["controller"] = initial_phi(policy.controller)
+    elif cfg.algo.train_controller:
+        warnings.warn(f"{path}: no learned controller parameters saved (an older export); the controller acts "
+                      "with the config's, the values training started from", stacklevel=2)
+    return env, policy.with_params(from_host(nested, template))
+
+
+def read_params(path: str, meta: dict) -> dict:
+    """``params.npz`` of the policy directory ``path`` as nested ``{name: array}`` (names split
+    at ``/``), its bytes checked against the sha256 its ``policy.yaml`` (``meta``) records."""
     params_file = os.path.join(path, PARAMS_FILE)
     recorded = meta.get("params_sha256")  # exports from before checksums have none
     if recorded is not None and os.path.isfile(params_file) and file_sha256(params_file) != recorded:
         raise ValueError(f"{params_file}: its bytes differ from the sha256 its {POLICY_FILE} records (damaged or "
                          "edited); export it again (rpl-jax train --resume RUN re-exports a finished run)")
+    nested: dict = {}
     try:
         with np.load(params_file) as f:
             for name in f.files:
@@ -246,30 +261,9 @@ def load_policy_apply(path: str, **env_overrides: Any) -> tuple[Any, Callable, A
                     node = node.setdefault(p, {})
                 node[leaf] = f[name]
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
-        raise ValueError(f"{os.path.join(path, PARAMS_FILE)}: not a readable policy file ({type(e).__name__}); "
+        raise ValueError(f"{params_file}: not a readable policy file ({type(e).__name__}); "
                          "export it again (rpl-jax train --resume RUN re-exports a finished run)") from None
-    if "controller" in nested:
-        template["controller"] = initial_phi(ctrl)
-    elif cfg.algo.train_controller:
-        warnings.warn(f"{path}: no learned controller parameters saved (an older export); the controller acts "
-                      "with the config's, the values training started from", stacklevel=2)
-    params = from_host(nested, template)
-    learned = "controller" in params
-
-    def apply(params, obs, cstate, key):
-        state = AlgoState(actor=params["actor"], critic=(), target_actor=(), target_critic=(), actor_opt=(),
-                          critic_opt=(), log_alpha=(), alpha_opt=(), step=jnp.zeros((), jnp.int32))
-        batched = jax.tree_util.tree_map(lambda x: x[None], obs)
-        if ctrl is None:
-            residual = setup.algo.act(state, policy_input(setup, params["norm"], hp, batched), key, hp, True)[0]
-            return jnp.clip(residual, -1.0, 1.0), cstate
-        acting = bind(ctrl, params["controller"]) if learned else ctrl
-        base, cstate = acting.step(obs, cstate, key)
-        x = policy_input(setup, params["norm"], hp, batched, base[None] if cfg.algo.observe_base else None)
-        residual = setup.algo.act(state, x, key, hp, True)[0]
-        return residual_action(base, residual, hp.residual_scale), cstate
-
-    return env, apply, params, (ctrl.init_state() if ctrl else ())
+    return nested
 
 
 def export_policies(run_dir: str, cfg, ts, seeds, done: int, part: slice | None = None, *,

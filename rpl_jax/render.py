@@ -1,19 +1,11 @@
 """Videos of MJX rollouts drawn by MuJoCo's own offscreen renderer.
 
-Pipeline: :func:`record` runs a jitted scan over ``jax.vmap(env.step)`` and keeps, per env and
-step, what drawing needs (``qpos``, mocap poses, the goal, ``is_success``); :class:`FrameRenderer`
-copies each state into a ``mujoco.MjData`` (``mj_forward``) and draws it with
-``mujoco.Renderer`` from the task's fixed camera (:data:`CAMERAS`), with the goal as a sphere
-and the frame's border green while the episode is successful; :func:`tile` and
-:func:`write_video` assemble and save the clip (GIF via Pillow, MP4 via imageio-ffmpeg).
-
-Works for any task with an ``mj_model`` (``mujoco.MjModel``) whose ``state.data`` is an
-``mjx.Data``. The goal is drawn where the model has a site named ``"target"`` (the task's goal
-marker, hidden at its XML position) and the goal is a 3-D position, at the goal, with the
-site's radius and colour. Per-episode randomised model fields (object size, friction...) are
-not drawn: the renderer uses the nominal ``mj_model``.
-
-Needs a GL backend: see :mod:`rpl_jax.headless_gl` (set ``MUJOCO_GL`` before importing this).
+:func:`record` runs episodes of a per-env policy (a controller, random actions, or a loaded
+:class:`~rpl_jax.policy.ResidualPolicy`'s ``act``) and keeps what drawing needs;
+:class:`FrameRenderer` draws each state from the task's fixed camera (:data:`CAMERAS`);
+:func:`tile` and :func:`write_video` assemble and save the clip (GIF via Pillow, MP4 via
+imageio-ffmpeg). Needs a GL backend: see :mod:`rpl_jax.headless_gl` (set ``MUJOCO_GL`` before
+importing this).
 """
 
 from __future__ import annotations
@@ -119,7 +111,8 @@ def _snapshot(env: Env, state: Any) -> dict:
 
 def make_record_fn(env: Env, policy: PolicyFn, pstate0: Any, num_envs: int, steps: int):
     """A jitted ``key -> {name: [T+1, N, ...]}`` of ``steps`` steps in ``num_envs`` envs (one
-    episode each: no auto-reset, so the last frame is the episode's own final state)."""
+    episode each: no auto-reset, so the last frame is the episode's own final state), keeping
+    per env and step what drawing needs (``qpos``, mocap poses, the goal, ``is_success``)."""
 
     def run(key):
         k_reset, k_act = jax.random.split(key)
@@ -162,7 +155,15 @@ def record(env: Env, policy: PolicyFn, pstate0: Any, episodes: int, steps: int, 
 
 
 class FrameRenderer:
-    """Draws recorded states of one model from a fixed camera into ``[H, W, 3]`` uint8 frames."""
+    """Draws recorded states of one model from a fixed camera into ``[H, W, 3]`` uint8 frames.
+
+    Each state is copied into a ``mujoco.MjData`` (``mj_forward``) and drawn with
+    ``mujoco.Renderer``, the frame's border green while the episode is successful. Works for
+    any task with an ``mj_model`` (``mujoco.MjModel``) whose ``state.data`` is an ``mjx.Data``.
+    The goal is drawn where the model has a site named ``"target"`` (the task's goal marker,
+    hidden at its XML position) and the goal is a 3-D position, at the goal, with the site's
+    radius and colour. Per-episode randomised model fields (object size, friction...) are not
+    drawn: the renderer uses the nominal ``mj_model``."""
 
     def __init__(self, model: mujoco.MjModel, camera: mujoco.MjvCamera, width: int, height: int,
                  goal_marker: bool = True):

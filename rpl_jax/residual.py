@@ -1,16 +1,10 @@
-"""Residual composition ``action = clip(f(s) + scale * residual(s), -1, 1)``.
+"""The training side of the residual: the batched policy the collection acts with, and the
+controller's per-env state.
 
-The base controller ``f`` (a :class:`~envs.controller.Controller`) sees the raw
-observation of each env; the learner's actor sees the normalised one and outputs the
-residual. The critic is trained on the residual: the controller is part of the environment
-(Silver et al.'s view), so the buffer stores residuals and the action L2 penalty keeps the
-policy near ``f``. From-scratch training is the same code with ``controller=None`` (f = 0,
-and ``clip(0 + r) = r`` for ``r`` in [-1, 1]). ``scale`` is ``algo.residual_scale`` (1 by
-default): the residual is in the learner's units, and what the buffer stores is too.
-
-SAC: the squashed Gaussian sample ``tanh(u)`` is the residual; deterministic (evaluation)
-actions use ``tanh(mean)``. With the zero-initialised last layer the deterministic residual is
-exactly 0 at init, so the policy's actions equal the controller's bit for bit.
+:func:`compose` makes ``clip(f(s) + scale * r, -1, 1)`` over N envs from the controller ``f``
+(None from scratch) and the actor's residual function, and says what the buffer stores (the
+residual: the controller is part of the env, Silver et al.'s view). The same policy of one env,
+as one value to load and deploy: :class:`rpl_jax.policy.ResidualPolicy`.
 """
 
 from __future__ import annotations
@@ -57,6 +51,12 @@ def compose(
 ) -> Callable[[Any, Any, jax.Array], tuple[jax.Array, Any, Any]]:
     """A batched residual policy.
 
+    The actor's last layer is zero-initialised, so its deterministic residual is exactly 0 at
+    init (SAC: ``tanh(mean)``; its exploring one is the squashed Gaussian sample) and the
+    policy acts as the controller, bit for bit. ``scale`` is ``algo.residual_scale``: the
+    residual is in the learner's units, and what the buffer stores is too. From scratch
+    (``controller`` None) the actor's output is the action (``clip(0 + r) = r`` in [-1, 1]).
+
     Args:
       controller: base policy for one env (vmapped here), or None for from-scratch.
       residual_fn: ``(obs [N, ...], key) -> residual [N, A]`` in [-1, 1]; with
@@ -81,7 +81,7 @@ def compose(
         k_res, k_ctrl = jax.random.split(key)
         if controller is None:
             residual = residual_fn(obs, k_res)
-            return jnp.clip(residual, -1.0, 1.0), residual, cstate
+            return residual_action(None, residual), residual, cstate
         keys = jax.random.split(k_ctrl, jax.tree_util.tree_leaves(obs)[0].shape[0])
         base, cstate = jax.vmap(lambda o, c, k: controller.step(o, c, k))(obs, cstate, keys)
         residual = residual_fn(obs, k_res, base) if observe_base else residual_fn(obs, k_res)

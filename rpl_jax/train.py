@@ -2,7 +2,7 @@
 
 An epoch is one jitted call: a ``lax.scan`` over phases (:class:`Phases`), each one rollout.
 A training phase (a cycle) collects one full episode per env (``num_envs x T`` steps, see
-:mod:`rpl_jax.evaluate`), inserts it in the buffer, updates the normaliser, then runs
+:mod:`rpl_jax.rollout`), inserts it in the buffer, updates the normaliser, then runs
 ``updates_per_cycle`` gradient updates (an inner ``lax.scan``); the evaluation is more
 phases of the same scan (or envs riding along the cycles' rollouts), so the physics is traced
 and compiled once per epoch. The critic gate and guard close the epoch. Nothing inside an
@@ -39,7 +39,7 @@ from rpl_jax.algos.common import actor_gate, update_targets
 from rpl_jax.buffer import BufferState, EpisodeBuffer, tree_nbytes
 from rpl_jax.config import Config, hparams, trainable_controller_errors
 from rpl_jax.controller_params import with_params
-from rpl_jax.evaluate import episode_stats, eval_values, rollout
+from rpl_jax.rollout import episode_stats, eval_values, rollout
 from rpl_jax.normalizer import RunningStats, init_stats, normalize, update_stats
 from rpl_jax.residual import compose, fresh_base, next_base
 from rpl_jax.sharded_buffer import ShardedBuffer, draw_batch, make_sharded_buffer
@@ -233,7 +233,7 @@ def make_setup(cfg: Config, env: Env, controller: Controller | None = None) -> S
 
 
 def example_step(setup: Setup) -> Any:
-    """Shapes of one stored step of one env (what :func:`rpl_jax.evaluate.rollout` emits)."""
+    """Shapes of one stored step of one env (what :func:`rpl_jax.rollout.rollout` emits)."""
     f32 = lambda *s: jax.ShapeDtypeStruct(s, jnp.float32)  # noqa: E731
     obs = setup.obs_shapes
     next_obs = {"observation": obs["observation"], "achieved_goal": obs["achieved_goal"]} if setup.goal else obs
@@ -525,7 +525,7 @@ def critic_values(setup: Setup, ts: TrainState, traj: dict) -> dict:
 
 def evaluated_values(setup: Setup, ts: TrainState, traj: dict) -> dict:
     """What an evaluation reports per env of its deterministic rollout ``traj``: the episode
-    values (:func:`rpl_jax.evaluate.eval_values`) and the critic's (:func:`critic_values`)."""
+    values (:func:`rpl_jax.rollout.eval_values`) and the critic's (:func:`critic_values`)."""
     return {**eval_values(traj), **critic_values(setup, ts, traj)}
 
 

@@ -1,6 +1,6 @@
 """Episode statistics count each env's first episode only: the standalone evaluation
 (``rpl_jax.rollout.make_episode_fn``, behind ``rpl-jax rollout`` and ``rpl-jax eval``) and the
-training loop's (``rpl_jax.evaluate``) agree on early terminations, auto-reset tails and
+training loop's (``rpl_jax.rollout.rollout``) agree on early terminations, auto-reset tails and
 divergences. Pure-jnp task, no MJX: compiles in a second."""
 
 import jax
@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 from envs.env import ENV_AXIS, Env, EnvState, VecEnv
-from rpl_jax.evaluate import eval_values, rollout
-from rpl_jax.rollout import evaluate_episodes, make_episode_fn
+from rpl_jax.rollout import eval_values, evaluate_episodes, make_episode_fn, rollout
 
 T = 5
 END = (3, 0, 0, 1)     # control step at which env i terminates (0: never)

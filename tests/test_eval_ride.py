@@ -17,7 +17,7 @@ import pytest
 from test_shared_rollout import STICKY, MarkedPointGoal, physics_call_paths
 
 from rpl_jax import checkpoint, config, train
-from rpl_jax.evaluate import eval_values, rollout
+from rpl_jax.rollout import eval_values, rollout
 from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax.testing.reference import one_run
 

@@ -7,7 +7,7 @@ import pytest
 
 import envs
 from rpl_jax import config, export
-from rpl_jax.evaluate import rollout
+from rpl_jax.rollout import rollout
 from rpl_jax.residual import next_base
 from rpl_jax.testing import reference
 from rpl_jax.testing import stateful_probe

@@ -7,7 +7,7 @@ from envs.controller import Controller
 from rpl_jax import config
 from rpl_jax import critic_gate
 from rpl_jax.algos.common import AlgoState
-from rpl_jax.evaluate import rollout
+from rpl_jax.rollout import rollout
 from rpl_jax.normalizer import update_stats
 from rpl_jax.residual import init_cstate, reset_cstate
 from rpl_jax.testing.probe_envs import PointGoal

@@ -18,7 +18,7 @@ import pytest
 
 from envs.controller import Controller
 from rpl_jax import config, train
-from rpl_jax.evaluate import episode_values, evaluate, rollout
+from rpl_jax.rollout import episode_values, evaluate, rollout
 from rpl_jax.testing import reference
 from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax.testing.reference import one_run

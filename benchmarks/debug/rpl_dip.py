@@ -62,7 +62,7 @@ def rollout_states(trainer, controller, ts) -> dict:
     """One deterministic rollout of ``ts``'s policy on the eval envs: observations, the
     controller's action at each step (recorded with ``algo.observe_base``, else recomputed
     fresh) and the valid mask."""
-    from rpl_jax.evaluate import rollout
+    from rpl_jax.rollout import rollout
     from rpl_jax.train import make_policy
 
     setup = trainer.setup

@@ -198,9 +198,12 @@ def explore(key: jax.Array, action: jax.Array, hp: HParams) -> jax.Array:
     return jnp.where(use_random, random, noisy)
 
 
-def residual_action(base: jax.Array, residual: jax.Array, scale: Any = 1.0) -> jax.Array:
+def residual_action(base: jax.Array | None, residual: jax.Array, scale: Any = 1.0) -> jax.Array:
     """The env action ``clip(base + scale * residual, -1, 1)`` of a learner's residual (in the
-    learner's units, ``algo.residual_scale``). The one place a residual meets the controller."""
+    learner's units, ``algo.residual_scale``); from scratch (``base`` None) the actor's output
+    itself, ``clip(residual, -1, 1)``. The one place a residual meets the controller."""
+    if base is None:
+        return jnp.clip(residual, -1.0, 1.0)
     return jnp.clip(base + scale * residual, -1.0, 1.0)
 
 

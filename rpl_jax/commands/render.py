@@ -98,8 +98,8 @@ def _policy(args) -> tuple:
         env_name = export.read_meta(path)["env"]
         if args.env not in (None, env_name):
             raise ValueError(f"--env {args.env} does not match the policy's task {env_name} ({path})")
-        env, policy, pstate = export.load_policy(path, **overrides)
-        return env_name, env, policy, pstate
+        env, policy = export.load_residual_policy(path, **overrides)
+        return env_name, env, policy.act, policy.init_cstate()
 
     from rpl_jax.rollout import controller_policy, random_policy
 

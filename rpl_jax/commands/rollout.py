@@ -29,9 +29,32 @@ def add_rollout_parser(sub) -> None:
 
 
 def run_rollout(args) -> int:
+    env, env_name, label, policy, pstate = _acting(args)
+
+    import jax
+
+    from envs.env import VecEnv
+    from rpl_jax.rollout import evaluate_episodes, progress_printer
+
+    summary = evaluate_episodes(VecEnv(env, args.num_envs), policy, pstate, args.episodes,
+                                jax.random.PRNGKey(args.seed), progress=progress_printer("rollout"))
+    summary.update(env=env_name, controller=label, seed=args.seed, device=str(jax.devices()[0].platform))
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        width = max(len(k) for k in summary)
+        for k, v in summary.items():
+            print(f"{k:<{width}}  {v:.4g}" if isinstance(v, float) else f"{k:<{width}}  {v}")
+    return 0
+
+
+def _acting(args) -> tuple:
+    """``(env, env_name, label, policy, pstate0)``: the task and what acts in it, a trained
+    policy (``--policy``: its :class:`~rpl_jax.policy.ResidualPolicy`), a controller or random
+    actions, as a per-env :data:`rpl_jax.rollout.PolicyFn` and its initial state."""
     overrides = dict(args.overrides)
     if args.policy is not None:
-        from rpl_jax.export import load_policy, pick_policy, read_meta
+        from rpl_jax.export import load_residual_policy, pick_policy, read_meta
 
         if args.controller is not None or args.params is not None:
             raise ValueError("--policy brings its own controller: drop --controller and --params")
@@ -41,39 +64,21 @@ def run_rollout(args) -> int:
         meta = read_meta(path)
         if args.env is not None and args.env != meta["env"]:
             raise ValueError(f"--env {args.env} differs from the policy's env {meta['env']}")
-        env_name, label = meta["env"], f"policy {path}"
-        env, policy, pstate = load_policy(path, **overrides)
-    else:
-        if args.env is None:
-            raise ValueError("--env is required (or --policy DIR)")
-        envs.check_name(args.env)
-        if args.controller in (None, "random"):
-            if args.params is not None:
-                raise ValueError("--params sets a controller's parameters: give --controller too")
-            env, ctrl = envs.make(args.env, **overrides), None
-        else:
-            env, ctrl = envs.make_with_controller(args.env, args.controller, **overrides)
-            if args.params is not None:
-                from rpl_jax.controller_params import with_params
+        env, policy = load_residual_policy(path, **overrides)
+        return env, meta["env"], f"policy {path}", policy.act, policy.init_cstate()
+    from rpl_jax.rollout import controller_policy, random_policy
 
-                ctrl = with_params(ctrl, params_arg(args.params))
-        env_name, label = args.env, args.controller or "random"
+    if args.env is None:
+        raise ValueError("--env is required (or --policy DIR)")
+    envs.check_name(args.env)
+    if args.controller in (None, "random"):
+        if args.params is not None:
+            raise ValueError("--params sets a controller's parameters: give --controller too")
+        env = envs.make(args.env, **overrides)
+        return (env, args.env, "random", *random_policy(env.action_size))
+    env, ctrl = envs.make_with_controller(args.env, args.controller, **overrides)
+    if args.params is not None:
+        from rpl_jax.controller_params import with_params
 
-    import jax
-
-    from envs.env import VecEnv
-    from rpl_jax.rollout import controller_policy, evaluate_episodes, progress_printer, random_policy
-
-    venv = VecEnv(env, args.num_envs)
-    if args.policy is None:
-        policy, pstate = controller_policy(ctrl) if ctrl else random_policy(env.action_size)
-    summary = evaluate_episodes(venv, policy, pstate, args.episodes, jax.random.PRNGKey(args.seed),
-                                progress=progress_printer("rollout"))
-    summary.update(env=env_name, controller=label, seed=args.seed, device=str(jax.devices()[0].platform))
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        width = max(len(k) for k in summary)
-        for k, v in summary.items():
-            print(f"{k:<{width}}  {v:.4g}" if isinstance(v, float) else f"{k:<{width}}  {v}")
-    return 0
+        ctrl = with_params(ctrl, params_arg(args.params))
+    return (env, args.env, args.controller, *controller_policy(ctrl))

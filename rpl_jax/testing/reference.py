@@ -12,7 +12,7 @@ from typing import Callable, NamedTuple
 import jax
 
 from envs.env import VecEnv
-from rpl_jax.evaluate import rollout
+from rpl_jax.rollout import rollout
 from rpl_jax.train import (Setup, Trainer, TrainState, cycle_after_rollout, eval_due, eval_keys, eval_metrics,
                            evaluated_values, init_train_state, insert_episodes, jit_placed, make_policy, nans,
                            train_epoch)
