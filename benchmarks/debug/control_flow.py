@@ -21,6 +21,7 @@ import jax.numpy as jnp
 
 import envs
 from rpl_jax import config
+from rpl_jax.testing import reference
 from rpl_jax.testing.jaxprs import equations
 from rpl_jax.train import make_train, train_epoch, train_runs_epoch
 
@@ -51,7 +52,7 @@ def main() -> None:
     cfg = config.load(args.config, TOY + list(args.set))
     env, ctrl = envs.make_with_controller(cfg.env.name, cfg.env.controller, **cfg.env.overrides)
     trainer = make_train(cfg, env, ctrl if cfg.algo.residual else None)
-    one = jax.eval_shape(lambda: trainer.init(jax.random.key(0)))
+    one = jax.eval_shape(lambda: reference.one_run(trainer).init(jax.random.key(0)))
     runs = jax.eval_shape(lambda: trainer.init(jnp.arange(2)))
     unbatched = control_flow(jax.make_jaxpr(lambda s: train_epoch(trainer.setup, s))(one))
     vmapped = control_flow(jax.make_jaxpr(lambda s: train_runs_epoch(trainer.setup, s))(runs))
