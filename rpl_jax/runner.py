@@ -546,9 +546,6 @@ def run_epochs(
 def epoch_line(steps_per_epoch: int, updates_per_epoch: int = 0) -> Callable[[int, dict, float], None]:
     """The per-epoch printer: mean over runs of :data:`SHOWN`; with ``updates_per_epoch``, a
     warning on stderr when some run skipped every update of the epoch (non-finite losses)."""
-    import sys
-
-    import numpy as np
 
     def line(epoch: int, metrics: dict, rate: float) -> None:
         fields = [f"{label} {fmt.format(float(np.mean(metrics[k])))}" for k, label, fmt in SHOWN if k in metrics]

@@ -39,9 +39,10 @@ from rpl_jax.algos.common import actor_gate, update_targets
 from rpl_jax.buffer import BufferState, EpisodeBuffer, tree_nbytes
 from rpl_jax.config import Config, hparams, trainable_controller_errors
 from rpl_jax.controller_params import with_params
-from rpl_jax.rollout import episode_stats, eval_values, rollout
-from rpl_jax.normalizer import RunningStats, init_stats, normalize, update_stats
+from rpl_jax.normalizer import update_stats
+from rpl_jax.policy import initial_norm, input_size, observation_input
 from rpl_jax.residual import compose, fresh_base, next_base
+from rpl_jax.rollout import episode_stats, eval_values, rollout
 from rpl_jax.sharded_buffer import ShardedBuffer, draw_batch, make_sharded_buffer
 from rpl_jax.sharding import Placement
 
@@ -216,9 +217,7 @@ def make_setup(cfg: Config, env: Env, controller: Controller | None = None) -> S
         controller = with_params(controller, cfg.env.controller_params)
     goal = bool(env.goal_conditioned)
     obs_shapes = jax.eval_shape(env.reset, jax.random.key(0)).obs
-    x_dim = (obs_shapes["observation"].shape[-1] + obs_shapes["desired_goal"].shape[-1]) if goal else obs_shapes.shape[-1]
-    if a.observe_base:
-        x_dim += env.action_size  # the controller's action, appended to the policy input
+    x_dim = input_size(obs_shapes, goal, a.observe_base, env.action_size)  # observe_base: + the controller's action
     placement = sharding.make_placement(devices, shards)
     venv = placement.vec_env(env, t.num_envs)
     loop = Loop.of(cfg)
@@ -246,12 +245,8 @@ def example_step(setup: Setup) -> Any:
 
 
 def init_norm(setup: Setup) -> dict:
-    if setup.goal:
-        return {
-            "observation": init_stats(setup.obs_shapes["observation"].shape[-1]),
-            "goal": init_stats(setup.obs_shapes["desired_goal"].shape[-1]),
-        }
-    return {"obs": init_stats(setup.obs_shapes.shape[-1])}
+    """Empty normaliser statistics of the task's observations (:func:`rpl_jax.policy.initial_norm`)."""
+    return initial_norm(setup.obs_shapes, setup.goal)
 
 
 def policy_input(setup: Setup, norm: dict, hp: HParams, obs: Any, base: jax.Array | None = None) -> jax.Array:
@@ -265,17 +260,8 @@ def policy_input(setup: Setup, norm: dict, hp: HParams, obs: Any, base: jax.Arra
 
 
 def policy_input_obs(setup: Setup, norm: dict, hp: HParams, obs: Any) -> jax.Array:
-    """The observation part of :func:`policy_input`."""
-    eps = setup.loop.norm_eps
-
-    def norm_one(stats: RunningStats, x):
-        return normalize(stats, jnp.clip(x, -hp.obs_clip, hp.obs_clip), hp.norm_clip, eps)
-
-    if setup.goal:
-        return jnp.concatenate(
-            [norm_one(norm["observation"], obs["observation"]), norm_one(norm["goal"], obs["desired_goal"])], axis=-1
-        )
-    return norm_one(norm["obs"], obs)
+    """The observation part of :func:`policy_input` (:func:`rpl_jax.policy.observation_input`)."""
+    return observation_input(norm, hp, setup.loop.norm_eps, obs)
 
 
 def update_norm(setup: Setup, norm: dict, hp: HParams, traj: dict) -> dict:
