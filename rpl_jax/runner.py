@@ -25,6 +25,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from rpl_jax import config as config_lib
+from rpl_jax.config import files as config_files
 from rpl_jax.config import Config
 
 METRICS_FILE = "metrics.csv"
@@ -131,16 +132,7 @@ def _redo(resume_epoch: int) -> str:
 def _read_table(path: str, redo: str) -> list[list[str]]:
     """The CSV table of ``path``: a ``ValueError`` for a file that cannot be read, is not
     UTF-8, holds NUL bytes or is not CSV."""
-    try:
-        with open(path, "rb") as f:
-            data = f.read()
-    except OSError as e:
-        raise ValueError(f"cannot read {path}: {e.strerror}") from None
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as e:
-        raise ValueError(f"{path}: not UTF-8 text (byte 0x{data[e.start]:02x} at line {data[:e.start].count(10) + 1}): "
-                         f"it is damaged; {redo}") from None
+    text = config_files.read_text(path, f": it is damaged; {redo}")
     if "\0" in text:
         line = text[:text.index("\0")].count("\n") + 1
         raise ValueError(f"{path}: contains NUL bytes (at line {line}): it is damaged; {redo}")

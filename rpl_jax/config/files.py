@@ -86,21 +86,27 @@ def yaml_value(text: str, what: str) -> Any:
         raise ValueError(f"{what}: {shown(text)} is nested too deeply to read") from None
 
 
-def read_yaml(path: str) -> Any:
-    """A YAML file's content (read by :class:`Loader`); a missing or unreadable file, one that
-    is not UTF-8, a YAML syntax error or a repeated mapping key is a ``ValueError`` naming
-    the file."""
+def read_text(path: str, advice: str, encoding: str = "utf-8") -> str:
+    """The text of the file ``path``; a file that cannot be read, or is not UTF-8 (naming the
+    first bad byte, its line and offset, then ``advice``), is a ``ValueError`` naming it."""
     try:
         with open(path, "rb") as f:
             data = f.read()
     except OSError as e:
         raise ValueError(f"cannot read {path}: {e.strerror}") from None
     try:
-        text = data.decode("utf-8-sig")
+        return data.decode(encoding)
     except UnicodeDecodeError as e:
         line = data[:e.start].count(b"\n") + 1
         raise ValueError(f"{path}: not UTF-8 text (byte 0x{data[e.start]:02x} at line {line}, byte offset "
-                         f"{e.start}); save the file as UTF-8") from None
+                         f"{e.start}){advice}") from None
+
+
+def read_yaml(path: str) -> Any:
+    """A YAML file's content (read by :class:`Loader`); a missing or unreadable file, one that
+    is not UTF-8, a YAML syntax error or a repeated mapping key is a ``ValueError`` naming
+    the file."""
+    text = read_text(path, "; save the file as UTF-8", encoding="utf-8-sig")
     stream = io.StringIO(text)
     stream.name = path  # YAML's error marks name the file
     try:

@@ -99,10 +99,22 @@ def _seed_key(seed: Any) -> jax.Array:
     return jax.random.PRNGKey(int(seed))
 
 
-class _GoalRewardMixin:
-    """gymnasium-robotics' goal-env reward, NumPy in and out, broadcasting over leading axes."""
+class _GoalEnvBase:
+    """What both adapters share: the task and its current state, and gymnasium-robotics'
+    goal-env reward, NumPy in and out, broadcasting over leading axes."""
 
     _task: Task
+    _state: Any
+
+    @property
+    def task(self) -> Task:
+        """The rpl_jax task (``envs.make``'s)."""
+        return self._task
+
+    @property
+    def state(self):
+        """The current ``envs.env.EnvState`` (device arrays; the vector env's has the env axis)."""
+        return self._state
 
     def _init_reward(self) -> None:
         self._reward_fn = jax.jit(self._task.compute_reward) if self._task.goal_conditioned else None
@@ -151,7 +163,7 @@ class _GoalRewardMixin:
         return np.broadcast_to(term, shape)
 
 
-class GymVectorEnv(_GoalRewardMixin, gymnasium.vector.VectorEnv):
+class GymVectorEnv(_GoalEnvBase, gymnasium.vector.VectorEnv):
     """``num_envs`` copies of a task in one jitted MJX batch (module docstring).
 
     Args:
@@ -182,16 +194,6 @@ class GymVectorEnv(_GoalRewardMixin, gymnasium.vector.VectorEnv):
         self._init_reward()
         self._key: jax.Array | None = None
         self._state = None
-
-    @property
-    def task(self) -> Task:
-        """The rpl_jax task (``envs.make``'s)."""
-        return self._task
-
-    @property
-    def state(self):
-        """The batch's current ``envs.env.EnvState`` (device arrays)."""
-        return self._state
 
     def _next_key(self, seed) -> jax.Array:
         if seed is not None:
@@ -272,7 +274,7 @@ class GymVectorEnv(_GoalRewardMixin, gymnasium.vector.VectorEnv):
         return f"GymVectorEnv({type(self._task).__name__}, num_envs={self.num_envs})"
 
 
-class GymEnv(_GoalRewardMixin, gymnasium.Env):
+class GymEnv(_GoalEnvBase, gymnasium.Env):
     """One env of a task (module docstring): no auto-reset, ``truncated`` at the horizon.
 
     Args:
@@ -308,15 +310,6 @@ class GymEnv(_GoalRewardMixin, gymnasium.Env):
         self._key: jax.Array | None = None
         self._state = None
         self._t = 0
-
-    @property
-    def task(self) -> Task:
-        return self._task
-
-    @property
-    def state(self):
-        """The env's current ``envs.env.EnvState`` (device arrays)."""
-        return self._state
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         if seed is not None:
