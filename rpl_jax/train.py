@@ -46,6 +46,9 @@ from rpl_jax.rollout import episode_stats, eval_values, rollout
 from rpl_jax.sharded_buffer import ShardedBuffer, draw_batch, make_sharded_buffer
 from rpl_jax.sharding import Placement
 
+# fold_in data of the warm-up's uniform draws (train.warmup_steps), apart from the step key's splits.
+WARMUP_STREAM = 0x57A2
+
 
 @struct.dataclass
 class TrainState:
@@ -282,7 +285,7 @@ def update_norm(setup: Setup, norm: dict, hp: HParams, traj: dict) -> dict:
 
 
 def make_policy(setup: Setup, ts: TrainState, deterministic: bool | jax.Array,
-                explore_rows: int | None = None) -> Callable:
+                explore_rows: int | None = None, random: jax.Array | None = None) -> Callable:
     """The batched env policy of the current parameters (see :func:`rpl_jax.residual.compose`).
 
     ``deterministic``: a Python bool, or a traced bool scalar: then both residuals are computed
@@ -291,13 +294,21 @@ def make_policy(setup: Setup, ts: TrainState, deterministic: bool | jax.Array,
     ``explore_rows`` (``train.eval_mode: ride``; ``deterministic`` is then ignored): the first
     ``explore_rows`` envs explore, with the noise of a batch of exactly that many envs (so the
     same key gives them the same noise, per-env ladder included, as a rollout of those envs
-    alone), and the rest act deterministically."""
+    alone), and the rest act deterministically. ``random`` (a traced bool scalar,
+    ``train.warmup_steps``): where true, the exploring rows' residual is uniform in [-1, 1]
+    instead, drawn from a key folded out of the step's (so the other draws stay as they are)."""
 
     def residual(obs, key, base=None):
         x = policy_input(setup, ts.norm, ts.hp, obs, base)
         if explore_rows is not None:  # one actor forward over all rows (Algo.act_rows)
-            return setup.algo.act_rows(ts.algo, x, key, ts.hp, explore_rows)
-        return setup.algo.act(ts.algo, x, key, ts.hp, deterministic)  # a traced bool: one forward too
+            out = setup.algo.act_rows(ts.algo, x, key, ts.hp, explore_rows)
+        else:
+            out = setup.algo.act(ts.algo, x, key, ts.hp, deterministic)  # a traced bool: one forward too
+        if random is None:
+            return out
+        uniform = jax.random.uniform(jax.random.fold_in(key, WARMUP_STREAM), out.shape, out.dtype, -1.0, 1.0)
+        rows = out.shape[0] if explore_rows is None else explore_rows
+        return jnp.where(random & (jnp.arange(out.shape[0]) < rows)[:, None], uniform, out)
 
     return compose(controller_learning.bound_controller(setup.controller, ts.algo), residual,
                    effective=setup.residual.effective_residual, observe_base=setup.residual.observe_base,
@@ -442,8 +453,9 @@ def sample_chunk(setup: Setup) -> int:
     return max(c for c in range(1, min(n, fit) + 1) if n % c == 0)
 
 
-def updates(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, dict]:
+def updates(setup: Setup, ts: TrainState, key: jax.Array, learning: jax.Array | bool = True) -> tuple[AlgoState, dict]:
     """One cycle's ``updates_per_cycle`` gradient updates (a ``lax.scan``); metrics ``[U]``.
+    Where ``learning`` is false (:func:`warmup_phase`), every update is skipped.
 
     The buffer, normaliser and HER probability do not change during the cycle, so the updates'
     batches are drawn :func:`sample_chunk` at a time, one vmapped draw per chunk, each with its
@@ -452,7 +464,7 @@ def updates(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, di
     n = setup.loop.updates_per_cycle
     chunk = sample_chunk(setup)
     keys = jax.random.split(key, n).reshape((n // chunk, chunk) + key.shape)
-    ready = replay_ready(ts)  # the buffer does not change during the cycle
+    ready = replay_ready(ts) & learning  # the buffer does not change during the cycle
 
     def body(algo, drawn):
         tr, k_base, k_update = drawn
@@ -467,19 +479,20 @@ def updates(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, di
     return algo, jax.tree_util.tree_map(lambda m: m.reshape((n,) + m.shape[2:]), metrics)
 
 
-def cycle_after_rollout(setup: Setup, ts: TrainState, traj: dict, key: jax.Array) -> tuple[TrainState, dict]:
+def cycle_after_rollout(setup: Setup, ts: TrainState, traj: dict, key: jax.Array,
+                        learning: jax.Array | bool = True) -> tuple[TrainState, dict]:
     """The rest of a cycle once its exploring rollout ``traj`` is done: insert, then
-    :func:`learn` with ``key``."""
+    :func:`learn` with ``key`` (its updates skipped where ``learning`` is false)."""
     ts, collect_metrics = insert_episodes(setup, ts, traj)
-    ts, metrics = learn(setup, ts, key)
+    ts, metrics = learn(setup, ts, key, learning)
     return ts, {**collect_metrics, **metrics}
 
 
-def learn(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, dict]:
+def learn(setup: Setup, ts: TrainState, key: jax.Array, learning: jax.Array | bool = True) -> tuple[TrainState, dict]:
     """A cycle's updates (inner scan) and (per-cycle) targets; the means of the applied
     updates' metrics (NaN when every update of the cycle was skipped) and the count of
     skipped ones."""
-    algo, update_metrics = updates(setup, ts, key)
+    algo, update_metrics = updates(setup, ts, key, learning)
     if setup.loop.target_update == "cycle":
         algo = update_targets(algo, ts.hp.polyak)
     skipped = update_metrics.pop("skipped_updates")
@@ -585,6 +598,16 @@ def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) ->
     return close_epoch(setup, ts, out["train"], jax.tree_util.tree_map(lambda v: v[evals], out["eval"]))
 
 
+def warmup_phase(setup: Setup, ts: TrainState, i: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """``train.warmup_steps`` at cycle ``i`` of the epoch: ``(random, learning)``, whether the
+    cycle acts uniformly at random (it starts before ``warmup_steps`` env steps per run were
+    collected) and whether its updates run (it ends with at least that many)."""
+    per_cycle = setup.steps_per_epoch // setup.loop.cycles_per_epoch
+    cycle = (ts.epoch * setup.loop.cycles_per_epoch + i).astype(jnp.float32)
+    warm_cycles = jnp.ceil(ts.hp.warmup_steps / per_cycle)
+    return cycle < warm_cycles, cycle + 1 >= warm_cycles
+
+
 def _phase_fn(setup: Setup, C: int, due: jax.Array | bool) -> Callable:
     """The scan body of :func:`train_epoch`: phase ``i`` with its rollout key and its cycle's
     update key; outputs ``{"train": metrics, "eval": per-env values}``, NaN where the phase
@@ -599,17 +622,17 @@ def _phase_fn(setup: Setup, C: int, due: jax.Array | bool) -> Callable:
         shapes[name] = jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), tree)
         return tree
 
-    def riding(ts, traj, k):
+    def riding(ts, traj, k, learning):
         rows = lambda lo, hi: jax.tree_util.tree_map(lambda x: x[lo:hi], traj)  # noqa: E731
-        ts, metrics = cycle_after_rollout(setup, ts, rows(0, explore_rows), k)
+        ts, metrics = cycle_after_rollout(setup, ts, rows(0, explore_rows), k, learning)
         return ts, {"train": metrics, "eval": evaluated_values(setup, ts, rows(explore_rows, None))}
 
-    def training(ts, traj, k):
+    def training(ts, traj, k, learning):
         values = jax.eval_shape(lambda s: evaluated_values(setup, s, traj), ts)  # computed only when evaluating
-        ts, metrics = cycle_after_rollout(setup, ts, traj, k)
+        ts, metrics = cycle_after_rollout(setup, ts, traj, k, learning)
         return ts, {"train": record("train", metrics), "eval": nans(values)}
 
-    def evaluating(ts, traj, k):
+    def evaluating(ts, traj, k, learning):
         train = shapes.get("train") or jax.eval_shape(lambda *a: cycle_after_rollout(setup, *a), ts, traj, k)[1]
         return ts, {"train": nans(train), "eval": evaluated_values(setup, ts, traj)}
 
@@ -618,11 +641,12 @@ def _phase_fn(setup: Setup, C: int, due: jax.Array | bool) -> Callable:
         is_eval = i >= C
 
         def active(ts):
-            policy = make_policy(setup, ts, is_eval, explore_rows=explore_rows)
+            random, learning = warmup_phase(setup, ts, i)
+            policy = make_policy(setup, ts, is_eval, explore_rows=explore_rows, random=random & ~is_eval)
             traj = rollout(setup.phases.venv, policy, setup.controller, k_rollout, setup.goal)
             if setup.phases.riding:
-                return riding(ts, traj, k)
-            return record("active", jax.lax.cond(~is_eval, training, evaluating, ts, traj, k))
+                return riding(ts, traj, k, learning)
+            return record("active", jax.lax.cond(~is_eval, training, evaluating, ts, traj, k, learning))
 
         if due is True:
             return active(ts)

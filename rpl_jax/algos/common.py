@@ -43,6 +43,7 @@ class HParams:
     controller_lr: jax.Array
     target_min: jax.Array
     target_max: jax.Array
+    warmup_steps: jax.Array
 
 
 @struct.dataclass

@@ -235,6 +235,12 @@ class TrainConfig:
     """Gradient updates per cycle (A.1: 50 batches per cycle)."""
     buffer_size: int = field(1_000_000, range=POSITIVE)
     """Replay capacity in transitions (rounded down to whole episodes)."""
+    warmup_steps: int = traced(0, range=NON_NEGATIVE)
+    """Env steps per run at the start of training whose actions are uniformly random in
+    [-1, 1] (the learner's output: the residual in a residual run), with no gradient update
+    until they are stored, as SAC's 10,000 random steps in the Residual Policy Learning report's
+    appendix A.2. Counted in whole cycles: a cycle that starts before ``warmup_steps`` env
+    steps acts at random, and updates begin in the cycle that reaches it. 0: off."""
     her_strategy: str = field("future", choices=("future", "final", "episode", "none"))
     """HER goal strategy: future | final | episode | none (none for non-goal tasks)."""
     her_k: float = traced(4.0, lambda k, cfg, n: _her_p(k, cfg.train.her_strategy), name="her_p", range=NON_NEGATIVE)
