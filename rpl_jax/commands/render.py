@@ -3,7 +3,7 @@
 Rolls episodes out in MJX, draws them with MuJoCo's offscreen renderer (EGL by default, see
 :mod:`rpl_jax.headless_gl`) and writes one clip: the episodes tiled in a grid (or one after
 another), the goal as a sphere, each tile's border green while its episode is successful.
-``--policy`` takes a run directory (its first exported seed) or one policy directory
+``--policy`` takes a run directory (its seed with the best last evaluation) or one policy directory
 (:mod:`rpl_jax.export`); the task then comes from the policy.
 Arguments and the GL backend are checked before anything is compiled.
 """
@@ -14,8 +14,8 @@ import argparse
 import importlib.util
 import math
 import pathlib
-import sys
 
+from rpl_jax.commands.acting import acting
 from rpl_jax.commands.args import override_arg, positive_int_arg
 from rpl_jax.paths import check_out_file
 
@@ -59,7 +59,7 @@ def run_render(args) -> int:
     from rpl_jax import render
 
     out = render.check_video_path(args.out)
-    env_name, env, policy, pstate = _policy(args)
+    env, env_name, _, policy, pstate = acting(args)
 
     import jax
     import mujoco
@@ -82,30 +82,3 @@ def run_render(args) -> int:
     print(f"{out}: {len(frames)} frames {frames.shape[2]}x{frames.shape[1]}, {args.episodes} episode(s), "
           f"success at the last step {traj.success[:, -1].mean():.2f}, {size / 1024:.0f} KiB")
     return 0
-
-
-def _policy(args) -> tuple:
-    """``(env_name, env, policy, pstate0)`` from ``--policy`` or ``--env`` / ``--controller``."""
-    import envs
-
-    overrides = dict(args.overrides)
-    if args.policy is not None:
-        from rpl_jax import export
-
-        path, why = export.pick_policy(args.policy)
-        if why:
-            print(why, file=sys.stderr)
-        env_name = export.read_meta(path)["env"]
-        if args.env not in (None, env_name):
-            raise ValueError(f"--env {args.env} does not match the policy's task {env_name} ({path})")
-        env, policy = export.load_residual_policy(path, **overrides)
-        return env_name, env, policy.act, policy.init_cstate()
-
-    from rpl_jax.rollout import controller_policy, random_policy
-
-    envs.check_name(args.env)
-    if args.controller in (None, "random"):
-        env = envs.make(args.env, **overrides)
-        return (args.env, env, *random_policy(env.action_size))
-    env, ctrl = envs.make_with_controller(args.env, args.controller, **overrides)
-    return (args.env, env, *controller_policy(ctrl))

@@ -4,10 +4,9 @@ scored over episodes."""
 from __future__ import annotations
 
 import json
-import sys
 
-import envs
-from rpl_jax.commands.args import add_estimate_args, override_arg, params_arg
+from rpl_jax.commands.acting import acting
+from rpl_jax.commands.args import add_estimate_args, override_arg
 
 
 def add_rollout_parser(sub) -> None:
@@ -29,7 +28,7 @@ def add_rollout_parser(sub) -> None:
 
 
 def run_rollout(args) -> int:
-    env, env_name, label, policy, pstate = _acting(args)
+    env, env_name, label, policy, pstate = acting(args)
 
     import jax
 
@@ -46,39 +45,3 @@ def run_rollout(args) -> int:
         for k, v in summary.items():
             print(f"{k:<{width}}  {v:.4g}" if isinstance(v, float) else f"{k:<{width}}  {v}")
     return 0
-
-
-def _acting(args) -> tuple:
-    """``(env, env_name, label, policy, pstate0)``: the task and what acts in it, a trained
-    policy (``--policy``: its :class:`~rpl_jax.policy.ResidualPolicy`), a controller or random
-    actions, as a per-env :data:`rpl_jax.rollout.PolicyFn` and its initial state."""
-    overrides = dict(args.overrides)
-    if args.policy is not None:
-        from rpl_jax.export import load_residual_policy, pick_policy, read_meta
-
-        if args.controller is not None or args.params is not None:
-            raise ValueError("--policy brings its own controller: drop --controller and --params")
-        path, why = pick_policy(args.policy)
-        if why:
-            print(why, file=sys.stderr)
-        meta = read_meta(path)
-        if args.env is not None and args.env != meta["env"]:
-            raise ValueError(f"--env {args.env} differs from the policy's env {meta['env']}")
-        env, policy = load_residual_policy(path, **overrides)
-        return env, meta["env"], f"policy {path}", policy.act, policy.init_cstate()
-    from rpl_jax.rollout import controller_policy, random_policy
-
-    if args.env is None:
-        raise ValueError("--env is required (or --policy DIR)")
-    envs.check_name(args.env)
-    if args.controller in (None, "random"):
-        if args.params is not None:
-            raise ValueError("--params sets a controller's parameters: give --controller too")
-        env = envs.make(args.env, **overrides)
-        return (env, args.env, "random", *random_policy(env.action_size))
-    env, ctrl = envs.make_with_controller(args.env, args.controller, **overrides)
-    if args.params is not None:
-        from rpl_jax.controller_params import with_params
-
-        ctrl = with_params(ctrl, params_arg(args.params))
-    return (env, args.env, args.controller, *controller_policy(ctrl))
