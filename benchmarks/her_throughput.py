@@ -126,14 +126,13 @@ def sampler(setup, batch: int, normalise: bool):
     loop = setup.loop
 
     def one(ts, k):
-        k, k_base = jax.random.split(k)
         if setup.goal and loop.her_strategy != "none":
             tr, _ = her.sample(setup.buffer, ts.buffer, k, batch, strategy=loop.her_strategy, p=ts.hp.her_p,
                                compute_reward=setup.env.compute_reward, goal_free=setup.env.unwrapped.goal_free_reward)
         else:
             tr = setup.buffer.sample(ts.buffer, k, batch)
         if normalise:
-            b = train_lib.to_batch(setup, ts, tr, k_base)  # the key: algo.observe_base redraws f
+            b = train_lib.to_batch(setup, ts, tr)
             return _tree_sum((b.x, b.next_x, b.action, b.reward, b.terminated))
         return _tree_sum(tr)
 

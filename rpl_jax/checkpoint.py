@@ -154,14 +154,29 @@ def from_host(nested: dict, template: Any) -> Any:
 
 def config_differences(saved: dict, cfg: Config) -> list[str]:
     """``"key: saved -> now"`` for every config key that differs, except :data:`RESUMABLE_KEYS`;
-    shape/structure keys are marked ``(static)``."""
-    saved_flat = config_lib.flat(config_lib.from_dict(saved, check_env=False))
+    shape/structure keys are marked ``(static)``; a removed switch that the saved run left off is
+    no difference."""
+    saved_flat = config_lib.flat(config_lib.from_dict(config_lib.without_off_switches(saved), check_env=False))
     static = set(config_lib.static_config(cfg))
     out = []
     for key, now in config_lib.flat(cfg).items():
         if key not in RESUMABLE_KEYS and saved_flat[key] != now:
             out.append(f"{key}: {saved_flat[key]!r} in the checkpoint, {now!r} now{' (static)' if key in static else ''}")
     return out
+
+
+def _check_not_retired(directory: str, saved: dict) -> None:
+    """A ``ValueError`` when the checkpoint's resolved config ``saved`` (its removed switches
+    that were off dropped) names a removed key: its run trained in a way this version cannot."""
+    on = config_lib.switches_on(saved)
+    if on:
+        raise ValueError(f"cannot resume from {directory}: its run trained with {', '.join(on)}, which this "
+                         "version removed (docs/config_reference.md says why); start a new run")
+    retired = [k for k in config_lib.RETIRED if k.split(".")[1] in (saved.get(k.split(".")[0]) or {})]
+    if retired:
+        raise ValueError(f"cannot resume from {directory}: it was written before the residual recipe "
+                         f"(its config names {', '.join(retired)}, and its state holds that version's burn-in "
+                         "gate); start a new run")
 
 
 class NoCheckpoint(ValueError):
@@ -401,17 +416,14 @@ class Checkpointer:
             problems.append(f"replay shards: {saved_shards} in the checkpoint, {self.replay_shards} now; set "
                             f"train.replay_shards={saved_shards} (and train.devices to a divisor of it)")
         # The saved config re-read with today's defaults: an option added since (off by default,
-        # the old behaviour) is no difference; the hash stored then did not cover it.
-        retired = [k for k in config_lib.RETIRED
-                   if k.split(".")[1] in (meta["config"].get(k.split(".")[0]) or {})]
-        if retired:
-            raise ValueError(f"cannot resume from {self.directory}: it was written before the residual recipe "
-                             f"(its config names {', '.join(retired)}, and its state holds that version's burn-in "
-                             "gate); start a new run")
-        saved_cfg = config_lib.from_dict(meta["config"], check_env=False)
+        # the old behaviour) is no difference; the hash stored then did not cover it. So is a
+        # removed switch that the run left off.
+        saved = config_lib.without_off_switches(meta["config"])
+        _check_not_retired(self.directory, saved)
+        saved_cfg = config_lib.from_dict(saved, check_env=False)
         if config_lib.static_hash(saved_cfg) != config_lib.static_hash(self.cfg):
             problems.append("static config hash differs (shapes or compiled structure changed)")
-        problems += config_differences(meta["config"], self.cfg)
+        problems += config_differences(saved, self.cfg)
         if problems:
             raise ValueError(f"cannot resume from {self.directory}: the run differs from the checkpoint:\n  "
                              + "\n  ".join(problems))

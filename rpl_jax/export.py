@@ -230,7 +230,11 @@ def load_residual_policy(path: str, **env_overrides: Any) -> tuple[Any, Any]:
     from rpl_jax.policy import initial_policy
 
     meta = read_meta(path)
-    cfg = config_lib.from_dict(config_lib.upgrade_resolved(meta["config"]))
+    try:
+        raw = config_lib.upgrade_resolved(meta["config"])
+    except ValueError as e:  # a removed switch it acted with
+        raise ValueError(f"{path}: {e}") from None
+    cfg = config_lib.from_dict(raw)
     env, ctrl = envs.make_with_controller(cfg.env.name, cfg.env.controller, **{**cfg.env.overrides, **env_overrides})
     policy = initial_policy(cfg, env, ctrl)  # shapes only
     nested = read_params(path, meta)

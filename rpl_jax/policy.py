@@ -2,9 +2,9 @@
 
 :class:`ResidualPolicy` holds everything that acts: the controller ``f`` (None from scratch)
 and any learned parameters of it, the actor's action function and parameters, the normaliser
-statistics that make its input ``x``, the traced coefficients (``residual_scale`` among them)
-and whether the actor also sees the controller's action (``algo.observe_base``). It is a
-pytree: its arrays are leaves, so one compiled program serves every policy of the same shapes.
+statistics that make its input ``x`` and the traced coefficients (``residual_scale`` among
+them). It is a pytree: its arrays are leaves, so one compiled program serves every policy of
+the same shapes.
 """
 
 from __future__ import annotations
@@ -35,7 +35,6 @@ class ResidualPolicy:
       norm: normaliser statistics, ``{"observation", "goal"}`` (goal tasks) or ``{"obs"}``.
       hp: traced coefficients: ``residual_scale``, the input clips ``obs_clip`` and
         ``norm_clip``, and the exploration's, for an exploring residual.
-      observe_base: the actor's input ends with the controller's action.
       norm_eps: the normaliser's smallest standard deviation.
       phi: learned controller parameters (joint training), or None: the controller's own.
     """
@@ -45,7 +44,6 @@ class ResidualPolicy:
     actor: Any
     norm: dict
     hp: HParams
-    observe_base: bool = struct.field(pytree_node=False)
     norm_eps: float = struct.field(pytree_node=False)
     phi: Any = None
 
@@ -74,22 +72,15 @@ class ResidualPolicy:
         """One env's controller state at an episode's start (``()`` when stateless or none)."""
         return self.controller.init_state() if self.controller is not None else ()
 
-    def inputs(self, obs: Any, base: jax.Array | None = None) -> jax.Array:
+    def inputs(self, obs: Any) -> jax.Array:
         """The actor's input ``[B, x_dim]`` of a batch of raw observations: clipped, normalised
-        ``[observation, desired_goal]`` (or the flat observation), then with
-        :attr:`observe_base` the controller's actions ``base`` ``[B, A]`` as they are."""
-        x = observation_input(self.norm, self.hp, self.norm_eps, obs)
-        if not self.observe_base:
-            return x
-        if base is None:
-            raise ValueError("algo.observe_base: the actor's input needs the controller's actions (base)")
-        return jnp.concatenate([x, base], axis=-1)
+        ``[observation, desired_goal]`` (or the flat observation)."""
+        return observation_input(self.norm, self.hp, self.norm_eps, obs)
 
-    def residual(self, obs: Any, key: jax.Array, deterministic: bool | jax.Array = True,
-                 base: jax.Array | None = None) -> jax.Array:
+    def residual(self, obs: Any, key: jax.Array, deterministic: bool | jax.Array = True) -> jax.Array:
         """The actor's residual ``[B, A]`` on a batch of raw observations (exploring unless
-        ``deterministic``; a Python bool or a traced one); ``base``: see :meth:`inputs`."""
-        return self.act_fn(actor_state(self.actor), self.inputs(obs, base), key, self.hp, deterministic)
+        ``deterministic``; a Python bool or a traced one)."""
+        return self.act_fn(actor_state(self.actor), self.inputs(obs), key, self.hp, deterministic)
 
     def act(self, obs: Any, cstate: Any, key: jax.Array, deterministic: bool | jax.Array = True) -> tuple:
         """One env's action ``[A]`` and its next controller state: the controller acts on the
@@ -100,7 +91,7 @@ class ResidualPolicy:
         if controller is None:
             return residual_action(None, self.residual(batched, key, deterministic)[0]), cstate
         base, cstate = controller.step(obs, cstate, key)
-        residual = self.residual(batched, key, deterministic, base[None] if self.observe_base else None)[0]
+        residual = self.residual(batched, key, deterministic)[0]
         return residual_action(base, residual, self.scale), cstate
 
 
@@ -132,11 +123,11 @@ def initial_norm(obs_shapes: Any, goal: bool) -> dict:
     return {"obs": init_stats(obs_shapes.shape[-1])}
 
 
-def input_size(obs_shapes: Any, goal: bool, observe_base: bool, action_size: int) -> int:
+def input_size(obs_shapes: Any, goal: bool) -> int:
     """``x_dim``, the width of the actor's input (:meth:`ResidualPolicy.inputs`)."""
-    width = (obs_shapes["observation"].shape[-1] + obs_shapes["desired_goal"].shape[-1]) if goal \
-        else obs_shapes.shape[-1]
-    return int(width + (action_size if observe_base else 0))
+    if goal:
+        return int(obs_shapes["observation"].shape[-1] + obs_shapes["desired_goal"].shape[-1])
+    return int(obs_shapes.shape[-1])
 
 
 def initial_policy(cfg: config_lib.Config, env: Any, controller: Controller | None,
@@ -151,8 +142,8 @@ def initial_policy(cfg: config_lib.Config, env: Any, controller: Controller | No
     hp = config_lib.hparams(cfg, env.action_size)
     goal = bool(env.goal_conditioned)
     obs_shapes = jax.eval_shape(env.reset, jax.random.key(0)).obs
-    x_dim = input_size(obs_shapes, goal, cfg.algo.observe_base, env.action_size)
+    x_dim = input_size(obs_shapes, goal)
     init = lambda k: algo.init(k, x_dim, hp).actor  # noqa: E731
     actor = jax.eval_shape(init, jax.random.key(0)) if key is None else init(key)
     return ResidualPolicy(controller=controller, act_fn=algo.act, actor=actor, norm=initial_norm(obs_shapes, goal),
-                          hp=hp, observe_base=bool(cfg.algo.observe_base), norm_eps=cfg.algo.norm_eps)
+                          hp=hp, norm_eps=cfg.algo.norm_eps)

@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 
 from envs.controller import Controller
-from rpl_jax.algos.common import residual_action, through_clip
+from rpl_jax.algos.common import residual_action
 
 
 def init_cstate(controller: Controller | None, num_envs: int) -> Any:
@@ -36,17 +36,9 @@ def reset_cstate(controller: Controller | None, cstate: Any, episode_end: jax.Ar
     )
 
 
-def fresh_base(controller: Controller, obs: Any) -> jax.Array:
-    """The controller's action ``[B, A]`` on a batch of raw observations, each from the
-    controller's initial state (a stateless controller's action; a stateful one's fresh action)."""
-    return next_base(controller, obs, None, jax.random.key(0))
-
-
 def compose(
     controller: Controller | None,
-    residual_fn: Callable[..., jax.Array],
-    effective: bool = False,
-    observe_base: bool = False,
+    residual_fn: Callable[[Any, jax.Array], jax.Array],
     scale: Any = 1.0,
 ) -> Callable[[Any, Any, jax.Array], tuple[jax.Array, Any, Any]]:
     """A batched residual policy.
@@ -59,23 +51,14 @@ def compose(
 
     Args:
       controller: base policy for one env (vmapped here), or None for from-scratch.
-      residual_fn: ``(obs [N, ...], key) -> residual [N, A]`` in [-1, 1]; with
-        ``observe_base``, ``(obs, key, base [N, A]) -> residual``.
-      effective: return the residual that acted, ``action - base`` (what the buffer stores
-        with ``algo.effective_residual``), instead of the actor's.
-      observe_base: the controller acts first and the residual sees its action
-        (``algo.observe_base``); the step's record then also holds what replay needs.
+      residual_fn: ``(obs [N, ...], key) -> residual [N, A]`` in [-1, 1].
       scale: ``algo.residual_scale`` (a float or a traced scalar): the env acts
-        ``clip(f + scale * residual)``; an effective residual is ``(action - f) / scale``.
+        ``clip(f + scale * residual)``.
 
     Returns:
-      ``policy(obs, cstate, key) -> (action [N, A], record, cstate)``. ``record`` is what the
-      buffer stores as the step's action: the residual ``[N, A]``, or with ``observe_base`` a
-      dict ``{"action": residual, "base": f [N, A], "next_cstate": controller state after the
-      step}`` (``next_cstate`` only for a stateful controller).
+      ``policy(obs, cstate, key) -> (action [N, A], residual [N, A], cstate)``; the residual
+      is what the buffer stores as the step's action.
     """
-    if observe_base and controller is None:
-        raise ValueError("observe_base needs a controller")
 
     def policy(obs: Any, cstate: Any, key: jax.Array):
         k_res, k_ctrl = jax.random.split(key)
@@ -84,21 +67,7 @@ def compose(
             return residual_action(None, residual), residual, cstate
         keys = jax.random.split(k_ctrl, jax.tree_util.tree_leaves(obs)[0].shape[0])
         base, cstate = jax.vmap(lambda o, c, k: controller.step(o, c, k))(obs, cstate, keys)
-        residual = residual_fn(obs, k_res, base) if observe_base else residual_fn(obs, k_res)
-        action = residual_action(base, residual, scale)
-        stored = through_clip(residual, base, scale) if effective else residual
-        if observe_base:
-            stored = {"action": stored, "base": base, **({"next_cstate": cstate} if controller.stateful else {})}
-        return action, stored, cstate
+        residual = residual_fn(obs, k_res)
+        return residual_action(base, residual, scale), residual, cstate
 
     return policy
-
-
-def next_base(controller: Controller, next_obs: Any, next_cstate: Any, key: jax.Array) -> jax.Array:
-    """The controller's action ``[B, A]`` at a batch of (possibly relabelled) next observations,
-    each from the stored state it would act from there (``next_cstate``; None for a stateless
-    controller), with one key per row (a stochastic controller draws afresh)."""
-    n = jax.tree_util.tree_leaves(next_obs)[0].shape[0]
-    if next_cstate is None:
-        next_cstate = init_cstate(controller, n)
-    return jax.vmap(lambda o, c, k: controller.step(o, c, k)[0])(next_obs, next_cstate, jax.random.split(key, n))

@@ -104,15 +104,14 @@ def first_episode_values(valid: jax.Array, terminated: jax.Array, reward: jax.Ar
 
 def rollout(venv: VecEnv, policy: Callable, controller: Controller | None, key: jax.Array, goal: bool) -> dict:
     """The training collection: one episode per env with the batched residual policy
-    ``policy(obs, cstate, key) -> (action, record, cstate)`` (:func:`rpl_jax.residual.compose`),
+    ``policy(obs, cstate, key) -> (action, residual, cstate)`` (:func:`rpl_jax.residual.compose`),
     the controller's state restored at every episode end.
 
     Returns ``{"step": transitions, "valid", "is_success", "metrics", "diverged"}``, leaves
     ``[N, T, ...]`` where ``step`` holds ``obs``, ``action`` (the residual), ``reward``,
     ``terminated``, ``next_obs`` (for goal tasks only ``observation`` and ``achieved_goal``: the
-    goal is per episode), and the policy's ``record`` beyond its action when it is a dict;
-    ``metrics`` holds the env's other per-env scalar metrics (e.g. the screw cap's
-    ``mean_abs_torque``); ``step``, ``is_success`` and ``metrics`` are zero where not ``valid``
+    goal is per episode); ``metrics`` holds the env's other per-env scalar metrics (e.g. the
+    screw cap's ``mean_abs_torque``); ``step``, ``is_success`` and ``metrics`` are zero where not ``valid``
     (:func:`first_episode`), so no non-finite value reaches the buffer or the normaliser;
     ``diverged`` flags every divergence reset (also in auto-reset tails).
     """
@@ -138,7 +137,7 @@ def _transition(goal: bool) -> Callable:
         next_obs = {"observation": final["observation"], "achieved_goal": final["achieved_goal"]} if goal else final
         out = {
             "obs": state.obs,
-            **(extra if isinstance(extra, dict) else {"action": extra}),
+            "action": extra,
             "reward": nxt.reward,
             "terminated": nxt.done,
             "next_obs": next_obs,

@@ -41,7 +41,7 @@ from rpl_jax.config import Config, hparams, trainable_controller_errors
 from rpl_jax.controller_params import with_params
 from rpl_jax.normalizer import update_stats
 from rpl_jax.policy import initial_norm, input_size, observation_input
-from rpl_jax.residual import compose, fresh_base, next_base
+from rpl_jax.residual import compose
 from rpl_jax.rollout import episode_stats, eval_values, rollout
 from rpl_jax.sharded_buffer import ShardedBuffer, draw_batch, make_sharded_buffer
 from rpl_jax.sharding import Placement
@@ -105,18 +105,14 @@ class Loop:
 
 @dataclasses.dataclass(frozen=True)
 class ResidualFeatures:
-    """What a residual run's learner sees and learns besides the residual (static; all false
-    from scratch): ``algo.observe_base``, ``algo.effective_residual``, ``algo.train_controller``."""
+    """What a residual run learns besides the residual (static; false from scratch):
+    ``algo.train_controller``."""
 
-    observe_base: bool = False
-    effective_residual: bool = False
     train_controller: bool = False
 
     @classmethod
     def of(cls, cfg: Config) -> "ResidualFeatures":
-        a = cfg.algo
-        return cls(observe_base=a.observe_base, effective_residual=a.effective_residual,
-                   train_controller=a.train_controller)
+        return cls(train_controller=cfg.algo.train_controller)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -220,7 +216,7 @@ def make_setup(cfg: Config, env: Env, controller: Controller | None = None) -> S
         controller = with_params(controller, cfg.env.controller_params)
     goal = bool(env.goal_conditioned)
     obs_shapes = jax.eval_shape(env.reset, jax.random.key(0)).obs
-    x_dim = input_size(obs_shapes, goal, a.observe_base, env.action_size)  # observe_base: + the controller's action
+    x_dim = input_size(obs_shapes, goal)
     placement = sharding.make_placement(devices, shards)
     venv = placement.vec_env(env, t.num_envs)
     loop = Loop.of(cfg)
@@ -239,12 +235,7 @@ def example_step(setup: Setup) -> Any:
     f32 = lambda *s: jax.ShapeDtypeStruct(s, jnp.float32)  # noqa: E731
     obs = setup.obs_shapes
     next_obs = {"observation": obs["observation"], "achieved_goal": obs["achieved_goal"]} if setup.goal else obs
-    step = {"obs": obs, "action": f32(setup.env.action_size), "reward": f32(), "terminated": f32(), "next_obs": next_obs}
-    if setup.residual.observe_base:  # what compose(observe_base=True) records
-        step["base"] = f32(setup.env.action_size)
-        if setup.controller.stateful:
-            step["next_cstate"] = jax.eval_shape(setup.controller.init_state)
-    return step
+    return {"obs": obs, "action": f32(setup.env.action_size), "reward": f32(), "terminated": f32(), "next_obs": next_obs}
 
 
 def init_norm(setup: Setup) -> dict:
@@ -252,18 +243,9 @@ def init_norm(setup: Setup) -> dict:
     return initial_norm(setup.obs_shapes, setup.goal)
 
 
-def policy_input(setup: Setup, norm: dict, hp: HParams, obs: Any, base: jax.Array | None = None) -> jax.Array:
-    """Clipped, normalised ``[observation, desired_goal]`` (or flat obs): ``[B, x_dim]``; with
-    ``algo.observe_base`` the controller's actions ``base`` ``[B, A]`` are appended as they are."""
-    if setup.residual.observe_base:
-        if base is None:
-            raise ValueError("algo.observe_base: policy_input needs the controller's actions (base)")
-        return jnp.concatenate([policy_input_obs(setup, norm, hp, obs), base], axis=-1)
-    return policy_input_obs(setup, norm, hp, obs)
-
-
-def policy_input_obs(setup: Setup, norm: dict, hp: HParams, obs: Any) -> jax.Array:
-    """The observation part of :func:`policy_input` (:func:`rpl_jax.policy.observation_input`)."""
+def policy_input(setup: Setup, norm: dict, hp: HParams, obs: Any) -> jax.Array:
+    """Clipped, normalised ``[observation, desired_goal]`` (or flat obs): ``[B, x_dim]``
+    (:func:`rpl_jax.policy.observation_input`)."""
     return observation_input(norm, hp, setup.loop.norm_eps, obs)
 
 
@@ -293,13 +275,13 @@ def make_policy(setup: Setup, ts: TrainState, deterministic: bool | jax.Array,
     rollout serves exploring and evaluating. The key use is the same either way (a deterministic residual ignores its key).
     ``explore_rows`` (``train.eval_mode: ride``; ``deterministic`` is then ignored): the first
     ``explore_rows`` envs explore, with the noise of a batch of exactly that many envs (so the
-    same key gives them the same noise, per-env ladder included, as a rollout of those envs
-    alone), and the rest act deterministically. ``random`` (a traced bool scalar,
+    same key gives them the same noise as a rollout of those envs alone), and the rest act
+    deterministically. ``random`` (a traced bool scalar,
     ``train.warmup_steps``): where true, the exploring rows' residual is uniform in [-1, 1]
     instead, drawn from a key folded out of the step's (so the other draws stay as they are)."""
 
-    def residual(obs, key, base=None):
-        x = policy_input(setup, ts.norm, ts.hp, obs, base)
+    def residual(obs, key):
+        x = policy_input(setup, ts.norm, ts.hp, obs)
         if explore_rows is not None:  # one actor forward over all rows (Algo.act_rows)
             out = setup.algo.act_rows(ts.algo, x, key, ts.hp, explore_rows)
         else:
@@ -310,9 +292,7 @@ def make_policy(setup: Setup, ts: TrainState, deterministic: bool | jax.Array,
         rows = out.shape[0] if explore_rows is None else explore_rows
         return jnp.where(random & (jnp.arange(out.shape[0]) < rows)[:, None], uniform, out)
 
-    return compose(controller_learning.bound_controller(setup.controller, ts.algo), residual,
-                   effective=setup.residual.effective_residual, observe_base=setup.residual.observe_base,
-                   scale=ts.hp.residual_scale)
+    return compose(controller_learning.bound_controller(setup.controller, ts.algo), residual, scale=ts.hp.residual_scale)
 
 
 def init_train_state(setup: Setup, key: jax.Array, hp: HParams) -> TrainState:
@@ -357,31 +337,18 @@ def sample_transitions(setup: Setup, ts: TrainState, key: jax.Array) -> dict:
     return setup.placement.constrain(draw_batch(setup.buffer, ts.buffer, key, setup.loop.batch_size, draw))
 
 
-def to_batch(setup: Setup, ts: TrainState, tr: dict, key: jax.Array | None = None) -> Batch:
-    """The learner's update :class:`Batch` of raw transitions ``tr`` (normalised inputs).
-
-    With ``algo.observe_base`` the stored base is the one the controller drew at the step, and
-    the next step's is :func:`rpl_jax.residual.next_base` on the (relabelled) next observation
-    from the stored state, drawn with ``key``; ``algo.effective_residual`` clips through those."""
-    a = setup.residual
+def to_batch(setup: Setup, ts: TrainState, tr: dict) -> Batch:
+    """The learner's update :class:`Batch` of raw transitions ``tr`` (normalised inputs)."""
     if setup.goal:
         next_obs = dict(tr["next_obs"], desired_goal=tr["obs"]["desired_goal"])
     else:
         next_obs = tr["next_obs"]
-    base = next_b = None
-    if a.observe_base:
-        base = tr["base"]
-        next_b = next_base(setup.controller, next_obs, tr.get("next_cstate"), key)
-    elif a.effective_residual:
-        base, next_b = fresh_base(setup.controller, tr["obs"]), fresh_base(setup.controller, next_obs)
     return Batch(
-        x=policy_input(setup, ts.norm, ts.hp, tr["obs"], base),
+        x=policy_input(setup, ts.norm, ts.hp, tr["obs"]),
         action=tr["action"],
         reward=tr["reward"],
         terminated=tr["terminated"],
-        next_x=policy_input(setup, ts.norm, ts.hp, next_obs, next_b),
-        base=base if a.effective_residual else None,
-        next_base=next_b if a.effective_residual else None,
+        next_x=policy_input(setup, ts.norm, ts.hp, next_obs),
     )
 
 
@@ -392,14 +359,10 @@ COUNTS = ("nan_resets", "skipped_updates")
 COLLECTED = ("train_success", "train_return")
 
 
-def update_keys(setup: Setup, key: jax.Array) -> tuple[jax.Array, jax.Array | None, jax.Array]:
-    """An update's ``(batch, base, learner)`` keys from its key; ``base`` is None unless
-    ``algo.observe_base`` (the classic path keeps its keys)."""
+def update_keys(key: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """An update's ``(batch, learner)`` keys from its key."""
     k_batch, k_update = jax.random.split(key)
-    k_base = None
-    if setup.residual.observe_base:  # static
-        k_batch, k_base = jax.random.split(k_batch)
-    return k_batch, k_base, k_update
+    return k_batch, k_update
 
 
 def update(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, dict]:
@@ -408,8 +371,8 @@ def update(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[AlgoState, dic
     or while a replay ring (a shard of a sharded replay) holds no episode: every episode of a
     collection can diverge at its first step, and a draw from an empty ring reads zeros whose
     recomputed reward is a success."""
-    k_batch, k_base, k_update = update_keys(setup, key)
-    return update_on(setup, ts, sample_transitions(setup, ts, k_batch), k_base, k_update, replay_ready(ts))
+    k_batch, k_update = update_keys(key)
+    return update_on(setup, ts, sample_transitions(setup, ts, k_batch), k_update, replay_ready(ts))
 
 
 def replay_ready(ts: TrainState) -> jax.Array:
@@ -417,12 +380,12 @@ def replay_ready(ts: TrainState) -> jax.Array:
     return jnp.all(ts.buffer.size > 0)
 
 
-def update_on(setup: Setup, ts: TrainState, tr: dict, k_base: jax.Array | None, k_update: jax.Array,
+def update_on(setup: Setup, ts: TrainState, tr: dict, k_update: jax.Array,
               ready: jax.Array) -> tuple[AlgoState, dict]:
-    """:func:`update` on the raw transitions ``tr`` drawn already, with its other two keys
+    """:func:`update` on the raw transitions ``tr`` drawn already, with its learner key
     (:func:`update_keys`) and :func:`replay_ready` of ``ts``; :func:`updates` draws a chunk of
     batches at once and checks the replay once a cycle (on a sharded replay, one all-reduce)."""
-    batch = to_batch(setup, ts, tr, k_base)
+    batch = to_batch(setup, ts, tr)
     algo, metrics = setup.algo.update(ts.algo, batch, k_update, ts.hp, ts.gate.actor_on)
     if setup.residual.train_controller:
         on = actor_gate(ts.gate.actor_on, ts.algo.step, setup.algo.policy_delay)  # with the actor (TD3's delay)
@@ -467,13 +430,13 @@ def updates(setup: Setup, ts: TrainState, key: jax.Array, learning: jax.Array | 
     ready = replay_ready(ts) & learning  # the buffer does not change during the cycle
 
     def body(algo, drawn):
-        tr, k_base, k_update = drawn
-        return update_on(setup, ts.replace(algo=algo), tr, k_base, k_update, ready)
+        tr, k_update = drawn
+        return update_on(setup, ts.replace(algo=algo), tr, k_update, ready)
 
     def chunk_body(algo, ks):
-        k_batch, k_base, k_update = jax.vmap(lambda k: update_keys(setup, k))(ks)
+        k_batch, k_update = jax.vmap(update_keys)(ks)
         trs = jax.vmap(lambda k: sample_transitions(setup, ts, k))(k_batch)
-        return jax.lax.scan(body, algo, (trs, k_base, k_update))
+        return jax.lax.scan(body, algo, (trs, k_update))
 
     algo, metrics = jax.lax.scan(chunk_body, ts.algo, keys)
     return algo, jax.tree_util.tree_map(lambda m: m.reshape((n,) + m.shape[2:]), metrics)
@@ -514,8 +477,7 @@ def critic_values(setup: Setup, ts: TrainState, traj: dict) -> dict:
 
     def q(index):
         obs = jax.tree_util.tree_map(lambda x: at(x, index), step["obs"])
-        base = at(step["base"], index) if "base" in step else None
-        x = policy_input(setup, ts.norm, ts.hp, obs, base)
+        x = policy_input(setup, ts.norm, ts.hp, obs)
         return jnp.min(setup.algo.q(ts.algo, x, at(step["action"], index)), axis=0)
 
     first = jnp.zeros_like(last)

@@ -181,8 +181,10 @@ def test_sigterm_writes_a_final_checkpoint(runs):
 
 
 def test_a_checkpoint_from_before_an_option_existed_resumes_with_its_default(runs, tmp_path, capsys):
-    # As a checkpoint written before algo.noise_spread and algo.observe_base existed: no
-    # hp/noise_spread leaf, neither key in its config, and a static hash that did not cover them.
+    # As a checkpoint written before train.warmup_steps existed, by a version that still had the
+    # switches algo.noise_spread, algo.observe_base and algo.effective_residual (left off): no
+    # hp/warmup_steps leaf but an hp/noise_spread one, the switches in its config, and a static
+    # hash that covered them.
     import orbax.checkpoint as ocp
 
     from rpl_jax.commands.main import main
@@ -191,9 +193,10 @@ def test_a_checkpoint_from_before_an_option_existed_resumes_with_its_default(run
     run = tmp_path / "old"
     shutil.copytree(runs["full"], run, ignore=shutil.ignore_patterns("checkpoints"))
     state, meta = checkpoint.read_state(runs["full"])
-    del state["hp"]["noise_spread"]
-    for key in ("noise_spread", "observe_base", "effective_residual"):
-        del meta["config"]["algo"][key]
+    del state["hp"]["warmup_steps"]
+    state["hp"]["noise_spread"] = np.zeros_like(state["hp"]["gamma"])
+    del meta["config"]["train"]["warmup_steps"]
+    meta["config"]["algo"].update(noise_spread=0.0, observe_base=False, effective_residual=False)
     meta = dict(meta, static_hash="0123456789abcdef")
     del meta["digests"]  # nor the arrays' digests, recorded since
     cfg = config.load(str(runs["cfg"]), check_env=False)
@@ -201,12 +204,26 @@ def test_a_checkpoint_from_before_an_option_existed_resumes_with_its_default(run
     old.manager.save(meta["epoch"], args=ocp.args.Composite(state=ocp.args.StandardSave(state),
                                                             meta=ocp.args.JsonSave(meta)), force=True)
     old.close()
-    with pytest.warns(UserWarning, match=r"predates the coefficient\(s\) hp/noise_spread: resuming with this "
-                                         r"run's values \(noise_spread=0\)"):
+    with pytest.warns(UserWarning, match=r"predates the coefficient\(s\) hp/warmup_steps: resuming with this "
+                                         r"run's values \(warmup_steps=0\)"):
         rc = main(["train", "--resume", str(run), "--set", "train.epochs=11"])
     assert rc == 0, capsys.readouterr().err
     resumed, _ = checkpoint.read_state(run)
-    np.testing.assert_array_equal(resumed["hp"]["noise_spread"], [0.0, 0.0])
+    np.testing.assert_array_equal(resumed["hp"]["warmup_steps"], [0.0, 0.0])
+    assert "noise_spread" not in resumed["hp"]
     # A coefficient that a newer run sets is still a difference: the saved config reads as 0.
-    rc = main(["train", "--resume", str(run), "--set", "train.epochs=12", "--set", "algo.noise_spread=0.5"])
-    assert rc == 2 and "algo.noise_spread: 0.0 in the checkpoint, 0.5 now" in capsys.readouterr().err
+    rc = main(["train", "--resume", str(run), "--set", "train.epochs=12", "--set", "train.warmup_steps=100"])
+    assert rc == 2 and "train.warmup_steps: 0 in the checkpoint, 100 now" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("key, value", [("noise_spread", 1.0), ("observe_base", True), ("effective_residual", True)])
+def test_a_checkpoint_of_a_run_with_a_removed_switch_on_is_refused(runs, tmp_path, key, value):
+    _, meta = checkpoint.read_state(runs["full"])
+    meta["config"]["algo"][key] = value
+    ckpt = checkpoint.Checkpointer(str(tmp_path / "run"), config.load(str(runs["cfg"]), check_env=False), [0, 1])
+    try:
+        with pytest.raises(ValueError, match=rf"its run trained with algo.{key}: {value!r}, which this version "
+                                             "removed .*start a new run"):
+            ckpt.check(meta)
+    finally:
+        ckpt.close()

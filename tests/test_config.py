@@ -58,6 +58,22 @@ def test_a_removed_key_is_one_clear_error_naming_what_replaced_it():
     assert "algo.hiden: unknown key (did you mean 'hidden'?)" in msg  # an unknown key is still a typo
 
 
+@pytest.mark.parametrize("key, value, reason", [
+    ("noise_spread", "1.0", "the evaluation guard keeps the controller without a per-env noise ladder"),
+    ("observe_base", "true", "the evaluation guard keeps a stochastic controller without the actor and critic "
+                             "seeing its action"),
+    ("effective_residual", "true", "storing the residual that acted did not remove the drop it was meant for"),
+])
+def test_a_removed_switch_is_one_clear_error_with_its_reason(key, value, reason):
+    off = {"noise_spread": "0.0"}.get(key, "false")
+    for given in (value, off):  # naming the key at all is the error, its old default included
+        with pytest.raises(ValueError) as err:
+            config.load(None, ["algo.residual=true", "env.controller=p", f"algo.{key}={given}"], check_env=False)
+        msg = str(err.value)
+        assert msg.startswith("1 config error(s)"), msg
+        assert f"algo.{key}: removed: {reason}" in msg and "(docs/residual_recipe.md); delete the key" in msg
+
+
 def test_residual_training_needs_an_evaluation_every_epoch():
     with pytest.raises(ValueError, match=r"train.eval_every: residual training needs 1 .*got 2"):
         config.from_dict({"env": {"controller": "p"}, "algo": {"residual": True}, "train": {"eval_every": 2}},
@@ -134,3 +150,16 @@ def test_a_resolved_config_from_before_the_recipe_reads_as_it_trained():
                            check_env=False)
     assert config.residual_scale(config.from_dict(config.upgrade_resolved(config.to_nested(now)),
                                                   check_env=False).algo) == 0.3
+
+
+def test_a_resolved_config_with_the_removed_switches_reads_unless_acting_read_one():
+    now = config.to_nested(config.from_dict({"env": {"controller": "p"}, "algo": {"residual": True}},
+                                            check_env=False))
+    old = {**now, "algo": {**now["algo"], "noise_spread": 1.0, "observe_base": False, "effective_residual": True}}
+    assert config.from_dict(config.upgrade_resolved(old), check_env=False) == config.from_dict(now, check_env=False)
+    assert config.switches_on(old) == ["algo.noise_spread: 1.0", "algo.effective_residual: True"]
+    assert config.without_off_switches(old)["algo"].keys() == now["algo"].keys() | {"noise_spread",
+                                                                                     "effective_residual"}
+    # The actor of a run with the controller's action in its input cannot act without it.
+    with pytest.raises(ValueError, match=r"algo.observe_base: True: removed: .*cannot act without it"):
+        config.upgrade_resolved({**now, "algo": {**now["algo"], "observe_base": True}})

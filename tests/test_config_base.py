@@ -45,9 +45,13 @@ def test_a_cycle_a_missing_base_and_a_bad_base_value_are_clear_errors(tmp_path):
 # The shipped configs that RESULTS.md reports GPU runs of, the resolved config those runs
 # saved, and the `--set` overrides their jobs added: if a shipped file changes, its measured
 # result no longer describes it. Keys removed since a run (config.RETIRED) are dropped from what
-# it saved, and the residual bound is compared as resolved (null means config.RESIDUAL_SCALE).
+# it saved, a removed switch only where the run left it off (config.SWITCHES_OFF), and the
+# residual bound is compared as resolved (null means config.RESIDUAL_SCALE).
 MEASURED = {
-    "configs/fetch_pick_and_place/rpl_ddpg_her_sticky.yaml": ("benchmarks/results/recipe/h200_pick_sticky_gap25/config.yaml", []),
+    "configs/fetch_pick_and_place/rpl_ddpg_her_perfect.yaml": (
+        "benchmarks/results/recipe/h200_pick_perfect_nospread_evalguard/config.yaml", []),
+    "configs/fetch_pick_and_place/rpl_ddpg_her_sticky.yaml": (
+        "benchmarks/results/recipe/h200_pick_sticky_plain_evalguard/config.yaml", []),
     "configs/fetch_push/rpl_ddpg_her.yaml": ("benchmarks/results/recipe/h200_push_imperfect_gap25/config.yaml", []),
     "configs/fetch_push/rpl_ddpg_her_slippery.yaml": ("benchmarks/results/recipe/h200_push_slippery_gap25/config.yaml", []),
     "configs/fetch_slide/rpl_ddpg_her_slap_tuned.yaml": ("benchmarks/results/recipe/h200_slide_slap_tuned_gap25/config.yaml", []),
@@ -63,14 +67,16 @@ def test_shipped_config_on_a_gpu_is_the_one_measured(path, monkeypatch):
     got["algo"]["residual_scale"] = config.residual_scale(cfg.algo) if cfg.algo.residual else None
     ran = yaml.safe_load(open(saved))
     ran["train"].pop("checkpoint_every")  # the GPU jobs do not checkpoint
-    for key in config.RETIRED:
+    ran = config.without_off_switches(ran)
+    for key in set(config.RETIRED) - set(config.SWITCHES_OFF):
         section, field = key.split(".")
         ran[section].pop(field, None)
     if cfg.algo.residual and ran["algo"].get("residual_scale") is None:
         ran["algo"]["residual_scale"] = config.RESIDUAL_SCALE  # saved unresolved: null means the default
     if not cfg.algo.residual and ran["algo"].get("residual_scale") == 1.0:
         ran["algo"]["residual_scale"] = None  # from scratch: unused, now null
-    diffs = {f"{s}.{k}": (v, got[s][k]) for s in ran for k, v in ran[s].items() if not _same(v, got[s][k])}
+    diffs = {f"{s}.{k}": (v, got[s].get(k, "removed")) for s in ran for k, v in ran[s].items()
+             if not _same(v, got[s].get(k, "removed"))}
     assert not diffs
 
 

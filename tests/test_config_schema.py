@@ -76,11 +76,10 @@ def test_field_refuses_an_unknown_role_and_a_traced_field_without_its_hparam():
 BREAKS = {
     "_replay_rules": {"algo.batch_size": 512, "train.buffer_size": 256},
     "_sac_rules": {"algo.name": "sac", "algo.log_std_min": 1.0, "algo.log_std_max": 0.0, "algo.init_log_std": 5.0,
-                   "algo.init_alpha": 0.0, "algo.noise_spread": 0.5},
+                   "algo.init_alpha": 0.0},
     "_target_clip_rules": {"algo.target_min": 0.0, "algo.target_max": -1.0},
     "_residual_rules": {"algo.residual": True, "algo.residual_scale": 3.0, "train.eval_every": 2},
-    "_residual_feature_rules": {"algo.train_controller": True, "algo.effective_residual": True,
-                                "algo.observe_base": True},
+    "_train_controller_rules": {"algo.train_controller": True},
     "_controller_params_rules": {"env.controller_params": {"gain": 1.0}},
     "_placement_rules": {"train.devices": 3, "train.replay_shards": 4, "train.num_envs": 5, "train.num_eval_envs": 7},
     "_ride_rules": {"train.eval_mode": "ride", "train.eval_every": 2, "algo.residual": True, "train.keep_best": True,

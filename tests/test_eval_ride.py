@@ -24,7 +24,7 @@ from rpl_jax.testing.reference import one_run
 N, E = 8, 4
 BASE = ["algo.hidden=16", "algo.depth=1", "algo.batch_size=32", "algo.target_update=step", "algo.action_l2=0.05",
         f"train.num_envs={N}", f"train.num_eval_envs={E}", "train.updates_per_cycle=5", "train.buffer_size=800",
-        "train.epochs=4", "algo.noise_spread=0.5"]
+        "train.epochs=4"]
 
 
 def make(mode, cycles, sticky, env=None):
@@ -87,8 +87,7 @@ def test_the_lowered_ride_epoch_calls_the_physics_from_one_place():
 
 @pytest.mark.parametrize("algo", ["ddpg", "td3", "sac"])
 def test_act_rows_explores_the_head_and_is_greedy_on_the_tail(algo):
-    extra = ["algo.noise_spread=0.0"] if algo == "sac" else []
-    cfg = config.load(None, BASE + [f"algo.name={algo}"] + extra, check_env=False)
+    cfg = config.load(None, BASE + [f"algo.name={algo}"], check_env=False)
     trainer = one_run(train.make_train(cfg, PointGoal(reward_type="sparse")))
     setup, ts = trainer.setup, trainer.init(jax.random.key(0))
     x = jax.random.normal(jax.random.key(1), (N + E, setup.x_dim))

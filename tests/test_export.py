@@ -22,7 +22,8 @@ from rpl_jax.train import make_policy, make_train
 def toy_task():
     # PointGoal with the toy controller, gain tunable (load_policy rebuilds both by name).
     envs.register("PointGoal", "rpl_jax.testing.probe_envs:PointGoal",
-                  {"toy": "rpl_jax.testing.joint_probe:tunable_toy_controller"})
+                  {"toy": "rpl_jax.testing.joint_probe:tunable_toy_controller",
+                   "count_point": "rpl_jax.testing.stateful_probe:count_point"})
 
 
 def trained(overrides, epochs=1):
@@ -81,6 +82,30 @@ def test_exported_policy_acts_with_the_learned_controller_params(tmp_path):
     start = ts.replace(algo=ts.algo.replace(controller=ts.algo.controller.replace(phi=initial_phi(setup.controller))))
     with pytest.warns(UserWarning, match="no learned controller parameters"):
         assert_acts_like(path, setup, start)
+
+
+def test_exported_policy_of_a_stateful_controller_acts_from_the_state_it_is_given(tmp_path):
+    import jax.numpy as jnp
+
+    from rpl_jax.testing.tiny import tiny_cfg
+
+    cfg = tiny_cfg("algo.name=ddpg", "algo.batch_size=64", "algo.residual=true", "env.name=PointGoal",
+                   "env.controller=count_point", "train.num_envs=8", "train.num_eval_envs=8",
+                   "train.buffer_size=800", "algo.actor_lr=0.01")
+    env, ctrl = envs.make_with_controller("PointGoal", "count_point")
+    with unguarded():  # the actor trains in epoch 0 and is kept
+        trainer = one_run(make_train(cfg, env, ctrl))
+        ts, _ = trainer.epoch(actor_on(trainer.init(jax.random.key(0))))
+    export.save_policy(str(tmp_path), cfg, ts.algo.actor, ts.norm, seed=0, epoch=1)
+    _, policy_fn, cstate0 = export.load_policy(str(tmp_path))
+    assert float(cstate0["t"]) == 0.0
+    obs = reference.eval_venv(trainer.setup).reset(jax.random.key(5)).obs
+    cstate = {"t": jnp.full((8,), 3.0)}  # a later step: the controller's action depends on the state
+    want, residual, want_state = make_policy(trainer.setup, ts, True)(obs, cstate, jax.random.key(0))
+    assert np.any(np.asarray(residual) != 0.0)  # the actor moved, so its part of the action matters
+    got, got_state = jax.vmap(lambda o, c: policy_fn(o, c, jax.random.key(0)))(obs, cstate)
+    np.testing.assert_allclose(np.asarray(got), np.asarray(want), rtol=1e-6, atol=1e-7)
+    np.testing.assert_array_equal(np.asarray(got_state["t"]), np.asarray(want_state["t"]))
 
 
 def test_export_replaces_a_policy_whole_and_recovers_from_a_killed_one(tmp_path):

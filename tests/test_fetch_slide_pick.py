@@ -231,8 +231,9 @@ def test_differentiable_controllers_have_finite_gradients(env_name, name):
 @pytest.mark.parametrize("env_name, name", list(GRAD_CASES))
 def test_controllers_are_finite_with_the_goal_at_the_object(env_name, name):
     # HER's "future" goals are achieved goals: before the object moves, the goal is exactly
-    # where the object is (and where a slide controller latched it). Replay then calls the
-    # controller there (algo.observe_base, algo.effective_residual); it must stay finite.
+    # where the object is (and where a slide controller latched it). What evaluates the
+    # controller on replayed observations meets it there (joint training, algo.train_controller,
+    # does); it must stay finite.
     key = jax.random.PRNGKey(0)
     for ctrl in (envs.make_controller(env_name, name), envs.make_controller(env_name, name).with_differentiable()):
         for obs, make_state in GRAD_CASES[(env_name, name)]:

@@ -9,7 +9,6 @@ import pytest
 
 from envs.controller import Controller
 from rpl_jax import config, controller_learning
-from rpl_jax.algos.common import through_clip
 from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax.testing.reference import one_run
 from rpl_jax.testing.tiny import actor_on, tiny_cfg, unguarded
@@ -33,9 +32,9 @@ def random_obs(n, key=1):
             "desired_goal": jax.random.normal(k2, (n, 2))}
 
 
-def policy_with_bias(scale, bias, effective=False):
+def policy_with_bias(scale, bias):
     """The deterministic residual policy whose actor outputs tanh(bias) everywhere."""
-    cfg = scaled_cfg(scale, **{"algo.effective_residual": effective})
+    cfg = scaled_cfg(scale)
     setup = make_setup(cfg, PointGoal(), LIN)
     ts = init_train_state(setup, jax.random.key(0), config.hparams(cfg, 2))
     actor = jax.tree_util.tree_map(lambda x: x, ts.algo.actor)
@@ -43,33 +42,20 @@ def policy_with_bias(scale, bias, effective=False):
     return make_policy(setup, ts.replace(algo=ts.algo.replace(actor=actor)), True)
 
 
-@pytest.mark.parametrize("effective", [False, True])
-def test_the_env_acts_the_scaled_residual_and_the_buffer_keeps_the_learners_units(effective):
+def test_the_env_acts_the_scaled_residual_and_the_buffer_keeps_the_learners_units():
     obs = random_obs(64)
     base = np.asarray(jax.vmap(LIN)(obs))
     r = np.tanh(np.float32([0.8, -0.4]))
-    action, stored, _ = policy_with_bias(0.25, [0.8, -0.4], effective)(obs, (), jax.random.key(3))
+    action, stored, _ = policy_with_bias(0.25, [0.8, -0.4])(obs, (), jax.random.key(3))
     np.testing.assert_allclose(np.asarray(action), np.clip(base + 0.25 * r, -1, 1), atol=1e-6)
     # The residual moves each action by at most the scale, where the classic one moves it by |r|.
     assert np.max(np.abs(np.asarray(action) - base)) <= 0.25 * np.max(np.abs(r)) + 1e-6
-    classic, _, _ = policy_with_bias(1.0, [0.8, -0.4], effective)(obs, (), jax.random.key(3))
+    classic, _, _ = policy_with_bias(1.0, [0.8, -0.4])(obs, (), jax.random.key(3))
     np.testing.assert_allclose(np.asarray(classic), np.clip(base + r, -1, 1), atol=1e-6)
     saturated = np.abs(np.clip(base + 0.25 * r, -1, 1) - base) < 0.25 * np.abs(r) - 1e-6
     assert saturated.any() and (~saturated).any()
-    if effective:  # what acted, back in the learner's units: r inside the range, less where clipped
-        np.testing.assert_allclose(np.asarray(stored), (np.asarray(action) - base) / 0.25, atol=1e-5)
-        assert np.all(np.asarray(stored)[saturated] != np.broadcast_to(r, base.shape)[saturated])
-    else:
-        np.testing.assert_allclose(np.asarray(stored), np.broadcast_to(r, base.shape), atol=1e-6)
-
-
-def test_through_clip_is_in_the_learners_units():
-    r = jnp.array([0.6, 0.6, -0.6, 1.0])
-    base = jnp.array([1.0, 0.2, -0.9, 0.8])
-    # scale 0.5: acting residuals 0 (saturated), 0.3, -0.1 (clipped at -1), 0.2 (clipped at 1).
-    np.testing.assert_allclose(np.asarray(through_clip(r, base, 0.5)), [0.0, 0.6, -0.2, 0.4], atol=1e-6)
-    grad = jax.grad(lambda x: jnp.sum(through_clip(x, base, 0.5)))(r)
-    np.testing.assert_array_equal(np.asarray(grad), [0.0, 1.0, 0.0, 0.0])
+    # The buffer keeps the actor's residual in its own units, also where the clip cut the action.
+    np.testing.assert_allclose(np.asarray(stored), np.broadcast_to(r, base.shape), atol=1e-6)
 
 
 def test_joint_training_sees_the_controller_through_the_scale():
@@ -106,12 +92,10 @@ def test_residual_scale_needs_a_residual():
 
 
 def test_training_with_a_scaled_residual_runs_and_moves_the_actor():
-    # TD3 through the effective residual's clip, with the controller's action observed: the
-    # paths that carry the scale into the losses (one compile; the plain path is the default).
+    # TD3 with the residual bounded to 0.3 (one compile).
     from rpl_jax.train import make_train
 
-    cfg = scaled_cfg(0.3, **{"algo.name": "td3", "algo.effective_residual": True,
-                             "algo.observe_base": True})
+    cfg = scaled_cfg(0.3, **{"algo.name": "td3"})
     with unguarded():  # the actor trains in epoch 0 and is kept
         trainer = one_run(make_train(cfg, PointGoal(), LIN))
         ts0 = actor_on(trainer.init(jax.random.key(0)))

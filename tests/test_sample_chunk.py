@@ -37,9 +37,9 @@ def filled(env, sets, controller=None):
     (PointGoal(), ["algo.target_update=step"], None),
     (PointGoal(), ["train.replay_shards=2"], None),
     (ObsReward(), ["train.her_strategy=none"], None),
-    # The stored base and a third key per update (the next step's base draw).
-    (PointGoal(), ["algo.residual=true", "env.controller=sticky_point", "algo.observe_base=true"], sticky_point()),
-], ids=["her", "her-sharded", "plain", "observe-base"])
+    # A residual over a stateful, random controller.
+    (PointGoal(), ["algo.residual=true", "env.controller=sticky_point"], sticky_point()),
+], ids=["her", "her-sharded", "plain", "residual-stateful"])
 def test_chunked_draws_give_the_one_by_one_updates(env, sets, controller, monkeypatch):
     # 3 updates' batches per chunk: two chunks in the cycle of 6.
     cfg = config.load(None, SMALL + sets, check_env=False)
@@ -57,7 +57,7 @@ def test_chunked_draws_give_the_one_by_one_updates(env, sets, controller, monkey
         assert metrics[k].shape == (6,)
         np.testing.assert_allclose(metrics[k], ref_metrics[k], rtol=1e-6, atol=1e-9)
     # The draws themselves: the vmapped chunk against one draw per batch key, exactly.
-    ks = jax.vmap(lambda k: train.update_keys(setup, k)[0])(jax.random.split(key, 3))
+    ks = jax.vmap(lambda k: train.update_keys(k)[0])(jax.random.split(key, 3))
     chunk = jax.jit(lambda s: jax.vmap(lambda k: train.sample_transitions(setup, s, k))(ks))(ts)
     draw = jax.jit(lambda s, k: train.sample_transitions(setup, s, k))
     for i in range(3):

@@ -22,16 +22,23 @@ import numpy as np
 
 import envs
 from rpl_jax import config
-from rpl_jax.residual import fresh_base
+from rpl_jax.residual import init_cstate
 from rpl_jax.testing import reference
 from rpl_jax.train import make_train, policy_input
+
+
+def controller_actions(controller, obs) -> jax.Array:
+    """The controller's action ``[B, A]`` on a batch of observations, each from its initial state."""
+    n = jax.tree_util.tree_leaves(obs)[0].shape[0]
+    keys = jax.random.split(jax.random.key(0), n)
+    return jax.vmap(lambda o, c, k: controller.step(o, c, k)[0])(obs, init_cstate(controller, n), keys)
 
 
 def residual_stats(trainer, controller, ts) -> dict:
     setup = trainer.setup
     obs = reference.eval_venv(setup).reset(jax.random.key(7)).obs
-    base = fresh_base(controller, obs)
-    x = policy_input(setup, ts.norm, ts.hp, obs, base if setup.residual.observe_base else None)
+    base = controller_actions(controller, obs)
+    x = policy_input(setup, ts.norm, ts.hp, obs)
     residual = setup.algo.act(ts.algo, x, jax.random.key(0), ts.hp, True)
     q1 = lambda xx, aa: setup.algo.q(ts.algo, xx[None], aa[None])[0, 0]  # noqa: E731
     grad = jax.vmap(jax.grad(q1, argnums=1))(x, residual)
@@ -43,11 +50,11 @@ def residual_stats(trainer, controller, ts) -> dict:
 
 def bucket_stats(trainer, ts, states: dict, k: int) -> list:
     """Mean |deterministic residual| per action dimension over each ``k``-step window of the
-    stored rollout ``states`` (``{"obs", "base", "valid"}``, leaves ``[N, T, ...]``)."""
+    stored rollout ``states`` (``{"obs", "valid"}``, leaves ``[N, T, ...]``)."""
     setup = trainer.setup
     n, t = states["valid"].shape
-    flat = jax.tree_util.tree_map(lambda v: v.reshape((n * t,) + v.shape[2:]), {"obs": states["obs"], "base": states["base"]})
-    x = policy_input(setup, ts.norm, ts.hp, flat["obs"], flat["base"] if setup.residual.observe_base else None)
+    flat = jax.tree_util.tree_map(lambda v: v.reshape((n * t,) + v.shape[2:]), states["obs"])
+    x = policy_input(setup, ts.norm, ts.hp, flat)
     r = np.abs(np.asarray(setup.algo.act(ts.algo, x, jax.random.key(0), ts.hp, True))).reshape(n, t, -1)
     r = float(ts.hp.residual_scale) * r  # in action units (algo.residual_scale)
     valid = np.asarray(states["valid"])[..., None]
@@ -59,23 +66,15 @@ def bucket_stats(trainer, ts, states: dict, k: int) -> list:
 
 
 def rollout_states(trainer, controller, ts) -> dict:
-    """One deterministic rollout of ``ts``'s policy on the eval envs: observations, the
-    controller's action at each step (recorded with ``algo.observe_base``, else recomputed
-    fresh) and the valid mask."""
+    """One deterministic rollout of ``ts``'s policy on the eval envs: its observations and
+    valid mask."""
     from rpl_jax.rollout import rollout
     from rpl_jax.train import make_policy
 
     setup = trainer.setup
     traj = jax.jit(lambda s, k: rollout(reference.eval_venv(setup), make_policy(setup, s, True), controller, k, setup.goal))(
         ts, jax.random.key(11))
-    step = traj["step"]
-    if "base" in step:
-        base = step["base"]
-    else:
-        n, t = traj["valid"].shape
-        flat = jax.tree_util.tree_map(lambda v: v.reshape((n * t,) + v.shape[2:]), step["obs"])
-        base = fresh_base(controller, flat).reshape(n, t, -1)
-    return {"obs": step["obs"], "base": base, "valid": traj["valid"]}
+    return {"obs": traj["step"]["obs"], "valid": traj["valid"]}
 
 
 def main() -> None:

@@ -7,6 +7,3 @@ env:
   controller: perfect
 algo:
   residual: true
-  # Exploration noise from none (first env) to A.1's (last env): the noise-free envs keep the
-  # controller's own grasps in the buffer.
-  noise_spread: 1.0

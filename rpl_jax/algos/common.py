@@ -32,7 +32,6 @@ class HParams:
     residual_scale: jax.Array
     random_eps: jax.Array
     noise_eps: jax.Array
-    noise_spread: jax.Array
     policy_noise: jax.Array
     noise_clip: jax.Array
     init_alpha: jax.Array
@@ -49,17 +48,13 @@ class HParams:
 @struct.dataclass
 class Batch:
     """One update batch. ``x``/``next_x``: normalised policy inputs ``[B, x_dim]``;
-    ``action``: ``[B, A]`` (the residual in residual mode); ``reward``, ``terminated``: ``[B]``;
-    ``base``/``next_base``: the controller's actions ``[B, A]`` at ``x``/``next_x`` with
-    ``algo.effective_residual``, else None (see :func:`through_clip`)."""
+    ``action``: ``[B, A]`` (the residual in residual mode); ``reward``, ``terminated``: ``[B]``."""
 
     x: jax.Array
     action: jax.Array
     reward: jax.Array
     terminated: jax.Array
     next_x: jax.Array
-    base: Any = None
-    next_base: Any = None
 
 
 @struct.dataclass
@@ -176,26 +171,14 @@ def update_targets(state: AlgoState, coef: jax.Array) -> AlgoState:
     )
 
 
-def noise_scale(shape: tuple[int, ...], spread: jax.Array) -> jax.Array:
-    """Per-env multiplier of the exploration noise for actions of ``shape`` (envs on axis 0),
-    broadcastable against them: ``1 - spread * (1 - i / (N - 1))`` for env ``i`` of ``N``.
-    Exactly 1 everywhere at ``spread`` 0; a single env (or an unbatched action) gets 1."""
-    if len(shape) < 2 or shape[0] < 2:
-        return jnp.ones((1,) * len(shape), jnp.float32)
-    n = shape[0]
-    frac = jnp.arange(n, dtype=jnp.float32) / (n - 1)
-    return jnp.reshape(1.0 - spread * (1.0 - frac), (n,) + (1,) * (len(shape) - 1))
-
-
 def explore(key: jax.Array, action: jax.Array, hp: HParams) -> jax.Array:
     """Exploration of the Residual Policy Learning report, appendix A.1: Gaussian noise (scale
     ``noise_eps``), clip to [-1, 1], then a uniform random action with probability
-    ``random_eps``; both scaled per env by :func:`noise_scale` (``noise_spread``)."""
+    ``random_eps``, the same in every env."""
     k_noise, k_rand, k_mask = jax.random.split(key, 3)
-    scale = noise_scale(action.shape, hp.noise_spread)
-    noisy = jnp.clip(action + scale * hp.noise_eps * jax.random.normal(k_noise, action.shape), -1.0, 1.0)
+    noisy = jnp.clip(action + hp.noise_eps * jax.random.normal(k_noise, action.shape), -1.0, 1.0)
     random = jax.random.uniform(k_rand, action.shape, minval=-1.0, maxval=1.0)
-    use_random = jax.random.uniform(k_mask, action.shape[:-1] + (1,)) < scale * hp.random_eps
+    use_random = jax.random.uniform(k_mask, action.shape[:-1] + (1,)) < hp.random_eps
     return jnp.where(use_random, random, noisy)
 
 
@@ -206,15 +189,6 @@ def residual_action(base: jax.Array | None, residual: jax.Array, scale: Any = 1.
     if base is None:
         return jnp.clip(residual, -1.0, 1.0)
     return jnp.clip(base + scale * residual, -1.0, 1.0)
-
-
-def through_clip(residual: jax.Array, base: Any, scale: Any = 1.0) -> jax.Array:
-    """The residual that acts, in the learner's units, ``(clip(base + scale * residual, -1, 1) -
-    base) / scale`` (``algo.effective_residual``: ``base`` is the controller's action on the
-    same inputs); ``residual`` itself when ``base`` is None (the classic path)."""
-    if base is None:
-        return residual
-    return (residual_action(base, residual, scale) - base) / scale
 
 
 def td_target(batch: Batch, next_value: jax.Array, hp: HParams) -> jax.Array:

@@ -17,7 +17,6 @@ from rpl_jax.algos.common import (
     gated_adam_step,
     split_act,
     td_target,
-    through_clip,
 )
 from rpl_jax.networks import Critic, DeterministicActor
 
@@ -62,12 +61,11 @@ def deterministic_act(actor: DeterministicActor) -> tuple:
 
 def actor_loss_fn(actor: DeterministicActor, critic: Critic):
     """``-Q_1(s, pi(s)) + action_l2 * mean(pi(s)^2)`` (the penalty acts on the tanh output,
-    i.e. the residual in residual mode, as in HER baselines). With ``batch.base`` the critic
-    sees the residual that acts, ``through_clip(pi, base)``."""
+    i.e. the residual in residual mode, as in HER baselines)."""
 
     def loss(actor_params, critic_params, batch: Batch, hp: HParams):
         pi = actor.apply(actor_params, batch.x)
-        q = critic.apply(critic_params, batch.x, through_clip(pi, batch.base, hp.residual_scale))[0]
+        q = critic.apply(critic_params, batch.x, pi)[0]
         return -jnp.mean(q) + hp.action_l2 * jnp.mean(jnp.square(pi))
 
     return loss
@@ -87,7 +85,6 @@ def make_deterministic(name: str, hidden, action_size: int, zero_last: bool, num
         if smoothing:
             noise = jnp.clip(hp.policy_noise * jax.random.normal(key, next_a.shape), -hp.noise_clip, hp.noise_clip)
             next_a = jnp.clip(next_a + noise, -1.0, 1.0)
-        next_a = through_clip(next_a, batch.next_base, hp.residual_scale)
         next_q = jnp.min(critic.apply(state.target_critic, batch.next_x, next_a), axis=0)
         target = jax.lax.stop_gradient(td_target(batch, next_q, hp))
         q = critic.apply(critic_params, batch.x, batch.action)

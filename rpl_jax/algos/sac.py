@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 
 from rpl_jax.algos.common import (ADAM, Algo, AlgoState, Batch, HParams, adam_step, gated_adam_step, split_act,
-                                  td_target, through_clip)
+                                  td_target)
 from rpl_jax.networks import Critic, GaussianActor, tanh_gaussian_sample
 
 
@@ -56,7 +56,6 @@ def critic_loss(actor: GaussianActor, critic: Critic, critic_params, state: Algo
     """Both critics' squared TD error against the soft target (the min of the target critics
     at a sampled next action, less ``alpha * log pi``); returns ``(loss, q [2, B])``."""
     next_a, next_logp = tanh_gaussian_sample(key, *actor.apply(state.actor, batch.next_x))
-    next_a = through_clip(next_a, batch.next_base, hp.residual_scale)
     next_q = jnp.min(critic.apply(state.target_critic, batch.next_x, next_a), axis=0)
     alpha = jnp.exp(state.log_alpha)
     target = jax.lax.stop_gradient(td_target(batch, next_q - alpha * next_logp, hp))
@@ -69,7 +68,7 @@ def actor_loss(actor: GaussianActor, critic: Critic, actor_params, critic_params
     """``alpha * log pi - min Q`` at a sampled action, plus ``action_l2`` on the residual;
     returns ``(loss, log pi [B])``."""
     a, logp = tanh_gaussian_sample(key, *actor.apply(actor_params, batch.x))
-    q = jnp.min(critic.apply(critic_params, batch.x, through_clip(a, batch.base, hp.residual_scale)), axis=0)
+    q = jnp.min(critic.apply(critic_params, batch.x, a), axis=0)
     loss = jnp.mean(jnp.exp(log_alpha) * logp - q) + hp.action_l2 * jnp.mean(jnp.square(a))
     return loss, logp
 

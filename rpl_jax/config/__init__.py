@@ -47,6 +47,7 @@ from rpl_jax.config.schema import (
     SIZING,
     SPECS,
     STATIC,
+    SWITCHES_OFF,
     TRACED,
     TRACED_KEYS,
     UNIT,
@@ -64,17 +65,20 @@ from rpl_jax.config.schema import (
     residual_scale,
     static_config,
     static_hash,
+    switches_on,
     traced,
     upgrade_resolved,
+    without_off_switches,
 )
 
 __all__ = [
     "ACCELERATOR", "BASE", "CHOICES", "DOCUMENTED", "HPARAM_NAMES", "NON_NEGATIVE", "PLACEMENT", "PLACEMENT_KEYS",
     "POSITIVE", "RESIDUAL_SCALE", "RETIRED", "ROLES", "RULES", "RUN", "RUN_KEYS", "SECTIONS", "SEED", "SIZING",
-    "SPECS", "STATIC", "TRACED", "TRACED_KEYS", "UNIT", "AlgoConfig", "Config", "Dumper", "DuplicateKeyError",
+    "SPECS", "STATIC", "SWITCHES_OFF", "TRACED", "TRACED_KEYS", "UNIT", "AlgoConfig", "Config", "Dumper",
+    "DuplicateKeyError",
     "EnvConfig", "HParam", "Loader", "Range", "Spec", "TrainConfig", "apply_overrides", "constrains",
     "constraint_docs", "default_backend", "divisibility_errors", "dump", "field", "field_errors", "flat",
     "from_dict", "hparams", "keys", "load", "read_config", "read_yaml", "residual_scale", "resolve", "safe_dump",
-    "static_config", "static_hash", "to_nested", "trainable_controller_errors", "traced", "upgrade_resolved",
-    "value_errors", "yaml_value",
+    "static_config", "static_hash", "switches_on", "to_nested", "trainable_controller_errors", "traced",
+    "upgrade_resolved", "value_errors", "without_off_switches", "yaml_value",
 ]

@@ -125,8 +125,7 @@ def _replay_rules(cfg: Config) -> list[str]:
 
 @constrains({"algo.log_std_min": "< `algo.log_std_max`",
              "algo.init_log_std": "in [`algo.log_std_min`, `algo.log_std_max`]",
-             "algo.init_alpha": "> 0 with `algo.name: sac` and `algo.learn_alpha: true`",
-             "algo.noise_spread": "0 with `algo.name: sac`"})
+             "algo.init_alpha": "> 0 with `algo.name: sac` and `algo.learn_alpha: true`"})
 def _sac_rules(cfg: Config) -> list[str]:
     a, errors = cfg.algo, []
     if isinstance(a.log_std_min, float) and isinstance(a.log_std_max, float) and a.log_std_min >= a.log_std_max:
@@ -137,9 +136,6 @@ def _sac_rules(cfg: Config) -> list[str]:
                       f"[{a.log_std_min}, {a.log_std_max}], got {a.init_log_std}")
     if a.name == "sac" and a.learn_alpha is True and isinstance(a.init_alpha, float) and a.init_alpha <= 0:
         errors.append("algo.init_alpha: must be > 0 when algo.learn_alpha is true")
-    if a.name == "sac" and isinstance(a.noise_spread, float) and a.noise_spread != 0.0:
-        errors.append(f"algo.noise_spread: {shown(a.noise_spread)} needs algo.name ddpg or td3 (SAC explores by sampling "
-                      "its own policy and has no action noise to spread); use 0.0")
     return errors
 
 
@@ -175,21 +171,12 @@ def _residual_rules(cfg: Config) -> list[str]:
     return errors
 
 
-@constrains({"algo.train_controller": "true needs `algo.residual: true`",
-             "algo.effective_residual": "true needs `algo.residual: true`; not with `algo.train_controller`",
-             "algo.observe_base": "true needs `algo.residual: true`; not with `algo.train_controller`"})
-def _residual_feature_rules(cfg: Config) -> list[str]:
-    a, errors = cfg.algo, []
-    for name in ("train_controller", "effective_residual", "observe_base"):
-        if getattr(a, name) is True and a.residual is not True:
-            errors.append(f"algo.{name}: true needs algo.residual: true (and env.controller)")
-    if a.effective_residual is True and a.train_controller is True:
-        errors.append("algo.effective_residual: not supported together with algo.train_controller (the controller "
-                      "loss has its own path through the clip); set one of them false")
-    if a.observe_base is True and a.train_controller is True:
-        errors.append("algo.observe_base: not supported together with algo.train_controller (the actor's input "
-                      "would depend on the learned parameters); set one of them false")
-    return errors
+@constrains({"algo.train_controller": "true needs `algo.residual: true`"})
+def _train_controller_rules(cfg: Config) -> list[str]:
+    a = cfg.algo
+    if a.train_controller is True and a.residual is not True:
+        return ["algo.train_controller: true needs algo.residual: true (and env.controller)"]
+    return []
 
 
 @constrains({"env.controller_params": "needs `env.controller`"})
@@ -262,7 +249,7 @@ def _ride_rules(cfg: Config) -> list[str]:
 
 
 RULES: tuple[Callable[[Config], list[str]], ...] = (
-    _replay_rules, _sac_rules, _target_clip_rules, _residual_rules, _residual_feature_rules,
+    _replay_rules, _sac_rules, _target_clip_rules, _residual_rules, _train_controller_rules,
     _controller_params_rules, _placement_rules, _ride_rules)
 """Every cross-field rule, in the order its errors are listed."""
 

@@ -145,12 +145,6 @@ class AlgoConfig:
     """DDPG/TD3 exploration: probability of a uniform random action."""
     noise_eps: float = traced(0.2, range=NON_NEGATIVE)
     """DDPG/TD3 exploration: std of the Gaussian action noise."""
-    noise_spread: float = traced(0.0, range=UNIT)
-    """DDPG/TD3 exploration spread over the training envs, in [0, 1] (traced): env i of N
-    explores with both noises scaled by ``1 - noise_spread * (1 - i / (N - 1))``, so 0 is the
-    same noise everywhere and 1 a linear ladder from a noise-free env to the full noise (Ape-X's
-    per-actor epsilons, made linear). The noise-free end keeps the deterministic policy's own
-    episodes in the buffer, which a grasp-and-carry controller loses under full noise."""
     policy_noise: float = traced(0.2, range=NON_NEGATIVE)
     """TD3: std of the target policy smoothing noise."""
     noise_clip: float = traced(0.5, range=NON_NEGATIVE)
@@ -178,20 +172,6 @@ class AlgoConfig:
     """Lower bound of the normaliser's std."""
     residual: bool = field(False)
     """Learn a residual on env.controller (last actor layer zero-initialised)."""
-    effective_residual: bool = field(False)
-    """Residual mode: store and value the residual that acted, ``clip(f(s) + r, -1, 1) - f(s)``,
-    instead of the actor's r, and train the actor (and the critic's target action) through that
-    clip, with f recomputed on the sampled (HER-relabelled) observations. A dimension that the
-    controller saturates then has no critic gradient, and the L2 penalty pulls its residual back
-    (benchmarks/RESULTS.md, FetchPickAndPlace). For a stateful controller, f at replay
-    is its fresh action (its initial state). Off: the classic RPL path, bit for bit."""
-    observe_base: bool = field(False)
-    """Residual mode: the actor and the critic also see the controller's action f (the one it
-    drew this step, in [-1, 1], unnormalised), so Q(s, f, r) values the executed action
-    clip(f + r) and the residual can correct a stochastic or stateful controller's draw (e.g.
-    Sticky's repeat). The buffer stores f and the controller's state after the step; at replay
-    the next step's f is the controller on the next (relabelled) observation from that state.
-    Off: the classic RPL path, bit for bit (benchmarks/NOTES.md, "What the critic sees")."""
     train_controller: bool = field(False)
     """Residual mode: also learn the controller's tunable parameters through the actor loss
     (rpl_jax.controller_learning); needs a stateless controller with ranges."""
@@ -316,14 +296,54 @@ RETIRED = {
     "algo.accept_tol": _GUARD,
     "algo.actor_warmup": "a learning-rate ramp after the burn-in did not soften the drop it was meant for "
                          "(docs/residual_recipe.md)",
+    "algo.noise_spread": "the evaluation guard keeps the controller without a per-env noise ladder; DDPG and TD3 "
+                         "explore with the same noise in every env (docs/residual_recipe.md)",
+    "algo.observe_base": "the evaluation guard keeps a stochastic controller without the actor and critic seeing "
+                         "its action (docs/residual_recipe.md)",
+    "algo.effective_residual": "storing the residual that acted did not remove the drop it was meant for; the buffer "
+                               "stores the actor's residual (docs/residual_recipe.md)",
 }
 """Removed keys and what replaced them: a config naming one gets this error, not a did-you-mean."""
+
+SWITCHES_OFF = {"algo.noise_spread": 0.0, "algo.observe_base": False, "algo.effective_residual": False}
+"""The removed switches and the value that left each off: a resolved config (a checkpoint's, an
+exported policy's) holding one at that value trained as one without it does."""
+
+READ_BY_ACTING = ("algo.observe_base",)
+"""The removed switches that changed what a policy acts on (the actor's input)."""
+
+
+def switches_on(raw: dict, keys: tuple[str, ...] = tuple(SWITCHES_OFF)) -> list[str]:
+    """``"key: value"`` of each of ``keys`` (removed switches) that the resolved config ``raw``
+    sets to something other than off (:data:`SWITCHES_OFF`)."""
+    out = []
+    for key in keys:
+        section, name = key.split(".")
+        part = raw.get(section) if isinstance(raw, dict) else None
+        if isinstance(part, dict) and name in part and part[name] != SWITCHES_OFF[key]:
+            out.append(f"{key}: {part[name]!r}")
+    return out
+
+
+def without_off_switches(raw: dict) -> dict:
+    """The resolved config ``raw`` without the removed switches it holds at their off value."""
+    out = {k: dict(v) if isinstance(v, dict) else v for k, v in raw.items()}
+    for key, off in SWITCHES_OFF.items():
+        section, name = key.split(".")
+        if isinstance(out.get(section), dict) and name in out[section] and out[section][name] == off:
+            del out[section][name]
+    return out
 
 
 def upgrade_resolved(raw: dict) -> dict:
     """A resolved config (an exported policy's, a checkpoint's) as this version reads it: the
     removed keys dropped (what they set is gone from training; acting never read them), and a
-    residual bound that the file does not name set to 1.0, the default when it was written."""
+    residual bound that the file does not name set to 1.0, the default when it was written. A
+    switch that acting did read (:data:`READ_BY_ACTING`), left on, is a ``ValueError``."""
+    on = switches_on(raw, READ_BY_ACTING)
+    if on:
+        raise ValueError(f"{', '.join(on)}: removed: {'; '.join(RETIRED[k.split(':')[0]] for k in on)}; a policy "
+                         "trained with it cannot act without it: train it again")
     out = {k: dict(v) if isinstance(v, dict) else v for k, v in raw.items()}
     for key in RETIRED:
         section, name = key.split(".")

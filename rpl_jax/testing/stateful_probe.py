@@ -1,6 +1,6 @@
-"""Stateful controllers on :class:`~rpl_jax.testing.probe_envs.PointGoal` (tests of
-``algo.observe_base`` and of stateful-controller replay). Factories, so the env registry can
-rebuild them by name (``"rpl_jax.testing.stateful_probe:sticky_point"``)."""
+"""Stateful controllers on :class:`~rpl_jax.testing.probe_envs.PointGoal` (tests of residual
+training and exported policies over a controller that carries state). Factories, so the env
+registry can rebuild them by name (``"rpl_jax.testing.stateful_probe:sticky_point"``)."""
 
 from __future__ import annotations
 
