@@ -31,7 +31,7 @@ def run(*extra: str, epochs: int = 2):
 
 
 def stored_actions(ts, episodes: slice) -> np.ndarray:
-    """Run 0's stored actions of the episodes (buffer slots) ``episodes``, ``[E, T, A]``."""
+    """The first run's stored actions of the episodes (buffer slots) ``episodes``, ``[E, T, A]``."""
     return np.asarray(ts.buffer.data["action"][0, episodes])
 
 

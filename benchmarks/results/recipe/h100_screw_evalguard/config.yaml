@@ -1,22 +1,21 @@
 env:
   name: ScrewCap
-  controller: null
-  overrides:
-    reward_type: shaped
-    torque_penalty: 1.0
+  controller: pd
+  overrides: {}
   controller_params: {}
 algo:
   name: td3
   hidden: 256
   depth: 2
-  actor_lr: 0.001
+  actor_lr: 0.0001
   critic_lr: 0.001
   alpha_lr: 0.0003
   gamma: 0.99
   polyak: 0.995
   target_update: step
   batch_size: 1024
-  action_l2: 0.0
+  action_l2: 1.0
+  residual_scale: null
   random_eps: 0.3
   noise_eps: 0.2
   policy_noise: 0.2
@@ -27,32 +26,29 @@ algo:
   target_entropy: null
   log_std_min: -20.0
   log_std_max: 2.0
+  init_log_std: 0.0
   obs_clip: 200.0
   norm_clip: 5.0
   norm_eps: 0.01
-  residual: false
-  burn_in: false
-  burn_in_beta: 0.005
-  burn_in_min_epochs: 0
-  burn_in_max_epochs: 0
-  burn_in_rule: seed
-  burn_in_monitor: critic
+  residual: true
   train_controller: false
   controller_lr: 0.001
-  actor_warmup: 0.0
   target_min: null
   target_max: null
 train:
-  num_envs: 512
+  num_envs: 128
   num_eval_envs: 256
   eval_every: 1
-  epochs: 30
+  eval_mode: phase
+  epochs: 10
   cycles_per_epoch: 4
-  updates_per_cycle: 500
+  updates_per_cycle: 1600
   buffer_size: 2600000
+  warmup_steps: 0
   her_strategy: none
   her_k: 4.0
   seed: 0
   checkpoint_every: 0
+  keep_best: false
   devices: 1
   replay_shards: null
