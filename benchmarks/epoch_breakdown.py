@@ -6,7 +6,7 @@ Phases, each jitted on its own over the seed axis (the pieces of ``rpl_jax.train
 ``collect`` (one exploring episode per env, buffer insert, normaliser update), ``updates``
 (one cycle's ``updates_per_cycle`` gradient updates, a ``lax.scan``), ``evaluate`` (the
 deterministic episodes: ``eval_chunks`` rollouts of the training envs, the first
-``num_eval_envs`` counted) and the whole ``epoch``. Per phase: compile seconds (trace +
+``train.eval.envs`` counted) and the whole ``epoch``. Per phase: compile seconds (trace +
 lower + compile, no execution; ``*_trace_s``: the tracing alone) and the best of
 ``--repeats`` timed calls. The per-epoch estimate is ``cycles x (collect + updates) +
 evaluate``; its gap to the measured epoch is what the fused epoch saves or loses. The epoch
@@ -69,7 +69,7 @@ def phases(cfg, n_seeds: int, repeats: int, trace: str | None) -> dict:
 
     collect_fn, updates_fn, eval_fn = per_run(collect), per_run(updates), per_run(evaluation)
 
-    row = {"num_envs": cfg.train.num_envs, "num_eval_envs": cfg.train.num_eval_envs,
+    row = {"num_envs": cfg.train.num_envs, "num_eval_envs": cfg.train.eval.envs,
            "eval_chunks": setup.loop.eval_chunks, "seeds": n_seeds,
            "cycles_per_epoch": cfg.train.cycles_per_epoch, "updates_per_cycle": cfg.train.updates_per_cycle,
            "batch_size": cfg.algo.batch_size, "env_steps_per_epoch_per_seed": setup.steps_per_epoch}

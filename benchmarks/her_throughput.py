@@ -232,7 +232,7 @@ def main(argv=None) -> int:
     update_buffer = args.update_buffer_size or base.train.buffer_size
 
     def trainer_state(buffer_size: int, batch_size: int | None = None):
-        sets = list(args.set) + [f"train.buffer_size={buffer_size}", "train.num_envs=1", "train.num_eval_envs=1",
+        sets = list(args.set) + [f"train.buffer_size={buffer_size}", "train.num_envs=1", "train.eval.envs=1",
                                  f"train.updates_per_cycle={args.inner}"]
         if batch_size is not None:
             sets.append(f"algo.batch_size={batch_size}")

@@ -44,6 +44,8 @@ import os
 import sys
 from collections import defaultdict
 
+from rpl_jax.config import MOVED
+
 DEFAULT_RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
 DEFAULT_PLOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "throughput_vs_num_envs.png")
 HER_KINDS = ("her_sample", "her_sample_normalise", "update", "updates_cycle")
@@ -152,7 +154,7 @@ def load(paths: list[str]):
                 given = parse_set(meta.get("set") or [])
                 prefix = "env.overrides."
                 row["env_overrides"] = {k[len(prefix):]: v for k, v in given.items() if k.startswith(prefix)}
-                row.setdefault("eval_mode", given.get("train.eval_mode", "phase"))
+                row.setdefault("eval_mode", given.get("train.eval.mode", "phase"))
             data[kind].append(row)
     settle_physics(data)
     return data, skipped
@@ -175,12 +177,13 @@ def _value(text: str):
 
 
 def parse_set(entries: list[str]) -> dict:
-    """A ``--set KEY=VALUE ...`` list as ``{KEY: value}`` (numbers parsed; the last one wins)."""
+    """A ``--set KEY=VALUE ...`` list as ``{KEY: value}`` (numbers parsed; the last one wins; a
+    moved key, as a record may name it, at its place now: ``rpl_jax.config.MOVED``)."""
     out = {}
     for e in entries:
         key, sep, value = str(e).partition("=")
         if sep:
-            out[key] = _value(value.strip())
+            out[MOVED.get(key.strip(), key)] = _value(value.strip())
     return out
 
 
@@ -257,7 +260,7 @@ def _lookup(idx, row, kind):
 
 
 def train_label(r) -> str:
-    """``ddpg residual``, with ``, ride`` for the riding evaluation (``train.eval_mode``)."""
+    """``ddpg residual``, with ``, ride`` for the riding evaluation (``train.eval.mode``)."""
     mode = r.get("eval_mode", "phase")
     return f"{r.get('algo', '?')}{' residual' if r.get('residual') else ''}{'' if mode == 'phase' else f', {mode}'}"
 
@@ -450,7 +453,7 @@ def _median(xs: list[float]) -> float:
 
 def first_index(successes: list[float], thr: float, window: int = 1) -> int | None:
     """Index of the first evaluation where the mean of the last ``window`` evaluations is
-    >= thr (NaN entries, epochs skipped by ``train.eval_every``, do not count); None when
+    >= thr (NaN entries, epochs skipped by ``train.eval.every``, do not count); None when
     never. ``window`` 1 is the first single evaluation reaching it (noisy with few episodes)."""
     recent: list[float] = []
     for i, s in enumerate(successes):
@@ -502,7 +505,7 @@ def time_to_rows(path: str, thresholds: list[float], window: int = 1) -> list[di
                     "seeds": len(hits), "threshold": thr, "reached": reached,
                     "env_steps": _median([h[0] for h in hits]), "wall_s": _median([h[1] for h in hits]),
                     "wall_s_excl_compile": _median([h[2] for h in hits]),
-                    # NaN where train.eval_every skipped the evaluation
+                    # NaN where train.eval.every skipped the evaluation
                     "best": max((r["eval_success"] for rows in seeds.values() for r in rows
                                  if not math.isnan(r["eval_success"])), default=math.nan)})
     return out

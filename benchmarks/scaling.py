@@ -3,7 +3,7 @@
   python benchmarks/scaling.py --devices 1 2 4 8 configs/fetch_push/rpl_ddpg_her.yaml \
       --set train.num_envs=4096 algo.batch_size=4096 --out benchmarks/results/h100/scaling_push.json
 
-Weak scaling (the default): the config's ``train.num_envs``, ``train.num_eval_envs``,
+Weak scaling (the default): the config's ``train.num_envs``, ``train.eval.envs``,
 ``algo.batch_size`` and ``train.buffer_size`` are per device, so N devices run N times the
 envs, the batch and the replay (each device does the work of the one-device run on a replay
 shard of the same size).
@@ -27,7 +27,7 @@ from train_throughput import measure, write_rows  # noqa: E402
 
 from rpl_jax import config as config_lib  # noqa: E402
 
-SCALED = ("train.num_envs", "train.num_eval_envs", "algo.batch_size", "train.buffer_size")
+SCALED = ("train.num_envs", "train.eval.envs", "algo.batch_size", "train.buffer_size")
 
 
 def sized(path: str, overrides: list[str], devices: int, strong: bool):

@@ -52,7 +52,7 @@ def measure(cfg, epochs: int) -> dict:
     steps = trainer.setup.steps_per_epoch
     updates = t.cycles_per_epoch * t.updates_per_cycle
     return {
-        "algo": cfg.algo.name, "env": cfg.env.name, "residual": cfg.algo.residual, "eval_mode": cfg.train.eval_mode,
+        "algo": cfg.algo.name, "env": cfg.env.name, "residual": cfg.algo.residual, "eval_mode": cfg.train.eval.mode,
         "num_envs": t.num_envs, "env_steps_per_epoch": steps, "updates_per_epoch": updates,
         "batch_size": cfg.algo.batch_size, "utd": updates * cfg.algo.batch_size / steps,
         "epoch_seconds": best, "env_steps_per_second": steps / best,

@@ -152,11 +152,17 @@ def from_host(nested: dict, template: Any) -> Any:
     return jax.tree_util.tree_unflatten(treedef, leaves)
 
 
+def saved_config(saved: dict) -> dict:
+    """A checkpoint's resolved config as this version reads it: its removed switches that were
+    off dropped, its moved keys at their new place (``rpl_jax.config.MOVED``)."""
+    return config_lib.with_moved_keys(config_lib.without_off_switches(saved))
+
+
 def config_differences(saved: dict, cfg: Config) -> list[str]:
     """``"key: saved -> now"`` for every config key that differs, except :data:`RESUMABLE_KEYS`;
-    shape/structure keys are marked ``(static)``; a removed switch that the saved run left off is
-    no difference."""
-    saved_flat = config_lib.flat(config_lib.from_dict(config_lib.without_off_switches(saved), check_env=False))
+    shape/structure keys are marked ``(static)``; a removed switch that the saved run left off, or
+    a key that moved, is no difference."""
+    saved_flat = config_lib.flat(config_lib.from_dict(saved_config(saved), check_env=False))
     static = set(config_lib.static_config(cfg))
     out = []
     for key, now in config_lib.flat(cfg).items():
@@ -418,7 +424,7 @@ class Checkpointer:
         # The saved config re-read with today's defaults: an option added since (off by default,
         # the old behaviour) is no difference; the hash stored then did not cover it. So is a
         # removed switch that the run left off.
-        saved = config_lib.without_off_switches(meta["config"])
+        saved = saved_config(meta["config"])
         _check_not_retired(self.directory, saved)
         saved_cfg = config_lib.from_dict(saved, check_env=False)
         if config_lib.static_hash(saved_cfg) != config_lib.static_hash(self.cfg):

@@ -139,10 +139,18 @@ def pick_policy(path: str) -> tuple[str, str | None]:
 
 # What every exported policy.yaml holds (save_policy); "epoch" and "eval_success" are extras.
 META_KEYS = ("env", "controller", "seed", "config")
-# Resolved-config entries every export since the first has written, and loading needs: a file
-# cut short (its tail is the train section) lacks some.
-REQUIRED_CONFIG = (("env", "name"), ("env", "controller"), ("algo", "name"), ("algo", "hidden"), ("algo", "depth"),
-                   ("algo", "residual"), ("train", "num_envs"), ("train", "num_eval_envs"))
+# Resolved-config keys every export since the first has written (a moved key at its old place,
+# rpl_jax.config.MOVED), and loading needs: a file cut short (its tail is the train section) lacks some.
+REQUIRED_CONFIG = ("env.name", "env.controller", "algo.name", "algo.hidden", "algo.depth", "algo.residual",
+                   "train.num_envs", "train.eval.envs")
+
+
+def _holds(raw: dict, key: str) -> bool:
+    """Whether the nested mapping ``raw`` names the dotted ``key``."""
+    *parents, name = key.split(".")
+    for part in parents:
+        raw = raw.get(part) if isinstance(raw, dict) else None
+    return isinstance(raw, dict) and name in raw
 
 
 def read_meta(path: str) -> dict:
@@ -153,9 +161,8 @@ def read_meta(path: str) -> dict:
         raise ValueError(f"{path}: not a policy of format {FORMAT} ({file} has format {found!r})")
     missing = [k for k in META_KEYS if k not in meta]
     if not missing and isinstance(meta["config"], dict):
-        cfg = meta["config"]
-        missing = [f"config.{section}.{key}" for section, key in REQUIRED_CONFIG
-                   if not isinstance(cfg.get(section), dict) or key not in cfg[section]]
+        cfg = config_lib.with_moved_keys(meta["config"])
+        missing = [f"config.{key}" for key in REQUIRED_CONFIG if not _holds(cfg, key)]
     elif not missing:
         missing = ["config (a mapping)"]
     if missing:

@@ -11,10 +11,11 @@ def make_task(env_cfg):
     return envs.make_with_controller(env_cfg.name, env_cfg.controller, **env_cfg.overrides)
 
 
-def load_checked(path: str | None, overrides):
+def load_checked(path: str | None, overrides, saved: bool = False):
     """``(cfg, env, controller)``: the config validated with the task's own options (all
     errors in one ``ValueError``; the options are checked without building the task, see
-    ``envs.check_options``), then the task built, nothing compiled."""
+    ``envs.check_options``), then the task built, nothing compiled. ``saved``: ``path`` is a
+    run's resolved ``config.yaml`` (``rpl_jax.config.load``)."""
     def check_task(env_cfg):
         try:
             envs.check_options(env_cfg.name, env_cfg.overrides)
@@ -22,6 +23,6 @@ def load_checked(path: str | None, overrides):
             return str(e)
         return None
 
-    cfg = config_lib.load(path, overrides, check_task=check_task)
+    cfg = config_lib.load(path, overrides, check_task=check_task, saved=saved)
     env, ctrl = make_task(cfg.env)
     return cfg, env, ctrl

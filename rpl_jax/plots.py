@@ -96,7 +96,7 @@ def seed_curve(metrics: Mapping[str, np.ndarray], y: str, x: str = "env_steps") 
     xs, ys = np.stack([v[:epochs] for v in xs]), np.stack([v[:epochs] for v in ys])
     if not np.allclose(xs, xs[0]):
         raise ValueError(f"seeds disagree on {x!r}: cannot take a median across them")
-    kept = ~np.all(np.isnan(ys), axis=0)  # epochs without the metric (e.g. train.eval_every)
+    kept = ~np.all(np.isnan(ys), axis=0)  # epochs without the metric (e.g. train.eval.every)
     return xs[0][kept], ys[:, kept]
 
 

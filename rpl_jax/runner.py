@@ -483,7 +483,7 @@ def _show_epoch(progress: Progress, line: Callable[[int, dict, float], None] | N
         progress.clear()
         line(done - 1, metrics, rate)
     success = float(np.mean(metrics["eval_success"]))
-    if not np.isnan(success):  # an epoch that train.eval_every skipped keeps the last figure
+    if not np.isnan(success):  # an epoch that train.eval.every skipped keeps the last figure
         shown = success
     progress.update(done, done * steps_per_epoch, rate, shown)
     return shown

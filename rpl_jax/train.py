@@ -91,14 +91,14 @@ class Loop:
     @property
     def eval_chunks(self) -> int:
         """Rollouts of the ``num_envs`` training envs that hold the ``num_eval_envs``
-        evaluation episodes (``train.eval_mode: phase``)."""
+        evaluation episodes (``train.eval.mode: phase``)."""
         return -(-self.num_eval_envs // self.num_envs)
 
     @classmethod
     def of(cls, cfg: Config) -> "Loop":
         t, a = cfg.train, cfg.algo
-        return cls(num_envs=t.num_envs, num_eval_envs=t.num_eval_envs, cycles_per_epoch=t.cycles_per_epoch,
-                   updates_per_cycle=t.updates_per_cycle, epochs=t.epochs, eval_every=t.eval_every,
+        return cls(num_envs=t.num_envs, num_eval_envs=t.eval.envs, cycles_per_epoch=t.cycles_per_epoch,
+                   updates_per_cycle=t.updates_per_cycle, epochs=t.epochs, eval_every=t.eval.every,
                    batch_size=a.batch_size, her_strategy=t.her_strategy, target_update=a.target_update,
                    norm_eps=a.norm_eps)
 
@@ -119,7 +119,7 @@ class ResidualFeatures:
 class Phases:
     """How an epoch's ``lax.scan`` lays out its phases, each one rollout of ``venv``.
 
-    ``train.eval_mode: phase``: ``venv`` is the ``num_envs`` training envs, rolled out by
+    ``train.eval.mode: phase``: ``venv`` is the ``num_envs`` training envs, rolled out by
     ``cycles_per_epoch`` training phases and then ``eval_phases`` evaluation phases (acting
     deterministically, storing nothing). ``ride``: ``venv`` holds ``num_envs + num_eval_envs``
     envs and there are no evaluation phases; in every phase the first ``explore_rows`` envs
@@ -220,8 +220,8 @@ def make_setup(cfg: Config, env: Env, controller: Controller | None = None) -> S
     placement = sharding.make_placement(devices, shards)
     venv = placement.vec_env(env, t.num_envs)
     loop = Loop.of(cfg)
-    if t.eval_mode == "ride":
-        phases = Phases(placement.vec_env(env, t.num_envs + t.num_eval_envs), 0, explore_rows=t.num_envs)
+    if t.eval.mode == "ride":
+        phases = Phases(placement.vec_env(env, t.num_envs + t.eval.envs), 0, explore_rows=t.num_envs)
     else:
         phases = Phases(venv, loop.eval_chunks)
     buffer = make_sharded_buffer(t.buffer_size // T, T, t.num_envs, shards)
@@ -273,7 +273,7 @@ def make_policy(setup: Setup, ts: TrainState, deterministic: bool | jax.Array,
     ``deterministic``: a Python bool, or a traced bool scalar: then both residuals are computed
     from one actor forward (:func:`rpl_jax.algos.common.split_act`) and selected, so one traced
     rollout serves exploring and evaluating. The key use is the same either way (a deterministic residual ignores its key).
-    ``explore_rows`` (``train.eval_mode: ride``; ``deterministic`` is then ignored): the first
+    ``explore_rows`` (``train.eval.mode: ride``; ``deterministic`` is then ignored): the first
     ``explore_rows`` envs explore, with the noise of a batch of exactly that many envs (so the
     same key gives them the same noise as a rollout of those envs alone), and the rest act
     deterministically. ``random`` (a traced bool scalar,
@@ -501,7 +501,7 @@ def eval_keys(setup: Setup, key: jax.Array) -> jax.Array:
 
 
 def eval_due(setup: Setup, epoch: jax.Array) -> jax.Array | bool:
-    """Whether ``train.eval_every`` evaluates after epoch ``epoch`` (always after the last)."""
+    """Whether ``train.eval.every`` evaluates after epoch ``epoch`` (always after the last)."""
     loop = setup.loop
     if loop.eval_every == 1:
         return True
@@ -547,7 +547,7 @@ def train_epoch(setup: Setup, ts: TrainState, epoch: jax.Array | None = None) ->
     acts deterministically, stores nothing and updates nothing, and its per-env success and
     return make the evaluation metrics (``rpl_jax.testing.reference.evaluation`` computes the
     same alone). The phase index is unbatched, so the ``lax.cond`` between the two stays a
-    conditional under a vmap over runs. ``epoch``: the epoch ``train.eval_every`` decides on
+    conditional under a vmap over runs. ``epoch``: the epoch ``train.eval.every`` decides on
     (default ``ts.epoch``); pass it unbatched when ``ts`` is one run inside a vmap."""
     C = setup.loop.cycles_per_epoch
     ts, k_collect, k_updates, k_eval = epoch_keys(setup, ts)
@@ -613,7 +613,7 @@ def _phase_fn(setup: Setup, C: int, due: jax.Array | bool) -> Callable:
         if due is True:
             return active(ts)
 
-        def skipped(ts):  # an evaluation phase of an epoch that train.eval_every skips: no rollout
+        def skipped(ts):  # an evaluation phase of an epoch that train.eval.every skips: no rollout
             return ts, nans((shapes["active"] if "active" in shapes else jax.eval_shape(active, ts))[1])
 
         return jax.lax.cond(~is_eval | due, active, skipped, ts)

@@ -182,9 +182,10 @@ def test_sigterm_writes_a_final_checkpoint(runs):
 
 def test_a_checkpoint_from_before_an_option_existed_resumes_with_its_default(runs, tmp_path, capsys):
     # As a checkpoint written before train.warmup_steps existed, by a version that still had the
-    # switches algo.noise_spread, algo.observe_base and algo.effective_residual (left off): no
-    # hp/warmup_steps leaf but an hp/noise_spread one, the switches in its config, and a static
-    # hash that covered them.
+    # switches algo.noise_spread, algo.observe_base and algo.effective_residual (left off) and the
+    # evaluation's keys at their old places (config.MOVED): no hp/warmup_steps leaf but an
+    # hp/noise_spread one, the switches and the old keys in its config, and a static hash that
+    # covered them.
     import orbax.checkpoint as ocp
 
     from rpl_jax.commands.main import main
@@ -192,11 +193,15 @@ def test_a_checkpoint_from_before_an_option_existed_resumes_with_its_default(run
     probe_cli.register()
     run = tmp_path / "old"
     shutil.copytree(runs["full"], run, ignore=shutil.ignore_patterns("checkpoints"))
+    written = yaml.safe_load((run / "config.yaml").read_text())  # the run's own config.yaml too
+    _flatten_eval(written)
+    (run / "config.yaml").write_text(yaml.safe_dump(written))
     state, meta = checkpoint.read_state(runs["full"])
     del state["hp"]["warmup_steps"]
     state["hp"]["noise_spread"] = np.zeros_like(state["hp"]["gamma"])
     del meta["config"]["train"]["warmup_steps"]
     meta["config"]["algo"].update(noise_spread=0.0, observe_base=False, effective_residual=False)
+    _flatten_eval(meta["config"])
     meta = dict(meta, static_hash="0123456789abcdef")
     del meta["digests"]  # nor the arrays' digests, recorded since
     cfg = config.load(str(runs["cfg"]), check_env=False)
@@ -214,6 +219,28 @@ def test_a_checkpoint_from_before_an_option_existed_resumes_with_its_default(run
     # A coefficient that a newer run sets is still a difference: the saved config reads as 0.
     rc = main(["train", "--resume", str(run), "--set", "train.epochs=12", "--set", "train.warmup_steps=100"])
     assert rc == 2 and "train.warmup_steps: 0 in the checkpoint, 100 now" in capsys.readouterr().err
+
+
+def _flatten_eval(raw: dict) -> None:
+    """The resolved config ``raw`` with ``train.eval`` at the keys it moved from (config.MOVED)."""
+    evaluation = raw["train"].pop("eval")
+    for old, new in config.MOVED.items():
+        raw["train"][old.split(".")[1]] = evaluation[new.split(".")[2]]
+
+
+def test_a_checkpoint_with_the_evaluation_keys_at_their_old_places_resumes(runs, tmp_path):
+    _, meta = checkpoint.read_state(runs["full"])
+    _flatten_eval(meta["config"])
+    assert "eval" not in meta["config"]["train"] and meta["config"]["train"]["num_eval_envs"] == 4
+    cfg = config.load(str(runs["cfg"]), check_env=False)
+    ckpt = checkpoint.Checkpointer(str(tmp_path / "run"), cfg, [0, 1])
+    try:
+        ckpt.check(meta)  # no difference
+        assert checkpoint.config_differences(meta["config"], cfg) == []
+        assert checkpoint.config_differences(meta["config"], config.with_value(cfg, "train.eval.envs", 8)) == [
+            "train.eval.envs: 4 in the checkpoint, 8 now (static)"]
+    finally:
+        ckpt.close()
 
 
 @pytest.mark.parametrize("key, value", [("noise_spread", 1.0), ("observe_base", True), ("effective_residual", True)])

@@ -446,7 +446,7 @@ def test_a_policy_file_cut_short_is_one_clear_error_for_eval_and_rollout(run, tm
     for argv in (["eval", str(copy), "--episodes", "4"], ["rollout", "--policy", str(copy), "--episodes", "4"]):
         assert main(argv) == 2
         err = capsys.readouterr().err
-        assert f"{copy / 'policy.yaml'}: lacks config.train.num_envs, config.train.num_eval_envs (cut short" in err, err
+        assert f"{copy / 'policy.yaml'}: lacks config.train.num_envs, config.train.eval.envs (cut short" in err, err
 
 
 def test_the_best_point_reads_the_kept_success_and_skips_unevaluated_runs():

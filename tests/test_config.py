@@ -75,8 +75,8 @@ def test_a_removed_switch_is_one_clear_error_with_its_reason(key, value, reason)
 
 
 def test_residual_training_needs_an_evaluation_every_epoch():
-    with pytest.raises(ValueError, match=r"train.eval_every: residual training needs 1 .*got 2"):
-        config.from_dict({"env": {"controller": "p"}, "algo": {"residual": True}, "train": {"eval_every": 2}},
+    with pytest.raises(ValueError, match=r"train.eval.every: residual training needs 1 .*got 2"):
+        config.from_dict({"env": {"controller": "p"}, "algo": {"residual": True}, "train": {"eval": {"every": 2}}},
                          check_env=False)
     cfg = config.from_dict({"env": {"controller": "p"}, "algo": {"residual": True}}, check_env=False)
     assert config.residual_scale(cfg.algo) == config.RESIDUAL_SCALE == 0.3
@@ -116,16 +116,12 @@ def test_shipped_configs_load_and_round_trip(path):
 
 
 def test_traced_keys_are_exactly_the_hparams_inputs():
-    import dataclasses
-
     base = config.from_dict({"algo": {"name": "sac"}}, check_env=False)
     ref = config.hparams(base, action_size=4)
-    for key in config.flat(base):
-        section, field = key.split(".")
-        value = getattr(getattr(base, section), field)
+    for key, value in config.flat(base).items():
         if not isinstance(value, float) or isinstance(value, bool):
             continue
-        bumped = dataclasses.replace(base, **{section: dataclasses.replace(getattr(base, section), **{field: value * 0.5 + 0.01})})
+        bumped = config.with_value(base, key, value * 0.5 + 0.01)
         leaves = zip(*(__import__("jax").tree_util.tree_leaves(h) for h in (config.hparams(bumped, 4), ref)))
         changed = any(float(a) != float(b) for a, b in leaves)
         assert changed == (key in config.TRACED_KEYS), key
@@ -150,6 +146,35 @@ def test_a_resolved_config_from_before_the_recipe_reads_as_it_trained():
                            check_env=False)
     assert config.residual_scale(config.from_dict(config.upgrade_resolved(config.to_nested(now)),
                                                   check_env=False).algo) == 0.3
+
+
+def test_a_moved_key_is_one_error_naming_its_place_in_a_file_an_accelerator_block_and_set(tmp_path):
+    path = tmp_path / "old.yaml"
+    path.write_text("train:\n  num_eval_envs: 8\n  epochs: 0\naccelerator:\n  train.eval_mode: ride\n")
+    with pytest.raises(ValueError) as e:
+        config.load(str(path), ["train.eval_every=2"], check_env=False, backend="gpu")
+    text = str(e.value)
+    assert text.startswith("4 config error(s):"), text  # every error at once, the range error too
+    for old, new in (("num_eval_envs", "envs"), ("eval_mode", "mode"), ("eval_every", "every")):
+        assert f"train.{old}: moved to train.eval.{new}\n" in text + "\n", text
+    assert "train.epochs: must be > 0" in text
+    # A run's own resolved config.yaml (read on --resume) holds them at their place now.
+    saved = tmp_path / "config.yaml"
+    saved.write_text("train:\n  num_eval_envs: 8\n  eval_every: 2\n  eval_mode: phase\n")
+    assert config.load(str(saved), check_env=False, saved=True).train.eval == config.EvalConfig("phase", 2, 8)
+    assert set(config.MOVED.values()) <= set(config.SPECS) and not set(config.MOVED) & set(config.SPECS)
+
+
+def test_a_resolved_config_with_the_evaluation_keys_at_their_old_places_reads_at_the_new_ones():
+    old = {"env": {"name": "FetchPush"}, "algo": {"residual_scale": None},
+           "train": {"num_envs": 4, "num_eval_envs": 8, "eval_every": 2, "eval_mode": "phase", "epochs": 3}}
+    upgraded = config.upgrade_resolved(old)
+    assert upgraded["train"] == {"num_envs": 4, "epochs": 3, "eval": {"envs": 8, "every": 2, "mode": "phase"}}
+    assert "num_eval_envs" in old["train"]  # the input is left as it was
+    cfg = config.from_dict(upgraded, check_env=False)
+    assert cfg.train.eval == config.EvalConfig(mode="phase", every=2, envs=8)
+    now = config.to_nested(cfg)
+    assert config.upgrade_resolved(now) == now and config.with_moved_keys(now) == now
 
 
 def test_a_resolved_config_with_the_removed_switches_reads_unless_acting_read_one():

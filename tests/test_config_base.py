@@ -46,7 +46,8 @@ def test_a_cycle_a_missing_base_and_a_bad_base_value_are_clear_errors(tmp_path):
 # saved, and the `--set` overrides their jobs added: if a shipped file changes, its measured
 # result no longer describes it. Keys removed since a run (config.RETIRED) are dropped from what
 # it saved, a removed switch only where the run left it off (config.SWITCHES_OFF), and the
-# residual bound is compared as resolved (null means config.RESIDUAL_SCALE).
+# residual bound is compared as resolved (null means config.RESIDUAL_SCALE); a moved key
+# (config.MOVED) is read at its place now.
 MEASURED = {
     "configs/fetch_pick_and_place/rpl_ddpg_her_perfect.yaml": (
         "benchmarks/results/recipe/h200_pick_perfect_nospread_evalguard/config.yaml", []),
@@ -69,7 +70,7 @@ def test_shipped_config_on_a_gpu_is_the_one_measured(path, monkeypatch):
     got["algo"]["residual_scale"] = config.residual_scale(cfg.algo) if cfg.algo.residual else None
     ran = yaml.safe_load(open(saved))
     ran["train"].pop("checkpoint_every")  # the GPU jobs do not checkpoint
-    ran = config.without_off_switches(ran)
+    ran = config.with_moved_keys(config.without_off_switches(ran))
     for key in set(config.RETIRED) - set(config.SWITCHES_OFF):
         section, field = key.split(".")
         ran[section].pop(field, None)

@@ -30,16 +30,19 @@ def test_every_field_of_every_section_has_a_row_in_its_section():
     for name, cls in config.SECTIONS.items():
         match = re.search(rf"^## `{name}`\n(.*?)(?=^## |\Z)", text, re.M | re.S)
         assert match, f"docs/config_reference.md has no '## `{name}`' section"
-        rows = re.findall(r"^\| `([a-z_]+)\.([a-z_0-9]+)` \|", match.group(1), re.M)
-        documented = [field for section, field in rows if section == name]
-        fields = [f.name for f in dataclasses.fields(cls)]
-        assert documented == fields, f"{name}: fields {fields}, rows {documented}"
+        rows = re.findall(r"^\| `([a-z_]+\.[a-z_0-9.]+)` \|", match.group(1), re.M)
+        documented = [key for key in rows if key.split(".")[0] == name]
+        keys = [key for key, _ in config.leaf_fields(cls, name)]
+        assert documented == keys, f"{name}: keys {keys}, rows {documented}"
+    assert "| `train.eval.mode` |" in text
 
 
-def test_every_removed_key_has_a_row():
+def test_every_removed_and_moved_key_has_a_row():
     text = _doc()
     for key in config.RETIRED:
         assert f"| `{key}` |" in text, key
+    for key, new in config.MOVED.items():
+        assert f"| `{key}` | `{new}` |" in text, key
 
 
 def test_check_exits_1_on_a_stale_file_and_0_on_a_current_one(tmp_path, capsys):

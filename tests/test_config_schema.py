@@ -12,12 +12,29 @@ from rpl_jax.config import checks
 
 def test_every_field_carries_a_spec_and_only_traced_ones_say_how_they_enter_hparams():
     for name, cls in config.SECTIONS.items():
-        for f in dataclasses.fields(cls):
+        for key, f in config.leaf_fields(cls, name):
             spec = f.metadata.get("spec")
-            assert isinstance(spec, config.Spec), f"{name}.{f.name} was not declared with config.field()"
+            assert isinstance(spec, config.Spec), f"{key} was not declared with config.field()"
             assert spec.role in config.ROLES
-            assert (spec.role == config.TRACED) == (spec.hparam is not None), f"{name}.{f.name}"
+            assert (spec.role == config.TRACED) == (spec.hparam is not None), key
     assert list(config.SPECS) == list(config.flat(config.Config()))
+
+
+def test_a_nested_section_gives_dotted_keys_and_reads_as_a_mapping():
+    assert [k for k in config.SPECS if k.startswith("train.eval.")] == ["train.eval.mode", "train.eval.every",
+                                                                         "train.eval.envs"]
+    assert config.SPECS["train.eval.every"].role == config.RUN and config.CHOICES["train.eval.mode"] == ("phase", "ride")
+    cfg = config.from_dict({"train": {"eval": {"mode": "ride", "envs": 8}}}, check_env=False)
+    assert cfg.train.eval == config.EvalConfig(mode="ride", every=1, envs=8)
+    assert config.flat(cfg)["train.eval.envs"] == 8 and config.value_of(cfg, "train.eval.mode") == "ride"
+    assert config.to_nested(cfg)["train"]["eval"] == {"mode": "ride", "every": 1, "envs": 8}
+    assert config.with_value(config.Config(), "train.eval.envs", 8).train.eval.envs == 8
+    with pytest.raises(ValueError) as e:
+        config.from_dict({"train": {"eval": {"mdoe": "ride", "envs": "many"}}}, check_env=False)
+    assert "train.eval.mdoe: unknown key (did you mean 'mode'?)" in str(e.value), str(e.value)
+    assert "train.eval.envs: expected int, got str 'many'" in str(e.value)
+    with pytest.raises(ValueError, match="train.eval: expected a mapping, got int"):
+        config.from_dict({"train": {"eval": 3}}, check_env=False)
 
 
 def test_the_hparams_struct_has_exactly_one_field_per_traced_key():
@@ -34,7 +51,7 @@ def test_the_roles_partition_the_keys_and_static_config_keeps_only_static_ones()
     assert sum(len(s) for s in sets.values()) == len(config.SPECS)
     assert set().union(*sets.values()) == set(config.SPECS)
     assert sets[config.TRACED] == set(config.TRACED_KEYS)
-    assert sets[config.RUN] == set(config.RUN_KEYS) == {"train.epochs", "train.checkpoint_every", "train.eval_every",
+    assert sets[config.RUN] == set(config.RUN_KEYS) == {"train.epochs", "train.checkpoint_every", "train.eval.every",
                                                         "train.keep_best"}
     assert sets[config.PLACEMENT] == set(config.PLACEMENT_KEYS) == {"train.devices", "train.replay_shards"}
     assert sets[config.SEED] == {"train.seed"}
@@ -44,11 +61,10 @@ def test_the_roles_partition_the_keys_and_static_config_keeps_only_static_ones()
 def test_a_static_key_changes_the_hash_and_the_others_do_not():
     base = config.Config()
     for key, spec in config.SPECS.items():
-        section, name = key.split(".")
-        value = getattr(getattr(base, section), name)
+        value = config.value_of(base, key)
         if not isinstance(value, (int, float)) or isinstance(value, bool):
             continue
-        bumped = dataclasses.replace(base, **{section: dataclasses.replace(getattr(base, section), **{name: value + 1})})
+        bumped = config.with_value(base, key, value + 1)
         assert (config.static_hash(bumped) != config.static_hash(base)) == (spec.role == config.STATIC), key
 
 
@@ -56,9 +72,12 @@ def test_a_static_key_changes_the_hash_and_the_others_do_not():
 def test_each_choice_and_range_is_checked_from_the_field(key):
     spec = config.SPECS[key]
     bad = "not-a-choice" if spec.choices else -1
-    section, name = key.split(".")
+    *sections, name = key.split(".")
+    raw = {name: bad}
+    for section in reversed(sections):
+        raw = {section: raw}
     with pytest.raises(ValueError) as e:
-        config.from_dict({section: {name: bad}}, check_env=False)
+        config.from_dict(raw, check_env=False)
     expected = (f"{key}: 'not-a-choice' is not one of" if spec.choices else f"{key}: must be {spec.range.text}, got -1")
     assert expected in str(e.value)
 
@@ -78,21 +97,20 @@ BREAKS = {
     "_sac_rules": {"algo.name": "sac", "algo.log_std_min": 1.0, "algo.log_std_max": 0.0, "algo.init_log_std": 5.0,
                    "algo.init_alpha": 0.0},
     "_target_clip_rules": {"algo.target_min": 0.0, "algo.target_max": -1.0},
-    "_residual_rules": {"algo.residual": True, "algo.residual_scale": 3.0, "train.eval_every": 2},
+    "_residual_rules": {"algo.residual": True, "algo.residual_scale": 3.0},
     "_train_controller_rules": {"algo.train_controller": True},
     "_controller_params_rules": {"env.controller_params": {"gain": 1.0}},
-    "_placement_rules": {"train.devices": 3, "train.replay_shards": 4, "train.num_envs": 5, "train.num_eval_envs": 7},
-    "_ride_rules": {"train.eval_mode": "ride", "train.eval_every": 2, "algo.residual": True, "train.keep_best": True,
+    "_placement_rules": {"train.devices": 3, "train.replay_shards": 4, "train.num_envs": 5, "train.eval.envs": 7},
+    "_eval_rules": {"train.eval.mode": "ride", "train.eval.every": 2, "algo.residual": True, "train.keep_best": True,
                     "train.devices": 2},
 }
 
 
 def _unchecked(values: dict) -> config.Config:
-    sections = {name: {} for name in config.SECTIONS}
+    cfg = config.Config()
     for key, value in values.items():
-        section, name = key.split(".")
-        sections[section][name] = value
-    return config.Config(**{name: cls(**sections[name]) for name, cls in config.SECTIONS.items()})
+        cfg = config.with_value(cfg, key, value)
+    return cfg
 
 
 def test_every_rule_is_listed_once_and_documents_what_it_constrains():

@@ -25,7 +25,7 @@ def reach(obs, params, differentiable):
 
 
 REACH = Controller("reach", reach, {"gain": jnp.float32(5.0)})
-UNSAFE = {"algo.actor_lr": 0.1, "algo.action_l2": 0.0, "algo.residual_scale": 1.0, "train.num_eval_envs": 32,
+UNSAFE = {"algo.actor_lr": 0.1, "algo.action_l2": 0.0, "algo.residual_scale": 1.0, "train.eval.envs": 32,
           "train.num_envs": 32, "train.updates_per_cycle": 20}
 
 

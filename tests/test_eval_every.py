@@ -1,4 +1,4 @@
-"""train.eval_every: evaluation only every k epochs (and after the last), training unchanged."""
+"""train.eval.every: evaluation only every k epochs (and after the last), training unchanged."""
 
 import jax
 import numpy as np
@@ -9,7 +9,7 @@ from rpl_jax.testing.probe_envs import PointGoal
 from rpl_jax.train import make_train
 
 SMALL = ["algo.hidden=16", "algo.depth=1", "algo.batch_size=32", "algo.target_update=step", "algo.action_l2=0.05",
-         "train.num_envs=4", "train.num_eval_envs=8", "train.cycles_per_epoch=2", "train.updates_per_cycle=5",
+         "train.num_envs=4", "train.eval.envs=8", "train.cycles_per_epoch=2", "train.updates_per_cycle=5",
          "train.buffer_size=400", "train.epochs=5"]
 EVAL = ("eval_success", "eval_return", "eval_critic_value", "eval_seen_value", "eval_abs_seen_value", "critic_gap")
 # Held from the last evaluation: NaN until the first one, then that evaluation's success.
@@ -17,7 +17,7 @@ HELD = ("kept_eval_success",)
 
 
 def run(every: int):
-    trainer = make_train(config.load(None, SMALL + [f"train.eval_every={every}"], check_env=False), PointGoal())
+    trainer = make_train(config.load(None, SMALL + [f"train.eval.every={every}"], check_env=False), PointGoal())
     ts = trainer.init([0, 1])
     rows = []
     for _ in range(5):
@@ -66,5 +66,5 @@ def test_the_skip_is_a_real_branch_under_the_seed_vmap(runs):
 
 
 def test_eval_every_must_be_positive():
-    with pytest.raises(ValueError, match="train.eval_every"):
-        config.load(None, SMALL + ["train.eval_every=0"], check_env=False)
+    with pytest.raises(ValueError, match="train.eval.every"):
+        config.load(None, SMALL + ["train.eval.every=0"], check_env=False)

@@ -1,4 +1,4 @@
-"""``train.eval_mode: ride``: the evaluation envs ride along each cycle's collection rollout.
+"""``train.eval.mode: ride``: the evaluation envs ride along each cycle's collection rollout.
 
 Checked here: training is the same as with the evaluation phase (the riding envs change no
 training episode: resets, exploration noise and the controller's draws of the first num_envs
@@ -23,12 +23,12 @@ from rpl_jax.testing.reference import one_run
 
 N, E = 8, 4
 BASE = ["algo.hidden=16", "algo.depth=1", "algo.batch_size=32", "algo.target_update=step", "algo.action_l2=0.05",
-        f"train.num_envs={N}", f"train.num_eval_envs={E}", "train.updates_per_cycle=5", "train.buffer_size=800",
+        f"train.num_envs={N}", f"train.eval.envs={E}", "train.updates_per_cycle=5", "train.buffer_size=800",
         "train.epochs=4"]
 
 
 def make(mode, cycles, sticky, env=None):
-    sets = BASE + [f"train.eval_mode={mode}", f"train.cycles_per_epoch={cycles}"]
+    sets = BASE + [f"train.eval.mode={mode}", f"train.cycles_per_epoch={cycles}"]
     if sticky:
         sets += ["algo.residual=true", "env.controller=sticky_toy"]
     cfg = config.load(None, sets, check_env=False)
@@ -116,14 +116,14 @@ def test_each_rollout_step_runs_the_actor_once_over_all_its_envs(mode, rows):
 
 
 def test_options_that_judge_the_epochs_own_update_are_refused():
-    sets = BASE + ["train.eval_mode=ride", "train.eval_every=2", "train.keep_best=true", "algo.residual=true",
+    sets = BASE + ["train.eval.mode=ride", "train.eval.every=2", "train.keep_best=true", "algo.residual=true",
                    "env.controller=sticky_toy",
                    "train.devices=2"]
     with pytest.raises(ValueError) as err:
         config.load(None, sets, check_env=False)
     msg = str(err.value)
-    for needle in ("needs train.eval_every 1, got 2", "train.keep_best", "train.devices 2",
+    for needle in ("needs train.eval.every 1, got 2", "train.keep_best", "train.devices 2",
                    "residual training's critic guard judges"):
         assert needle in msg, needle
-    with pytest.raises(ValueError, match="train.eval_mode: 'riding' is not one of phase, ride"):
-        config.load(None, BASE + ["train.eval_mode=riding"], check_env=False)
+    with pytest.raises(ValueError, match="train.eval.mode: 'riding' is not one of phase, ride"):
+        config.load(None, BASE + ["train.eval.mode=riding"], check_env=False)

@@ -90,7 +90,7 @@ def test_exported_policy_of_a_stateful_controller_acts_from_the_state_it_is_give
     from rpl_jax.testing.tiny import tiny_cfg
 
     cfg = tiny_cfg("algo.name=ddpg", "algo.batch_size=64", "algo.residual=true", "env.name=PointGoal",
-                   "env.controller=count_point", "train.num_envs=8", "train.num_eval_envs=8",
+                   "env.controller=count_point", "train.num_envs=8", "train.eval.envs=8",
                    "train.buffer_size=800", "algo.actor_lr=0.01")
     env, ctrl = envs.make_with_controller("PointGoal", "count_point")
     with unguarded():  # the actor trains in epoch 0 and is kept

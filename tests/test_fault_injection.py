@@ -317,7 +317,7 @@ def test_training_counts_huge_finite_physics_as_nan_resets_and_stores_none_of_it
     from rpl_jax.testing.probe_envs import DivergingPoint
 
     sets = ["algo.hidden=16", "algo.depth=1", "algo.batch_size=32", "algo.target_update=step", f"train.num_envs={N}",
-            "train.num_eval_envs=6", "train.cycles_per_epoch=1", "train.updates_per_cycle=1", "train.buffer_size=400"]
+            "train.eval.envs=6", "train.cycles_per_epoch=1", "train.updates_per_cycle=1", "train.buffer_size=400"]
     cfg = config.load(None, sets, check_env=False)
     setup = train.make_setup(cfg, DivergingPoint(BAD, STEP, value=1e9))
     ts = jax.jit(lambda k: train.init_train_state(setup, k, config.hparams(cfg, 2)))(jax.random.key(0))

@@ -8,7 +8,7 @@ from rpl_jax.testing.reference import one_run
 from rpl_jax.train import make_train
 
 SMALL = ["algo.hidden=64", "algo.depth=2", "algo.batch_size=128", "algo.target_update=step",
-         "algo.action_l2=0.05", "train.num_envs=16", "train.num_eval_envs=64", "train.cycles_per_epoch=5",
+         "algo.action_l2=0.05", "train.num_envs=16", "train.eval.envs=64", "train.cycles_per_epoch=5",
          "train.updates_per_cycle=40", "train.buffer_size=20000"]
 
 

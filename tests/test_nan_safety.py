@@ -13,7 +13,7 @@ from rpl_jax.testing.reference import one_run
 
 N, BAD, STEP = 8, (1, 3), 6  # T = 10: each bad env diverges once per rollout, at its 6th step
 SMALL = ["algo.hidden=16", "algo.depth=1", "algo.batch_size=32", "algo.target_update=step", f"train.num_envs={N}",
-         "train.num_eval_envs=4", "train.cycles_per_epoch=2", "train.updates_per_cycle=3", "train.buffer_size=400"]
+         "train.eval.envs=4", "train.cycles_per_epoch=2", "train.updates_per_cycle=3", "train.buffer_size=400"]
 
 
 def collected(nan_envs, nan_step=STEP, sets=()):

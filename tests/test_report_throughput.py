@@ -76,7 +76,7 @@ def test_training_is_divided_by_the_ceiling_of_its_own_line_search(tmp_path):
                                   "rows": [dict(base, env_steps_per_second=92000.0, physics=PHYSICS4)]})
     # An older file without ``physics``: its ls-4 override applied to the default ceilings' 8.
     _write(tmp_path / "t4_legacy.json", {"meta": {"device": "NVIDIA H200",
-                                                  "set": ["train.eval_mode=ride", "env.overrides.ls_iterations=4"]},
+                                                  "set": ["train.eval.mode=ride", "env.overrides.ls_iterations=4"]},
                                          "rows": [dict(base, env_steps_per_second=92000.0)]})
     data, skipped = report.load([str(tmp_path)])
     assert not skipped

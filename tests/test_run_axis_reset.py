@@ -55,7 +55,7 @@ def test_any_over_runs_is_the_identity_outside_the_runs_vmap():
 def test_the_trainers_seed_vmap_keeps_every_reset_a_cond():
     """``epoch`` binds the runs' axis: dropping it turns the epoch's auto-reset conds into
     selects (every env reset at every step), which the count of conds sees."""
-    overrides = ["algo.hidden=8", "algo.depth=1", "algo.batch_size=8", "train.num_envs=3", "train.num_eval_envs=2",
+    overrides = ["algo.hidden=8", "algo.depth=1", "algo.batch_size=8", "train.num_envs=3", "train.eval.envs=2",
                  "train.updates_per_cycle=1", "train.buffer_size=60", "train.cycles_per_epoch=1"]
     trainer = train.make_train(config.load(None, overrides, check_env=False), probe_envs.PointGoal(episode_length=T))
     ts = trainer.init([0, 1])

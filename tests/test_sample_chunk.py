@@ -13,7 +13,7 @@ from rpl_jax.testing import reference
 from rpl_jax.testing.probe_envs import ObsReward, PointGoal
 from rpl_jax.testing.stateful_probe import sticky_point
 
-SMALL = ["algo.hidden=16", "algo.depth=1", "algo.batch_size=32", "train.num_envs=8", "train.num_eval_envs=4",
+SMALL = ["algo.hidden=16", "algo.depth=1", "algo.batch_size=32", "train.num_envs=8", "train.eval.envs=4",
          "train.cycles_per_epoch=1", "train.updates_per_cycle=6", "train.buffer_size=400"]
 
 

@@ -106,11 +106,11 @@ def test_layout_errors_name_the_value_and_the_device_count(probe):
 
 def test_config_checks_devices_before_jax_is_asked():
     with pytest.raises(ValueError) as e:
-        config.load(None, ["train.devices=3", "train.num_envs=8", "train.num_eval_envs=9", "algo.batch_size=12"],
+        config.load(None, ["train.devices=3", "train.num_envs=8", "train.eval.envs=9", "algo.batch_size=12"],
                     check_env=False)
     text = str(e.value)
     assert "train.num_envs: 8 is not divisible by the device count 3" in text
-    assert "algo.batch_size" not in text and "train.num_eval_envs: 9" not in text
+    assert "algo.batch_size" not in text and "train.eval.envs: 9" not in text
     for bad in ("0", "some", "2.5", "true"):
         with pytest.raises(ValueError, match="train.devices"):
             config.load(None, [f"train.devices={bad}"], check_env=False)
@@ -127,7 +127,7 @@ def test_more_devices_than_visible_fail_before_compiling():
 
 
 def test_checkpoint_checks_the_replay_shards_not_the_devices(tmp_path):
-    four = ["train.num_envs=4", "train.num_eval_envs=4", "train.replay_shards=4"]
+    four = ["train.num_envs=4", "train.eval.envs=4", "train.replay_shards=4"]
     cfg = config.load(None, four, check_env=False)
     meta = {"format": checkpoint.FORMAT, "seeds": [0], "static_hash": config.static_hash(cfg),
             "config": config.to_nested(config.load(None, four + ["train.devices=4"], check_env=False))}
@@ -209,7 +209,7 @@ def test_two_hosts_train_checkpoint_and_resume(tmp_path):
     cfg = tmp_path / "point.yaml"
     cfg.write_text(yaml.safe_dump({
         "env": {"name": "PointGoal"}, "algo": {"hidden": 16, "depth": 1, "batch_size": 32, "target_update": "step"},
-        "train": {"num_envs": 4, "num_eval_envs": 4, "epochs": 2, "cycles_per_epoch": 2, "updates_per_cycle": 5,
+        "train": {"num_envs": 4, "eval": {"envs": 4}, "epochs": 2, "cycles_per_epoch": 2, "updates_per_cycle": 5,
                   "buffer_size": 4000}}))
     run = tmp_path / "run"
     codes, outs = launch_hosts(tmp_path, cfg, "--out", run)

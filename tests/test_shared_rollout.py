@@ -3,9 +3,9 @@
 The epoch (rpl_jax.train.train_epoch) scans ``cycles_per_epoch + eval_chunks`` phases of one
 rollout of the ``num_envs`` training envs; the evaluation phases act deterministically and
 neither store nor update. Checked here: the lowered epoch calls the env's physics from one
-place; the evaluation metrics equal a separate ``evaluate`` (the first ``num_eval_envs`` envs,
+place; the evaluation metrics equal a separate ``evaluate`` (the first ``train.eval.envs`` envs,
 same key and parameters); the training equals the cycles run one by one (same keys); every
-cycle inserts exactly ``num_envs`` episodes; eval_every's NaN pattern; a stateful, random
+cycle inserts exactly ``num_envs`` episodes; train.eval.every's NaN pattern; a stateful, random
 controller.
 """
 
@@ -62,7 +62,7 @@ STICKY = Controller("sticky_toy", sticky_fn, {"gain": 0.5}, stateful=True,
 
 
 def make(n_eval, extra=(), env=None, controller=None):
-    sets = SMALL + [f"train.num_eval_envs={n_eval}"] + list(extra)
+    sets = SMALL + [f"train.eval.envs={n_eval}"] + list(extra)
     if controller is not None:
         sets += ["algo.residual=true", "env.controller=sticky_toy"]
     cfg = config.load(None, sets, check_env=False)
@@ -95,7 +95,7 @@ def physics_call_paths(text: str, marker: str = MARKER) -> int:
 @pytest.mark.parametrize("n_eval,every", [(N, 1), (N // 2, 1), (2 * N, 1), (2 * N, 2)])
 def test_lowered_epoch_calls_the_physics_from_one_place(n_eval, every):
     env = MarkedPointGoal()
-    trainer = make(n_eval, [f"train.eval_every={every}"], env=env)
+    trainer = make(n_eval, [f"train.eval.every={every}"], env=env)
     ts = jax.eval_shape(lambda: trainer.init([0, 1]))
     text = trainer.epoch.lower(ts).as_text()
     assert physics_call_paths(text) == 1
@@ -209,7 +209,7 @@ def test_each_cycle_inserts_num_envs_episodes_and_evaluation_none(n_eval):
 
 
 def test_eval_every_skips_the_evaluation_phases_fewer_eval_envs():
-    trainer = make(N // 2, ["train.eval_every=3"])
+    trainer = make(N // 2, ["train.eval.every=3"])
     ts = trainer.init([0, 1])
     every1 = make(N // 2)
     ts1 = every1.init([0, 1])
@@ -242,7 +242,7 @@ class DistancePointGoal(PointGoal):
 @pytest.mark.parametrize("n_eval", [N // 2, 2 * N])
 def test_env_metrics_reach_the_evaluation_as_final_values(n_eval):
     """``eval_final_<metric>``: the env metric at each counted episode's last step, averaged
-    over the first ``num_eval_envs`` episodes, checked against the rollouts' raw metric."""
+    over the first ``train.eval.envs`` episodes, checked against the rollouts' raw metric."""
     trainer = one_run(make(n_eval, env=DistancePointGoal()))
     setup = trainer.setup
     ts, _ = trainer.epoch(trainer.init(jax.random.key(11)))

@@ -11,7 +11,7 @@ from rpl_jax.testing.reference import one_run
 from rpl_jax.train import make_train, train_epoch
 
 SMALL = ["algo.hidden=32", "algo.depth=2", "algo.batch_size=64", "algo.target_update=step", "algo.action_l2=0.05",
-         "train.num_envs=8", "train.num_eval_envs=16", "train.cycles_per_epoch=4", "train.updates_per_cycle=40",
+         "train.num_envs=8", "train.eval.envs=16", "train.cycles_per_epoch=4", "train.updates_per_cycle=40",
          "train.buffer_size=4000"]
 
 

@@ -18,7 +18,7 @@ from rpl_jax.train import make_train, update
 @pytest.mark.parametrize("algo", ["ddpg", "td3", "sac"])
 def test_one_update_of_an_unbatched_run_has_no_conditional(algo):
     overrides = [f"algo.name={algo}", "algo.hidden=16", "algo.depth=1", "algo.batch_size=8", "train.num_envs=4",
-                 "train.num_eval_envs=2", "train.buffer_size=200", "train.her_strategy=none"]
+                 "train.eval.envs=2", "train.buffer_size=200", "train.her_strategy=none"]
     if algo == "sac":
         overrides.append("algo.learn_alpha=true")  # its temperature step is gated too
     trainer = one_run(make_train(config.load(None, overrides, check_env=False), probe_envs.ConstantReward()))
@@ -48,7 +48,7 @@ def test_per_step_targets_move_with_tds_delayed_actor(algo, moves):
     # target_update=step: DDPG averages its targets at every update; TD3 (policy_delay 2) only
     # at the updates that move its actor (Fujimoto et al. 2018).
     overrides = [f"algo.name={algo}", "algo.hidden=16", "algo.depth=1", "algo.batch_size=8", "train.num_envs=4",
-                 "train.num_eval_envs=2", "train.buffer_size=200", "train.her_strategy=none",
+                 "train.eval.envs=2", "train.buffer_size=200", "train.her_strategy=none",
                  "algo.target_update=step"]
     trainer = one_run(make_train(config.load(None, overrides, check_env=False), probe_envs.ConstantReward()))
     setup = trainer.setup

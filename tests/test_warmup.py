@@ -14,7 +14,7 @@ from rpl_jax.train import make_train
 
 # PointGoal: T = 10, so 4 envs make 40 env steps per cycle, 80 per epoch of 2 cycles.
 SMALL = ["algo.hidden=16", "algo.depth=1", "algo.batch_size=32", "algo.target_update=step",
-         "train.num_envs=4", "train.num_eval_envs=8", "train.cycles_per_epoch=2", "train.updates_per_cycle=5",
+         "train.num_envs=4", "train.eval.envs=8", "train.cycles_per_epoch=2", "train.updates_per_cycle=5",
          "train.buffer_size=400", "train.epochs=3"]
 WARM = "train.warmup_steps=100"  # ceil(100 / 40) = 3 random cycles; updates from the third on
 
@@ -84,9 +84,9 @@ def test_evaluation_stays_deterministic():
 
 
 def test_ride_warms_up_its_exploring_rows_only():
-    """In ``train.eval_mode: ride`` the riding rows still score the greedy policy the epoch
+    """In ``train.eval.mode: ride`` the riding rows still score the greedy policy the epoch
     started with (as a greedy rollout of all rows shows), while the exploring rows act at random."""
-    trainer = one_run(make_train(config.load(None, SMALL + [WARM, "train.eval_mode=ride"], check_env=False),
+    trainer = one_run(make_train(config.load(None, SMALL + [WARM, "train.eval.mode=ride"], check_env=False),
                                  PointGoal()))
     setup, n = trainer.setup, 4
     ts = trainer.init(jax.random.key(5))

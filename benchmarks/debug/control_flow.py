@@ -25,7 +25,7 @@ from rpl_jax.testing import reference
 from rpl_jax.testing.jaxprs import equations
 from rpl_jax.train import make_train, train_epoch, train_runs_epoch
 
-TOY = ["train.num_envs=8", "train.num_eval_envs=4", "train.cycles_per_epoch=1", "train.updates_per_cycle=2",
+TOY = ["train.num_envs=8", "train.eval.envs=4", "train.cycles_per_epoch=1", "train.updates_per_cycle=2",
        "train.buffer_size=20000"]
 
 

@@ -21,7 +21,7 @@ step() {  # step LIMIT CMD...: runs CMD under min(LIMIT, time left)
 }
 for a in sac td3; do
   step 120 python3 benchmarks/train_throughput.py configs/fetch_reach/$a.yaml --num-envs 1024 4096 16384 --epochs 2 \
-    --set train.cycles_per_epoch=2 train.updates_per_cycle=50 algo.batch_size=1024 train.num_eval_envs=64 train.buffer_size=2000000 \
+    --set train.cycles_per_epoch=2 train.updates_per_cycle=50 algo.batch_size=1024 train.eval.envs=64 train.buffer_size=2000000 \
     --out "$out/train_reach_$a.json"
 done
 step 80 python3 -m rpl_jax train configs/fetch_reach/ddpg.yaml --set train.num_envs=1024 --set algo.batch_size=1024 \

@@ -24,7 +24,7 @@ algo:
   residual: true
 train:
   num_envs: 16
-  num_eval_envs: 64
+  eval: {envs: 64}
   epochs: 5
   cycles_per_epoch: 5
   updates_per_cycle: 40
@@ -34,7 +34,7 @@ train:
 # Applied when JAX runs on a GPU (rpl_jax.config.ACCELERATOR); --set still wins.
 accelerator:
   train.num_envs: 2048
-  train.num_eval_envs: 256
+  train.eval.envs: 256
   train.epochs: 25
   train.cycles_per_epoch: 1
   train.updates_per_cycle: 2000

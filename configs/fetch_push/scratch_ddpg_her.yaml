@@ -23,7 +23,7 @@ algo:
   residual: false
 train:
   num_envs: 16
-  num_eval_envs: 64
+  eval: {envs: 64}
   epochs: 5
   cycles_per_epoch: 5
   updates_per_cycle: 40
@@ -35,7 +35,7 @@ train:
 # replayed ~20 times (A.1: 100 transitions and 50 updates of 256 per worker, ~128).
 accelerator:
   train.num_envs: 512
-  train.num_eval_envs: 256
+  train.eval.envs: 256
   train.epochs: 25
   train.cycles_per_epoch: 4
   train.updates_per_cycle: 500

@@ -16,7 +16,7 @@ algo:
   action_l2: 0.05    # dense -d rewards make Q ~ 0.5, so A.1's 1.0 would swamp it
 train:
   num_envs: 8
-  num_eval_envs: 16
+  eval: {envs: 16}
   epochs: 10  # at most: tests/test_train.py stops at the first epoch at 0.9
   cycles_per_epoch: 5
   updates_per_cycle: 40

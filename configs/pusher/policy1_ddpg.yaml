@@ -21,7 +21,7 @@ algo:
   polyak: 0.995
 train:
   num_envs: 8
-  num_eval_envs: 100   # the paper evaluates 100 random final angles
+  eval: {envs: 100}   # the paper evaluates 100 random final angles
   epochs: 25  # 25 epochs x 10 cycles x 8 envs: the paper's 2,000 episodes
   cycles_per_epoch: 10
   updates_per_cycle: 50

@@ -22,7 +22,7 @@ algo:
   residual: true
 train:
   num_envs: 16
-  num_eval_envs: 64
+  eval: {envs: 64}
   epochs: 10
   cycles_per_epoch: 5
   updates_per_cycle: 800  # 16 envs x 50 steps per cycle: one update per env step
@@ -32,7 +32,7 @@ train:
 # The same 256 sampled transitions per new one as on the CPU (1,024 x 1,600 per 128 x 50).
 accelerator:
   train.num_envs: 128
-  train.num_eval_envs: 256
+  train.eval.envs: 256
   train.epochs: 10  # 10 epochs x 4 cycles x 1,600 = 64,000 updates, 256,000 env steps per seed
   train.cycles_per_epoch: 4
   train.updates_per_cycle: 1600

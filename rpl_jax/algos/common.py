@@ -87,7 +87,7 @@ class Algo(NamedTuple):
       act_rows: ``(state, x [B, x_dim], key, hp, explore_rows: int (static)) -> action [B, A]``
         from ONE forward pass of the actor over all ``B`` rows: the first ``explore_rows``
         explore exactly as ``act(state, x[:explore_rows], key, hp, False)`` would, the rest
-        act deterministically (``train.eval_mode: ride``). Built by :func:`split_act`.
+        act deterministically (``train.eval.mode: ride``). Built by :func:`split_act`.
       update: ``(state, Batch, key, hp, actor_on: bool scalar) -> (state, metrics)``; one
         gradient step; the actor (and SAC's temperature) only moves where
         ``actor_gate(actor_on, state.step, policy_delay)``.

@@ -93,7 +93,8 @@ def _check_before_joining(args) -> None:
     coordinator's host resolves."""
     path = args.config or (os.path.join(args.resume, "config.yaml") if args.resume else None)
     if path is not None and os.path.isfile(path):
-        config_lib.load(path, list(args.overrides), check_env=False, backend="cpu")  # no backend started
+        config_lib.load(path, list(args.overrides), check_env=False, backend="cpu",  # no backend started
+                        saved=bool(args.resume and not args.config))
     if args.coordinator:
         import socket
 
@@ -113,13 +114,13 @@ def _load_run_config(path: str, overrides, saved: dict):
     from rpl_jax import checkpoint
 
     try:
-        cfg, env, ctrl = load_checked(path, overrides)
+        cfg, env, ctrl = load_checked(path, overrides, saved=True)
     except ValueError as e:
         text = str(e)
         raise ValueError(text if path in text else f"{path}: {text}") from None
     try:
         differences = checkpoint.config_differences(saved["config"], config_lib.load(path, check_env=False,
-                                                                                     backend="cpu"))
+                                                                                     backend="cpu", saved=True))
     except (ValueError, KeyError, TypeError):  # a checkpoint of another version: the restore says why
         differences = []
     if differences:

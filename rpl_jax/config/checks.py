@@ -11,7 +11,7 @@ import typing
 from typing import Any, Callable
 
 from envs.validation import did_you_mean, shown
-from rpl_jax.config.schema import RETIRED, SECTIONS, SPECS, AlgoConfig, Config, EnvConfig
+from rpl_jax.config.schema import MOVED, RETIRED, SECTIONS, SPECS, AlgoConfig, Config, EnvConfig, subsection, value_of
 
 
 def _numeric(value: Any) -> bool:
@@ -61,26 +61,30 @@ def _coerce(key: str, value: Any, hint: Any, errors: list[str]) -> Any:
     return value
 
 
-def _section(name: str, raw: Any, errors: list[str]):
-    """One section's dataclass from its mapping: unknown and removed keys and wrong types go to ``errors``."""
-    cls = SECTIONS[name]
+def _section(name: str, cls: type, raw: Any, errors: list[str]):
+    """The section ``cls`` named ``name`` (``"train"``, ``"train.eval"``) from its mapping, its
+    nested sections read the same way: unknown, removed and moved keys and wrong types go to ``errors``."""
     if raw is None:
         raw = {}
     if not isinstance(raw, dict):
         errors.append(f"{name}: expected a mapping, got {type(raw).__name__}")
         return cls()
     hints = typing.get_type_hints(cls)
-    fields = {f.name for f in dataclasses.fields(cls)}
+    fields = {f.name: f for f in dataclasses.fields(cls)}
     values = {}
     for key, value in raw.items():
-        if f"{name}.{key}" in RETIRED:
-            errors.append(f"{name}.{key}: removed: {RETIRED[f'{name}.{key}']}; delete the key")
-            continue
-        if key not in fields:
+        full = f"{name}.{key}"
+        if full in RETIRED:
+            errors.append(f"{full}: removed: {RETIRED[full]}; delete the key")
+        elif full in MOVED:
+            errors.append(f"{full}: moved to {MOVED[full]}")
+        elif key not in fields:
             errors.append(f"{name}.{shown(key, quote=False)}: unknown key{did_you_mean(key, fields)}; "
                           f"valid: {', '.join(sorted(fields))}")
-            continue
-        values[key] = _coerce(f"{name}.{key}", value, hints[key], errors)
+        elif subsection(fields[key]):
+            values[key] = _section(full, subsection(fields[key]), value, errors)
+        else:
+            values[key] = _coerce(full, value, hints[key], errors)
     try:
         return cls(**values)
     except TypeError as e:  # only reachable through a coercion error already recorded
@@ -92,8 +96,7 @@ def field_errors(cfg: Config) -> list[str]:
     """Each field against its own metadata: a string among its choices, a number in its range."""
     errors = []
     for key, spec in SPECS.items():
-        section, name = key.split(".")
-        value = getattr(getattr(cfg, section), name)
+        value = value_of(cfg, key)
         if spec.choices and isinstance(value, str) and value not in spec.choices:
             errors.append(f"{key}: {shown(value)} is not one of {', '.join(spec.choices)}"
                           f"{did_you_mean(value, spec.choices)}")
@@ -149,10 +152,9 @@ def _target_clip_rules(cfg: Config) -> list[str]:
 
 @constrains({"env.controller": "set exactly when `algo.residual` is true",
              "algo.residual": "true needs `env.controller`",
-             "algo.residual_scale": "(0, 2] or null; a number needs `algo.residual: true`",
-             "train.eval_every": "1 when `algo.residual` is true"})
+             "algo.residual_scale": "(0, 2] or null; a number needs `algo.residual: true`"})
 def _residual_rules(cfg: Config) -> list[str]:
-    a, t, errors = cfg.algo, cfg.train, []
+    a, errors = cfg.algo, []
     if a.residual is True and cfg.env.controller is None:
         errors.append("algo.residual: true needs env.controller (the base policy)")
     if a.residual is False and cfg.env.controller is not None:
@@ -165,9 +167,6 @@ def _residual_rules(cfg: Config) -> list[str]:
         elif a.residual is not True:
             errors.append(f"algo.residual_scale: {shown(scale)} needs algo.residual: true (it scales the residual on "
                           "the controller's action); leave it null for from-scratch training")
-    if a.residual is True and t.eval_every != 1:
-        errors.append(f"train.eval_every: residual training needs 1 (the critic guard judges every actor epoch by "
-                      f"the evaluation that closes it, rpl_jax.critic_gate), got {shown(t.eval_every)}")
     return errors
 
 
@@ -189,7 +188,7 @@ def _controller_params_rules(cfg: Config) -> list[str]:
 @constrains({"train.devices": "a positive integer or `all`",
              "train.replay_shards": "a positive integer or null; a multiple of `train.devices`",
              "train.num_envs": "divisible by `train.devices` and by the replay shard count",
-             "train.num_eval_envs": "divisible by `train.devices`",
+             "train.eval.envs": "divisible by `train.devices`",
              "algo.batch_size": "divisible by `train.devices` and by the replay shard count"})
 def _placement_rules(cfg: Config) -> list[str]:
     """``train.devices`` / ``train.replay_shards`` values, and the divisibility checks that need
@@ -214,43 +213,48 @@ def divisibility_errors(cfg: Config, devices: int, shards: int) -> list[str]:
     t, errors = cfg.train, []
     if shards % devices:
         errors.append(f"train.replay_shards: {shards} is not divisible by the device count {devices}")
-    for key, value in (("train.num_envs", t.num_envs), ("train.num_eval_envs", t.num_eval_envs),
+    for key, value in (("train.num_envs", t.num_envs), ("train.eval.envs", t.eval.envs),
                        ("algo.batch_size", cfg.algo.batch_size)):
         if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
             continue
         if value % devices:
             errors.append(f"{key}: {value} is not divisible by the device count {devices} (train.devices)")
-        elif key != "train.num_eval_envs" and value % shards:
+        elif key != "train.eval.envs" and value % shards:
             errors.append(f"{key}: {value} is not divisible by the replay shard count {shards} (train.replay_shards)")
     return errors
 
 
-@constrains({"train.eval_mode": "`ride` needs `train.eval_every: 1`, `train.devices: 1`, `algo.residual: false` "
+@constrains({"train.eval.mode": "`ride` needs `train.eval.every: 1`, `train.devices: 1`, `algo.residual: false` "
                                 "and `train.keep_best: false`",
-             "train.eval_every": "1 when `train.eval_mode` is `ride`",
-             "train.keep_best": "not with `train.eval_mode: ride`",
-             "train.devices": "1 with `train.eval_mode: ride`"})
-def _ride_rules(cfg: Config) -> list[str]:
-    t, errors = cfg.train, []
-    if t.eval_mode != "ride":
+             "train.eval.every": "1 when `algo.residual` is true or `train.eval.mode` is `ride`",
+             "train.keep_best": "not with `train.eval.mode: ride`",
+             "train.devices": "1 with `train.eval.mode: ride`"})
+def _eval_rules(cfg: Config) -> list[str]:
+    """What the evaluation (``train.eval``) needs of the run: residual training judges every
+    epoch by it; the riding evaluation scores the policy an epoch started with."""
+    t, e, errors = cfg.train, cfg.train.eval, []
+    if cfg.algo.residual is True and e.every != 1:
+        errors.append(f"train.eval.every: residual training needs 1 (the critic guard judges every actor epoch by "
+                      f"the evaluation that closes it, rpl_jax.critic_gate), got {shown(e.every)}")
+    if e.mode != "ride":
         return errors
-    ride = "train.eval_mode: 'ride' scores the policy an epoch started with"
-    if t.eval_every != 1:
-        errors.append(f"{ride} at no extra chained steps, so it needs train.eval_every 1, got {shown(t.eval_every)}")
+    ride = "train.eval.mode: 'ride' scores the policy an epoch started with"
+    if e.every != 1:
+        errors.append(f"{ride} at no extra chained steps, so it needs train.eval.every 1, got {shown(e.every)}")
     if cfg.algo.residual is True:
         errors.append(f"{ride}, not the epoch's update that residual training's critic guard judges; "
-                      "use eval_mode 'phase'")
+                      "use train.eval.mode 'phase'")
     if t.keep_best is True:
-        errors.append(f"{ride}, not the end-of-epoch policy that train.keep_best exports; use eval_mode 'phase'")
+        errors.append(f"{ride}, not the end-of-epoch policy that train.keep_best exports; use train.eval.mode 'phase'")
     if t.devices != 1:
-        errors.append(f"train.eval_mode: 'ride' is not supported with train.devices {shown(t.devices)} yet (the riding "
-                      "envs would break the env axis's split over devices); use 1 or eval_mode 'phase'")
+        errors.append(f"train.eval.mode: 'ride' is not supported with train.devices {shown(t.devices)} yet (the riding "
+                      "envs would break the env axis's split over devices); use 1 or train.eval.mode 'phase'")
     return errors
 
 
 RULES: tuple[Callable[[Config], list[str]], ...] = (
     _replay_rules, _sac_rules, _target_clip_rules, _residual_rules, _train_controller_rules,
-    _controller_params_rules, _placement_rules, _ride_rules)
+    _controller_params_rules, _placement_rules, _eval_rules)
 """Every cross-field rule, in the order its errors are listed."""
 
 
@@ -341,7 +345,7 @@ def from_dict(raw: Any, *, check_env: bool = True, check_task: Callable[[EnvConf
         if key not in SECTIONS:
             errors.append(f"{shown(key, quote=False)}: unknown section{did_you_mean(key, SECTIONS)}; "
                           f"valid: {', '.join(SECTIONS)}")
-    cfg = Config(**{name: _section(name, raw.get(name), errors) for name in SECTIONS})
+    cfg = Config(**{name: _section(name, cls, raw.get(name), errors) for name, cls in SECTIONS.items()})
     errors += value_errors(cfg)
     env_typed = isinstance(cfg.env.name, str) and isinstance(cfg.env.controller, (str, type(None)))
     env_ok = env_typed and isinstance(cfg.env.overrides, dict) and not any(e.startswith("env") for e in errors)

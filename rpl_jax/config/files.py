@@ -14,7 +14,7 @@ import yaml
 
 from envs.validation import shown
 from rpl_jax.config.checks import from_dict
-from rpl_jax.config.schema import Config, EnvConfig
+from rpl_jax.config.schema import Config, EnvConfig, with_moved_keys
 
 
 # YAML 1.1 (PyYAML) reads a number with an exponent but no dot, or an unsigned exponent
@@ -197,10 +197,15 @@ def to_nested(cfg: Config | dict) -> dict:
 
 
 def load(path: str | None, overrides: Iterable[str] = (), *, check_env: bool = True,
-         check_task: Callable[[EnvConfig], str | None] | None = None, backend: str | None = None) -> Config:
+         check_task: Callable[[EnvConfig], str | None] | None = None, backend: str | None = None,
+         saved: bool = False) -> Config:
     """Reads a YAML file (or defaults when ``path`` is None) with its ``base:`` chain,
-    applies overrides, validates (see :func:`from_dict` and :func:`resolve`)."""
+    applies overrides, validates (see :func:`from_dict` and :func:`resolve`). ``saved``: the
+    file is a resolved config a run wrote (its ``config.yaml``), whose moved keys read at their
+    place now (:func:`~rpl_jax.config.schema.with_moved_keys`)."""
     raw = {} if path is None else read_config(path)
+    if saved:
+        raw = with_moved_keys(raw)
     return resolve(raw, overrides, check_env=check_env, check_task=check_task, backend=backend)
 
 

@@ -89,6 +89,27 @@ def traced(default: Any, convert: Callable[[Any, Any, int], float] | None = None
     return field(default, role=TRACED, range=range, hparam=HParam(name, convert))
 
 
+def section(cls: type) -> Any:
+    """A field holding a nested section, the frozen dataclass ``cls``: its own fields are
+    config keys under this field's name (``train.eval.mode``)."""
+    return dataclasses.field(default_factory=cls, metadata={"section": cls})
+
+
+def subsection(f: dataclasses.Field) -> type | None:
+    """The dataclass of a nested-section field (:func:`section`), or None for a key."""
+    return f.metadata.get("section")
+
+
+def leaf_fields(cls: type, prefix: str) -> list[tuple[str, dataclasses.Field]]:
+    """``[("train.eval.mode", field), ...]``: every key of the section ``cls`` named ``prefix``,
+    nested sections walked in place, in field order."""
+    out = []
+    for f in dataclasses.fields(cls):
+        inner = subsection(f)
+        out += leaf_fields(inner, f"{prefix}.{f.name}") if inner else [(f"{prefix}.{f.name}", f)]
+    return out
+
+
 def _her_p(k: float, strategy: str) -> float:
     """``HParams.her_p``: the relabel probability of ``k`` hindsight goals per real one (0 without HER)."""
     from rpl_jax.her import relabel_p  # imports jax: only when hparams are built
@@ -186,27 +207,33 @@ class AlgoConfig:
 
 
 @dataclasses.dataclass(frozen=True)
-class TrainConfig:
-    num_envs: int = field(2, range=POSITIVE)
-    """Training envs stepped in parallel; each cycle collects one full episode per env."""
-    num_eval_envs: int = field(50, range=POSITIVE)
-    """Deterministic evaluation episodes at the end of every evaluated epoch (A.1: 50). They
-    are the first num_eval_envs episodes of ceil(num_eval_envs / num_envs) rollouts of the
-    training envs (one rollout program per epoch), so a multiple of num_envs wastes none."""
-    eval_every: int = field(1, role=RUN, range=POSITIVE)
-    """Evaluate after every this many epochs and after the last one; the other epochs log
-    eval_success / eval_return as NaN and skip the evaluation's env steps (a ``lax.cond``).
-    Training does not depend on it: the same seeds give the same parameters whatever it is."""
-    eval_mode: str = field("phase", choices=("phase", "ride"))
+class EvalConfig:
+    mode: str = field("phase", choices=("phase", "ride"))
     """Where the evaluation episodes run. 'phase': after the epoch's cycles, as rollouts of the
     training envs (its own chain of episode_length control steps, scoring the epoch's final
-    policy). 'ride': as num_eval_envs extra envs of each cycle's collection rollout, acting
+    policy). 'ride': as ``envs`` extra envs of each cycle's collection rollout, acting
     deterministically and never stored; the first cycle's score the policy the epoch STARTED
     with (the previous epoch's result, one epoch late) and add no chained steps, which is what
-    a latency-bound GPU epoch pays for (docs/performance.md). Needs eval_every 1,
+    a latency-bound GPU epoch pays for (docs/performance.md). Needs ``every`` 1,
     train.devices 1, and neither residual training nor keep_best (they judge the epoch's own
     update). Training is the same as with 'phase': the exploring envs' resets, noise and
     controller draws are those of a rollout of them alone (tests/test_eval_ride.py)."""
+    every: int = field(1, role=RUN, range=POSITIVE)
+    """Evaluate after every this many epochs and after the last one; the other epochs log
+    eval_success / eval_return as NaN and skip the evaluation's env steps (a ``lax.cond``).
+    Training does not depend on it: the same seeds give the same parameters whatever it is."""
+    envs: int = field(50, range=POSITIVE)
+    """Deterministic evaluation episodes at the end of every evaluated epoch (A.1: 50). They
+    are the first ``envs`` episodes of ceil(envs / train.num_envs) rollouts of the training
+    envs (one rollout program per epoch), so a multiple of train.num_envs wastes none."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    num_envs: int = field(2, range=POSITIVE)
+    """Training envs stepped in parallel; each cycle collects one full episode per env."""
+    eval: EvalConfig = section(EvalConfig)
+    """The evaluation: where its episodes run, how often and how many (``train.eval.*``)."""
     epochs: int = field(50, role=RUN, range=POSITIVE)
     """Epochs (one jitted call each)."""
     cycles_per_epoch: int = field(40, range=POSITIVE)
@@ -238,7 +265,7 @@ class TrainConfig:
     devices: int | str = field(1, role=PLACEMENT)
     """Devices the run is data-parallel over (rpl_jax.sharding): 1, N (the first N of
     jax.devices(), every host's after jax.distributed.initialize) or 'all'. num_envs,
-    num_eval_envs and algo.batch_size must be divisible by it."""
+    eval.envs and algo.batch_size must be divisible by it."""
     replay_shards: int | None = field(None, role=PLACEMENT)
     """Independent replay rings, each fed by its own block of num_envs / shards envs and giving
     batch_size / shards transitions of every batch; null = one per device. A multiple of
@@ -256,8 +283,8 @@ class Config:
 
 
 SECTIONS = {"env": EnvConfig, "algo": AlgoConfig, "train": TrainConfig}
-SPECS: dict[str, Spec] = {f"{name}.{f.name}": f.metadata["spec"]
-                          for name, cls in SECTIONS.items() for f in dataclasses.fields(cls)}
+SPECS: dict[str, Spec] = {key: f.metadata["spec"]
+                          for name, cls in SECTIONS.items() for key, f in leaf_fields(cls, name)}
 """``{"algo.gamma": Spec(role="traced", ...), ...}``: every config key's metadata, in field order."""
 
 
@@ -280,7 +307,7 @@ so a run with pinned replay_shards resumes on another device count."""
 
 def _hparam_name(key: str) -> str:
     """The ``HParams`` field of a traced key: the name its field gives (:func:`traced`), or its own."""
-    return SPECS[key].hparam.name or key.split(".")[1]
+    return SPECS[key].hparam.name or key.rsplit(".", 1)[1]
 
 
 HPARAM_NAMES = tuple(_hparam_name(k) for k in TRACED_KEYS)
@@ -304,6 +331,38 @@ RETIRED = {
                                "stores the actor's residual (docs/residual_recipe.md)",
 }
 """Removed keys and what replaced them: a config naming one gets this error, not a did-you-mean."""
+
+MOVED = {"train.eval_mode": "train.eval.mode", "train.eval_every": "train.eval.every",
+         "train.num_eval_envs": "train.eval.envs"}
+"""Keys that moved, and their place now: a config naming one gets this error; a resolved config
+(a checkpoint's, an exported policy's) holding one reads as if at its new place (:func:`with_moved_keys`)."""
+
+
+def _nested_copy(raw: dict) -> dict:
+    return {k: _nested_copy(v) if isinstance(v, dict) else v for k, v in raw.items()}
+
+
+def with_moved_keys(raw: dict) -> dict:
+    """A copy of the nested mapping ``raw`` with each key of :data:`MOVED` that it holds at its
+    new place (where that place is not set already)."""
+    out = _nested_copy(raw)
+    for old, new in MOVED.items():
+        *parents, name = old.split(".")
+        node = out
+        for part in parents:
+            node = node.get(part) if isinstance(node, dict) else None
+        if not isinstance(node, dict) or name not in node:
+            continue
+        moved = node.pop(name)
+        *parents, name = new.split(".")
+        node = out
+        for part in parents:
+            if not isinstance(node.get(part), dict):  # absent or null: the section it moved into
+                node[part] = {}
+            node = node[part]
+        node.setdefault(name, moved)
+    return out
+
 
 SWITCHES_OFF = {"algo.noise_spread": 0.0, "algo.observe_base": False, "algo.effective_residual": False}
 """The removed switches and the value that left each off: a resolved config (a checkpoint's, an
@@ -337,14 +396,15 @@ def without_off_switches(raw: dict) -> dict:
 
 def upgrade_resolved(raw: dict) -> dict:
     """A resolved config (an exported policy's, a checkpoint's) as this version reads it: the
-    removed keys dropped (what they set is gone from training; acting never read them), and a
-    residual bound that the file does not name set to 1.0, the default when it was written. A
-    switch that acting did read (:data:`READ_BY_ACTING`), left on, is a ``ValueError``."""
+    removed keys dropped (what they set is gone from training; acting never read them), the
+    moved keys at their new place (:data:`MOVED`), and a residual bound that the file does not
+    name set to 1.0, the default when it was written. A switch that acting did read
+    (:data:`READ_BY_ACTING`), left on, is a ``ValueError``."""
     on = switches_on(raw, READ_BY_ACTING)
     if on:
         raise ValueError(f"{', '.join(on)}: removed: {'; '.join(RETIRED[k.split(':')[0]] for k in on)}; a policy "
                          "trained with it cannot act without it: train it again")
-    out = {k: dict(v) if isinstance(v, dict) else v for k, v in raw.items()}
+    out = with_moved_keys(raw)
     for key in RETIRED:
         section, name = key.split(".")
         if isinstance(out.get(section), dict):
@@ -354,10 +414,24 @@ def upgrade_resolved(raw: dict) -> dict:
     return out
 
 
+def value_of(cfg: Config, key: str) -> Any:
+    """The value of the config key ``key`` (``"train.eval.mode"``) in ``cfg``."""
+    out: Any = cfg
+    for name in key.split("."):
+        out = getattr(out, name)
+    return out
+
+
+def with_value(cfg: Any, key: str, value: Any) -> Any:
+    """A copy of ``cfg`` (a :class:`Config` or a section) with the key ``key`` set to ``value``,
+    unchecked (validation is :func:`~rpl_jax.config.checks.from_dict`'s)."""
+    name, _, rest = key.partition(".")
+    return dataclasses.replace(cfg, **{name: with_value(getattr(cfg, name), rest, value) if rest else value})
+
+
 def flat(cfg: Config) -> dict:
-    """``{"algo.hidden": 256, ..., "env.overrides": {...}}``: one entry per config field."""
-    return {f"{name}.{f.name}": getattr(getattr(cfg, name), f.name)
-            for name, cls in SECTIONS.items() for f in dataclasses.fields(cls)}
+    """``{"algo.hidden": 256, ..., "train.eval.mode": "phase", ...}``: one entry per config key."""
+    return {key: value_of(cfg, key) for key in SPECS}
 
 
 def static_config(cfg: Config) -> dict:

@@ -44,7 +44,7 @@ from rpl_jax.train import make_train
 
 SMALL = ["algo.hidden=32", "algo.depth=2", "algo.batch_size=64", "algo.action_l2=0.05", "algo.residual=true",
          "algo.residual_scale=1.0", "env.controller=toy",
-         "train.num_envs=8", "train.num_eval_envs=8", "train.cycles_per_epoch=2", "train.updates_per_cycle=10",
+         "train.num_envs=8", "train.eval.envs=8", "train.cycles_per_epoch=2", "train.updates_per_cycle=10",
          "train.buffer_size=2000"]
 GAIN = 0.2  # under-gained on purpose: a larger gain reaches the goal sooner
 

@@ -16,7 +16,7 @@ def tiny_config(**train) -> dict:
     return {
         "env": {"name": "PointGoal"},
         "algo": {"hidden": 16, "depth": 1, "batch_size": 32, "target_update": "step", "action_l2": 0.05},
-        "train": {"num_envs": 4, "num_eval_envs": 4, "epochs": 2, "cycles_per_epoch": 2, "updates_per_cycle": 5,
+        "train": {"num_envs": 4, "eval": {"envs": 4}, "epochs": 2, "cycles_per_epoch": 2, "updates_per_cycle": 5,
                   "buffer_size": 200, "checkpoint_every": 1, **train},
     }
 

@@ -19,7 +19,7 @@ from rpl_jax.train import (Setup, Trainer, TrainState, cycle_after_rollout, eval
 
 
 def eval_venv(setup: Setup) -> VecEnv:
-    """The ``num_eval_envs`` evaluation episodes as one batch of envs."""
+    """The ``train.eval.envs`` evaluation episodes as one batch of envs."""
     return setup.placement.vec_env(setup.env, setup.loop.num_eval_envs)
 
 
@@ -40,8 +40,8 @@ def cycle(setup: Setup, ts: TrainState, key: jax.Array) -> tuple[TrainState, dic
 def evaluation(setup: Setup, ts: TrainState, key: jax.Array, epoch: jax.Array | None = None) -> dict:
     """The end-of-epoch evaluation on its own: what the epoch's evaluation phases compute with
     ``key`` (the deterministic policy on ``eval_chunks`` rollouts of ``setup.venv``, the first
-    ``num_eval_envs`` episodes counted); NaN (and no env steps) on the epochs that
-    ``train.eval_every`` skips. ``epoch`` (default ``ts.epoch``) decides: pass it unbatched
+    ``train.eval.envs`` episodes counted); NaN (and no env steps) on the epochs that
+    ``train.eval.every`` skips. ``epoch`` (default ``ts.epoch``) decides: pass it unbatched
     when ``ts`` is one run inside a vmap, or the ``lax.cond`` becomes a select."""
     policy = make_policy(setup, ts, True)
 

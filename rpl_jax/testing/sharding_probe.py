@@ -23,7 +23,7 @@ from rpl_jax.train import make_train
 # 2 cycles x 10 updates per epoch: over many more updates small-batch training amplifies the
 # last-bit differences of the two layouts' sums (tests/test_sharding.py gives the figures).
 SMALL = ["algo.hidden=32", "algo.depth=2", "algo.batch_size=64", "algo.target_update=step", "algo.action_l2=0.05",
-         "train.num_envs=8", "train.num_eval_envs=16", "train.cycles_per_epoch=2", "train.updates_per_cycle=10",
+         "train.num_envs=8", "train.eval.envs=16", "train.cycles_per_epoch=2", "train.updates_per_cycle=10",
          "train.buffer_size=4000", "train.replay_shards=4"]
 SEEDS = [0, 1]
 EPOCHS = 2

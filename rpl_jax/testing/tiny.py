@@ -7,7 +7,7 @@ import math
 
 from rpl_jax import config, critic_gate
 
-TINY = ("algo.hidden=16", "algo.depth=2", "algo.batch_size=32", "train.num_envs=4", "train.num_eval_envs=4",
+TINY = ("algo.hidden=16", "algo.depth=2", "algo.batch_size=32", "train.num_envs=4", "train.eval.envs=4",
         "train.cycles_per_epoch=2", "train.updates_per_cycle=5", "train.buffer_size=400")
 
 
