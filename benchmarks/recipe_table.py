@@ -1,6 +1,6 @@
 """What the residual recipe did in each run: the controller's success while the actor was
 frozen, when the actor started, the lowest evaluation after that (of the kept policy and of
-the epochs' own candidates), the final kept success, how many actor epochs the critic guard
+the epochs' own candidates), the final kept success, how many actor epochs the guard
 rejected, and the env steps and wall-clock at which the kept policy first reached a target.
 
     python benchmarks/recipe_table.py RUN_DIR [RUN_DIR ...] [--target 0.95] [--json OUT.json]

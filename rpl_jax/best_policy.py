@@ -6,7 +6,7 @@ not always the best one the run held. With ``train.keep_best`` the runner hands 
 :class:`BestPolicies`, which exports a run's end-of-epoch policy to ``policy_best/seed_<s>/``
 whenever its ``eval_success`` is above the best so far (the first evaluated epoch always is).
 The policy's ``policy.yaml`` records the epoch and that score. Epochs without an evaluation
-(``train.eval.every``) and epochs whose actor the critic guard rejected (their
+(``train.eval.every``) and epochs whose actor the evaluation guard rejected (their
 evaluated policy is not the one the run keeps) are passed over.
 
 The score chose the policy, so it is an optimistic estimate of it: ``rpl-jax eval

@@ -1,6 +1,6 @@
 """What a residual run did, read back from its ``metrics.csv``: the controller's success while
 the actor was frozen, when the actor started, the lowest evaluations after that, the final
-kept success and the epochs the critic guard rejected (``docs/residual_recipe.md``).
+kept success and the epochs the evaluation guard rejected (``docs/residual_recipe.md``).
 
 ``rpl-jax train`` prints :func:`summary_line` at the end of a residual run;
 ``benchmarks/recipe_table.py`` tabulates :func:`seed_figures` over runs.

@@ -53,7 +53,7 @@ def test_a_removed_key_is_one_clear_error_naming_what_replaced_it():
     assert "5 config error(s)" in msg
     assert "algo.burn_in: removed: residual training always holds its actor until the critic predicts" in msg
     assert "algo.burn_in_beta: removed: the critic gate replaced the loss-settling burn-in" in msg
-    assert "algo.accept_actor: removed: residual training judges every actor epoch by its critic guard" in msg
+    assert "algo.accept_actor: removed: residual training judges every actor epoch by its evaluation guard" in msg
     assert "algo.actor_warmup: removed" in msg and "delete the key" in msg
     assert "algo.hiden: unknown key (did you mean 'hidden'?)" in msg  # an unknown key is still a typo
 

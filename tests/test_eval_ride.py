@@ -123,7 +123,7 @@ def test_options_that_judge_the_epochs_own_update_are_refused():
         config.load(None, sets, check_env=False)
     msg = str(err.value)
     for needle in ("needs train.eval.every 1, got 2", "train.keep_best", "train.devices 2",
-                   "residual training's critic guard judges"):
+                   "residual training's evaluation guard judges"):
         assert needle in msg, needle
     with pytest.raises(ValueError, match="train.eval.mode: 'riding' is not one of phase, ride"):
         config.load(None, BASE + ["train.eval.mode=riding"], check_env=False)

@@ -234,7 +234,7 @@ def _eval_rules(cfg: Config) -> list[str]:
     epoch by it; the riding evaluation scores the policy an epoch started with."""
     t, e, errors = cfg.train, cfg.train.eval, []
     if cfg.algo.residual is True and e.every != 1:
-        errors.append(f"train.eval.every: residual training needs 1 (the critic guard judges every actor epoch by "
+        errors.append(f"train.eval.every: residual training needs 1 (the evaluation guard judges every actor epoch by "
                       f"the evaluation that closes it, rpl_jax.critic_gate), got {shown(e.every)}")
     if e.mode != "ride":
         return errors
@@ -242,7 +242,7 @@ def _eval_rules(cfg: Config) -> list[str]:
     if e.every != 1:
         errors.append(f"{ride} at no extra chained steps, so it needs train.eval.every 1, got {shown(e.every)}")
     if cfg.algo.residual is True:
-        errors.append(f"{ride}, not the epoch's update that residual training's critic guard judges; "
+        errors.append(f"{ride}, not the epoch's update that residual training's evaluation guard judges; "
                       "use train.eval.mode 'phase'")
     if t.keep_best is True:
         errors.append(f"{ride}, not the end-of-epoch policy that train.keep_best exports; use train.eval.mode 'phase'")

@@ -314,7 +314,7 @@ HPARAM_NAMES = tuple(_hparam_name(k) for k in TRACED_KEYS)
 """The fields of :class:`~rpl_jax.algos.common.HParams`, one per traced key, in field order."""
 
 _GATE = "the critic gate replaced the loss-settling burn-in (rpl_jax.critic_gate, docs/residual_recipe.md)"
-_GUARD = "residual training judges every actor epoch by its critic guard (rpl_jax.critic_gate, docs/residual_recipe.md)"
+_GUARD = "residual training judges every actor epoch by its evaluation guard (rpl_jax.critic_gate, docs/residual_recipe.md)"
 RETIRED = {
     "algo.burn_in": "residual training always holds its actor until the critic predicts the controller's "
                     "return (rpl_jax.critic_gate, docs/residual_recipe.md)",
