@@ -119,6 +119,11 @@ def make_policy(args):
         env = envs.make(args.task)
         return env, (lambda obs, s, k: (s, s)), jnp.zeros(4, jnp.float32)  # the action is the state
     env, ctrl = envs.make_with_controller(args.task, args.controller)
+    if args.params is not None:
+        from rpl_jax.commands.args import params_arg
+        from rpl_jax.controller_params import with_params
+
+        ctrl = with_params(ctrl, params_arg(args.params))
     fn, cstate0 = controller_policy(ctrl)
     return env, fn, cstate0
 
@@ -214,6 +219,8 @@ def main(argv=None) -> dict:
     who.add_argument("--controller", help="one of the task's controllers (rpl-jax envs)")
     who.add_argument("--policy", help="an exported policy directory (RUN/policy/seed_<s>)")
     who.add_argument("--probe", action="store_true", help="constant actions: the gripper's step response")
+    p.add_argument("--params", help="controller parameter overrides, as `rpl-jax rollout --params`: a YAML file "
+                                     "or an inline mapping such as '{lateral_tol: 0.05}'")
     p.add_argument("--episodes", type=int, default=1000, help="episodes on our side")
     p.add_argument("--num-envs", type=int, default=250, help="our envs stepped together (one compiled batch)")
     p.add_argument("--real-episodes", type=int, default=500, help="episodes on the real side (0: none)")
@@ -226,6 +233,8 @@ def main(argv=None) -> dict:
     args = p.parse_args(argv)
     if not (args.controller or args.policy or args.probe):
         p.error("give --controller, --policy or --probe")
+    if args.params is not None and not args.controller:
+        p.error("--params sets a controller's parameters: give --controller too")
     for name in ("episodes", "num_envs", "real_batch"):
         if getattr(args, name) <= 0:
             p.error(f"--{name.replace('_', '-')} must be positive, got {getattr(args, name)}")
@@ -238,7 +247,8 @@ def main(argv=None) -> dict:
     fr = getattr(env.cfg, "friction_range", None) if has_object else None
     friction = fr[0] if fr is not None and fr[0] == fr[1] else None
     steps = env.episode_length
-    result = {"task": args.task, "controller": args.controller, "policy": args.policy, "probe": args.probe,
+    result = {"task": args.task, "controller": args.controller, "params": args.params, "policy": args.policy,
+              "probe": args.probe,
               "real_friction": friction,
               "versions": {"python": platform.python_version(), "jax": jax.__version__,
                            "device": jax.devices()[0].device_kind}}

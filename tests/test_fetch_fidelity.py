@@ -177,6 +177,28 @@ def test_harness_statistics_from_observations():
     assert st["max_tilt"] == pytest.approx(0.15, abs=1e-6)
 
 
+def test_harness_controller_params_are_applied_and_checked():
+    s2s = _harness()
+
+    def policy(params):
+        args = s2s.argparse.Namespace(policy=None, probe=False, task="FetchPush", controller="imperfect", params=params)
+        return s2s.make_policy(args)[1:]
+
+    # Behind the box on the goal line, low: the push phase, a displacement of push_gain x 5 cm.
+    o = np.zeros(25, np.float32)
+    o[0:3], o[3:6] = (1.26, 0.75, 0.425), (1.30, 0.75, 0.425)
+    obs = {"observation": jnp.asarray(o), "achieved_goal": jnp.asarray(o[3:6]),
+           "desired_goal": jnp.asarray([1.35, 0.75, 0.425], jnp.float32)}
+    (fn, c0), (fn_half, c0_half) = policy(None), policy("{push_gain: 0.25}")
+    dx = float(fn(obs, c0, jax.random.key(0))[0][0])
+    dx_half = float(fn_half(obs, c0_half, jax.random.key(0))[0][0])
+    assert dx == pytest.approx(0.5, abs=0.02) and dx_half == pytest.approx(0.25, abs=0.02)
+    with pytest.raises(SystemExit):  # --params without a controller: one argparse error
+        s2s.main(["--task", "FetchPush", "--probe", "--params", "{push_gain: 0.25}"])
+    with pytest.raises(ValueError, match="no_such_gain"):
+        policy("{no_such_gain: 1.0}")
+
+
 def _reference_python():
     py = os.environ.get("RPL_JAX_SIM2SIM_PYTHON", os.path.join(ROOT, ".sim2sim", "bin", "python"))
     if not os.path.exists(py):
