@@ -178,7 +178,7 @@ def _check_not_retired(directory: str, saved: dict) -> None:
     if on:
         raise ValueError(f"cannot resume from {directory}: its run trained with {', '.join(on)}, which this "
                          "version removed (docs/config_reference.md says why); start a new run")
-    retired = [k for k in config_lib.RETIRED if k.split(".")[1] in (saved.get(k.split(".")[0]) or {})]
+    retired = [k for k in config_lib.RETIRED if config_lib.holds(saved, k)]
     if retired:
         raise ValueError(f"cannot resume from {directory}: it was written before the residual recipe "
                          f"(its config names {', '.join(retired)}, and its state holds that version's burn-in "

@@ -145,14 +145,6 @@ REQUIRED_CONFIG = ("env.name", "env.controller", "algo.name", "algo.hidden", "al
                    "train.num_envs", "train.eval.envs")
 
 
-def _holds(raw: dict, key: str) -> bool:
-    """Whether the nested mapping ``raw`` names the dotted ``key``."""
-    *parents, name = key.split(".")
-    for part in parents:
-        raw = raw.get(part) if isinstance(raw, dict) else None
-    return isinstance(raw, dict) and name in raw
-
-
 def read_meta(path: str) -> dict:
     file = os.path.join(path, POLICY_FILE)
     meta = config_lib.read_yaml(file)
@@ -162,7 +154,7 @@ def read_meta(path: str) -> dict:
     missing = [k for k in META_KEYS if k not in meta]
     if not missing and isinstance(meta["config"], dict):
         cfg = config_lib.with_moved_keys(meta["config"])
-        missing = [f"config.{key}" for key in REQUIRED_CONFIG if not _holds(cfg, key)]
+        missing = [f"config.{key}" for key in REQUIRED_CONFIG if not config_lib.holds(cfg, key)]
     elif not missing:
         missing = ["config (a mapping)"]
     if missing:

@@ -4,7 +4,7 @@ import jax
 import pytest
 import yaml
 
-from rpl_jax import config
+from rpl_jax import checkpoint, config
 
 
 def _write(path, text):
@@ -70,7 +70,7 @@ def test_shipped_config_on_a_gpu_is_the_one_measured(path, monkeypatch):
     got["algo"]["residual_scale"] = config.residual_scale(cfg.algo) if cfg.algo.residual else None
     ran = yaml.safe_load(open(saved))
     ran["train"].pop("checkpoint_every")  # the GPU jobs do not checkpoint
-    ran = config.with_moved_keys(config.without_off_switches(ran))
+    ran = checkpoint.saved_config(ran)  # as a resume reads it: off switches dropped, moved keys in place
     for key in set(config.RETIRED) - set(config.SWITCHES_OFF):
         section, field = key.split(".")
         ran[section].pop(field, None)

@@ -14,7 +14,7 @@ import yaml
 
 from envs.validation import shown
 from rpl_jax.config.checks import from_dict
-from rpl_jax.config.schema import Config, EnvConfig, with_moved_keys
+from rpl_jax.config.schema import Config, EnvConfig, nested_copy, with_moved_keys
 
 
 # YAML 1.1 (PyYAML) reads a number with an exponent but no dot, or an unsigned exponent
@@ -193,7 +193,7 @@ def to_nested(cfg: Config | dict) -> dict:
     """A deep copy as plain nested dicts (for YAML dumps and overrides)."""
     if isinstance(cfg, Config):
         return dataclasses.asdict(cfg)
-    return {k: to_nested(v) if isinstance(v, dict) else v for k, v in cfg.items()}
+    return nested_copy(cfg)
 
 
 def load(path: str | None, overrides: Iterable[str] = (), *, check_env: bool = True,

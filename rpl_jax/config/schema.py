@@ -338,22 +338,35 @@ MOVED = {"train.eval_mode": "train.eval.mode", "train.eval_every": "train.eval.e
 (a checkpoint's, an exported policy's) holding one reads as if at its new place (:func:`with_moved_keys`)."""
 
 
-def _nested_copy(raw: dict) -> dict:
-    return {k: _nested_copy(v) if isinstance(v, dict) else v for k, v in raw.items()}
+def nested_copy(raw: dict) -> dict:
+    """A copy of the nested mapping ``raw``, every mapping in it copied too."""
+    return {k: nested_copy(v) if isinstance(v, dict) else v for k, v in raw.items()}
+
+
+def _slot(raw: Any, key: str) -> tuple[dict, str] | None:
+    """``(mapping, name)``: where inside the nested ``raw`` the dotted ``key`` is, its last name
+    in that mapping; None where ``raw`` does not name ``key``."""
+    *parents, name = key.split(".")
+    node = raw
+    for part in parents:
+        node = node.get(part) if isinstance(node, dict) else None
+    return (node, name) if isinstance(node, dict) and name in node else None
+
+
+def holds(raw: Any, key: str) -> bool:
+    """Whether the nested mapping ``raw`` (a config file's, a saved run's) names the dotted ``key``."""
+    return _slot(raw, key) is not None
 
 
 def with_moved_keys(raw: dict) -> dict:
     """A copy of the nested mapping ``raw`` with each key of :data:`MOVED` that it holds at its
     new place (where that place is not set already)."""
-    out = _nested_copy(raw)
+    out = nested_copy(raw)
     for old, new in MOVED.items():
-        *parents, name = old.split(".")
-        node = out
-        for part in parents:
-            node = node.get(part) if isinstance(node, dict) else None
-        if not isinstance(node, dict) or name not in node:
+        slot = _slot(out, old)
+        if slot is None:
             continue
-        moved = node.pop(name)
+        moved = slot[0].pop(slot[1])
         *parents, name = new.split(".")
         node = out
         for part in parents:
@@ -377,20 +390,19 @@ def switches_on(raw: dict, keys: tuple[str, ...] = tuple(SWITCHES_OFF)) -> list[
     sets to something other than off (:data:`SWITCHES_OFF`)."""
     out = []
     for key in keys:
-        section, name = key.split(".")
-        part = raw.get(section) if isinstance(raw, dict) else None
-        if isinstance(part, dict) and name in part and part[name] != SWITCHES_OFF[key]:
-            out.append(f"{key}: {part[name]!r}")
+        slot = _slot(raw, key)
+        if slot is not None and slot[0][slot[1]] != SWITCHES_OFF[key]:
+            out.append(f"{key}: {slot[0][slot[1]]!r}")
     return out
 
 
 def without_off_switches(raw: dict) -> dict:
     """The resolved config ``raw`` without the removed switches it holds at their off value."""
-    out = {k: dict(v) if isinstance(v, dict) else v for k, v in raw.items()}
+    out = nested_copy(raw)
     for key, off in SWITCHES_OFF.items():
-        section, name = key.split(".")
-        if isinstance(out.get(section), dict) and name in out[section] and out[section][name] == off:
-            del out[section][name]
+        slot = _slot(out, key)
+        if slot is not None and slot[0][slot[1]] == off:
+            del slot[0][slot[1]]
     return out
 
 
@@ -406,9 +418,9 @@ def upgrade_resolved(raw: dict) -> dict:
                          "trained with it cannot act without it: train it again")
     out = with_moved_keys(raw)
     for key in RETIRED:
-        section, name = key.split(".")
-        if isinstance(out.get(section), dict):
-            out[section].pop(name, None)
+        slot = _slot(out, key)
+        if slot is not None:
+            del slot[0][slot[1]]
     if isinstance(out.get("algo"), dict) and "residual_scale" not in out["algo"]:
         out["algo"]["residual_scale"] = 1.0
     return out
