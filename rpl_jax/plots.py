@@ -5,6 +5,8 @@
 - :func:`plot_success`: success rate against env steps (residual vs scratch, the Residual
   Policy Learning report's figures 2-4), with each baseline controller's success as a
   constant dashed line;
+- :func:`plot_panels`: the same runs along several x axes side by side (env steps and
+  wall-clock);
 - :func:`plot_tracking_errors`: the pusher's translation and rotation error over an
   episode, one line per approach (Chen, Dai and Kövecses' pusher paper, figure 2b/2c).
 
@@ -145,37 +147,56 @@ def run_labels(run_dirs: Sequence[str]) -> list[str]:
     return [str(d) for d in run_dirs]  # the same directory twice: keep what was given
 
 
+X_LABELS = {"env_steps": "env steps", "wall_s": "wall-clock (s)"}
+"""The ``metrics.csv`` columns a curve may run along, with their axis labels."""
+SUCCESS_YLIM = (-0.02, 1.02)
+
+
+def plot_panels(panels: Mapping[str, Mapping[str, Curve]], out: str | pathlib.Path, *, ylabel: str,
+                title: str | None = None, constants: Mapping[str, float] | None = None,
+                ylim: tuple | None = None, logy: bool = False,
+                formats: Sequence[str] = ("png", "svg")) -> list[pathlib.Path]:
+    """One panel per x axis, side by side on a shared y axis: ``{xlabel: curves}`` (e.g. the
+    same runs against env steps and against wall-clock); each panel as :func:`plot_curves`."""
+    if not panels:
+        raise ValueError("no panels to plot")
+    fig = Figure(figsize=(6 * len(panels), 4))
+    axes = np.atleast_1d(fig.subplots(1, len(panels), sharey=True))
+    for ax, (xlabel, curves) in zip(axes, panels.items()):
+        _draw_curves(ax, curves)
+        for label, value in (constants or {}).items():
+            ax.axhline(value, linestyle="--", linewidth=1.2, color="0.3" if len(constants) == 1 else None,
+                       label=label)
+        ax.set_xlabel(xlabel)
+        ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 400k, 1.2M: long step counts stay legible
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+    axes[0].set_ylabel(ylabel)
+    if logy:
+        axes[0].set_yscale("log")
+    if ylim is not None:
+        axes[0].set_ylim(*ylim)
+    if title:
+        fig.suptitle(title)
+    return save(fig, out, formats)
+
+
 def plot_curves(curves: Mapping[str, Curve], out: str | pathlib.Path, *, ylabel: str,
                 xlabel: str = "env steps", title: str | None = None,
                 constants: Mapping[str, float] | None = None, ylim: tuple | None = None,
                 logy: bool = False, formats: Sequence[str] = ("png", "svg")) -> list[pathlib.Path]:
     """Median +- standard error over seeds of each curve; ``constants`` are dashed lines."""
-    fig = Figure(figsize=(6, 4))
-    ax = fig.add_subplot()
-    _draw_curves(ax, curves)
-    for label, value in (constants or {}).items():
-        ax.axhline(value, linestyle="--", linewidth=1.2, color="0.3" if len(constants) == 1 else None, label=label)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 400k, 1.2M: long step counts stay legible
-    if logy:
-        ax.set_yscale("log")
-    if ylim is not None:
-        ax.set_ylim(*ylim)
-    if title:
-        ax.set_title(title)
-    ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
-    return save(fig, out, formats)
+    return plot_panels({xlabel: curves}, out, ylabel=ylabel, title=title, constants=constants, ylim=ylim,
+                       logy=logy, formats=formats)
 
 
 def plot_success(curves: Mapping[str, Curve], out: str | pathlib.Path, *,
                  controllers: Mapping[str, float] | None = None, title: str | None = None,
-                 formats: Sequence[str] = ("png", "svg")) -> list[pathlib.Path]:
+                 xlabel: str = "env steps", formats: Sequence[str] = ("png", "svg")) -> list[pathlib.Path]:
     """Success rate vs env steps (e.g. ``{"RPL": ..., "scratch": ...}``), with each baseline
     controller's success rate (``{"controller": 0.8}``) as a constant line."""
-    return plot_curves(curves, out, ylabel="success rate", title=title, constants=controllers,
-                       ylim=(-0.02, 1.02), formats=formats)
+    return plot_curves(curves, out, ylabel="success rate", xlabel=xlabel, title=title, constants=controllers,
+                       ylim=SUCCESS_YLIM, formats=formats)
 
 
 def plot_tracking_errors(t: np.ndarray, errors: Mapping[str, tuple], out: str | pathlib.Path, *,

@@ -145,6 +145,8 @@ def test_eval_rollout_policy_and_plot(run, capsys):
     assert (run / "plots" / "eval_success.png").stat().st_size > 0
     assert (run / "plots" / "eval_success.svg").read_text().lstrip().startswith("<?xml")
     assert main(["plot", str(run)]) == 0  # the default under plots/ is remade
+    assert main(["plot", str(run), "--x", "env_steps", "wall_s", "--out", str(run / "plots" / "both")]) == 0
+    assert "wall-clock (s)" in (run / "plots" / "both.svg").read_text()
     capsys.readouterr()
     assert main(["plot", str(run), "--out", str(run / "plots" / "eval_success")]) == 2  # a named --out is not
     assert "the file exists" in capsys.readouterr().err

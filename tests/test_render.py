@@ -162,7 +162,7 @@ def _write_metrics(path, seeds, epochs):
     rows = ["seed,wall_s,critic_loss,env_steps,epoch,eval_success,q_mean"]
     for e in range(epochs):
         for s in seeds:  # `train` writes one row per seed per epoch
-            rows.append(f"{s},0.5,{1.0 / (e + 1)},{(e + 1) * 1000.0},{e},{min(1.0, 0.1 * e + 0.01 * s)},{-e}")
+            rows.append(f"{s},{0.5 * (e + 1)},{1.0 / (e + 1)},{(e + 1) * 1000.0},{e},{min(1.0, 0.1 * e + 0.01 * s)},{-e}")
     path.write_text("\n".join(rows) + "\n")
 
 
@@ -184,6 +184,19 @@ def test_success_plot_from_train_csvs(tmp_path):
     np.testing.assert_allclose(y[:, 2], [0.2, 0.21, 0.22])
     paths = plots.plot_success(curves, tmp_path / "fig" / "push_success", controllers={"controller": 0.8})
     _assert_figures(paths, "controller")
+
+
+def test_success_against_env_steps_and_wall_clock(tmp_path):
+    _write_metrics(tmp_path / "rpl.csv", seeds=[0, 1, 2], epochs=6)
+    labels = {"RPL": tmp_path / "rpl.csv"}
+    by_wall = plots.curves_from_csvs(labels, "eval_success", "wall_s")
+    np.testing.assert_allclose(by_wall["RPL"][0], np.arange(1, 7) * 0.5)
+    panels = {plots.X_LABELS[x]: plots.curves_from_csvs(labels, "eval_success", x) for x in ("env_steps", "wall_s")}
+    paths = plots.plot_panels(panels, tmp_path / "both", ylabel="success rate", ylim=plots.SUCCESS_YLIM)
+    _assert_figures(paths, "wall-clock (s)")
+    assert "env steps" in paths[1].read_text()
+    with pytest.raises(ValueError, match="no panels"):
+        plots.plot_panels({}, tmp_path / "none", ylabel="success rate")
 
 
 def test_metric_and_tracking_error_plots(tmp_path):

@@ -12,8 +12,8 @@
 - ``sweep SWEEP.yaml``: a grid over coefficients and seeds (:mod:`rpl_jax.sweep`).
 - ``eval RUN_DIR [--episodes N]``: the exported deterministic policies, without the
   training state.
-- ``plot RUN_DIR ...``: success (or any metric) vs env steps, median and standard error over
-  seeds, PNG and SVG.
+- ``plot RUN_DIR ...``: success (or any metric) vs env steps (``--x wall_s``: wall-clock; both
+  side by side: ``--x env_steps wall_s``), median and standard error over seeds, PNG and SVG.
 
 Configs are validated before anything is compiled: every error at once, exit status 2.
 """
@@ -72,6 +72,8 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
     q = subparsers.add_parser("plot", help="success vs env steps (median, standard error over seeds), PNG + SVG")
     q.add_argument("run_dirs", nargs="+", help="run directories (one curve each)")
     q.add_argument("--metric", default="eval_success", help="metrics.csv column (default eval_success)")
+    q.add_argument("--x", nargs="+", default=["env_steps"], choices=("env_steps", "wall_s"), dest="x_axes",
+                   help="x axis, or several side by side (default env_steps; wall_s: the run's wall-clock)")
     q.add_argument("--out", default=None, help="output path without suffix (default FIRST_RUN/plots/METRIC)")
     q.set_defaults(func=run_plot)
     return p
@@ -401,14 +403,13 @@ def run_plot(args) -> int:
     from rpl_jax import plots
 
     labels = {label: os.path.join(d, "metrics.csv") for label, d in zip(plots.run_labels(args.run_dirs), args.run_dirs)}
-    curves = plots.curves_from_csvs(labels, args.metric)
+    panels = {plots.X_LABELS[x]: plots.curves_from_csvs(labels, args.metric, x) for x in dict.fromkeys(args.x_axes)}
     out = args.out or os.path.join(args.run_dirs[0], "plots", args.metric)
     for suffix in (".png", ".svg"):  # the default, under the run's plots/, is remade each time
         check_out_file(out + suffix, replace=args.out is None)
-    if args.metric.endswith("success"):
-        paths = plots.plot_success(curves, out)
-    else:
-        paths = plots.plot_curves(curves, out, ylabel=args.metric)
+    success = args.metric.endswith("success")
+    paths = plots.plot_panels(panels, out, ylabel="success rate" if success else args.metric,
+                              ylim=plots.SUCCESS_YLIM if success else None)
     for p in paths:
         print(f"wrote {p}")
     return 0
