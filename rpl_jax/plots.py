@@ -83,16 +83,20 @@ def _row_errors(line: int, row: dict, fields: list) -> list[str]:
 
 
 def seed_curve(metrics: Mapping[str, np.ndarray], y: str, x: str = "env_steps") -> Curve:
-    """``(x [E], y [S, E])`` from ``read_metrics`` columns, grouping rows by ``seed``."""
+    """``(x [E], y [S, E])`` from ``read_metrics`` columns, grouping rows by ``seed``. Rows go in
+    epoch order (``x``'s where there is no ``epoch`` column); ``wall_s``, each epoch's own
+    duration, is summed into the wall-clock at each epoch's end."""
     for name in (x, y, "seed"):
         if name not in metrics:
             raise ValueError(f"no column {name!r}; columns: {', '.join(sorted(metrics))}")
     seeds = np.unique(metrics["seed"])
+    by = "epoch" if "epoch" in metrics else x
     xs, ys = [], []
     for s in seeds:
         rows = metrics["seed"] == s
-        order = np.argsort(metrics[x][rows], kind="stable")
-        xs.append(metrics[x][rows][order])
+        order = np.argsort(metrics[by][rows], kind="stable")
+        xv = metrics[x][rows][order]
+        xs.append(np.cumsum(xv) if x == "wall_s" else xv)
         ys.append(metrics[y][rows][order])
     epochs = min(len(v) for v in xs)  # a killed run may have written fewer rows for later seeds
     xs, ys = np.stack([v[:epochs] for v in xs]), np.stack([v[:epochs] for v in ys])
@@ -147,7 +151,7 @@ def run_labels(run_dirs: Sequence[str]) -> list[str]:
     return [str(d) for d in run_dirs]  # the same directory twice: keep what was given
 
 
-X_LABELS = {"env_steps": "env steps", "wall_s": "wall-clock (s)"}
+X_LABELS = {"env_steps": "env steps", "wall_s": "wall-clock (s)"}  # wall_s: summed over the epochs
 """The ``metrics.csv`` columns a curve may run along, with their axis labels."""
 SUCCESS_YLIM = (-0.02, 1.02)
 

@@ -190,7 +190,7 @@ def test_success_against_env_steps_and_wall_clock(tmp_path):
     _write_metrics(tmp_path / "rpl.csv", seeds=[0, 1, 2], epochs=6)
     labels = {"RPL": tmp_path / "rpl.csv"}
     by_wall = plots.curves_from_csvs(labels, "eval_success", "wall_s")
-    np.testing.assert_allclose(by_wall["RPL"][0], np.arange(1, 7) * 0.5)
+    np.testing.assert_allclose(by_wall["RPL"][0], np.cumsum(np.arange(1, 7) * 0.5))  # each epoch's duration, summed
     panels = {plots.X_LABELS[x]: plots.curves_from_csvs(labels, "eval_success", x) for x in ("env_steps", "wall_s")}
     paths = plots.plot_panels(panels, tmp_path / "both", ylabel="success rate", ylim=plots.SUCCESS_YLIM)
     _assert_figures(paths, "wall-clock (s)")
