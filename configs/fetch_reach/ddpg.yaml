@@ -19,7 +19,7 @@ train:
   eval: {envs: 16}
   epochs: 10  # at most: tests/test_train.py stops at the first epoch at 0.9
   cycles_per_epoch: 5
-  updates_per_cycle: 40
+  updates_per_cycle: 160  # ~100 replays per new transition: 0.9 in under half the env steps of 40 (sweep_utd.yaml)
   buffer_size: 100000
   her_strategy: future
   her_k: 4
