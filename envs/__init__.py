@@ -23,6 +23,7 @@ _TASKS: dict[str, str] = {
     "ScrewCapTighten": "envs.screw.task:ScrewCapTighten",
     "PusherPolicy1": "envs.pusher.task:PusherPolicy1",
     "PusherPolicy2": "envs.pusher.task:PusherPolicy2",
+    "NutAssembly": "envs.nut.task:NutAssembly",
 }
 
 # name -> module whose TASKS maps it to (options dataclass, defaults): light, for check_options.
@@ -30,6 +31,7 @@ _OPTIONS: dict[str, str] = {
     **dict.fromkeys(("FetchReach", "FetchPush", "FetchSlide", "FetchPickAndPlace"), "envs.fetch.options"),
     **dict.fromkeys(("ScrewCap", "ScrewCapTighten"), "envs.screw.options"),
     **dict.fromkeys(("PusherPolicy1", "PusherPolicy2"), "envs.pusher.options"),
+    "NutAssembly": "envs.nut.options",
 }
 
 # env name -> controller name -> "module:factory"; factory() returns a Controller.
@@ -59,6 +61,7 @@ _CONTROLLERS: dict[str, dict[str, str]] = {
     },
     "PusherPolicy1": _PUSHER_CONTROLLERS,
     "PusherPolicy2": _PUSHER_CONTROLLERS,
+    "NutAssembly": {"state_machine": "envs.nut.controllers:nut_state_machine"},
 }
 
 
