@@ -95,6 +95,24 @@ class ResidualPolicy:
         return residual_action(base, residual, self.scale), cstate
 
 
+    def act_envs(self, obs: Any, cstate: Any, key: jax.Array, deterministic: bool | jax.Array = True) -> tuple:
+        """A batch of N envs' actions ``[N, A]``, the residuals ``[N, A]`` (what the replay
+        buffer stores: the controller is part of the env, Silver et al.'s view) and the next
+        controller states: :meth:`act` over N envs, the key split once into the actor's and the
+        controllers' (one per env). The actor's last layer is zero-initialised, so a fresh
+        policy's deterministic residual is exactly 0 (SAC: ``tanh(mean)``) and it acts as the
+        controller, bit for bit; from scratch the residual is the action."""
+        k_res, k_ctrl = jax.random.split(key)
+        controller = self.acting_controller()
+        if controller is None:
+            residual = self.residual(obs, k_res, deterministic)
+            return residual_action(None, residual), residual, cstate
+        keys = jax.random.split(k_ctrl, jax.tree_util.tree_leaves(obs)[0].shape[0])
+        base, cstate = jax.vmap(lambda o, c, k: controller.step(o, c, k))(obs, cstate, keys)
+        residual = self.residual(obs, k_res, deterministic)
+        return residual_action(base, residual, self.scale), residual, cstate
+
+
 def actor_state(actor: Any) -> AlgoState:
     """An :class:`AlgoState` holding ``actor`` alone: what ``Algo.act`` reads."""
     return AlgoState(actor=actor, critic=(), target_actor=(), target_critic=(), actor_opt=(), critic_opt=(),

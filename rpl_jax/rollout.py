@@ -104,7 +104,7 @@ def first_episode_values(valid: jax.Array, terminated: jax.Array, reward: jax.Ar
 
 def rollout(venv: VecEnv, policy: Callable, controller: Controller | None, key: jax.Array, goal: bool) -> dict:
     """The training collection: one episode per env with the batched residual policy
-    ``policy(obs, cstate, key) -> (action, residual, cstate)`` (:func:`rpl_jax.residual.compose`),
+    ``policy(obs, cstate, key) -> (action, residual, cstate)`` (:meth:`rpl_jax.policy.ResidualPolicy.act_envs`),
     the controller's state restored at every episode end.
 
     Returns ``{"step": transitions, "valid", "is_success", "metrics", "diverged"}``, leaves

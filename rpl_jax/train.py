@@ -40,8 +40,7 @@ from rpl_jax.buffer import BufferState, EpisodeBuffer, tree_nbytes
 from rpl_jax.config import Config, hparams, trainable_controller_errors
 from rpl_jax.controller_params import with_params
 from rpl_jax.normalizer import update_stats
-from rpl_jax.policy import initial_norm, input_size, observation_input
-from rpl_jax.residual import compose
+from rpl_jax.policy import ResidualPolicy, initial_norm, input_size, observation_input
 from rpl_jax.rollout import episode_stats, eval_values, rollout
 from rpl_jax.sharded_buffer import ShardedBuffer, draw_batch, make_sharded_buffer
 from rpl_jax.sharding import Placement
@@ -268,7 +267,9 @@ def update_norm(setup: Setup, norm: dict, hp: HParams, traj: dict) -> dict:
 
 def make_policy(setup: Setup, ts: TrainState, deterministic: bool | jax.Array,
                 explore_rows: int | None = None, random: jax.Array | None = None) -> Callable:
-    """The batched env policy of the current parameters (see :func:`rpl_jax.residual.compose`).
+    """The batched env policy of the current parameters, ``policy(obs, cstate, key) -> (action,
+    residual, cstate)``: :meth:`rpl_jax.policy.ResidualPolicy.act_envs` of the training state's
+    policy, with the collection's exploration.
 
     ``deterministic``: a Python bool, or a traced bool scalar: then both residuals are computed
     from one actor forward (:func:`rpl_jax.algos.common.split_act`) and selected, so one traced
@@ -280,19 +281,21 @@ def make_policy(setup: Setup, ts: TrainState, deterministic: bool | jax.Array,
     ``train.warmup_steps``): where true, the exploring rows' residual is uniform in [-1, 1]
     instead, drawn from a key folded out of the step's (so the other draws stay as they are)."""
 
-    def residual(obs, key):
-        x = policy_input(setup, ts.norm, ts.hp, obs)
+    def act_fn(state, x, key, hp, det):
         if explore_rows is not None:  # one actor forward over all rows (Algo.act_rows)
-            out = setup.algo.act_rows(ts.algo, x, key, ts.hp, explore_rows)
+            out = setup.algo.act_rows(state, x, key, hp, explore_rows)
         else:
-            out = setup.algo.act(ts.algo, x, key, ts.hp, deterministic)  # a traced bool: one forward too
+            out = setup.algo.act(state, x, key, hp, det)  # a traced bool: one forward too
         if random is None:
             return out
         uniform = jax.random.uniform(jax.random.fold_in(key, WARMUP_STREAM), out.shape, out.dtype, -1.0, 1.0)
         rows = out.shape[0] if explore_rows is None else explore_rows
         return jnp.where(random & (jnp.arange(out.shape[0]) < rows)[:, None], uniform, out)
 
-    return compose(controller_learning.bound_controller(setup.controller, ts.algo), residual, scale=ts.hp.residual_scale)
+    policy = ResidualPolicy(controller=controller_learning.bound_controller(setup.controller, ts.algo),
+                            act_fn=act_fn, actor=ts.algo.actor, norm=ts.norm, hp=ts.hp,
+                            norm_eps=setup.loop.norm_eps)
+    return lambda obs, cstate, key: policy.act_envs(obs, cstate, key, deterministic)
 
 
 def init_train_state(setup: Setup, key: jax.Array, hp: HParams) -> TrainState:

@@ -63,6 +63,21 @@ def test_act_adds_the_scaled_residual_to_the_controller_and_clips():
     np.testing.assert_array_equal(got, residual_action(jax.vmap(ctrl)(obs), residual, 0.3))
 
 
+@pytest.mark.parametrize("controller", ["toy", None])
+def test_a_batch_of_envs_acts_as_each_env_alone(controller):
+    """``act_envs`` (what training collects and evaluates with) and ``act`` (what an export
+    deploys) compose the same action; the batch also returns the residual it stores."""
+    env, ctrl = envs.make_with_controller("PointGoal", "toy")
+    ctrl = ctrl if controller else None
+    policy = moved(initial_policy(cfg_of("algo.residual_scale=0.3"), env, ctrl, jax.random.key(0)), 1)
+    obs = observations(env)
+    action, residual, _ = policy.act_envs(obs, (), jax.random.key(2))
+    alone = jax.vmap(lambda o: policy.act(o, (), jax.random.key(2))[0])(obs)
+    np.testing.assert_allclose(action, alone, rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(residual, policy.residual(obs, jax.random.key(5)))  # deterministic: key unused
+    assert np.abs(np.asarray(residual)).max() > 1e-3
+
+
 def test_one_compile_serves_every_seeds_parameters(tmp_path):
     env, ctrl = envs.make_with_controller("PointGoal", "toy")
     cfg = cfg_of()
