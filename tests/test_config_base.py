@@ -56,6 +56,9 @@ MEASURED = {
     "configs/fetch_push/rpl_ddpg_her.yaml": ("benchmarks/results/recipe/h200_push_imperfect_gap25/config.yaml", []),
     "configs/fetch_push/rpl_ddpg_her_slippery.yaml": ("benchmarks/results/recipe/h200_push_slippery_gap25/config.yaml", []),
     "configs/fetch_slide/rpl_ddpg_her_slap_tuned.yaml": ("benchmarks/results/recipe/h200_slide_slap_tuned_gap25/config.yaml", []),
+    "configs/fetch_pick_and_place/scratch_ddpg_her.yaml": (
+        "benchmarks/results/scratch/h100_pick_scratch_utd4/config.yaml", []),
+    "configs/fetch_slide/scratch_ddpg_her.yaml": ("benchmarks/results/scratch/h100_slide_scratch_utd4/config.yaml", []),
     "configs/screw/rpl_td3.yaml": ("benchmarks/results/recipe/h100_screw_evalguard/config.yaml", []),
     "configs/screw/scratch_td3.yaml": ("benchmarks/results/screw/h100_screw_scratch/config.yaml", []),
 }

@@ -4,3 +4,8 @@
 base: ../fetch_push/scratch_ddpg_her.yaml
 env:
   name: FetchSlide
+# On a GPU four times the base's updates (2,000 per cycle, ~80 replays per new transition) and
+# up to 60 epochs: measured on one H100, benchmarks/NOTES.md ("The update-to-data ratio").
+accelerator:
+  train.epochs: 60
+  train.updates_per_cycle: 2000
