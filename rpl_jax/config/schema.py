@@ -22,7 +22,10 @@ transitions, so keep the ratio sane by raising ``algo.batch_size`` (e.g. 4096-16
 batches are nearly free on an accelerator) and ``train.updates_per_cycle`` together, and lower
 ``cycles_per_epoch``; ``buffer_size`` must then hold many cycles (>= 20 x num_envs x T).
 ``her_k``, ``gamma`` and the learning rates need not change; polyak is per target update (see
-``target_update``)."""
+``target_update``). The ratio decides how many env steps success takes: measured, 26 -> 102
+replays cut FetchReach's env steps to 0.9 by 1.5-2.5x (DDPG, TD3, SAC), and 20 -> 80 doubled
+FetchPickAndPlace's progress per env step from scratch (``benchmarks/NOTES.md``, "The
+update-to-data ratio")."""
 """Sizing a run for thousands of envs (``T``: the task's episode length)."""
 
 # What a key changes, which decides what it takes to change it (see static_config and sweeps).
