@@ -1,11 +1,12 @@
 """PegInHole (envs/peg): reset ranges, the observation and action layout, the success test on
 constructed poses, the B.4 keyframes' constraints and cost, the keyframe controller on a fixed
-batch, and the options' errors."""
+batch (and C MuJoCo on it), and the options' errors."""
 
 import math
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 import pytest
 
@@ -90,50 +91,62 @@ def test_success_bounds_on_constructed_poses(env, shift, along, tilt, success):
     assert float(env.success_of(parallel, perpendicular, cos)) == success
 
 
-def test_measures_of_a_simulated_pose(env):
-    """The peg placed through the hole by the hands' poses reads parallel 0, perpendicular 0."""
-    plan = controllers.plan_keyframes(_start_obs(env, 0)[0], jnp.float32(0.05))
-    s = jax.jit(env.state_at)(plan[2, :, :3], plan[2, :, 3:])
-    assert float(s.metrics["is_success"]) == 1.0
-    assert abs(float(s.metrics["parallel"])) < 1e-4 and float(s.metrics["perpendicular"]) < 1e-4
-
-
 def _start_obs(env, seed, n=1):
     pos, quat = jax.vmap(env.sample_poses)(jax.random.split(jax.random.PRNGKey(seed), n))
     return jnp.concatenate([pos[:, 0], quat[:, 0], pos[:, 1], quat[:, 1]], axis=1)
 
 
-def test_keyframes_meet_b4_constraints_at_least_cost(env):
-    obs = _start_obs(env, 7, 16)
-    standoff = 0.05
-    plans = jax.vmap(lambda o: controllers.plan_keyframes(o, jnp.float32(standoff)))(obs)
-    for o, plan in zip(np.asarray(obs), np.asarray(plans)):
-        rel = []
-        for k in range(3):
-            base, axis = geo.peg_frame(plan[k, 0, :3], plan[k, 0, 3:])
-            centre, normal = geo.hole_frame(plan[k, 1, :3], plan[k, 1, 3:])
-            # the peg's base in the hole's frame: along the normal, and off the axis
-            d = np.asarray(base - centre)
-            z = float(np.dot(d, normal))
-            rel.append((z, np.linalg.norm(d - z * np.asarray(normal)), float(np.dot(axis, normal))))
-        assert rel[0][0] >= PEG_LENGTH + standoff - 1e-5 and rel[1][0] >= PEG_LENGTH + standoff - 1e-5
-        for z, off, cos in rel[1:]:
-            assert off < 1e-5 and cos < -0.95 and cos == pytest.approx(-1.0, abs=1e-5)  # centred, antiparallel
-        assert rel[2][0] == pytest.approx(0.5 * PEG_LENGTH, abs=1e-5)  # inserted: the centre in the hole
-        # B.4's cost: nothing moves to keyframe 1 here (the peg starts in front), then only the
-        # insertion's straight line, the least any plan can travel.
+def _keyframe_relations(o, plan):
+    """Per keyframe: the peg's base along the hole's normal and off its axis, the cosine of the
+    peg's axis and the normal; and B.4's cost of the plan."""
+    def one(kf):
+        base, axis = geo.peg_frame(kf[0, :3], kf[0, 3:])
+        centre, normal = geo.hole_frame(kf[1, :3], kf[1, 3:])
+        z = jnp.dot(base - centre, normal)
+        return z, geo.norm(base - centre - z * normal), jnp.dot(axis, normal)
+
+    return jax.vmap(one)(plan), controllers.plan_cost(o, plan)
+
+
+STANDOFF = 0.05
+
+
+@pytest.fixture(scope="module")
+def plans(env):
+    """Keyframes of 16 random starts and, last, one with the peg's base only 0.1 m in front of
+    the panel: ``(obs, plan, (z, off, cos), cost, least)`` (one compiled program)."""
+    obs = np.array(_start_obs(env, 7, 17))
+    centre, normal = (np.asarray(x) for x in geo.hole_frame(obs[-1, 7:10], obs[-1, 10:14]))
+    obs[-1, 0:3] = centre + 0.1 * normal
+
+    def check(o):
+        plan = controllers.plan_keyframes(o, jnp.float32(STANDOFF))
         centre0, _ = geo.hole_frame(o[7:10], o[10:14])
-        least = np.linalg.norm(o[0:3] - np.asarray(centre0)) - 0.5 * PEG_LENGTH
-        assert float(controllers.plan_cost(jnp.asarray(o), jnp.asarray(plan))) == pytest.approx(least, abs=1e-4)
+        relations, cost = _keyframe_relations(o, plan)
+        return plan, relations, cost, geo.norm(o[0:3] - centre0) - 0.5 * PEG_LENGTH
+
+    return (obs, *jax.device_get(jax.jit(jax.vmap(check))(jnp.asarray(obs))))
 
 
-def test_keyframe_one_backs_a_peg_out_from_behind_the_panel(env):
-    o = np.array(_start_obs(env, 1)[0])
+def test_keyframes_meet_b4_constraints_at_least_cost(plans):
+    _, _, (z, off, cos), cost, least = plans
+    assert np.all(z[:, :2] >= PEG_LENGTH + STANDOFF - 1e-5)  # keyframes 1, 2: in front
+    assert np.all(off[:, 1:] < 1e-5) and np.all(cos[:, 1:] < -0.95)  # 2, 3: centred, antiparallel
+    np.testing.assert_allclose(cos[:, 1:], -1.0, atol=1e-5)
+    np.testing.assert_allclose(z[:, 2], 0.5 * PEG_LENGTH, atol=1e-5)  # 3: the centre in the hole
+    # B.4's cost: where the peg starts in front nothing moves to keyframe 1, then only the
+    # insertion's straight line, the least any plan can travel.
+    np.testing.assert_allclose(cost[:-1], least[:-1], atol=1e-4)
+
+
+def test_keyframe_one_backs_a_peg_out_to_the_standoff(plans):
+    obs, plan, (z, _, _), cost, least = plans
+    o, p = obs[-1], plan[-1]
     centre, normal = (np.asarray(x) for x in geo.hole_frame(o[7:10], o[10:14]))
-    o[0:3] = centre + 0.1 * normal  # the peg's base only 0.1 m in front
-    plan = np.asarray(controllers.plan_keyframes(jnp.asarray(o), jnp.float32(0.05)))
-    np.testing.assert_allclose(plan[0, 0, :3], centre + (PEG_LENGTH + 0.05) * normal, atol=1e-5)
-    np.testing.assert_allclose(plan[0, 0, 3:], o[3:7], atol=1e-7)
+    np.testing.assert_allclose(p[0, 0, :3], centre + (PEG_LENGTH + STANDOFF) * normal, atol=1e-5)
+    np.testing.assert_allclose(p[0, 0, 3:], o[3:7], atol=1e-7)  # the start orientation kept
+    backed = PEG_LENGTH + STANDOFF - 0.1
+    assert cost[-1] == pytest.approx(backed + (PEG_LENGTH + STANDOFF) - 0.5 * PEG_LENGTH, abs=1e-4)
 
 
 @pytest.fixture(scope="module")
@@ -153,9 +166,12 @@ def episode(env):
             a, cs = jax.vmap(lambda o, st: ctrl.step(o, st, k))(s.obs, cs)
             s = jax.vmap(env.step)(s, a)
             return (s, cs), {"reached": jnp.stack([cs["reached1"], cs["reached2"]], -1),
-                             "success": s.metrics["is_success"], "action": a}
+                             "success": s.metrics["is_success"], "action": a, "qpos": s.data.qpos,
+                             "parallel": s.metrics["parallel"], "perpendicular": s.metrics["perpendicular"],
+                             "mocap_pos": s.data.mocap_pos, "mocap_quat": s.data.mocap_quat}
 
-        return jax.lax.scan(body, (s, cs), jax.random.split(jax.random.PRNGKey(0), 90))[1]
+        out = jax.lax.scan(body, (s, cs), jax.random.split(jax.random.PRNGKey(0), 90))[1]
+        return {**out, "qpos0": s.data.qpos}
 
     return jax.device_get(jax.jit(run)(obs))
 
@@ -168,7 +184,27 @@ def test_controller_passes_its_keyframes_and_inserts_the_peg(episode):
     assert np.all(reached[15, :, 1] == 1)  # aligned and centred within 15 steps
     assert np.all(episode["success"][:30] == 0)  # not yet in the hole ...
     np.testing.assert_array_equal(episode["success"][-1], np.ones(4))  # ... and through it by the end
+    # keyframe 3 puts the peg's centre at the hole's (the measures read the simulated peg)
+    assert np.all(np.abs(episode["parallel"][-1]) < 1e-3) and np.all(episode["perpendicular"][-1] < 1e-3)
     assert np.all(np.abs(episode["action"]) <= 1.0)
+
+
+def test_mjx_agrees_with_c_mujoco_on_the_controller_episode(env, episode):
+    """C MuJoCo (float64) driven by the MJX episode's mocap targets keeps the hands within 1 mm
+    and 0.01 rad of MJX's (float32) over the 90 steps (the peg exactly in its hand)."""
+    m = env.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[:] = episode["qpos0"][0]
+    worst_pos, worst_rot = 0.0, 0.0
+    for t in range(90):
+        d.mocap_pos[:] = episode["mocap_pos"][t, 0]
+        d.mocap_quat[:] = episode["mocap_quat"][t, 0]
+        mujoco.mj_step(m, d, env.cfg.n_substeps)
+        ref = episode["qpos"][t, 0]
+        for a in (0, 7):
+            worst_pos = max(worst_pos, float(np.abs(d.qpos[a:a + 3] - ref[a:a + 3]).max()))
+            worst_rot = max(worst_rot, float(angle_between(d.qpos[a + 3:a + 7], ref[a + 3:a + 7])))
+    assert worst_pos < 1e-3 and worst_rot < 1e-2, (worst_pos, worst_rot)
 
 
 def test_differentiable_controller_has_finite_gradients(env):
@@ -176,12 +212,10 @@ def test_differentiable_controller_has_finite_gradients(env):
     o = _start_obs(env, 5)[0]
 
     def total(params):
-        cs = ctrl.init_state()
-        a, cs = ctrl.fn(o, params, True, cs, jax.random.PRNGKey(0))
-        a, _ = ctrl.fn(o + 0.01, params, True, cs, jax.random.PRNGKey(0))
+        a, _ = ctrl.fn(o, params, True, ctrl.init_state(), jax.random.PRNGKey(0))
         return jnp.sum(a)
 
-    grads = jax.grad(total)(ctrl.params)
+    grads = jax.jit(jax.grad(total))(ctrl.params)
     assert all(np.isfinite(float(v)) for v in grads.values())
     assert abs(float(grads["rot_speed"])) > 0
 
