@@ -24,6 +24,7 @@ _TASKS: dict[str, str] = {
     "PusherPolicy1": "envs.pusher.task:PusherPolicy1",
     "PusherPolicy2": "envs.pusher.task:PusherPolicy2",
     "NutAssembly": "envs.nut.task:NutAssembly",
+    "PegInHole": "envs.peg.task:PegInHole",
 }
 
 # name -> module whose TASKS maps it to (options dataclass, defaults): light, for check_options.
@@ -32,6 +33,7 @@ _OPTIONS: dict[str, str] = {
     **dict.fromkeys(("ScrewCap", "ScrewCapTighten"), "envs.screw.options"),
     **dict.fromkeys(("PusherPolicy1", "PusherPolicy2"), "envs.pusher.options"),
     "NutAssembly": "envs.nut.options",
+    "PegInHole": "envs.peg.options",
 }
 
 # env name -> controller name -> "module:factory"; factory() returns a Controller.
@@ -62,6 +64,7 @@ _CONTROLLERS: dict[str, dict[str, str]] = {
     "PusherPolicy1": _PUSHER_CONTROLLERS,
     "PusherPolicy2": _PUSHER_CONTROLLERS,
     "NutAssembly": {"state_machine": "envs.nut.controllers:nut_state_machine"},
+    "PegInHole": {"keyframes": "envs.peg.controllers:peg_keyframes"},
 }
 
 

@@ -1,4 +1,5 @@
-"""The env contract on every registered task: jit, shapes, rewards, determinism, auto-reset."""
+"""The env contract on every registered task: jit, shapes, rewards, determinism, auto-reset
+(goal-conditioned tasks: HER's recomputed rewards and goals too)."""
 
 import jax
 import jax.numpy as jnp
@@ -57,8 +58,20 @@ def rollout(request):
     return _CACHE[request.param]
 
 
+def goal_task(rollout):
+    """Skips a test of goal-conditioned behaviour on a task without goals."""
+    if not rollout.env.goal_conditioned:
+        pytest.skip(f"{type(rollout.env).__name__} is not goal-conditioned")
+
+
 def test_observation_shapes_match_spec(rollout):
     spec = rollout.env.observation_spec()
+    if not rollout.env.goal_conditioned:  # one flat observation
+        assert set(spec) == {"observation"}
+        assert rollout.s0.obs.shape == (N,) + spec["observation"]
+        assert rollout.traj["obs"].shape == (STEPS, N) + spec["observation"]
+        assert rollout.traj["obs"].dtype == np.float32
+        return
     assert set(rollout.s0.obs) == set(spec) == {"observation", "achieved_goal", "desired_goal"}
     for key, shape in spec.items():
         assert rollout.s0.obs[key].shape == (N,) + shape
@@ -73,6 +86,7 @@ def test_no_nan_over_random_steps(rollout):
 
 
 def test_stored_reward_equals_compute_reward(rollout):
+    goal_task(rollout)
     fo = rollout.traj["final_obs"]
     recomputed = rollout.env.compute_reward(fo["achieved_goal"], fo["desired_goal"])
     goal_free = rollout.traj["goal_free"]
@@ -85,6 +99,7 @@ def test_stored_reward_equals_compute_reward(rollout):
 
 
 def test_batched_compute_reward_shape(rollout):
+    goal_task(rollout)
     ag = rollout.traj["obs"]["achieved_goal"][0]
     dg = rollout.traj["obs"]["desired_goal"][0]
     assert rollout.env.compute_reward(ag, dg).shape == (N,)
@@ -98,7 +113,8 @@ def test_same_key_gives_identical_rollout(rollout):
     for a, b in zip(jax.tree_util.tree_leaves(rollout.traj), jax.tree_util.tree_leaves(again)):
         np.testing.assert_array_equal(a, b)
     _, other, _ = jax.device_get(rollout.run(jax.random.PRNGKey(1)))
-    assert not np.array_equal(other["obs"]["desired_goal"], rollout.traj["obs"]["desired_goal"])
+    drawn = (lambda o: o["desired_goal"]) if rollout.env.goal_conditioned else (lambda o: o)
+    assert not np.array_equal(drawn(other["obs"]), drawn(rollout.traj["obs"]))
 
 
 def test_time_limit_truncates_and_counts(rollout):
@@ -117,14 +133,16 @@ def test_auto_reset_keeps_final_obs_and_starts_new_episode(rollout):
     traj = rollout.traj
     k = HORIZON - 1  # first boundary
     # Off the boundary the next obs is the acted-on obs.
-    for key in traj["obs"]:
-        np.testing.assert_array_equal(traj["obs"][key][k - 1], traj["final_obs"][key][k - 1])
-    # On it, final_obs continues the old episode (same goal) and obs is a fresh reset.
+    jax.tree_util.tree_map(lambda o, f: np.testing.assert_array_equal(o[k - 1], f[k - 1]), traj["obs"], traj["final_obs"])
+    # On it, obs is a fresh reset: rollout.fresh_obs is env.reset of split(rng)[1] for the rng
+    # each env held before step k. A reset fused differently by XLA may differ in the last
+    # bits (e.g. an IK solve): 1e-6.
+    jax.tree_util.tree_map(lambda o, f: np.testing.assert_allclose(o[k], f, rtol=1e-6, atol=1e-6), traj["obs"],
+                           rollout.fresh_obs)
+    if not rollout.env.goal_conditioned:
+        return
+    # final_obs continues the old episode (same goal).
     np.testing.assert_array_equal(traj["final_obs"]["desired_goal"][k], traj["obs"]["desired_goal"][k - 1])
-    # rollout.fresh_obs: env.reset of split(rng)[1] for the rng each env held before step k.
-    # A reset fused differently by XLA may differ in the last bits (e.g. an IK solve): 1e-6.
-    for key in traj["obs"]:
-        np.testing.assert_allclose(traj["obs"][key][k], rollout.fresh_obs[key], rtol=1e-6, atol=1e-6)
     assert not np.allclose(traj["obs"]["desired_goal"][k], traj["final_obs"]["desired_goal"][k])
     # The step after the boundary continues the new episode.
     np.testing.assert_array_equal(traj["final_obs"]["desired_goal"][k + 1], traj["obs"]["desired_goal"][k])
@@ -133,7 +151,7 @@ def test_auto_reset_keeps_final_obs_and_starts_new_episode(rollout):
 def test_flatten_obs_is_observation_then_goal(rollout):
     flat = flatten_obs(rollout.s0.obs)
     spec = rollout.env.observation_spec()
-    assert flat.shape == (N, spec["observation"][0] + spec["desired_goal"][0])
+    assert flat.shape == (N, spec["observation"][0] + spec.get("desired_goal", (0,))[0])
 
 
 # Per task: make() arguments, and what its observation reads from the data given the reset's state.

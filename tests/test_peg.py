@@ -17,13 +17,12 @@ from envs.peg.options import HOLE_HALF_WIDTH, HOLE_OFFSET, PANEL_HALF_THICKNESS,
 from envs.peg.task import PegInHole
 
 
-@pytest.fixture(scope="module", autouse=True)
-def registered():
-    envs.register("PegInHole", "envs.peg.task:PegInHole", {"keyframes": "envs.peg.controllers:peg_keyframes"})
+def test_registered_with_its_controller():
+    assert "PegInHole" in envs.BUILTIN and envs.controller_names("PegInHole") == ["keyframes"]
 
 
 @pytest.fixture(scope="module")
-def env(registered):
+def env():
     return envs.make("PegInHole")
 
 
