@@ -94,10 +94,12 @@ def test_staged_reward_terms_follow_robosuite():
 
 
 @pytest.fixture(scope="module")
-def episodes(env):
-    """Fixed 60-step episodes of two envs under the B.3 state machine, with its parameters
-    (``default``) and with the fingers given one control step to close before the lift
-    (``waiting``; one compiled program): per step the latches, the grasp, the nut."""
+def episodes():
+    """Fixed 60-step episodes of two envs under the B.3 state machine on the staged reward,
+    with its parameters (``default``) and with the fingers given one control step to close
+    before the lift (``waiting``; one compiled program): per step the latches, the grasp, the
+    nut, the reward."""
+    env = envs.make("NutAssembly", reward_type="staged")
     ctrl = envs.make_controller("NutAssembly", "state_machine")
     venv = VecEnv(env, 2, episode_length=61)
 
@@ -111,7 +113,8 @@ def episodes(env):
             s = venv.step(s, a)
             phases = jnp.stack([cs[p] for p in ("aligned", "closed", "lifted", "released")], -1)
             return (s, cs), {"phases": phases, "grasped": s.metrics["grasped"], "success": s.metrics["is_success"],
-                             "lift": s.metrics["lift"], "nut": s.obs["achieved_goal"], "goal": s.obs["desired_goal"]}
+                             "lift": s.metrics["lift"], "nut": s.obs["achieved_goal"], "goal": s.obs["desired_goal"],
+                             "reward": s.reward, "staged": s.metrics["reward_staged"]}
 
         return jax.lax.scan(body, (s, cs), jax.random.split(key, 60))[1]
 
@@ -141,6 +144,13 @@ def test_given_time_to_close_the_fingers_carry_the_nut_onto_the_peg(episodes):
         assert episode["lift"][lifted[i] + 2, i] > 0.05
     assert np.all(episode["phases"][-1] == 1)
     np.testing.assert_array_equal(episode["success"][-1], [1.0, 1.0])
+    # The staged reward: reaching below 0.1 before the grasp, at least 0.35 while grasped, and
+    # the success bonus on top once the nut is on the peg.
+    reward, grasped, success = episode["reward"], episode["grasped"], episode["success"]
+    np.testing.assert_array_equal(reward, episode["staged"])
+    before = np.arange(len(reward))[:, None] < (episode["phases"][:, :, 1] > 0).argmax(axis=0)[None]
+    assert np.all(reward[before] <= 0.1)
+    assert np.all(reward[grasped == 1] >= 0.35) and np.all(reward[success == 1] >= 1.0)
     assert np.all(np.linalg.norm(episode["nut"][-1, :, :2] - episode["goal"][-1, :, :2], axis=1) < 0.011)
 
 

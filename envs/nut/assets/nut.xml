@@ -7,8 +7,10 @@
      only: nut-table (four alternate walls and the tab), nut-peg (the walls), finger-nut (every
      nut geom) and finger-table. The servos: the gripper's 2.2 kg moving mass with kp 8500 and
      damping 328 (a natural frequency of 62 rad/s, damping ratio 1.2), the yaw hinge's the same
-     frequency on its 0.0106 kg m^2; the fingers 0.1 kg each with kp 800 (about 21 N of grip on
-     the nut's flats with the fingers commanded shut) and critical damping. -->
+     frequency on its 0.0106 kg m^2; the fingers 0.1 kg each with kp 200 (about 6 N of grip on
+     the nut's flats with the fingers commanded shut) and critical damping. The finger-nut pairs
+     have solref 0.004 (the default 0.02 is too soft for the light nut against the finger
+     servos: at 21 N of grip the pads passed through its walls). -->
 <mujoco model="nut_assembly">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" iterations="4" ls_iterations="8" cone="pyramidal" integrator="Euler"/>
