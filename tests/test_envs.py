@@ -163,7 +163,12 @@ READ_OBS = {
     "ScrewCap": ({"axis": (1.0, 0.0, 1.0), "axis_tilt_range": (0.2, 0.6)},
                  lambda env, s, d: (env._obs(d, dict(s.info, contact0=d.site_xpos[env._site])), d.site_xpos[env._site])),
     "PusherPolicy1": ({}, lambda env, s, d: env._obs(d, s.info["goal"], s.info["step"], jnp.zeros(2, jnp.float32))),
+    "NutAssembly": ({}, lambda env, s, d: env._obs(d, s.info["goal"])),
+    "PegInHole": ({}, lambda env, s, d: env._obs(d)),
 }
+# The info field that holds an episode's drawn model fields (env.model_for's argument), where
+# not "params".
+EPISODE_FIELDS = {"PegInHole": "grasp"}
 
 
 @pytest.mark.parametrize("name", sorted(READ_OBS))
@@ -173,7 +178,8 @@ def test_reset_observation_equals_one_read_after_a_full_forward(name):
 
     def both(key):
         s = env.reset(key)
-        return read(env, s, s.data), read(env, s, mjx.forward(env.model_for(s.info["params"]), s.data))
+        model = env.model_for(s.info[EPISODE_FIELDS.get(name, "params")])
+        return read(env, s, s.data), read(env, s, mjx.forward(model, s.data))
 
     reset, full = jax.device_get(jax.jit(jax.vmap(both))(jax.random.split(jax.random.PRNGKey(2), 8)))
     for a, b in zip(jax.tree_util.tree_leaves(reset), jax.tree_util.tree_leaves(full)):
