@@ -83,8 +83,7 @@ def seed_table(run_dir: str) -> list[str]:
     evaluation while the actor was frozen), the best and the last evaluation of the kept policy
     (the exported one is the last), and the env steps and cumulative wall-clock at which the kept
     policy first reached each of :data:`THRESHOLDS` (wall-clock since the run started); then one
-    line per seed whose exported policy
-    ended below its controller."""
+    line per seed whose exported policy, with an actor epoch kept, ended below its controller."""
     by_seed = defaultdict(list)
     with open(os.path.join(run_dir, "metrics.csv")) as f:
         for row in csv.DictReader(f):
@@ -103,7 +102,10 @@ def seed_table(run_dir: str) -> list[str]:
                       f"{best[0]:.3f} ({best[1]})" if best else "-",
                       f"{final:.3f}" if final is not None and not math.isnan(final) else "-"]
                      + [_reach(rows, t) for t in THRESHOLDS])
-        if has_ctrl and ctrl is not None and final is not None and final < ctrl - 1e-9:
+        # A seed that never kept an actor epoch exports its controller: its last evaluation
+        # differs from the frozen ones by sampling alone, so it is not flagged.
+        changed = any(_f(r, "actor_on", 1.0) == 1 and _f(r, "actor_kept", 1.0) == 1 for r in rows)
+        if has_ctrl and changed and ctrl is not None and final is not None and final < ctrl - 1e-9:
             below.append(f"seed {seed}: the exported policy ({final:.3f}) is below its controller alone ({ctrl:.3f})")
     widths = [max(len(str(row[i])) for row in lines) for i in range(len(head))]
     return ["  ".join(str(c).rjust(w) for c, w in zip(row, widths)) for row in lines] + below

@@ -84,3 +84,12 @@ def test_the_seed_table_says_plainly_when_a_policy_ends_below_its_controller(run
         w.writerow(FIELDS)
         w.writerows([(0, 0, 100, 1.0, 0.8, 0.8, 0, 1), (0, 1, 200, 1.0, 0.4, 0.4, 1, 1)])
     assert seed_table(str(worse))[-1] == "seed 0: the exported policy (0.400) is below its controller alone (0.800)"
+    # Never kept an actor epoch (frozen throughout, or every actor epoch handed back): the
+    # exported policy is the controller, and a lower last evaluation is sampling, not a loss.
+    for rows in ([(0, 0, 100, 1.0, 0.8, 0.8, 0, 1), (0, 1, 200, 1.0, 0.7, 0.7, 0, 1)],
+                 [(0, 0, 100, 1.0, 0.8, 0.8, 0, 1), (0, 1, 200, 1.0, 0.4, 0.7, 1, 0)]):
+        with open(worse / "metrics.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(FIELDS)
+            w.writerows(rows)
+        assert len(seed_table(str(worse))) == 2, seed_table(str(worse))
