@@ -9,6 +9,7 @@ from mujoco import mjx
 
 import envs
 from envs.env import VecEnv, flatten_obs
+from envs.mjcf import MjxTask
 
 N = 4
 HORIZON = 20  # short episodes so 100 steps cross several auto-resets
@@ -158,6 +159,16 @@ def test_flatten_obs_is_observation_then_goal(rollout):
 # The resets skip mjx.forward (Fetch and screw run mjx.kinematics, the pusher nothing): a term that
 # needs more (a sensor, a contact force, a bias force off rest) would be stale in the reset's
 # observation. PickAndPlace has every Fetch term (object, free fingers); the screw's axis is tilted.
+def test_every_task_is_an_mjx_task_with_its_episode_params_in_one_place(rollout):
+    """An episode's drawn model fields live in ``info["params"]`` on every task, so one call,
+    ``model_for(info["params"])``, gives the model an episode steps."""
+    env = rollout.env.unwrapped
+    assert isinstance(env, MjxTask)
+    assert "params" in rollout.s0.info
+    assert env.dt == pytest.approx(env.cfg.n_substeps * env.cfg.timestep)
+    assert env.mj_model.opt.iterations == env.cfg.solver_iterations
+
+
 READ_OBS = {
     "FetchPickAndPlace": ({}, lambda env, s, d: env._obs(d, s.info["goal"])),
     "ScrewCap": ({"axis": (1.0, 0.0, 1.0), "axis_tilt_range": (0.2, 0.6)},
@@ -166,11 +177,6 @@ READ_OBS = {
     "NutAssembly": ({}, lambda env, s, d: env._obs(d, s.info["goal"])),
     "PegInHole": ({}, lambda env, s, d: env._obs(d)),
 }
-# The info field that holds an episode's drawn model fields (env.model_for's argument), where
-# not "params".
-EPISODE_FIELDS = {"PegInHole": "grasp"}
-
-
 @pytest.mark.parametrize("name", sorted(READ_OBS))
 def test_reset_observation_equals_one_read_after_a_full_forward(name):
     kwargs, read = READ_OBS[name]
@@ -178,7 +184,7 @@ def test_reset_observation_equals_one_read_after_a_full_forward(name):
 
     def both(key):
         s = env.reset(key)
-        model = env.model_for(s.info[EPISODE_FIELDS.get(name, "params")])
+        model = env.model_for(s.info["params"])
         return read(env, s, s.data), read(env, s, mjx.forward(model, s.data))
 
     reset, full = jax.device_get(jax.jit(jax.vmap(both))(jax.random.split(jax.random.PRNGKey(2), 8)))

@@ -42,7 +42,7 @@ def test_reset_ranges_and_layout(env):
         np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-5)
         turn = angle_between(q, np.asarray(env.nominal_quat[hand]))
         assert np.all(turn <= c.rotation_noise + 1e-3) and turn.max() > 0.8 * c.rotation_noise
-    grasp = jax.device_get(states.info["grasp"])
+    grasp = jax.device_get(states.info["params"])
     assert np.all(np.abs(grasp["offset"][:, :2]) <= c.grasp_offset + 1e-7) and np.all(grasp["offset"][:, 2] == 0)
     tilt = angle_between(grasp["quat"], np.array([1.0, 0, 0, 0]))
     assert np.all(tilt <= c.grasp_tilt + 1e-3) and tilt.max() > 0.8 * c.grasp_tilt

@@ -4,8 +4,8 @@
 
 Prints one JSON row: the evaluation of 1,024 controller episodes on 256 envs from seed 0, with
 the solver settings and the wall-clock. The Fetch tasks have no solver-type option (the asset's
-Newton solver), so this script sets ``opt.solver`` on the loaded model before MJX sees it; a
-debugging aid, not a task option.
+Newton solver), so this script sets ``opt.solver`` on the task's loaded model and puts it in
+MJX again; a debugging aid, not a task option.
 """
 
 import json
@@ -17,7 +17,7 @@ import mujoco
 
 import envs
 from envs.env import VecEnv
-import envs.fetch.base as base
+from envs.mjx_quiet import mjx
 from rpl_jax.rollout import controller_policy, evaluate_episodes
 
 SOLVERS = {"cg": mujoco.mjtSolver.mjSOL_CG, "newton": mujoco.mjtSolver.mjSOL_NEWTON}
@@ -27,15 +27,9 @@ def main() -> None:
     if len(sys.argv) != 4 or sys.argv[1] not in SOLVERS:
         sys.exit(f"usage: {sys.argv[0]} {{{','.join(SOLVERS)}}} ITERATIONS LS_ITERATIONS, got {sys.argv[1:]}")
     solver, its, ls = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
-    load = base.load_model
-
-    def load_with_solver(asset, cfg):
-        model = load(asset, cfg)
-        model.opt.solver = SOLVERS[solver]
-        return model
-
-    base.load_model = load_with_solver
     env, ctrl = envs.make_with_controller("FetchPush", "imperfect", solver_iterations=its, ls_iterations=ls)
+    env.mj_model.opt.solver = SOLVERS[solver]
+    env.mjx_model = mjx.put_model(env.mj_model)
     policy, pstate = controller_policy(ctrl)
     t0 = time.perf_counter()
     row = evaluate_episodes(VecEnv(env, 256), policy, pstate, 1024, jax.random.PRNGKey(0))

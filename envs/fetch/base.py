@@ -10,7 +10,7 @@ import numpy as np
 from envs.mjx_quiet import mjx
 
 from envs import mjcf
-from envs.env import Env, EnvState
+from envs.env import EnvState
 from envs.fetch.options import DISPLACEMENT, FetchConfig
 
 TABLE_Z = 0.4
@@ -21,11 +21,6 @@ FINGER_CTRL_MAX = 0.2  # the real finger actuators' ctrlrange is [0, 0.2]
 GRIP_Z_MIN = 0.4127
 # geom type -> index of its half-height in geom_size (the object's rest height per size).
 _HALF_HEIGHT_INDEX = {int(mujoco.mjtGeom.mjGEOM_BOX): 2, int(mujoco.mjtGeom.mjGEOM_CYLINDER): 1}
-
-
-def load_model(asset: str, cfg: FetchConfig) -> mujoco.MjModel:
-    return mjcf.load_model("envs.fetch", asset, timestep=cfg.timestep, solver_iterations=cfg.solver_iterations,
-                           ls_iterations=cfg.ls_iterations)
 
 
 def quat_to_mat(q: jax.Array) -> jax.Array:
@@ -54,7 +49,7 @@ def goal_distance(a: jax.Array, b: jax.Array) -> jax.Array:
     return jnp.linalg.norm(a - b, axis=-1)
 
 
-class FetchBase(Env):
+class FetchBase(mjcf.MjxTask):
     """Fetch-style task on a primitive Cartesian gripper; subclasses set ``ASSET`` and the hooks.
 
     The conventions of gymnasium-robotics Fetch are kept (docs/fetch_fidelity.md): 25 Hz
@@ -90,11 +85,7 @@ class FetchBase(Env):
     goal_conditioned = True
 
     def __init__(self, cfg: FetchConfig):
-        self.cfg = cfg
-        self.episode_length = cfg.episode_length
-        self.dt = cfg.n_substeps * cfg.timestep
-        self.mj_model = load_model(self.ASSET, cfg)
-        self.mjx_model = mjx.put_model(self.mj_model)
+        super().__init__(cfg, "envs.fetch", self.ASSET)
         self._init_gripper(self.mj_model, cfg)
         if self.HAS_OBJECT:
             self._init_object(self.mj_model)

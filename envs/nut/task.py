@@ -12,7 +12,7 @@ import mujoco
 from envs.mjx_quiet import mjx
 
 from envs import mjcf
-from envs.env import Env, EnvState
+from envs.env import EnvState
 from envs.nut.options import DISPLACEMENT, NUT_ASSEMBLY, NUT_HALF_HEIGHT, ROTATION, TABLE_Z, NutConfig
 from envs.options import build_config
 
@@ -31,7 +31,7 @@ def yaw_quat(yaw: jax.Array) -> jax.Array:
     return jnp.stack([jnp.cos(0.5 * yaw), 0.0 * yaw, 0.0 * yaw, jnp.sin(0.5 * yaw)])
 
 
-class NutAssembly(Env):
+class NutAssembly(mjcf.MjxTask):
     """Put the nut over the peg (``assets/nut.xml``; "the report": the Residual Policy Learning
     report, appendix A.3; robosuite's NutAssembly with its round nut where the report is silent).
 
@@ -76,13 +76,8 @@ class NutAssembly(Env):
 
     def __init__(self, **overrides):
         cfg = build_config(NutConfig, NUT_ASSEMBLY, overrides)
-        self.cfg = cfg
+        super().__init__(cfg, "envs.nut", "nut.xml")
         self.relabelable = cfg.reward_type != "staged"
-        self.episode_length = cfg.episode_length
-        self.dt = cfg.n_substeps * cfg.timestep
-        self.mj_model = mjcf.load_model("envs.nut", "nut.xml", timestep=cfg.timestep,
-                                        solver_iterations=cfg.solver_iterations, ls_iterations=cfg.ls_iterations)
-        self.mjx_model = mjx.put_model(self.mj_model)
         m = self.mj_model
         joint = lambda n: (int(m.joint(n).qposadr[0]), int(m.joint(n).dofadr[0]))
         self._grip_q = jnp.asarray([joint(n)[0] for n in ("grip_x", "grip_y", "grip_z")])

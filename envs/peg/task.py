@@ -12,7 +12,7 @@ import jax.numpy as jnp
 from envs.mjx_quiet import mjx
 
 from envs import mjcf
-from envs.env import Env, EnvState
+from envs.env import EnvState
 from envs.options import build_config
 from envs.peg import geometry as geo
 from envs.peg.options import (DISPLACEMENT, HOLE_HAND, PEG_HAND, PEG_IN_HOLE, PEG_LENGTH, ROTATION, WORKSPACE,
@@ -23,7 +23,7 @@ ACTION_SIZE = 12
 HANDS = ("peg_hand", "hole_hand")
 
 
-class PegInHole(Env):
+class PegInHole(mjcf.MjxTask):
     """Insert the peg through the panel's hole ("the report": the Residual Policy Learning
     report, appendix A.3; robosuite's TwoArmPegInHole where the report is silent).
 
@@ -41,7 +41,7 @@ class PegInHole(Env):
     random axis (robosuite starts from fixed arm joint angles plus noise). The peg sits in its
     hand with a grasp error, unobserved: its base shifted by U(-grasp_offset, grasp_offset)
     along each of the hand's x and y, and its axis tilted by U(0, grasp_tilt) rad about a
-    random axis across it (``EnvState.info["grasp"]``, applied to the peg geom's pose in the
+    random axis across it (``EnvState.info["params"]``, applied to the peg geom's pose in the
     MJX model; robosuite's peg is fixed in the gripper: ``grasp_offset = grasp_tilt = 0``).
     With the defaults (2 cm, 0.1 rad) the offset can exceed the hole's 1 cm clearance.
 
@@ -78,12 +78,7 @@ class PegInHole(Env):
 
     def __init__(self, **overrides):
         cfg = build_config(PegConfig, PEG_IN_HOLE, overrides)
-        self.cfg = cfg
-        self.episode_length = cfg.episode_length
-        self.dt = cfg.n_substeps * cfg.timestep
-        self.mj_model = mjcf.load_model("envs.peg", "peg.xml", timestep=cfg.timestep,
-                                        solver_iterations=cfg.solver_iterations, ls_iterations=cfg.ls_iterations)
-        self.mjx_model = mjx.put_model(self.mj_model)
+        super().__init__(cfg, "envs.peg", "peg.xml")
         m = self.mj_model
         self._bodies = jnp.asarray([m.body(n).id for n in HANDS])
         self._peg = m.geom("peg").id
@@ -121,9 +116,10 @@ class PegInHole(Env):
     def nominal_grasp(self) -> dict:
         return {"offset": jnp.zeros((3,), jnp.float32), "quat": jnp.array([1.0, 0.0, 0.0, 0.0], jnp.float32)}
 
-    def model_for(self, grasp: dict) -> mjx.Model:
-        """The MJX model with the peg where this episode's grasp puts it in its hand."""
-        m, c = self.mjx_model, self.cfg
+    def model_for(self, params: dict) -> mjx.Model:
+        """The MJX model with the peg where this episode's grasp (``params``: its ``offset`` and
+        ``quat``) puts it in its hand."""
+        m, c, grasp = self.mjx_model, self.cfg, params
         if c.grasp_offset == 0.0 and c.grasp_tilt == 0.0:
             return m  # the nominal grasp stays a constant, shared by all envs under vmap
         centre = grasp["offset"] + geo.rotate(grasp["quat"], jnp.array([0.0, 0.0, 0.5 * PEG_LENGTH], jnp.float32))
@@ -152,7 +148,7 @@ class PegInHole(Env):
         data = mjx.kinematics(self.model_for(grasp), data)
         zero = jnp.zeros((), jnp.float32)
         return EnvState(data=data, obs=self._obs(data), reward=zero, done=zero, truncated=zero,
-                        metrics=self._metrics(data), info={"grasp": grasp})
+                        metrics=self._metrics(data), info={"params": grasp})
 
     def step(self, state: EnvState, action: jax.Array) -> EnvState:
         if jnp.shape(action) != (self.action_size,):
@@ -166,7 +162,7 @@ class PegInHole(Env):
         target_quat = target_quat / geo.norm(target_quat)[:, None]
         data = data.replace(mocap_pos=data.mocap_pos.at[self._mocap].set(target_pos),
                             mocap_quat=data.mocap_quat.at[self._mocap].set(target_quat))
-        model = self.model_for(state.info["grasp"])
+        model = self.model_for(state.info["params"])
         data = jax.lax.fori_loop(0, self.cfg.n_substeps, lambda _, d: mjx.step(model, d), data)
         metrics = self._metrics(data)
         reward = metrics["reward_dense"] if self.cfg.reward_type == "dense" else metrics["is_success"] - 1.0

@@ -13,15 +13,10 @@ from envs.mjx_quiet import mjx
 from mujoco.mjx._src import support  # contact_force: no public MJX equivalent yet
 
 from envs import mjcf
-from envs.env import Env, EnvState
+from envs.env import EnvState
 from envs.options import build_config
 from envs.pusher import kinematics, spec, trajectory
 from envs.pusher.options import _REGISTRY_NAME, POLICY1, POLICY2, PusherConfig, _registry
-
-
-def _load_model(cfg: PusherConfig) -> mujoco.MjModel:
-    return mjcf.load_model("envs.pusher", "pusher.xml", timestep=cfg.timestep,
-                           solver_iterations=cfg.solver_iterations, ls_iterations=cfg.ls_iterations)
 
 
 def _check_spec(m: mujoco.MjModel) -> None:
@@ -69,7 +64,7 @@ def rotation_error_pct(achieved, desired, start):
     return 100.0 * jnp.abs(achieved[..., 2] - desired[..., 2]) / jnp.maximum(turn, 1e-6)
 
 
-class PusherTask(Env):
+class PusherTask(mjcf.MjxTask):
     r"""Shared pusher machinery ("the paper": Chen, Dai and Kövecses' pusher paper); subclasses set
     ``DEFAULTS`` (final pose and angle range).
 
@@ -141,13 +136,9 @@ class PusherTask(Env):
 
     def __init__(self, **overrides):
         cfg = build_config(PusherConfig, self.DEFAULTS, overrides)
-        self.cfg = cfg
-        self.episode_length = cfg.episode_length
-        self.dt = cfg.n_substeps * cfg.timestep
-        self.mj_model = _load_model(cfg)
+        super().__init__(cfg, "envs.pusher", "pusher.xml")
         m = self.mj_model
         _check_spec(m)
-        self.mjx_model = mjx.put_model(m)
         self._arm_q = np.array([m.joint(f"joint{i}").qposadr[0] for i in (1, 2, 3)])
         self._arm_v = np.array([m.joint(f"joint{i}").dofadr[0] for i in (1, 2, 3)])
         box = ("obj_x", "obj_y", "obj_yaw")

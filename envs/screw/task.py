@@ -12,19 +12,12 @@ import numpy as np
 from envs.mjx_quiet import mjx
 
 from envs import mjcf
-from envs.env import Env, EnvState
+from envs.env import EnvState
 from envs.options import build_config
 from envs.screw.options import TIGHTEN, UNSCREW, ScrewConfig
 
 GAMMA = 0.99  # the Twist-RL report's section 4.2; the discount to use in this task's configs
 OBS_SIZE = 8
-
-
-def load_model(cfg: ScrewConfig) -> mujoco.MjModel:
-    model = mjcf.load_model("envs.screw", "cap.xml", timestep=cfg.timestep,
-                            solver_iterations=cfg.solver_iterations, ls_iterations=cfg.ls_iterations)
-    model.dof_damping[model.joint("cap_hinge").dofadr[0]] = cfg.damping
-    return model
 
 
 def quat_mul(a: jax.Array, b: jax.Array) -> jax.Array:
@@ -33,7 +26,7 @@ def quat_mul(a: jax.Array, b: jax.Array) -> jax.Array:
     return jnp.concatenate([jnp.reshape(aw * bw - jnp.dot(av, bv), (1,)), aw * bv + bw * av + jnp.cross(av, bv)])
 
 
-class ScrewCap(Env):
+class ScrewCap(mjcf.MjxTask):
     """Unscrew the cap by ``turns`` turns (``direction`` +1; "the report": the Twist-RL report).
 
     Physics (``assets/cap.xml``). The cap body carries a hinge and a slide about the same axis,
@@ -120,14 +113,10 @@ class ScrewCap(Env):
 
     def __init__(self, **overrides):
         cfg = build_config(ScrewConfig, self.DEFAULTS, overrides)
-        self.cfg = cfg
+        super().__init__(cfg, "envs.screw", "cap.xml")
         # HER recomputes the reward, not the termination: ending at the original goal's success
         # would mark relabelled transitions terminal at a goal they never reached.
         self.relabelable = cfg.success_reward == "every_step" and not cfg.terminate_on_success
-        self.episode_length = cfg.episode_length
-        self.dt = cfg.n_substeps * cfg.timestep
-        self.mj_model = load_model(cfg)
-        self.mjx_model = mjx.put_model(self.mj_model)
         m = self.mj_model
         self._bottle = m.body("bottle").id
         self._cap = m.body("cap").id
@@ -142,6 +131,9 @@ class ScrewCap(Env):
         mujoco.mju_quatZ2Vec(base, np.asarray(cfg.axis, np.float64))
         self._base_quat = jnp.asarray(base, jnp.float32)
         self._data0 = mjx.make_data(self.mjx_model)
+
+    def edit_model(self, model: mujoco.MjModel) -> None:
+        model.dof_damping[model.joint("cap_hinge").dofadr[0]] = self.cfg.damping
 
     # ---- randomisation -------------------------------------------------------------------
     def _sample_params(self, key: jax.Array) -> dict:
