@@ -55,6 +55,20 @@ RETURN_DROP = 0.05
 reference's magnitude, and still be kept (the guard on tasks whose success saturates: the
 screw cap's torque, the pusher's errors)."""
 
+FROZEN_TARGET_SPEEDUP = 10
+"""While the gate holds the actor frozen, every target update counts as this many: the target
+networks average with ``polyak ** FROZEN_TARGET_SPEEDUP`` instead of ``polyak``. The critic then
+evaluates one fixed policy, so its targets need not lag to stay stable, and the lag is what
+sets the gate's wait: a value ``1 / (1 - gamma)`` steps long needs about that many target time
+constants to propagate (docs/residual_recipe.md, "The critic's warm-up")."""
+
+
+def target_coef(polyak: jax.Array, actor_on: jax.Array) -> jax.Array:
+    """The target networks' averaging coefficient: ``polyak`` once the actor trains,
+    ``polyak ** FROZEN_TARGET_SPEEDUP`` while the gate holds it frozen."""
+    return jnp.where(actor_on, polyak, polyak ** FROZEN_TARGET_SPEEDUP)
+
+
 # AlgoState fields that make up the policy side (kept or restored together).
 ACTOR_FIELDS = ("actor", "target_actor", "actor_opt", "log_alpha", "alpha_opt", "controller")
 

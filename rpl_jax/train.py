@@ -397,7 +397,7 @@ def update_on(setup: Setup, ts: TrainState, tr: dict, k_update: jax.Array,
     if setup.loop.target_update == "step":
         # With a delayed actor (TD3) the targets move with it, every policy_delay-th step
         # (Fujimoto et al. 2018), also while the critic gate holds the actor still.
-        moved = update_targets(algo, ts.hp.polyak)
+        moved = update_targets(algo, critic_gate.target_coef(ts.hp.polyak, ts.gate.actor_on))
         due = actor_gate(jnp.bool_(True), ts.algo.step, setup.algo.policy_delay)
         algo = jax.tree_util.tree_map(lambda new, old: jnp.where(due, new, old), moved, algo)
     ok = jnp.all(jnp.stack([jnp.isfinite(v) for v in metrics.values()])) & ready
@@ -460,7 +460,7 @@ def learn(setup: Setup, ts: TrainState, key: jax.Array, learning: jax.Array | bo
     skipped ones."""
     algo, update_metrics = updates(setup, ts, key, learning)
     if setup.loop.target_update == "cycle":
-        algo = update_targets(algo, ts.hp.polyak)
+        algo = update_targets(algo, critic_gate.target_coef(ts.hp.polyak, ts.gate.actor_on))
     skipped = update_metrics.pop("skipped_updates")
     applied = jnp.sum(1.0 - skipped)
     # Means over the updates that were applied (a skipped update's metrics are not finite).

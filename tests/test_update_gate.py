@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rpl_jax import config
+from rpl_jax import config, critic_gate
 from rpl_jax.algos.common import adam_step, gated_adam_step, ADAM
 from rpl_jax.testing import probe_envs
 from rpl_jax.testing.jaxprs import primitive_names
@@ -65,3 +65,25 @@ def test_per_step_targets_move_with_tds_delayed_actor(algo, moves):
                                                             jax.tree_util.tree_leaves(ts.algo.critic)))
         ts = ts.replace(algo=algo_state)
     assert moved == moves
+
+
+@pytest.mark.parametrize("actor_on", [True, False])
+def test_targets_follow_ten_times_faster_while_the_gate_holds_the_actor(actor_on):
+    # While frozen the critic evaluates one fixed policy: each target update counts as
+    # FROZEN_TARGET_SPEEDUP of them (critic_gate.target_coef); once the actor trains, polyak.
+    overrides = ["algo.name=ddpg", "algo.hidden=16", "algo.depth=1", "algo.batch_size=8", "train.num_envs=4",
+                 "train.eval.envs=2", "train.buffer_size=200", "train.her_strategy=none",
+                 "algo.target_update=step", "algo.polyak=0.9"]
+    trainer = one_run(make_train(config.load(None, overrides, check_env=False), probe_envs.ConstantReward()))
+    setup = trainer.setup
+    ts = trainer.init(jax.random.key(0))
+    ts, _ = jax.jit(lambda s, k: collect(setup, s, k))(ts, jax.random.key(1))
+    ts = ts.replace(gate=ts.gate.replace(actor_on=jnp.asarray(actor_on)))
+    algo_state, metrics = jax.jit(lambda s, k: update(setup, s, k))(ts, jax.random.key(2))
+    assert float(metrics["skipped_updates"]) == 0.0
+    coef = 0.9 if actor_on else 0.9 ** critic_gate.FROZEN_TARGET_SPEEDUP
+    assert critic_gate.FROZEN_TARGET_SPEEDUP > 1
+    for t0, online, t1 in zip(jax.tree_util.tree_leaves(ts.algo.target_critic),
+                              jax.tree_util.tree_leaves(algo_state.critic),
+                              jax.tree_util.tree_leaves(algo_state.target_critic)):
+        np.testing.assert_allclose(t1, coef * t0 + (1 - coef) * online, rtol=1e-5, atol=1e-6)
