@@ -8,3 +8,7 @@ env:
   controller: slap
 algo:
   residual: true
+# On a GPU four times the base's updates (2,000 per cycle, ~80 replays per new transition):
+# measured on one H200, benchmarks/NOTES.md ("The residual at four times the updates").
+accelerator:
+  train.updates_per_cycle: 2000

@@ -4,3 +4,7 @@
 base: rpl_ddpg_her_slap.yaml
 env:
   controller: slap_tuned
+# Its measured runs (benchmarks/RESULTS.md) used the Push base's 500 updates per cycle, not the
+# 2,000 of rpl_ddpg_her_slap.yaml.
+accelerator:
+  train.updates_per_cycle: 500
