@@ -156,7 +156,7 @@ def initial_policy(cfg: config_lib.Config, env: Any, controller: Controller | No
     normaliser statistics and the config's coefficients. Nothing is compiled."""
     if controller is not None and cfg.env.controller_params:
         controller = with_params(controller, cfg.env.controller_params)
-    algo = make_algo(cfg.algo, env.action_size)
+    algo = make_algo(cfg.algo, env.action_size, config_lib.init_log_std(cfg.algo))
     hp = config_lib.hparams(cfg, env.action_size)
     goal = bool(env.goal_conditioned)
     obs_shapes = jax.eval_shape(env.reset, jax.random.key(0)).obs

@@ -37,7 +37,7 @@ from rpl_jax import controller_learning, critic_gate, her, sharding
 from rpl_jax.algos import Algo, AlgoState, Batch, HParams, make_algo
 from rpl_jax.algos.common import actor_gate, update_targets
 from rpl_jax.buffer import BufferState, EpisodeBuffer, tree_nbytes
-from rpl_jax.config import Config, hparams, trainable_controller_errors
+from rpl_jax.config import Config, hparams, init_log_std, trainable_controller_errors
 from rpl_jax.controller_params import with_params
 from rpl_jax.normalizer import update_stats
 from rpl_jax.policy import ResidualPolicy, initial_norm, input_size, observation_input
@@ -225,7 +225,7 @@ def make_setup(cfg: Config, env: Env, controller: Controller | None = None) -> S
         phases = Phases(venv, loop.eval_chunks)
     buffer = make_sharded_buffer(t.buffer_size // T, T, t.num_envs, shards)
     return Setup(loop=loop, residual=ResidualFeatures.of(cfg), env=env, controller=controller, venv=venv,
-                 algo=make_algo(a, env.action_size), buffer=buffer, goal=goal, obs_shapes=obs_shapes,
+                 algo=make_algo(a, env.action_size, init_log_std(a)), buffer=buffer, goal=goal, obs_shapes=obs_shapes,
                  x_dim=int(x_dim), placement=placement, phases=phases)
 
 

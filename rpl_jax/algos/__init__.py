@@ -10,7 +10,7 @@ from rpl_jax.algos.td3 import make_td3
 NAMES = ("ddpg", "td3", "sac")
 
 
-def make_algo(cfg, action_size: int) -> Algo:
+def make_algo(cfg, action_size: int, init_log_std: float = 0.0) -> Algo:
     """Builds the learner named by ``cfg.name`` (an :class:`~rpl_jax.config.AlgoConfig`).
 
     In residual mode the actor's last layer is zero-initialised, so the residual starts at 0.
@@ -22,7 +22,7 @@ def make_algo(cfg, action_size: int) -> Algo:
         return make_td3(hidden, action_size, cfg.residual, cfg.policy_delay)
     if cfg.name == "sac":
         return make_sac(hidden, action_size, cfg.residual, cfg.learn_alpha, cfg.log_std_min, cfg.log_std_max,
-                        cfg.init_log_std)
+                        init_log_std)
     raise ValueError(f"unknown algo {cfg.name!r}; valid: {', '.join(NAMES)}")
 
 

@@ -67,6 +67,7 @@ from rpl_jax.config.schema import (
     keys,
     leaf_fields,
     residual_scale,
+    init_log_std,
     static_config,
     section,
     static_hash,
@@ -87,7 +88,7 @@ __all__ = [
     "Dumper", "DuplicateKeyError", "EnvConfig", "EvalConfig", "HParam", "Loader", "Range", "Spec", "TrainConfig",
     "apply_overrides", "constrains", "constraint_docs", "default_backend", "divisibility_errors", "dump", "field",
     "field_errors", "flat", "from_dict", "holds", "hparams", "keys", "leaf_fields", "load", "read_config", "read_yaml",
-    "residual_scale", "resolve", "safe_dump", "section", "static_config", "static_hash", "subsection",
+    "init_log_std", "residual_scale", "resolve", "safe_dump", "section", "static_config", "static_hash", "subsection",
     "switches_on", "to_nested", "trainable_controller_errors", "traced", "upgrade_resolved", "value_errors",
     "value_of", "with_moved_keys", "with_value", "without_off_switches", "yaml_value",
 ]

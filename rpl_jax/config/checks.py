@@ -11,7 +11,8 @@ import typing
 from typing import Any, Callable
 
 from envs.validation import did_you_mean, shown
-from rpl_jax.config.schema import MOVED, RETIRED, SECTIONS, SPECS, AlgoConfig, Config, EnvConfig, subsection, value_of
+from rpl_jax.config.schema import (MOVED, RETIRED, SECTIONS, SPECS, AlgoConfig, Config, EnvConfig, init_log_std, subsection,
+                                    value_of)
 
 
 def _numeric(value: Any) -> bool:
@@ -133,10 +134,12 @@ def _sac_rules(cfg: Config) -> list[str]:
     a, errors = cfg.algo, []
     if isinstance(a.log_std_min, float) and isinstance(a.log_std_max, float) and a.log_std_min >= a.log_std_max:
         errors.append(f"algo.log_std_min: must be < algo.log_std_max, got {a.log_std_min} >= {a.log_std_max}")
-    if (all(isinstance(v, float) for v in (a.log_std_min, a.log_std_max, a.init_log_std))
-            and not a.log_std_min <= a.init_log_std <= a.log_std_max):
+    std0 = init_log_std(a) if a.init_log_std is None or isinstance(a.init_log_std, float) else None
+    if (all(isinstance(v, float) for v in (a.log_std_min, a.log_std_max, std0))
+            and not a.log_std_min <= std0 <= a.log_std_max):
+        shown = a.init_log_std if a.init_log_std is not None else f"null (in force: {std0:.3f})"
         errors.append(f"algo.init_log_std: must be in [algo.log_std_min, algo.log_std_max] = "
-                      f"[{a.log_std_min}, {a.log_std_max}], got {a.init_log_std}")
+                      f"[{a.log_std_min}, {a.log_std_max}], got {shown}")
     if a.name == "sac" and a.learn_alpha is True and isinstance(a.init_alpha, float) and a.init_alpha <= 0:
         errors.append("algo.init_alpha: must be > 0 when algo.learn_alpha is true")
     return errors

@@ -185,9 +185,11 @@ class AlgoConfig:
     """SAC: lower clip of the actor's log std (A.2)."""
     log_std_max: float = field(2.0)
     """SAC: upper clip of the actor's log std (A.2)."""
-    init_log_std: float = field(0.0)
+    init_log_std: float | None = field(None)
     """SAC: offset added to the actor's log std output, so at initialisation (last layer zero
-    in residual mode) the Gaussian's std is exp(init_log_std) (0: std 1 before tanh)."""
+    in residual mode) the Gaussian's std before the tanh is exp(init_log_std); null means 0
+    (std 1) from scratch and log(0.2) in residual mode, a residual exploring about 0.2 of its
+    range as DDPG's noise does (docs/residual_recipe.md)."""
     obs_clip: float = traced(200.0, range=POSITIVE)
     """Raw observations and goals are clipped to [-obs_clip, obs_clip] before normalising."""
     norm_clip: float = traced(5.0, range=POSITIVE)
@@ -472,6 +474,18 @@ def residual_scale(a: AlgoConfig) -> float:
     if a.residual_scale is not None:
         return a.residual_scale
     return RESIDUAL_SCALE if a.residual else 1.0
+
+
+RESIDUAL_LOG_STD = math.log(0.2)
+"""``algo.init_log_std`` when null for a SAC residual (docs/residual_recipe.md)."""
+
+
+def init_log_std(a: AlgoConfig) -> float:
+    """SAC's initial log std in force: ``algo.init_log_std``, or when null
+    :data:`RESIDUAL_LOG_STD` for a residual and 0 otherwise."""
+    if a.init_log_std is not None:
+        return a.init_log_std
+    return RESIDUAL_LOG_STD if a.residual and a.name == "sac" else 0.0
 
 
 def hparams(cfg: Config, action_size: int) -> HParams:
