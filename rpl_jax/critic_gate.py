@@ -58,8 +58,8 @@ screw cap's torque, the pusher's errors)."""
 FROZEN_TARGET_SPEEDUP = 10
 """While the gate holds the actor frozen, every target update counts as this many: the target
 networks average with ``polyak ** FROZEN_TARGET_SPEEDUP`` instead of ``polyak``. The critic then
-evaluates one fixed policy, so its targets need not lag to stay stable, and the lag is what
-sets the gate's wait: a value ``1 / (1 - gamma)`` steps long needs about that many target time
+evaluates one fixed policy, so its targets need not lag behind a moving actor, and the lag is
+what sets the gate's wait: a return about ``1 / (1 - gamma)`` steps long takes many target time
 constants to propagate (docs/residual_recipe.md, "The critic's warm-up")."""
 
 
