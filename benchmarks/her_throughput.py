@@ -245,7 +245,7 @@ def main(argv=None) -> int:
         return os.path.join(args.trace, f"{kind}_{batch}") if args.trace else None
 
     def emit(row):
-        row.update(config=args.config, strategy=base.train.her_strategy)
+        row.update(config=args.config, strategy=base.train.her.strategy)
         rows.append(row)
         print(json.dumps(row), flush=True)
 
@@ -286,7 +286,7 @@ def main(argv=None) -> int:
     meta = {"device": str(jax.devices()[0].device_kind), "platform": jax.devices()[0].platform,
             "jax": jax.__version__, "mujoco": mujoco.__version__, "python": platform.python_version(),
             "config": args.config, "set": args.set, "env": base.env.name, "episode_length": T,
-            "her_strategy": base.train.her_strategy, "her_k": base.train.her_k, "argv": sys.argv[1:]}
+            "her_strategy": base.train.her.strategy, "her_k": base.train.her.k, "argv": sys.argv[1:]}
     print(json.dumps(meta))
     if args.out:
         with open(args.out, "w") as f:

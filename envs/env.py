@@ -118,7 +118,7 @@ class Env(abc.ABC):
         desired)`` of that step alone and the episode never terminates on the goal, so HER may
         relabel it (HER recomputes the reward, not ``terminated``); False where the reward
         depends on the episode's history or a goal's success ends the episode (training then
-        requires ``train.her_strategy: none``).
+        requires ``train.her.strategy: none``).
     """
 
     action_size: int

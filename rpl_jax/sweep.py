@@ -82,7 +82,9 @@ class Sweep:
 def _point_name(values: dict) -> str:
     if not values:
         return "base"
-    short = [k.split(".")[-1] for k in values]
+    # The key's last name; a key of a nested section of the schema keeps its section (her.k).
+    short = [".".join(k.split(".")[-2:]) if k.split(".")[0] in ("algo", "train") and k.count(".") == 2
+             else k.split(".")[-1] for k in values]
     parts = []
     for (key, value), s in zip(values.items(), short):
         label = s if short.count(s) == 1 else key

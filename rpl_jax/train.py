@@ -98,7 +98,7 @@ class Loop:
         t, a = cfg.train, cfg.algo
         return cls(num_envs=t.num_envs, num_eval_envs=t.eval.envs, cycles_per_epoch=t.cycles_per_epoch,
                    updates_per_cycle=t.updates_per_cycle, epochs=t.epochs, eval_every=t.eval.every,
-                   batch_size=a.batch_size, her_strategy=t.her_strategy, target_update=a.target_update,
+                   batch_size=a.batch_size, her_strategy=t.her.strategy, target_update=a.target_update,
                    norm_eps=a.norm_eps)
 
 
@@ -172,10 +172,10 @@ def task_errors(cfg: Config, env: Env, controller: Controller | None) -> list[st
         errors.append("algo.residual is true but no controller was given")
     if controller is not None and not a.residual:
         errors.append(f"controller {controller.name!r} given but algo.residual is false")
-    if not env.goal_conditioned and t.her_strategy != "none":
-        errors.append(f"train.her_strategy={t.her_strategy!r} needs a goal-conditioned task; use 'none'")
-    elif t.her_strategy != "none" and not env.unwrapped.relabelable:
-        errors.append(f"train.her_strategy={t.her_strategy!r}: this task's reward depends on the episode's "
+    if not env.goal_conditioned and t.her.strategy != "none":
+        errors.append(f"train.her.strategy={t.her.strategy!r} needs a goal-conditioned task; use 'none'")
+    elif t.her.strategy != "none" and not env.unwrapped.relabelable:
+        errors.append(f"train.her.strategy={t.her.strategy!r}: this task's reward depends on the episode's "
                       "history (e.g. a success bonus paid once) or its episodes end at the goal's success "
                       "(HER would keep that termination for the new goal), so HER cannot relabel it; use 'none'")
     if capacity >= 2**31:

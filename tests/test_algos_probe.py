@@ -27,7 +27,7 @@ def probe_config(algo: str, bootstraps: bool):
     overrides = [f"algo.name={algo}", "algo.hidden=32", "algo.depth=2", "algo.batch_size=64", "algo.action_l2=0",
                  f"algo.gamma={GAMMA}", "algo.target_update=step", "algo.polyak=0.9", "train.num_envs=16",
                  "train.eval.envs=2", "train.cycles_per_epoch=10", "train.updates_per_cycle=25",
-                 "train.buffer_size=2000", "train.her_strategy=none"]
+                 "train.buffer_size=2000", "train.her.strategy=none"]
     if algo == "sac":
         # A fixed temperature: 0 where the target bootstraps (the analytic Q has no entropy
         # bonus), else 0.2 to keep exploring (one-step targets are r whatever alpha is).

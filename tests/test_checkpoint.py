@@ -194,14 +194,14 @@ def test_a_checkpoint_from_before_an_option_existed_resumes_with_its_default(run
     run = tmp_path / "old"
     shutil.copytree(runs["full"], run, ignore=shutil.ignore_patterns("checkpoints"))
     written = yaml.safe_load((run / "config.yaml").read_text())  # the run's own config.yaml too
-    _flatten_eval(written)
+    _flatten_moved(written)
     (run / "config.yaml").write_text(yaml.safe_dump(written))
     state, meta = checkpoint.read_state(runs["full"])
     del state["hp"]["warmup_steps"]
     state["hp"]["noise_spread"] = np.zeros_like(state["hp"]["gamma"])
     del meta["config"]["train"]["warmup_steps"]
     meta["config"]["algo"].update(noise_spread=0.0, observe_base=False, effective_residual=False)
-    _flatten_eval(meta["config"])
+    _flatten_moved(meta["config"])
     meta = dict(meta, static_hash="0123456789abcdef")
     del meta["digests"]  # nor the arrays' digests, recorded since
     cfg = config.load(str(runs["cfg"]), check_env=False)
@@ -221,17 +221,21 @@ def test_a_checkpoint_from_before_an_option_existed_resumes_with_its_default(run
     assert rc == 2 and "train.warmup_steps: 0 in the checkpoint, 100 now" in capsys.readouterr().err
 
 
-def _flatten_eval(raw: dict) -> None:
-    """The resolved config ``raw`` with ``train.eval`` at the keys it moved from (config.MOVED)."""
-    evaluation = raw["train"].pop("eval")
+def _flatten_moved(raw: dict) -> None:
+    """The resolved config ``raw`` with every moved key (config.MOVED: ``train.eval.*``,
+    ``train.her.*``) back at the key it moved from, its section gone."""
     for old, new in config.MOVED.items():
-        raw["train"][old.split(".")[1]] = evaluation[new.split(".")[2]]
+        section, sub, name = new.split(".")
+        raw[section][old.split(".")[1]] = raw[section][sub].pop(name)
+    for sub in {new.split(".")[1] for new in config.MOVED.values()}:
+        assert raw["train"].pop(sub) == {}
 
 
-def test_a_checkpoint_with_the_evaluation_keys_at_their_old_places_resumes(runs, tmp_path):
+def test_a_checkpoint_with_moved_keys_at_their_old_places_resumes(runs, tmp_path):
     _, meta = checkpoint.read_state(runs["full"])
-    _flatten_eval(meta["config"])
+    _flatten_moved(meta["config"])
     assert "eval" not in meta["config"]["train"] and meta["config"]["train"]["num_eval_envs"] == 4
+    assert "her" not in meta["config"]["train"] and meta["config"]["train"]["her_strategy"] == "future"
     cfg = config.load(str(runs["cfg"]), check_env=False)
     ckpt = checkpoint.Checkpointer(str(tmp_path / "run"), cfg, [0, 1])
     try:

@@ -159,11 +159,11 @@ def test_sweep_groups_split_on_static_settings(tmp_path):
     (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(TINY))
     path = tmp_path / "sweep.yaml"
     path.write_text(yaml.safe_dump({"base": "tiny.yaml", "grid": {
-        "algo.actor_lr": [0.001, 0.01], "algo.hidden": [8, 16], "train.her_k": [2.0, 4.0], "algo.name": ["td3"]}},
+        "algo.actor_lr": [0.001, 0.01], "algo.hidden": [8, 16], "train.her.k": [2.0, 4.0], "algo.name": ["td3"]}},
         sort_keys=False))
     groups = sweep.load_sweep(str(path)).groups()
     assert [[p.name for p in g] for g in groups] == [
-        [f"actor_lr={lr},hidden={h},her_k={k},name=td3" for lr in (0.001, 0.01) for k in (2.0, 4.0)] for h in (8, 16)]
+        [f"actor_lr={lr},hidden={h},her.k={k},name=td3" for lr in (0.001, 0.01) for k in (2.0, 4.0)] for h in (8, 16)]
 
 
 def test_sweep_runs_a_group_in_one_vmapped_call(tmp_path, capsys):

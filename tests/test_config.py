@@ -11,7 +11,7 @@ def test_defaults_are_seed_002_a1():
     a = cfg.algo
     assert (a.hidden, a.depth, a.actor_lr, a.critic_lr, a.batch_size, a.gamma, a.polyak) == (256, 3, 1e-3, 1e-3, 256, 0.98, 0.95)
     assert (a.random_eps, a.noise_eps, a.action_l2, a.obs_clip, a.norm_clip) == (0.3, 0.2, 1.0, 200.0, 5.0)
-    assert cfg.train.her_k == 4 and cfg.train.her_strategy == "future"
+    assert cfg.train.her.k == 4 and cfg.train.her.strategy == "future"
 
 
 def test_overrides_parse_values_and_scientific_notation():
@@ -188,3 +188,14 @@ def test_a_resolved_config_with_the_removed_switches_reads_unless_acting_read_on
     # The actor of a run with the controller's action in its input cannot act without it.
     with pytest.raises(ValueError, match=r"algo.observe_base: True: removed: .*cannot act without it"):
         config.upgrade_resolved({**now, "algo": {**now["algo"], "observe_base": True}})
+
+
+def test_the_her_keys_moved_into_their_section():
+    with pytest.raises(ValueError) as e:
+        config.load(None, ["train.her_strategy=none", "train.her_k=2"], check_env=False)
+    text = str(e.value)
+    assert "train.her_strategy: moved to train.her.strategy" in text and "train.her_k: moved to train.her.k" in text
+    old = {"env": {"name": "FetchPush"}, "algo": {"residual_scale": None},
+           "train": {"num_envs": 4, "her_strategy": "final", "her_k": 2.0}}
+    cfg = config.from_dict(config.upgrade_resolved(old), check_env=False)
+    assert cfg.train.her == config.HerConfig(strategy="final", k=2.0)

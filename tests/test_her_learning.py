@@ -15,7 +15,7 @@ SMALL = ["algo.hidden=64", "algo.depth=2", "algo.batch_size=128", "algo.target_u
 def eval_success_history(strategy: str, epochs: int = 6) -> list[float]:
     # Sparse reward with a 5 cm radius: random exploration almost never reaches the goal.
     env = PointGoal("sparse", threshold=0.05)
-    trainer = one_run(make_train(config.load(None, SMALL + [f"train.her_strategy={strategy}"], check_env=False), env))
+    trainer = one_run(make_train(config.load(None, SMALL + [f"train.her.strategy={strategy}"], check_env=False), env))
     ts, history = trainer.init(jax.random.key(0)), []
     for _ in range(epochs):
         ts, m = trainer.epoch(ts)

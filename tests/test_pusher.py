@@ -203,7 +203,7 @@ def test_feedback_controller_corrects_the_rotation(episodes):
 
 def test_force_reward_is_not_relabelable():
     env = envs.make("PusherPolicy2", reward_type="force")
-    with pytest.raises(ValueError, match="her_strategy=none"):
+    with pytest.raises(ValueError, match="her.strategy=none"):
         env.compute_reward(jnp.zeros(3), jnp.ones(3))
 
 
@@ -238,7 +238,7 @@ def test_a_stateful_controller_cannot_drive_the_masked_joints(monkeypatch):
 def test_seed_configs_load(policy):
     cfg = load(f"configs/pusher/policy{policy}_ddpg.yaml")
     assert (cfg.algo.hidden, cfg.algo.depth, cfg.algo.actor_lr, cfg.algo.critic_lr) == (32, 3, 1e-3, 1e-3)
-    assert cfg.algo.residual and cfg.env.controller == "baseline" and cfg.train.her_strategy == "none"
+    assert cfg.algo.residual and cfg.env.controller == "baseline" and cfg.train.her.strategy == "none"
     env = envs.make(cfg.env.name, **cfg.env.overrides)
     assert env.episode_length == 500 and env.cfg.reward_type == "force"
 

@@ -36,7 +36,7 @@ def filled(env, sets, controller=None):
 @pytest.mark.parametrize("env, sets, controller", [
     (PointGoal(), ["algo.target_update=step"], None),
     (PointGoal(), ["train.replay_shards=2"], None),
-    (ObsReward(), ["train.her_strategy=none"], None),
+    (ObsReward(), ["train.her.strategy=none"], None),
     # A residual over a stateful, random controller.
     (PointGoal(), ["algo.residual=true", "env.controller=sticky_point"], sticky_point()),
 ], ids=["her", "her-sharded", "plain", "residual-stateful"])

@@ -168,8 +168,8 @@ def test_success_paid_once_sums_to_the_bonus_and_blocks_her():
     assert not env.relabelable and envs.make("ScrewCap").relabelable
 
     from rpl_jax import config, train
-    cfg = config.load("configs/screw/rpl_td3.yaml", ["env.overrides.success_reward=once", "train.her_strategy=future"])
-    with pytest.raises(ValueError, match="her_strategy='future'.*history"):
+    cfg = config.load("configs/screw/rpl_td3.yaml", ["env.overrides.success_reward=once", "train.her.strategy=future"])
+    with pytest.raises(ValueError, match="her.strategy='future'.*history"):
         train.make_setup(cfg, env, envs.make_controller("ScrewCap", "pd"))
 
 
@@ -180,8 +180,8 @@ def test_terminating_on_success_is_not_relabelable():
     env = envs.make("ScrewCap", terminate_on_success=True)
     assert not env.relabelable
     cfg = config.load("configs/screw/rpl_td3.yaml", ["env.overrides.terminate_on_success=true",
-                                                     "train.her_strategy=future"])
-    with pytest.raises(ValueError, match="her_strategy='future'.*end at the goal"):
+                                                     "train.her.strategy=future"])
+    with pytest.raises(ValueError, match="her.strategy='future'.*end at the goal"):
         train.make_setup(cfg, env, envs.make_controller("ScrewCap", "pd"))
 
 

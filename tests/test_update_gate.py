@@ -18,7 +18,7 @@ from rpl_jax.train import make_train, update
 @pytest.mark.parametrize("algo", ["ddpg", "td3", "sac"])
 def test_one_update_of_an_unbatched_run_has_no_conditional(algo):
     overrides = [f"algo.name={algo}", "algo.hidden=16", "algo.depth=1", "algo.batch_size=8", "train.num_envs=4",
-                 "train.eval.envs=2", "train.buffer_size=200", "train.her_strategy=none"]
+                 "train.eval.envs=2", "train.buffer_size=200", "train.her.strategy=none"]
     if algo == "sac":
         overrides.append("algo.learn_alpha=true")  # its temperature step is gated too
     trainer = one_run(make_train(config.load(None, overrides, check_env=False), probe_envs.ConstantReward()))
@@ -48,7 +48,7 @@ def test_per_step_targets_move_with_tds_delayed_actor(algo, moves):
     # target_update=step: DDPG averages its targets at every update; TD3 (policy_delay 2) only
     # at the updates that move its actor (Fujimoto et al. 2018).
     overrides = [f"algo.name={algo}", "algo.hidden=16", "algo.depth=1", "algo.batch_size=8", "train.num_envs=4",
-                 "train.eval.envs=2", "train.buffer_size=200", "train.her_strategy=none",
+                 "train.eval.envs=2", "train.buffer_size=200", "train.her.strategy=none",
                  "algo.target_update=step"]
     trainer = one_run(make_train(config.load(None, overrides, check_env=False), probe_envs.ConstantReward()))
     setup = trainer.setup
@@ -72,7 +72,7 @@ def test_targets_follow_ten_times_faster_while_the_gate_holds_the_actor(actor_on
     # While frozen the critic evaluates one fixed policy: each target update counts as
     # FROZEN_TARGET_SPEEDUP of them (critic_gate.target_coef); once the actor trains, polyak.
     overrides = ["algo.name=ddpg", "algo.hidden=16", "algo.depth=1", "algo.batch_size=8", "train.num_envs=4",
-                 "train.eval.envs=2", "train.buffer_size=200", "train.her_strategy=none",
+                 "train.eval.envs=2", "train.buffer_size=200", "train.her.strategy=none",
                  "algo.target_update=step", "algo.polyak=0.9"]
     trainer = one_run(make_train(config.load(None, overrides, check_env=False), probe_envs.ConstantReward()))
     setup = trainer.setup

@@ -29,8 +29,7 @@ train:
   cycles_per_epoch: 5
   updates_per_cycle: 40
   buffer_size: 200000
-  her_strategy: future
-  her_k: 4
+  her: {strategy: future, k: 4}
 # Applied when JAX runs on a GPU (rpl_jax.config.ACCELERATOR); --set still wins.
 accelerator:
   train.num_envs: 2048

@@ -28,8 +28,7 @@ train:
   cycles_per_epoch: 5
   updates_per_cycle: 40
   buffer_size: 200000
-  her_strategy: future
-  her_k: 4
+  her: {strategy: future, k: 4}
 # Applied when JAX runs on a GPU (rpl_jax.config.ACCELERATOR); --set still wins. A cycle brings
 # 512 envs x 50 steps = 25,600 new transitions for 500 updates of 1,024, so each transition is
 # replayed ~20 times (A.1: 100 transitions and 50 updates of 256 per worker, ~128).

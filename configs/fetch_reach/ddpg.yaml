@@ -21,5 +21,4 @@ train:
   cycles_per_epoch: 5
   updates_per_cycle: 160  # ~100 replays per new transition: 0.9 in under half the env steps of 40 (sweep_utd.yaml)
   buffer_size: 100000
-  her_strategy: future
-  her_k: 4
+  her: {strategy: future, k: 4}

@@ -13,7 +13,7 @@ train:
   epochs: 10
   cycles_per_epoch: 2
   updates_per_cycle: 400
-  her_strategy: none
+  her: {strategy: none}
 accelerator:
   train.num_envs: 256
   train.eval.envs: 256

@@ -26,7 +26,7 @@ train:
   cycles_per_epoch: 10
   updates_per_cycle: 50
   buffer_size: 1000000  # all 2,000 episodes
-  her_strategy: none
+  her: {strategy: none}
 # Applied when JAX runs on a GPU (rpl_jax.config.ACCELERATOR); --set still wins. 128 envs per
 # seed collect 128 episodes of 500 steps per cycle: the paper's 2,000 episodes after 16 cycles
 # (8 epochs); the 12 epochs below collect 3,072.

@@ -27,7 +27,7 @@ train:
   cycles_per_epoch: 5
   updates_per_cycle: 800  # 16 envs x 50 steps per cycle: one update per env step
   buffer_size: 200000
-  her_strategy: none
+  her: {strategy: none}
 # Applied when JAX runs on a GPU (rpl_jax.config.ACCELERATOR); --set still wins.
 # The same 256 sampled transitions per new one as on the CPU (1,024 x 1,600 per 128 x 50).
 accelerator:

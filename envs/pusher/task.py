@@ -113,7 +113,7 @@ class PusherTask(mjcf.MjxTask):
     **Reward** (``reward_type``): "force" is the paper's, ``-|lambda - F_d|`` (N) per step with
     ``F_d`` the designed force (:mod:`envs.pusher.trajectory`, for the ranges' midpoint mass and
     friction) and ``lambda`` the measured contact force; it is not a function of the goals, so
-    train it with ``train.her_strategy: none``. The goal forms work with HER: "sparse" ``-(not
+    train it with ``train.her.strategy: none``. The goal forms work with HER: "sparse" ``-(not
     success)``, "dense" ``-|achieved - desired|``. Success: final translation AND rotation errors
     under ``success_threshold`` percent.
 
@@ -304,7 +304,7 @@ class PusherTask(mjcf.MjxTask):
     def compute_reward(self, achieved_goal: jax.Array, desired_goal: jax.Array) -> jax.Array:
         if self.cfg.reward_type == "force":
             raise ValueError("reward_type 'force' is not a function of the goals, so HER cannot relabel "
-                             "it: use train.her_strategy=none, or reward_type 'sparse' / 'dense'")
+                             "it: use train.her.strategy=none, or reward_type 'sparse' / 'dense'")
         if self.cfg.reward_type == "sparse":
             return self.is_success(achieved_goal, desired_goal) - 1.0
         return -jnp.linalg.norm(achieved_goal - desired_goal, axis=-1).astype(jnp.float32)

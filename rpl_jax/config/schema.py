@@ -21,7 +21,7 @@ One cycle collects ``num_envs * T`` transitions (A.1 with 2 envs: 100 per cycle 
 transitions, so keep the ratio sane by raising ``algo.batch_size`` (e.g. 4096-16384; larger
 batches are nearly free on an accelerator) and ``train.updates_per_cycle`` together, and lower
 ``cycles_per_epoch``; ``buffer_size`` must then hold many cycles (>= 20 x num_envs x T).
-``her_k``, ``gamma`` and the learning rates need not change; polyak is per target update (see
+``train.her.k``, ``gamma`` and the learning rates need not change; polyak is per target update (see
 ``target_update``). The ratio decides how many env steps success takes: measured, 26 -> 102
 replays cut FetchReach's env steps to 0.9 by 1.5-2.5x (DDPG, TD3, SAC), and 20 -> 80 doubled
 FetchPickAndPlace's progress per env step from scratch (``benchmarks/NOTES.md``, "The
@@ -234,6 +234,16 @@ class EvalConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class HerConfig:
+    strategy: str = field("future", choices=("future", "final", "episode", "none"))
+    """Where relabelled goals come from: 'future' (a later step of the same episode), 'final'
+    (its last step), 'episode' (any of its steps), or 'none' (no relabelling: tasks without goals,
+    and rewards HER cannot recompute, the env's ``relabelable`` false)."""
+    k: float = traced(4.0, lambda k, cfg, n: _her_p(k, cfg.train.her.strategy), name="her_p", range=NON_NEGATIVE)
+    """Relabelled goals per real one; relabel probability 1 - 1/(1+k) (traced)."""
+
+
+@dataclasses.dataclass(frozen=True)
 class TrainConfig:
     num_envs: int = field(2, range=POSITIVE)
     """Training envs stepped in parallel; each cycle collects one full episode per env."""
@@ -253,10 +263,8 @@ class TrainConfig:
     until they are stored, as SAC's 10,000 random steps in the Residual Policy Learning report's
     appendix A.2. Counted in whole cycles: a cycle that starts before ``warmup_steps`` env
     steps acts at random, and updates begin in the cycle that reaches it. 0: off."""
-    her_strategy: str = field("future", choices=("future", "final", "episode", "none"))
-    """HER goal strategy: future | final | episode | none (none for non-goal tasks)."""
-    her_k: float = traced(4.0, lambda k, cfg, n: _her_p(k, cfg.train.her_strategy), name="her_p", range=NON_NEGATIVE)
-    """HER: relabelled goals per real one; relabel probability 1 - 1/(1+k)."""
+    her: HerConfig = section(HerConfig)
+    """Hindsight experience replay: its goal strategy and relabelling rate (``train.her.*``)."""
     seed: int = field(0, role=SEED)
     """Seed of the first run; run i of --seeds N uses seed + i."""
     checkpoint_every: int = field(10, role=RUN, range=NON_NEGATIVE)
@@ -338,7 +346,8 @@ RETIRED = {
 """Removed keys and what replaced them: a config naming one gets this error, not a did-you-mean."""
 
 MOVED = {"train.eval_mode": "train.eval.mode", "train.eval_every": "train.eval.every",
-         "train.num_eval_envs": "train.eval.envs"}
+         "train.num_eval_envs": "train.eval.envs", "train.her_strategy": "train.her.strategy",
+         "train.her_k": "train.her.k"}
 """Keys that moved, and their place now: a config naming one gets this error; a resolved config
 (a checkpoint's, an exported policy's) holding one reads as if at its new place (:func:`with_moved_keys`)."""
 
