@@ -27,7 +27,7 @@ algo:
   target_entropy: null
   log_std_min: -20.0
   log_std_max: 2.0
-  init_log_std: 0.0
+  init_log_std: null
   obs_clip: 200.0
   norm_clip: 5.0
   norm_eps: 0.01
@@ -42,7 +42,7 @@ train:
     mode: phase
     every: 1
     envs: 32
-  epochs: 6
+  epochs: 8
   cycles_per_epoch: 2
   updates_per_cycle: 400
   buffer_size: 200000
