@@ -83,8 +83,8 @@ def _point_name(values: dict) -> str:
     if not values:
         return "base"
     # The key's last name; a key of a nested section of the schema keeps its section (her.k).
-    short = [".".join(k.split(".")[-2:]) if k.split(".")[0] in ("algo", "train") and k.count(".") == 2
-             else k.split(".")[-1] for k in values]
+    short = [".".join(k.split(".")[-2:]) if k in config_lib.SPECS and k.count(".") == 2 else k.split(".")[-1]
+             for k in values]
     parts = []
     for (key, value), s in zip(values.items(), short):
         label = s if short.count(s) == 1 else key

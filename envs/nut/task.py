@@ -4,11 +4,9 @@ NutAssembly, the Residual Policy Learning report's section 5.4 and appendix A.3)
 
 from __future__ import annotations
 
-import math
 
 import jax
 import jax.numpy as jnp
-import mujoco
 from envs.mjx_quiet import mjx
 
 from envs import mjcf

@@ -134,7 +134,7 @@ def _sac_rules(cfg: Config) -> list[str]:
     a, errors = cfg.algo, []
     if isinstance(a.log_std_min, float) and isinstance(a.log_std_max, float) and a.log_std_min >= a.log_std_max:
         errors.append(f"algo.log_std_min: must be < algo.log_std_max, got {a.log_std_min} >= {a.log_std_max}")
-    std0 = init_log_std(a) if a.init_log_std is None or isinstance(a.init_log_std, float) else None
+    std0 = init_log_std(a) if a.init_log_std is None else a.init_log_std
     if (all(isinstance(v, float) for v in (a.log_std_min, a.log_std_max, std0))
             and not a.log_std_min <= std0 <= a.log_std_max):
         shown = a.init_log_std if a.init_log_std is not None else f"null (in force: {std0:.3f})"
