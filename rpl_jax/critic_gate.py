@@ -8,16 +8,21 @@ and FetchSlide everywhere). Two rules keep a run's policy safe:
 1. **Gate**: the actor is frozen (the policy is the controller) until the critic predicts the
    return that the deterministic policy's evaluation episodes actually get. At every
    evaluation, per episode of ``L`` valid steps, with ``Q`` the critic (the minimum of its
-   ensemble) at the stored step inputs and actions::
+   ensemble) at the stored step inputs and actions, each read step ``t`` compares::
 
-       predicted = Q(s_0, a_0)
-       seen      = sum_{t < L-1} gamma^t r_t + gamma^(L-1) Q(s_{L-1}, a_{L-1})
+       predicted_t = Q(s_t, a_t)
+       seen_t      = sum_{t <= k < L-1} gamma^(k-t) r_k + gamma^(L-1-t) Q(s_{L-1}, a_{L-1})
 
-   ``seen`` is the episode's discounted return, its tail past the horizon bootstrapped from
+   ``seen_t`` is the return to go from step ``t``, its tail past the horizon bootstrapped from
    the critic at the last step (training bootstraps through the time limit too, so this is
-   what ``Q(s_0, a_0)`` estimates). The gap is ``(mean predicted - mean seen) / mean |seen|``
-   over the evaluation's episodes, a bias test; the gate opens at the first evaluation whose
-   ``|gap|`` is below :data:`GAP`.
+   what ``Q(s_t, a_t)`` estimates). The read steps are the first one and every step at least
+   a horizon ``1 / (1 - gamma)`` before the last (:func:`read_steps`): a later step's return
+   to go is mostly the critic's own bootstrap and would agree with it by construction, while
+   a first state alone is one transition in an episode's worth of replay, where the critic has
+   the least data. Episodes no longer than a horizon (Fetch's 50 steps at gamma 0.98) read
+   their first step only. The gap is ``(mean predicted - mean seen) / mean |seen|`` over the
+   evaluation's episodes (each episode the mean over its read steps), a bias test; the gate
+   opens at the first evaluation whose ``|gap|`` is below :data:`GAP`.
 2. **Guard**: after every epoch in which the actor trained, the epoch's actor is kept only if
    its evaluation is no worse than the reference by more than :data:`SUCCESS_DROP` in success
    and :data:`RETURN_DROP` (relative) in return. The reference is the controller's mean
@@ -104,20 +109,45 @@ def init_gate(gated: bool, algo: Any) -> Gate:
                 ref_return=f32(jnp.nan), frozen_evals=jnp.asarray(0, jnp.int32))
 
 
-def episode_values(q_first: jax.Array, q_last: jax.Array, reward: jax.Array, valid: jax.Array,
-                   gamma: jax.Array) -> dict:
-    """Per episode ``[N]``: ``critic_value`` (``q_first``), ``seen_value`` (the bootstrapped
-    discounted return above) and its magnitude ``abs_seen_value``, from the critic at the
-    first and the last valid step (``q_first``, ``q_last`` ``[N]``), the rewards and the valid
-    mask ``[N, T]``. An episode with no valid step (its physics diverged at once) gives 0s."""
+def read_steps(valid: jax.Array, gamma: jax.Array) -> jax.Array:
+    """The steps ``[N, T]`` (0/1) at which the gate reads the critic: the first valid one, and
+    every valid step ``t`` with ``t <= L - 1 - 1 / (1 - gamma)`` (``L`` the valid length), whose
+    return to go spans at least a horizon of rewards before its bootstrap."""
     length = jnp.sum(valid, axis=1)
-    last = jnp.maximum(length - 1, 0)
-    t = jnp.arange(reward.shape[1], dtype=jnp.float32)
-    before_last = (t[None, :] < last[:, None]) & (valid > 0)
-    seen = jnp.sum(jnp.where(before_last, gamma ** t[None, :] * reward, 0.0), axis=1) + gamma ** last * q_last
-    any_step = length > 0
-    seen = jnp.where(any_step, seen, 0.0)
-    return {"critic_value": jnp.where(any_step, q_first, 0.0), "seen_value": seen, "abs_seen_value": jnp.abs(seen)}
+    t = jnp.arange(valid.shape[1], dtype=jnp.float32)
+    horizon = 1.0 / (1.0 - gamma)
+    early = t[None, :] <= (length - 1.0 - horizon)[:, None]
+    return ((t[None, :] == 0) | early) & (valid > 0)
+
+
+def returns_to_go(q: jax.Array, reward: jax.Array, valid: jax.Array, gamma: jax.Array) -> jax.Array:
+    """``seen_t`` ``[N, T]`` of every step before the last valid one (the last valid step's is its
+    own ``q``, the bootstrap; steps after it 0), by a backward recursion
+    ``seen_t = r_t + gamma * seen_{t+1}``."""
+    length = jnp.sum(valid, axis=1).astype(jnp.int32)
+
+    def back(carry, x):
+        t, r, qt = x
+        value = jnp.where(t == length - 1, qt, jnp.where(t < length - 1, r + gamma * carry, 0.0))
+        return value, value
+
+    steps = jnp.arange(reward.shape[1])
+    _, seen = jax.lax.scan(back, jnp.zeros(reward.shape[0], reward.dtype),
+                           (steps, reward.T, q.T), reverse=True)
+    return seen.T
+
+
+def episode_values(q: jax.Array, reward: jax.Array, valid: jax.Array, gamma: jax.Array) -> dict:
+    """Per episode ``[N]``, the means over its read steps (:func:`read_steps`):
+    ``critic_value`` (the critic's ``q``), ``seen_value`` (the bootstrapped return to go above)
+    and its magnitude ``abs_seen_value``, from the critic at every step ``q``, the rewards and
+    the valid mask ``[N, T]``. An episode with no valid step (its physics diverged at once)
+    gives 0s."""
+    read = read_steps(valid, gamma).astype(q.dtype)
+    seen = returns_to_go(q, reward, valid, gamma)
+    count = jnp.maximum(jnp.sum(read, axis=1), 1.0)
+    mean = lambda x: jnp.sum(read * x, axis=1) / count  # noqa: E731
+    return {"critic_value": mean(q), "seen_value": mean(seen), "abs_seen_value": mean(jnp.abs(seen))}
 
 
 def gap(metrics: dict) -> jax.Array:

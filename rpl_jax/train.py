@@ -470,21 +470,16 @@ def learn(setup: Setup, ts: TrainState, key: jax.Array, learning: jax.Array | bo
 
 
 def critic_values(setup: Setup, ts: TrainState, traj: dict) -> dict:
-    """Per env ``[N]`` of a deterministic rollout ``traj``: the critic's prediction of the
-    episode's value and the bootstrapped return it saw (:func:`rpl_jax.critic_gate.episode_values`)."""
+    """Per env ``[N]`` of a deterministic rollout ``traj``: the critic's prediction at the
+    episode's read steps and the bootstrapped returns to go it saw there
+    (:func:`rpl_jax.critic_gate.episode_values`)."""
     step, valid = traj["step"], traj["valid"]
-    last = jnp.maximum(jnp.sum(valid, axis=1).astype(jnp.int32) - 1, 0)
-
-    def at(x, index):
-        return jnp.take_along_axis(x, jnp.reshape(index, (-1,) + (1,) * (x.ndim - 1)), axis=1)[:, 0]
-
-    def q(index):
-        obs = jax.tree_util.tree_map(lambda x: at(x, index), step["obs"])
-        x = policy_input(setup, ts.norm, ts.hp, obs)
-        return jnp.min(setup.algo.q(ts.algo, x, at(step["action"], index)), axis=0)
-
-    first = jnp.zeros_like(last)
-    return critic_gate.episode_values(q(first), q(last), step["reward"], valid, ts.hp.gamma)
+    n, t = valid.shape
+    flat = lambda x: jnp.reshape(x, (n * t,) + x.shape[2:])  # noqa: E731
+    obs = jax.tree_util.tree_map(flat, step["obs"])
+    x = policy_input(setup, ts.norm, ts.hp, obs)
+    q = jnp.min(setup.algo.q(ts.algo, x, flat(step["action"])), axis=0).reshape(n, t)
+    return critic_gate.episode_values(q, step["reward"], valid, ts.hp.gamma)
 
 
 def evaluated_values(setup: Setup, ts: TrainState, traj: dict) -> dict:

@@ -48,16 +48,38 @@ def test_residual_policy_is_the_controller_at_init(algo):
 
 
 def test_episode_values_bootstrap_the_tail_from_the_critic():
-    gamma = jnp.float32(0.9)
+    gamma = jnp.float32(0.9)  # a horizon of 10 steps: these episodes read their first step only
     reward = jnp.array([[-1.0, -1.0, 0.0, 0.0], [-1.0, -1.0, -1.0, -1.0]])
     valid = jnp.array([[1.0, 1.0, 1.0, 1.0], [1.0, 1.0, 0.0, 0.0]])  # row 1 ends after 2 steps
-    out = critic_gate.episode_values(jnp.array([-2.0, -3.0]), jnp.array([-0.5, -4.0]), reward, valid, gamma)
+    q = jnp.array([[-2.0, 9.0, 9.0, -0.5], [-3.0, -4.0, 9.0, 9.0]])
+    out = critic_gate.episode_values(q, reward, valid, gamma)
     # row 0: r0 + g r1 + g^2 r2 + g^3 Q(s3); row 1 (2 valid steps): r0 + g Q(s1).
     np.testing.assert_allclose(out["seen_value"], [-1 - 0.9 + 0.0 + 0.729 * -0.5, -1 + 0.9 * -4.0], rtol=1e-6)
     np.testing.assert_allclose(out["critic_value"], [-2.0, -3.0])
     np.testing.assert_allclose(out["abs_seen_value"], np.abs(out["seen_value"]))
-    none = critic_gate.episode_values(jnp.array([-2.0]), jnp.array([-1.0]), reward[:1], jnp.zeros((1, 4)), gamma)
+    none = critic_gate.episode_values(q[:1], reward[:1], jnp.zeros((1, 4)), gamma)
     assert float(none["seen_value"][0]) == 0.0 and float(none["critic_value"][0]) == 0.0
+
+
+def test_episode_values_read_every_step_a_horizon_before_the_end():
+    # gamma 0.5: a horizon of 2 steps. Of 6 valid steps, t <= 6 - 1 - 2 = 3 are read; of 3
+    # valid steps, only the first.
+    gamma = jnp.float32(0.5)
+    reward = jnp.arange(1.0, 7.0)[None].repeat(2, axis=0)
+    valid = jnp.array([[1.0] * 6, [1.0] * 3 + [0.0] * 3])
+    q = jnp.arange(10.0, 16.0)[None].repeat(2, axis=0)
+    np.testing.assert_array_equal(critic_gate.read_steps(valid, gamma),
+                                  [[1, 1, 1, 1, 0, 0], [1, 0, 0, 0, 0, 0]])
+    seen = critic_gate.returns_to_go(q, reward, valid, gamma)
+
+    def to_go(t, length):  # the definition, summed term by term
+        return sum(gamma ** (k - t) * reward[0, k] for k in range(t, length - 1)) + gamma ** (length - 1 - t) * q[0, length - 1]
+
+    np.testing.assert_allclose(seen[0], [to_go(t, 6) for t in range(6)], rtol=1e-6)
+    np.testing.assert_allclose(seen[1], [to_go(t, 3) for t in range(3)] + [0.0] * 3, rtol=1e-6)
+    out = critic_gate.episode_values(q, reward, valid, gamma)
+    np.testing.assert_allclose(out["critic_value"], [np.mean([10, 11, 12, 13]), 10.0], rtol=1e-6)
+    np.testing.assert_allclose(out["seen_value"], [np.mean([to_go(t, 6) for t in range(4)]), to_go(0, 3)], rtol=1e-6)
 
 
 def _gap_metrics(predicted, seen):
@@ -169,6 +191,15 @@ def test_critic_values_match_the_critic_on_the_evaluation_episodes():
     disc = ts.hp.gamma ** jnp.arange(T - 1)
     expected = jnp.sum(traj["step"]["reward"][:, :T - 1] * disc, axis=1) + ts.hp.gamma ** (T - 1) * qT
     np.testing.assert_allclose(values["seen_value"], expected, rtol=1e-5)
+    # At a short horizon the gate reads later steps too: the critic at each of them.
+    short = ts.replace(hp=ts.hp.replace(gamma=jnp.float32(0.5)))
+    q_steps = jnp.stack([setup.algo.q(ts.algo, policy_input(setup, ts.norm, ts.hp, jax.tree_util.tree_map(
+        lambda x: x[:, t], traj["step"]["obs"])), traj["step"]["action"][:, t]).min(axis=0) for t in range(T)], axis=1)
+    want = critic_gate.episode_values(q_steps, traj["step"]["reward"], traj["valid"], jnp.float32(0.5))
+    got = critic_values(setup, short, traj)
+    assert float(jnp.sum(critic_gate.read_steps(traj["valid"], jnp.float32(0.5)))) > traj["valid"].shape[0]
+    for k in want:
+        np.testing.assert_allclose(got[k], want[k], rtol=1e-5)
 
 
 def test_controller_state_resets_at_episode_ends():
