@@ -119,6 +119,11 @@ class Env(abc.ABC):
         relabel it (HER recomputes the reward, not ``terminated``); False where the reward
         depends on the episode's history or a goal's success ends the episode (training then
         requires ``train.her.strategy: none``).
+      reward_bounds: the closed range ``(low, high)`` of every step's reward (relabelled ones
+        included), ``(-inf, inf)`` where the task does not bound it. A learner clips its
+        critic's TD targets to the discounted value range it implies,
+        ``[low / (1 - gamma), high / (1 - gamma)]``: a critic then never targets a return the
+        task cannot give.
     """
 
     action_size: int
@@ -130,6 +135,7 @@ class Env(abc.ABC):
     dt: float = 0.04
     # |physics| or |observation| above this counts as a divergence (module docstring).
     divergence_bound: float = DIVERGENCE_BOUND
+    reward_bounds: tuple[float, float] = (-math.inf, math.inf)
 
     @abc.abstractmethod
     def reset(self, key: jax.Array) -> EnvState:

@@ -25,6 +25,7 @@ replay is then :mod:`rpl_jax.sharded_buffer`'s.
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any, Callable, NamedTuple
 
 import jax
@@ -389,7 +390,7 @@ def update_on(setup: Setup, ts: TrainState, tr: dict, k_update: jax.Array,
     (:func:`update_keys`) and :func:`replay_ready` of ``ts``; :func:`updates` draws a chunk of
     batches at once and checks the replay once a cycle (on a sharded replay, one all-reduce)."""
     batch = to_batch(setup, ts, tr)
-    algo, metrics = setup.algo.update(ts.algo, batch, k_update, ts.hp, ts.gate.actor_on)
+    algo, metrics = setup.algo.update(ts.algo, batch, k_update, value_range(setup, ts.hp), ts.gate.actor_on)
     if setup.residual.train_controller:
         on = actor_gate(ts.gate.actor_on, ts.algo.step, setup.algo.policy_delay)  # with the actor (TD3's delay)
         algo, c_metrics = controller_learning.update(setup.controller, setup.algo, algo, batch.x, tr["obs"], ts.hp, on)
@@ -452,6 +453,19 @@ def cycle_after_rollout(setup: Setup, ts: TrainState, traj: dict, key: jax.Array
     ts, collect_metrics = insert_episodes(setup, ts, traj)
     ts, metrics = learn(setup, ts, key, learning)
     return ts, {**collect_metrics, **metrics}
+
+
+def value_range(setup: Setup, hp: HParams) -> HParams:
+    """``hp`` with its TD-target clip narrowed to the values the task's rewards allow
+    (``Env.reward_bounds``): ``[low / (1 - gamma), high / (1 - gamma)]``, a bound of 0 staying 0
+    and an unbounded side unclipped."""
+    low, high = setup.env.unwrapped.reward_bounds
+    if math.isinf(low) and math.isinf(high):
+        return hp
+    horizon = jnp.where(hp.gamma < 1.0, 1.0 / (1.0 - hp.gamma), jnp.inf)
+    value = lambda bound: bound if bound == 0.0 or math.isinf(bound) else bound * horizon  # noqa: E731
+    return hp.replace(target_min=jnp.maximum(hp.target_min, value(low)),
+                      target_max=jnp.minimum(hp.target_max, value(high)))
 
 
 def learn(setup: Setup, ts: TrainState, key: jax.Array, learning: jax.Array | bool = True) -> tuple[TrainState, dict]:

@@ -3,6 +3,8 @@ rotation helpers; each task (``reach.py``, ``push.py``, ...) sets its scene and 
 
 from __future__ import annotations
 
+import math
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -86,6 +88,8 @@ class FetchBase(mjcf.MjxTask):
 
     def __init__(self, cfg: FetchConfig):
         super().__init__(cfg, "envs.fetch", self.ASSET)
+        # sparse: -1 or 0; dense: -d, never above 0.
+        self.reward_bounds = (-1.0, 0.0) if cfg.reward_type == "sparse" else (-math.inf, 0.0)
         self._init_gripper(self.mj_model, cfg)
         if self.HAS_OBJECT:
             self._init_object(self.mj_model)

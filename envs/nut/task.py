@@ -4,6 +4,8 @@ NutAssembly, the Residual Policy Learning report's section 5.4 and appendix A.3)
 
 from __future__ import annotations
 
+import math
+
 
 import jax
 import jax.numpy as jnp
@@ -76,6 +78,9 @@ class NutAssembly(mjcf.MjxTask):
         cfg = build_config(NutConfig, NUT_ASSEMBLY, overrides)
         super().__init__(cfg, "envs.nut", "nut.xml")
         self.relabelable = cfg.reward_type != "staged"
+        # sparse: -1 or 0; dense: -d; staged: success plus the best stage, at most HOVER.
+        self.reward_bounds = {"sparse": (-1.0, 0.0), "dense": (-math.inf, 0.0),
+                              "staged": (0.0, 1.0 + HOVER)}[cfg.reward_type]
         m = self.mj_model
         joint = lambda n: (int(m.joint(n).qposadr[0]), int(m.joint(n).dofadr[0]))
         self._grip_q = jnp.asarray([joint(n)[0] for n in ("grip_x", "grip_y", "grip_z")])

@@ -79,6 +79,8 @@ class PegInHole(mjcf.MjxTask):
     def __init__(self, **overrides):
         cfg = build_config(PegConfig, PEG_IN_HOLE, overrides)
         super().__init__(cfg, "envs.peg", "peg.xml")
+        # dense: (success + four terms in [0, 1]) * scale / 5; sparse: -1 or 0.
+        self.reward_bounds = (0.0, cfg.reward_scale) if cfg.reward_type == "dense" else (-1.0, 0.0)
         m = self.mj_model
         self._bodies = jnp.asarray([m.body(n).id for n in HANDS])
         self._peg = m.geom("peg").id
