@@ -190,3 +190,23 @@ def test_reset_observation_equals_one_read_after_a_full_forward(name):
     reset, full = jax.device_get(jax.jit(jax.vmap(both))(jax.random.split(jax.random.PRNGKey(2), 8)))
     for a, b in zip(jax.tree_util.tree_leaves(reset), jax.tree_util.tree_leaves(full)):
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-6)
+
+
+def test_rewards_lie_within_the_declared_bounds(rollout):
+    # The learner clips its TD targets to the value range these bounds imply
+    # (rpl_jax.train.value_range): a bound narrower than the task's rewards would bias the critic.
+    low, high = rollout.env.reward_bounds
+    assert low <= high
+    reward = np.asarray(rollout.traj["reward"])
+    assert np.all(reward >= low) and np.all(reward <= high), (reward.min(), reward.max(), (low, high))
+    if rollout.env.goal_conditioned:  # HER's relabelled rewards too: every achieved goal against every goal
+        ag = rollout.traj["final_obs"]["achieved_goal"].reshape(-1, rollout.traj["final_obs"]["achieved_goal"].shape[-1])
+        dg = rollout.traj["final_obs"]["desired_goal"].reshape(ag.shape)
+        for variant in ({}, {"reward_type": "dense"}):
+            try:
+                env = envs.make(type(rollout.env).__name__, **variant)
+            except (TypeError, ValueError):
+                continue  # no dense variant
+            r = np.asarray(env.compute_reward(ag[:, None], dg[None, :]))
+            lo, hi = env.reward_bounds
+            assert np.all(r >= lo) and np.all(r <= hi), (variant, r.min(), r.max(), (lo, hi))

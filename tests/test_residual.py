@@ -209,3 +209,20 @@ def test_controller_state_resets_at_episode_ends():
     out = reset_cstate(stateful, cstate, jnp.array([0.0, 1.0, 0.0]))
     np.testing.assert_array_equal(out, [5, 0, 5])
     assert init_cstate(None, 3) == ()
+
+
+def test_td_targets_are_clipped_to_the_value_range_of_the_task_rewards():
+    from rpl_jax.train import value_range
+
+    class Bounded(PointGoal):
+        reward_bounds = (-1.0, 0.0)
+
+    cfg = residual_cfg("ddpg")
+    hp = config.hparams(cfg, 2)
+    bounded = value_range(make_setup(cfg, Bounded(), TOY), hp)
+    np.testing.assert_allclose(float(bounded.target_min), -1.0 / (1.0 - float(hp.gamma)), rtol=1e-6)
+    assert float(bounded.target_max) == 0.0
+    assert value_range(make_setup(cfg, PointGoal(), TOY), hp) is hp  # an unbounded task: no clip
+    # A narrower clip from the config stays.
+    narrow = value_range(make_setup(cfg, Bounded(), TOY), hp.replace(target_min=jnp.float32(-3.0)))
+    assert float(narrow.target_min) == -3.0
