@@ -194,6 +194,7 @@ def residual_action(base: jax.Array | None, residual: jax.Array, scale: Any = 1.
 def td_target(batch: Batch, next_value: jax.Array, hp: HParams) -> jax.Array:
     """``clip(r + gamma * (1 - terminated) * next_value, target_min, target_max)``: truncated
     steps bootstrap (their ``next_x`` is the final observation), terminated ones do not. The
-    clip bounds default to -inf / inf (an exact identity)."""
+    clip bounds are the config's (-inf / inf by default, an exact identity), narrowed by
+    training to the task's value range (:func:`rpl_jax.train.value_range`)."""
     target = batch.reward + hp.gamma * (1.0 - batch.terminated) * next_value
     return jnp.clip(target, hp.target_min, hp.target_max)

@@ -205,10 +205,12 @@ class AlgoConfig:
     """Adam learning rate of the controller parameters when train_controller, a share of each
     parameter's range per step (rpl_jax.controller_params.to_unit; traced)."""
     target_min: float | None = traced(None, lambda v, cfg, n: -math.inf if v is None else v)
-    """Lower clip of the critic's TD target; null = none (traced). Sparse -1/0 rewards bound
-    Q to [-1/(1-gamma), 0] (HER baselines' clip_return)."""
+    """Lower clip of the critic's TD target, on top of the task's value range (the targets are
+    always clipped to [low, high] / (1 - gamma) of the task's ``reward_bounds``: sparse -1/0
+    rewards to [-1/(1-gamma), 0], HER baselines' clip_return); null = that range only (traced)."""
     target_max: float | None = traced(None, lambda v, cfg, n: math.inf if v is None else v)
-    """Upper clip of the critic's TD target; null = none (traced)."""
+    """Upper clip of the critic's TD target, on top of the task's value range; null = that range
+    only (traced)."""
 
 
 @dataclasses.dataclass(frozen=True)
