@@ -31,7 +31,7 @@ def probe_config(algo: str, bootstraps: bool):
     if algo == "sac":
         # A fixed temperature: 0 where the target bootstraps (the analytic Q has no entropy
         # bonus), else 0.2 to keep exploring (one-step targets are r whatever alpha is).
-        overrides += [f"algo.init_alpha={0.0 if bootstraps else 0.2}", "algo.learn_alpha=false"]
+        overrides += [f"algo.sac.init_alpha={0.0 if bootstraps else 0.2}", "algo.sac.learn_alpha=false"]
     return config.load(None, overrides, check_env=False)
 
 

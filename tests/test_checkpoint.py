@@ -223,12 +223,12 @@ def test_a_checkpoint_from_before_an_option_existed_resumes_with_its_default(run
 
 def _flatten_moved(raw: dict) -> None:
     """The resolved config ``raw`` with every moved key (config.MOVED: ``train.eval.*``,
-    ``train.her.*``) back at the key it moved from, its section gone."""
+    ``train.her.*``, ``algo.sac.*``, ``algo.td3.*``) back at the key it moved from, its section gone."""
     for old, new in config.MOVED.items():
         section, sub, name = new.split(".")
         raw[section][old.split(".")[1]] = raw[section][sub].pop(name)
-    for sub in {new.split(".")[1] for new in config.MOVED.values()}:
-        assert raw["train"].pop(sub) == {}
+    for section, sub in {tuple(new.split(".")[:2]) for new in config.MOVED.values()}:
+        assert raw[section].pop(sub) == {}
 
 
 def test_a_checkpoint_with_moved_keys_at_their_old_places_resumes(runs, tmp_path):
@@ -236,6 +236,7 @@ def test_a_checkpoint_with_moved_keys_at_their_old_places_resumes(runs, tmp_path
     _flatten_moved(meta["config"])
     assert "eval" not in meta["config"]["train"] and meta["config"]["train"]["num_eval_envs"] == 4
     assert "her" not in meta["config"]["train"] and meta["config"]["train"]["her_strategy"] == "future"
+    assert "td3" not in meta["config"]["algo"] and meta["config"]["algo"]["policy_delay"] == 2
     cfg = config.load(str(runs["cfg"]), check_env=False)
     ckpt = checkpoint.Checkpointer(str(tmp_path / "run"), cfg, [0, 1])
     try:

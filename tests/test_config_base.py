@@ -73,15 +73,15 @@ def test_shipped_config_on_a_gpu_is_the_one_measured(path, monkeypatch):
     cfg = config.load(path, job_sets)
     got = yaml.safe_load(config.dump(cfg))
     got["algo"]["residual_scale"] = config.residual_scale(cfg.algo) if cfg.algo.residual else None
-    got["algo"]["init_log_std"] = config.init_log_std(cfg.algo)  # null: the value in force
+    got["algo"]["sac"]["init_log_std"] = config.init_log_std(cfg.algo)  # null: the value in force
     ran = yaml.safe_load(open(saved))
     ran["train"].pop("checkpoint_every")  # the GPU jobs do not checkpoint
     ran = checkpoint.saved_config(ran)  # as a resume reads it: off switches dropped, moved keys in place
     for key in set(config.RETIRED) - set(config.SWITCHES_OFF):
         section, field = key.split(".")
         ran[section].pop(field, None)
-    if ran["algo"].get("init_log_std") is None:
-        ran["algo"]["init_log_std"] = config.init_log_std(cfg.algo)  # saved unresolved
+    if ran["algo"].setdefault("sac", {}).get("init_log_std") is None:
+        ran["algo"]["sac"]["init_log_std"] = config.init_log_std(cfg.algo)  # saved unresolved
     if cfg.algo.residual and ran["algo"].get("residual_scale") is None:
         ran["algo"]["residual_scale"] = config.RESIDUAL_SCALE  # saved unresolved: null means the default
     if not cfg.algo.residual and ran["algo"].get("residual_scale") == 1.0:

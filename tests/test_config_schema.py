@@ -94,8 +94,8 @@ def test_field_refuses_an_unknown_role_and_a_traced_field_without_its_hparam():
 # One config that breaks each rule (built without validation, as the rules see it after coercion).
 BREAKS = {
     "_replay_rules": {"algo.batch_size": 512, "train.buffer_size": 256},
-    "_sac_rules": {"algo.name": "sac", "algo.log_std_min": 1.0, "algo.log_std_max": 0.0, "algo.init_log_std": 5.0,
-                   "algo.init_alpha": 0.0},
+    "_sac_rules": {"algo.name": "sac", "algo.sac.log_std_min": 1.0, "algo.sac.log_std_max": 0.0,
+                   "algo.sac.init_log_std": 5.0, "algo.sac.init_alpha": 0.0},
     "_target_clip_rules": {"algo.target_min": 0.0, "algo.target_max": -1.0},
     "_residual_rules": {"algo.residual": True, "algo.residual_scale": 3.0},
     "_train_controller_rules": {"algo.train_controller": True},

@@ -166,7 +166,7 @@ def test_td3_moves_the_controller_only_with_the_delayed_actor():
     from rpl_jax.testing.tiny import actor_on
     from rpl_jax.train import make_train, update
 
-    cfg = config.load(None, joint_probe.SMALL + ["algo.name=td3", "algo.policy_delay=2", "algo.train_controller=true",
+    cfg = config.load(None, joint_probe.SMALL + ["algo.name=td3", "algo.td3.policy_delay=2", "algo.train_controller=true",
                                                  "algo.controller_lr=0.01"], check_env=False)
     trainer = one_run(make_train(cfg, PointGoal(), joint_probe.tunable_toy_controller()))
     setup = trainer.setup

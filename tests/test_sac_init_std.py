@@ -1,4 +1,4 @@
-"""``algo.init_log_std``: the SAC residual's exploration width at initialisation."""
+"""``algo.sac.init_log_std``: the SAC residual's exploration width at initialisation."""
 
 import jax
 import jax.numpy as jnp
@@ -37,8 +37,8 @@ def test_the_offset_shifts_log_std_only_and_the_default_adds_nothing():
 
 
 def test_init_log_std_outside_the_clip_range_is_one_clear_error():
-    with pytest.raises(ValueError, match=r"algo.init_log_std: must be in \[algo.log_std_min, algo.log_std_max\] = \[-20.0, 2.0\], got 3.0"):
-        config.load(None, ["algo.name=sac", "algo.init_log_std=3.0"], check_env=False)
+    with pytest.raises(ValueError, match=r"algo.sac.init_log_std: must be in \[algo.sac.log_std_min, algo.sac.log_std_max\] = \[-20.0, 2.0\], got 3.0"):
+        config.load(None, ["algo.name=sac", "algo.sac.init_log_std=3.0"], check_env=False)
 
 
 def test_null_means_std_one_from_scratch_and_a_fifth_for_a_residual():
@@ -47,11 +47,11 @@ def test_null_means_std_one_from_scratch_and_a_fifth_for_a_residual():
     residual = ("algo.residual=true", "env.controller=imperfect")
     assert config.init_log_std(algo("algo.name=sac")) == 0.0
     assert config.init_log_std(algo("algo.name=sac", *residual)) == pytest.approx(np.log(0.2))
-    assert config.init_log_std(algo("algo.name=sac", *residual, "algo.init_log_std=-0.5")) == -0.5
+    assert config.init_log_std(algo("algo.name=sac", *residual, "algo.sac.init_log_std=-0.5")) == -0.5
     assert config.init_log_std(algo("algo.name=ddpg", *residual)) == 0.0  # SAC's alone
 
 
 def test_a_null_std_outside_the_clip_range_names_the_value_in_force():
-    with pytest.raises(ValueError, match=r"algo.init_log_std: .* got null \(in force: -1.609\)"):
-        config.load(None, ["algo.name=sac", "algo.residual=true", "env.controller=imperfect", "algo.log_std_min=-1.0"],
+    with pytest.raises(ValueError, match=r"algo.sac.init_log_std: .* got null \(in force: -1.609\)"):
+        config.load(None, ["algo.name=sac", "algo.residual=true", "env.controller=imperfect", "algo.sac.log_std_min=-1.0"],
                     check_env=False)

@@ -20,7 +20,7 @@ def test_one_update_of_an_unbatched_run_has_no_conditional(algo):
     overrides = [f"algo.name={algo}", "algo.hidden=16", "algo.depth=1", "algo.batch_size=8", "train.num_envs=4",
                  "train.eval.envs=2", "train.buffer_size=200", "train.her.strategy=none"]
     if algo == "sac":
-        overrides.append("algo.learn_alpha=true")  # its temperature step is gated too
+        overrides.append("algo.sac.learn_alpha=true")  # its temperature step is gated too
     trainer = one_run(make_train(config.load(None, overrides, check_env=False), probe_envs.ConstantReward()))
     ts = trainer.init(jax.random.key(0))
     found = set(primitive_names(jax.make_jaxpr(lambda s, k: update(trainer.setup, s, k))(ts, jax.random.key(1))))

@@ -13,13 +13,11 @@ algo:
   depth: 2
   actor_lr: 3.0e-4
   critic_lr: 3.0e-4
-  alpha_lr: 3.0e-4
   batch_size: 256
   gamma: 0.98
   polyak: 0.995
   target_update: step
-  init_alpha: 0.01
-  learn_alpha: true
+  sac: {alpha_lr: 3.0e-4, init_alpha: 0.01, learn_alpha: true}
   action_l2: 0.3       # with residual_scale, keeps the first actor epochs near the controller
   residual: true
 train:

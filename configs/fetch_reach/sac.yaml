@@ -9,8 +9,6 @@ algo:
   name: sac
   actor_lr: 1.0e-3
   critic_lr: 1.0e-3
-  alpha_lr: 1.0e-3
-  init_alpha: 0.01
-  learn_alpha: true
+  sac: {alpha_lr: 1.0e-3, init_alpha: 0.01, learn_alpha: true}
 train:
   warmup_steps: 2000  # env steps per seed of uniformly random actions before the first update

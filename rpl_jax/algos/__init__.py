@@ -19,9 +19,9 @@ def make_algo(cfg, action_size: int, init_log_std: float = 0.0) -> Algo:
     if cfg.name == "ddpg":
         return make_ddpg(hidden, action_size, cfg.residual)
     if cfg.name == "td3":
-        return make_td3(hidden, action_size, cfg.residual, cfg.policy_delay)
+        return make_td3(hidden, action_size, cfg.residual, cfg.td3.policy_delay)
     if cfg.name == "sac":
-        return make_sac(hidden, action_size, cfg.residual, cfg.learn_alpha, cfg.log_std_min, cfg.log_std_max,
+        return make_sac(hidden, action_size, cfg.residual, cfg.sac.learn_alpha, cfg.sac.log_std_min, cfg.sac.log_std_max,
                         init_log_std)
     raise ValueError(f"unknown algo {cfg.name!r}; valid: {', '.join(NAMES)}")
 

@@ -127,21 +127,22 @@ def _replay_rules(cfg: Config) -> list[str]:
     return []
 
 
-@constrains({"algo.log_std_min": "< `algo.log_std_max`",
-             "algo.init_log_std": "in [`algo.log_std_min`, `algo.log_std_max`]",
-             "algo.init_alpha": "> 0 with `algo.name: sac` and `algo.learn_alpha: true`"})
+@constrains({"algo.sac.log_std_min": "< `algo.sac.log_std_max`",
+             "algo.sac.init_log_std": "in [`algo.sac.log_std_min`, `algo.sac.log_std_max`]",
+             "algo.sac.init_alpha": "> 0 with `algo.name: sac` and `algo.sac.learn_alpha: true`"})
 def _sac_rules(cfg: Config) -> list[str]:
     a, errors = cfg.algo, []
-    if isinstance(a.log_std_min, float) and isinstance(a.log_std_max, float) and a.log_std_min >= a.log_std_max:
-        errors.append(f"algo.log_std_min: must be < algo.log_std_max, got {a.log_std_min} >= {a.log_std_max}")
-    std0 = init_log_std(a) if a.init_log_std is None else a.init_log_std
-    if (all(isinstance(v, float) for v in (a.log_std_min, a.log_std_max, std0))
-            and not a.log_std_min <= std0 <= a.log_std_max):
-        shown = a.init_log_std if a.init_log_std is not None else f"null (in force: {std0:.3f})"
-        errors.append(f"algo.init_log_std: must be in [algo.log_std_min, algo.log_std_max] = "
-                      f"[{a.log_std_min}, {a.log_std_max}], got {shown}")
-    if a.name == "sac" and a.learn_alpha is True and isinstance(a.init_alpha, float) and a.init_alpha <= 0:
-        errors.append("algo.init_alpha: must be > 0 when algo.learn_alpha is true")
+    sac = a.sac
+    lo, hi = sac.log_std_min, sac.log_std_max
+    if isinstance(lo, float) and isinstance(hi, float) and lo >= hi:
+        errors.append(f"algo.sac.log_std_min: must be < algo.sac.log_std_max, got {lo} >= {hi}")
+    std0 = init_log_std(a) if sac.init_log_std is None else sac.init_log_std
+    if all(isinstance(v, float) for v in (lo, hi, std0)) and not lo <= std0 <= hi:
+        shown = sac.init_log_std if sac.init_log_std is not None else f"null (in force: {std0:.3f})"
+        errors.append(f"algo.sac.init_log_std: must be in [algo.sac.log_std_min, algo.sac.log_std_max] = "
+                      f"[{lo}, {hi}], got {shown}")
+    if a.name == "sac" and sac.learn_alpha is True and isinstance(sac.init_alpha, float) and sac.init_alpha <= 0:
+        errors.append("algo.sac.init_alpha: must be > 0 when algo.sac.learn_alpha is true")
     return errors
 
 

@@ -134,6 +134,37 @@ class EnvConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class SacConfig:
+    alpha_lr: float = traced(3e-4, range=NON_NEGATIVE)
+    """Adam learning rate of log(temperature) (traced)."""
+    init_alpha: float = traced(0.2, range=NON_NEGATIVE)
+    """Initial temperature (A.2: 0.2)."""
+    learn_alpha: bool = field(True)
+    """Learn the temperature towards ``target_entropy``."""
+    target_entropy: float | None = traced(None, lambda v, cfg, action_size: -float(action_size) if v is None else v)
+    """Target entropy; null means -action_size (traced)."""
+    log_std_min: float = field(-20.0)
+    """Lower clip of the actor's log std (A.2)."""
+    log_std_max: float = field(2.0)
+    """Upper clip of the actor's log std (A.2)."""
+    init_log_std: float | None = field(None)
+    """Offset added to the actor's log std output, so at initialisation (last layer zero
+    in residual mode) the Gaussian's std before the tanh is exp(init_log_std); null means 0
+    (std 1) from scratch and log(0.2) in residual mode, a residual exploring about 0.2 of its
+    range as DDPG's noise does (docs/residual_recipe.md)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Td3Config:
+    policy_noise: float = traced(0.2, range=NON_NEGATIVE)
+    """Std of the target policy smoothing noise."""
+    noise_clip: float = traced(0.5, range=NON_NEGATIVE)
+    """Clip of the target policy smoothing noise."""
+    policy_delay: int = field(2, range=POSITIVE)
+    """The actor is updated every policy_delay critic updates."""
+
+
+@dataclasses.dataclass(frozen=True)
 class AlgoConfig:
     name: str = field("ddpg", choices=("ddpg", "td3", "sac"))
     """Learner: ddpg | td3 | sac."""
@@ -145,15 +176,13 @@ class AlgoConfig:
     """Adam learning rate of the actor (traced)."""
     critic_lr: float = traced(1e-3, range=NON_NEGATIVE)
     """Adam learning rate of the critic(s) (traced)."""
-    alpha_lr: float = traced(3e-4, range=NON_NEGATIVE)
-    """SAC: Adam learning rate of log(temperature) (traced)."""
     gamma: float = traced(0.98, range=UNIT)
     """Discount factor (traced)."""
     polyak: float = traced(0.95, range=UNIT)
     """target <- polyak * target + (1 - polyak) * online at each target update (traced)."""
     target_update: str = field("cycle", choices=("cycle", "step"))
     """When targets are averaged: once per 'cycle' (HER baselines, A.1) or every 'step' (TD3:
-    every ``policy_delay``-th step, with its actor)."""
+    every ``algo.td3.policy_delay``-th step, with its actor)."""
     batch_size: int = field(256, range=POSITIVE)
     """Transitions per gradient update; scale with num_envs (:data:`SIZING`)."""
     action_l2: float = traced(1.0, range=NON_NEGATIVE)
@@ -169,27 +198,10 @@ class AlgoConfig:
     """DDPG/TD3 exploration: probability of a uniform random action."""
     noise_eps: float = traced(0.2, range=NON_NEGATIVE)
     """DDPG/TD3 exploration: std of the Gaussian action noise."""
-    policy_noise: float = traced(0.2, range=NON_NEGATIVE)
-    """TD3: std of the target policy smoothing noise."""
-    noise_clip: float = traced(0.5, range=NON_NEGATIVE)
-    """TD3: clip of the target policy smoothing noise."""
-    policy_delay: int = field(2, range=POSITIVE)
-    """TD3: the actor is updated every policy_delay critic updates."""
-    init_alpha: float = traced(0.2, range=NON_NEGATIVE)
-    """SAC: initial temperature (A.2: 0.2)."""
-    learn_alpha: bool = field(True)
-    """SAC: learn the temperature towards target_entropy."""
-    target_entropy: float | None = traced(None, lambda v, cfg, action_size: -float(action_size) if v is None else v)
-    """SAC: target entropy; None means -action_size."""
-    log_std_min: float = field(-20.0)
-    """SAC: lower clip of the actor's log std (A.2)."""
-    log_std_max: float = field(2.0)
-    """SAC: upper clip of the actor's log std (A.2)."""
-    init_log_std: float | None = field(None)
-    """SAC: offset added to the actor's log std output, so at initialisation (last layer zero
-    in residual mode) the Gaussian's std before the tanh is exp(init_log_std); null means 0
-    (std 1) from scratch and log(0.2) in residual mode, a residual exploring about 0.2 of its
-    range as DDPG's noise does (docs/residual_recipe.md)."""
+    td3: Td3Config = section(Td3Config)
+    """TD3's target smoothing and actor delay (``algo.td3.*``)."""
+    sac: SacConfig = section(SacConfig)
+    """SAC's temperature and Gaussian actor (``algo.sac.*``)."""
     obs_clip: float = traced(200.0, range=POSITIVE)
     """Raw observations and goals are clipped to [-obs_clip, obs_clip] before normalising."""
     norm_clip: float = traced(5.0, range=POSITIVE)
@@ -349,7 +361,10 @@ RETIRED = {
 
 MOVED = {"train.eval_mode": "train.eval.mode", "train.eval_every": "train.eval.every",
          "train.num_eval_envs": "train.eval.envs", "train.her_strategy": "train.her.strategy",
-         "train.her_k": "train.her.k"}
+         "train.her_k": "train.her.k",
+         **{f"algo.{k}": f"algo.sac.{k}" for k in ("alpha_lr", "init_alpha", "learn_alpha", "target_entropy",
+                                                   "log_std_min", "log_std_max", "init_log_std")},
+         **{f"algo.{k}": f"algo.td3.{k}" for k in ("policy_noise", "noise_clip", "policy_delay")}}
 """Keys that moved, and their place now: a config naming one gets this error; a resolved config
 (a checkpoint's, an exported policy's) holding one reads as if at its new place (:func:`with_moved_keys`)."""
 
@@ -488,14 +503,14 @@ def residual_scale(a: AlgoConfig) -> float:
 
 
 RESIDUAL_LOG_STD = math.log(0.2)
-"""``algo.init_log_std`` when null for a SAC residual (docs/residual_recipe.md)."""
+"""``algo.sac.init_log_std`` when null for a SAC residual (docs/residual_recipe.md)."""
 
 
 def init_log_std(a: AlgoConfig) -> float:
-    """SAC's initial log std in force: ``algo.init_log_std``, or when null
+    """SAC's initial log std in force: ``algo.sac.init_log_std``, or when null
     :data:`RESIDUAL_LOG_STD` for a residual and 0 otherwise."""
-    if a.init_log_std is not None:
-        return a.init_log_std
+    if a.sac.init_log_std is not None:
+        return a.sac.init_log_std
     return RESIDUAL_LOG_STD if a.residual and a.name == "sac" else 0.0
 
 
