@@ -143,10 +143,10 @@ def episode_values(q: jax.Array, reward: jax.Array, valid: jax.Array, gamma: jax
     and its magnitude ``abs_seen_value``, from the critic at every step ``q``, the rewards and
     the valid mask ``[N, T]``. An episode with no valid step (its physics diverged at once)
     gives 0s."""
-    read = read_steps(valid, gamma).astype(q.dtype)
+    read = read_steps(valid, gamma)
     seen = returns_to_go(q, reward, valid, gamma)
-    count = jnp.maximum(jnp.sum(read, axis=1), 1.0)
-    mean = lambda x: jnp.sum(read * x, axis=1) / count  # noqa: E731
+    count = jnp.maximum(jnp.sum(read, axis=1), 1).astype(q.dtype)
+    mean = lambda x: jnp.sum(jnp.where(read, x, 0.0), axis=1) / count  # noqa: E731  (unread steps never count)
     return {"critic_value": mean(q), "seen_value": mean(seen), "abs_seen_value": mean(jnp.abs(seen))}
 
 

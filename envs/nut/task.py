@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import math
 
-
 import jax
 import jax.numpy as jnp
 from envs.mjx_quiet import mjx

@@ -21,7 +21,8 @@ def make_algo(cfg, action_size: int, init_log_std: float = 0.0) -> Algo:
     if cfg.name == "td3":
         return make_td3(hidden, action_size, cfg.residual, cfg.td3.policy_delay)
     if cfg.name == "sac":
-        return make_sac(hidden, action_size, cfg.residual, cfg.sac.learn_alpha, cfg.sac.log_std_min, cfg.sac.log_std_max,
+        sac = cfg.sac
+        return make_sac(hidden, action_size, cfg.residual, sac.learn_alpha, sac.log_std_min, sac.log_std_max,
                         init_log_std)
     raise ValueError(f"unknown algo {cfg.name!r}; valid: {', '.join(NAMES)}")
 
