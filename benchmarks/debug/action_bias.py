@@ -5,7 +5,8 @@
 
 Each episode adds ``b * s`` to every action the controller takes, ``s`` a random sign per
 action dimension drawn once per episode, and clips to [-1, 1]; it prints the success at the
-episode's last step and the mean return per bias ``b`` (in action units). A residual that the
+episode's final step and the mean return per bias ``b`` (in action units), from the episode
+engine the evaluations use (:func:`rpl_jax.rollout.make_episode_fn`). A residual that the
 critic pushes one way for a whole episode acts like such a bias, so the bias at which success
 falls is the scale of residual the controller can take without help (benchmarks/NOTES.md,
 "The TD target clipped to the task's value range").
@@ -20,27 +21,22 @@ import jax.numpy as jnp
 
 import envs
 from envs.env import VecEnv
+from rpl_jax.rollout import make_episode_fn
 
 
-def biased_episode(venv: VecEnv, controller, key: jax.Array, bias: jax.Array) -> tuple:
-    """``(success [N], return [N])`` of one episode per env with the controller's actions biased
-    by ``bias * sign`` (a random sign per env and action dimension)."""
-    k_reset, k_sign, k_ctrl = jax.random.split(key, 3)
-    n, a = venv.num_envs, venv.action_size
-    sign = jax.random.choice(k_sign, jnp.array([-1.0, 1.0]), (n, a))
-    state = venv.reset(k_reset)
-    cstate = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), controller.init_state())
+def biased_controller(controller):
+    """A per-env policy ``(bias, obs, state, key) -> (action, state)`` for
+    :func:`rpl_jax.rollout.make_episode_fn`: the controller's action plus ``bias * sign``, the
+    sign drawn at the episode's first step and kept in the policy's state."""
 
-    def body(carry, k):
-        state, cstate = carry
-        keys = jax.random.split(k, n)
-        action, cstate = jax.vmap(controller.step)(state.obs, cstate, keys)
-        state = venv.step(state, jnp.clip(action + bias * sign, -1.0, 1.0))
-        return (state, cstate), (state.metrics["is_success"], state.reward)
+    def policy(bias, obs, state, key):
+        cstate, sign, started = state
+        k_sign, k_ctrl = jax.random.split(key)
+        sign = jnp.where(started, sign, jax.random.choice(k_sign, jnp.array([-1.0, 1.0]), sign.shape))
+        action, cstate = controller.step(obs, cstate, k_ctrl)
+        return jnp.clip(action + bias * sign, -1.0, 1.0), (cstate, sign, jnp.ones_like(started))
 
-    steps = venv.episode_length - 1  # the last step of the episode, before its auto-reset
-    _, (success, reward) = jax.lax.scan(body, (state, cstate), jax.random.split(k_ctrl, steps))
-    return success[-1], jnp.sum(reward, axis=0)
+    return policy
 
 
 def main() -> None:
@@ -54,10 +50,12 @@ def main() -> None:
     env = envs.make(args.env)
     venv = VecEnv(env, args.envs)
     controller = envs.make_controller(args.env, args.controller)
-    run = jax.jit(lambda k, b: biased_episode(venv, controller, k, b))
+    state0 = (controller.init_state(), jnp.zeros(env.action_size), jnp.zeros((), bool))
+    run = make_episode_fn(venv, biased_controller(controller), state0, takes_params=True)
     for b in args.bias:
-        success, ret = run(jax.random.key(args.seed), jnp.float32(b))
-        print(f"bias {b:.4f}: success {float(jnp.mean(success)):.3f}  return {float(jnp.mean(ret)):.1f}", flush=True)
+        stats = run(jax.random.key(args.seed), jnp.float32(b))
+        print(f"bias {b:.4f}: success {float(jnp.mean(stats['success'])):.3f}  "
+              f"return {float(jnp.mean(stats['return'])):.1f}", flush=True)
 
 
 if __name__ == "__main__":
