@@ -456,7 +456,7 @@ def cycle_after_rollout(setup: Setup, ts: TrainState, traj: dict, key: jax.Array
 
 
 def value_range(setup: Setup, hp: HParams) -> HParams:
-    """``hp`` with its TD-target clip narrowed to the values the task's rewards allow
+    """``hp`` with its TD-target clip set to the values the task's rewards allow
     (``Env.reward_bounds``): ``[low / (1 - gamma), high / (1 - gamma)]``, a bound of 0 staying 0
     and an unbounded side unclipped."""
     low, high = setup.env.unwrapped.reward_bounds
@@ -464,8 +464,7 @@ def value_range(setup: Setup, hp: HParams) -> HParams:
         return hp
     horizon = jnp.where(hp.gamma < 1.0, 1.0 / (1.0 - hp.gamma), jnp.inf)
     value = lambda bound: bound if bound == 0.0 or math.isinf(bound) else bound * horizon  # noqa: E731
-    return hp.replace(target_min=jnp.maximum(hp.target_min, value(low)),
-                      target_max=jnp.minimum(hp.target_max, value(high)))
+    return hp.replace(target_min=jnp.asarray(value(low), jnp.float32), target_max=jnp.asarray(value(high), jnp.float32))
 
 
 def learn(setup: Setup, ts: TrainState, key: jax.Array, learning: jax.Array | bool = True) -> tuple[TrainState, dict]:

@@ -62,8 +62,7 @@ def test_td_target_clip_bounds_and_identity_when_unset():
     next_q = jnp.array([-80.0, 3.0, -80.0])
     free = config.hparams(config.load(None, ["algo.gamma=0.98"], check_env=False), 1)
     np.testing.assert_array_equal(td_target(batch, next_q, free), batch.reward + 0.98 * jnp.array([1.0, 1.0, 0.0]) * next_q)
-    clipped = config.hparams(config.load(None, ["algo.gamma=0.98", "algo.target_min=-50", "algo.target_max=0"],
-                                         check_env=False), 1)
+    clipped = free.replace(target_min=jnp.float32(-50.0), target_max=jnp.float32(0.0))
     np.testing.assert_allclose(td_target(batch, next_q, clipped), [-50.0, 0.0, -1.0])
-    with pytest.raises(ValueError, match=r"algo.target_min: must be < algo.target_max, got 0.0 >= -50.0"):
-        config.load(None, ["algo.target_min=0", "algo.target_max=-50"], check_env=False)
+    with pytest.raises(ValueError, match=r"algo.target_min: removed: every learner clips its TD targets to the task's"):
+        config.load(None, ["algo.target_min=-50"], check_env=False)

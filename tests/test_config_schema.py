@@ -41,9 +41,10 @@ def test_the_hparams_struct_has_exactly_one_field_per_traced_key():
     from rpl_jax.algos.common import HParams
 
     assert len(config.HPARAM_NAMES) == len(set(config.HPARAM_NAMES)) == len(config.TRACED_KEYS)
-    assert {f.name for f in dataclasses.fields(HParams)} == set(config.HPARAM_NAMES)
-    hp = config.hparams(config.Config(), action_size=3)
-    assert {f.name for f in dataclasses.fields(hp)} == set(config.HPARAM_NAMES)
+    from rpl_jax.algos.common import TASK_HPARAMS
+
+    assert {f.name for f in dataclasses.fields(HParams)} == set(config.HPARAM_NAMES) | set(TASK_HPARAMS)
+    assert not set(config.HPARAM_NAMES) & set(TASK_HPARAMS)
 
 
 def test_the_roles_partition_the_keys_and_static_config_keeps_only_static_ones():
@@ -96,7 +97,6 @@ BREAKS = {
     "_replay_rules": {"algo.batch_size": 512, "train.buffer_size": 256},
     "_sac_rules": {"algo.name": "sac", "algo.sac.log_std_min": 1.0, "algo.sac.log_std_max": 0.0,
                    "algo.sac.init_log_std": 5.0, "algo.sac.init_alpha": 0.0},
-    "_target_clip_rules": {"algo.target_min": 0.0, "algo.target_max": -1.0},
     "_residual_rules": {"algo.residual": True, "algo.residual_scale": 3.0},
     "_train_controller_rules": {"algo.train_controller": True},
     "_controller_params_rules": {"env.controller_params": {"gain": 1.0}},

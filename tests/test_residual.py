@@ -223,6 +223,4 @@ def test_td_targets_are_clipped_to_the_value_range_of_the_task_rewards():
     np.testing.assert_allclose(float(bounded.target_min), -1.0 / (1.0 - float(hp.gamma)), rtol=1e-6)
     assert float(bounded.target_max) == 0.0
     assert value_range(make_setup(cfg, PointGoal(), TOY), hp) is hp  # an unbounded task: no clip
-    # A narrower clip from the config stays.
-    narrow = value_range(make_setup(cfg, Bounded(), TOY), hp.replace(target_min=jnp.float32(-3.0)))
-    assert float(narrow.target_min) == -3.0
+    assert (float(hp.target_min), float(hp.target_max)) == (-np.inf, np.inf)

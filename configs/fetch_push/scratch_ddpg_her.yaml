@@ -15,8 +15,6 @@ algo:
   gamma: 0.98
   polyak: 0.995  # per update, not A.1's 0.95 per cycle
   target_update: step  # A.1 averages once per cycle; with few, long cycles that freezes the targets
-  target_min: -50.0  # the task's value range, which training applies anyway (Env.reward_bounds)
-  target_max: 0.0
   action_l2: 1.0
   random_eps: 0.3
   noise_eps: 0.2

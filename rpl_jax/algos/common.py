@@ -17,11 +17,17 @@ import optax
 from flax import struct
 
 
+TASK_HPARAMS = ("target_min", "target_max")
+"""The :class:`HParams` fields no config key sets: the TD-target clip, the value range of the
+task's rewards (:func:`rpl_jax.train.value_range`)."""
+
+
 @struct.dataclass
 class HParams:
     """Traced scalar coefficients (float32 scalars; vmap a sweep over any of them): one field per
     traced config key, named by ``rpl_jax.config.HPARAM_NAMES`` and built by
-    ``rpl_jax.config.hparams`` (tests/test_config_schema.py keeps the two equal)."""
+    ``rpl_jax.config.hparams`` (tests/test_config_schema.py keeps the two equal), and the
+    fields of :data:`TASK_HPARAMS`, which training sets from the task."""
 
     gamma: jax.Array
     polyak: jax.Array
@@ -194,7 +200,7 @@ def residual_action(base: jax.Array | None, residual: jax.Array, scale: Any = 1.
 def td_target(batch: Batch, next_value: jax.Array, hp: HParams) -> jax.Array:
     """``clip(r + gamma * (1 - terminated) * next_value, target_min, target_max)``: truncated
     steps bootstrap (their ``next_x`` is the final observation), terminated ones do not. The
-    clip bounds are the config's (-inf / inf by default, an exact identity), narrowed by
-    training to the task's value range (:func:`rpl_jax.train.value_range`)."""
+    clip bounds are the task's value range, set by training (:func:`rpl_jax.train.value_range`;
+    -inf / inf until then, and on an unbounded task, an exact identity)."""
     target = batch.reward + hp.gamma * (1.0 - batch.terminated) * next_value
     return jnp.clip(target, hp.target_min, hp.target_max)

@@ -146,14 +146,6 @@ def _sac_rules(cfg: Config) -> list[str]:
     return errors
 
 
-@constrains({"algo.target_min": "< `algo.target_max` when both are set"})
-def _target_clip_rules(cfg: Config) -> list[str]:
-    a = cfg.algo
-    if isinstance(a.target_min, float) and isinstance(a.target_max, float) and a.target_min >= a.target_max:
-        return [f"algo.target_min: must be < algo.target_max, got {a.target_min} >= {a.target_max}"]
-    return []
-
-
 @constrains({"env.controller": "set exactly when `algo.residual` is true",
              "algo.residual": "true needs `env.controller`",
              "algo.residual_scale": "(0, 2] or null; a number needs `algo.residual: true`"})
@@ -257,7 +249,7 @@ def _eval_rules(cfg: Config) -> list[str]:
 
 
 RULES: tuple[Callable[[Config], list[str]], ...] = (
-    _replay_rules, _sac_rules, _target_clip_rules, _residual_rules, _train_controller_rules,
+    _replay_rules, _sac_rules, _residual_rules, _train_controller_rules,
     _controller_params_rules, _placement_rules, _eval_rules)
 """Every cross-field rule, in the order its errors are listed."""
 

@@ -216,13 +216,6 @@ class AlgoConfig:
     controller_lr: float = traced(1e-3, range=NON_NEGATIVE)
     """Adam learning rate of the controller parameters when train_controller, a share of each
     parameter's range per step (rpl_jax.controller_params.to_unit; traced)."""
-    target_min: float | None = traced(None, lambda v, cfg, n: -math.inf if v is None else v)
-    """Lower clip of the critic's TD target, on top of the task's value range (the targets are
-    always clipped to [low, high] / (1 - gamma) of the task's ``reward_bounds``: sparse -1/0
-    rewards to [-1/(1-gamma), 0], HER baselines' clip_return); null = that range only (traced)."""
-    target_max: float | None = traced(None, lambda v, cfg, n: math.inf if v is None else v)
-    """Upper clip of the critic's TD target, on top of the task's value range; null = that range
-    only (traced)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -354,6 +347,8 @@ RETIRED = {
                          "explore with the same noise in every env (docs/residual_recipe.md)",
     "algo.observe_base": "the evaluation guard keeps a stochastic controller without the actor and critic seeing "
                          "its action (docs/residual_recipe.md)",
+    **{f"algo.target_{k}": "every learner clips its TD targets to the task's value range, its reward_bounds / "
+                           "(1 - gamma) (rpl_jax.train.value_range)" for k in ("min", "max")},
     "algo.effective_residual": "storing the residual that acted did not remove the drop it was meant for; the buffer "
                                "stores the actor's residual (docs/residual_recipe.md)",
 }
@@ -516,7 +511,8 @@ def init_log_std(a: AlgoConfig) -> float:
 
 def hparams(cfg: Config, action_size: int) -> HParams:
     """The traced coefficients of ``cfg`` as float32 scalars: one per traced key, named and
-    converted as its field says (:func:`traced`)."""
+    converted as its field says (:func:`traced`), and the TD-target clip unbounded until the
+    task sets it (:data:`~rpl_jax.algos.common.TASK_HPARAMS`)."""
     import jax.numpy as jnp
 
     from rpl_jax.algos.common import HParams
@@ -525,4 +521,5 @@ def hparams(cfg: Config, action_size: int) -> HParams:
     for key in TRACED_KEYS:
         convert = SPECS[key].hparam.convert
         out[_hparam_name(key)] = values[key] if convert is None else convert(values[key], cfg, action_size)
+    out.update(target_min=-math.inf, target_max=math.inf)  # the task's, once known (rpl_jax.train.value_range)
     return HParams(**{k: jnp.asarray(v, jnp.float32) for k, v in out.items()})
