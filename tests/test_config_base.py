@@ -52,12 +52,13 @@ MEASURED = {
     "configs/fetch_pick_and_place/rpl_ddpg_her_perfect.yaml": (
         "benchmarks/results/recipe/h200_pick_perfect_nospread_evalguard/config.yaml", []),
     "configs/fetch_pick_and_place/rpl_ddpg_her_sticky.yaml": (
-        "benchmarks/results/recipe/h200_pick_sticky_plain_evalguard/config.yaml", []),
-    "configs/fetch_push/rpl_ddpg_her.yaml": ("benchmarks/results/recipe/h200_push_imperfect_gap25/config.yaml", []),
+        "benchmarks/results/recipe/h100_pick_sticky_clip/config.yaml", []),
+    "configs/fetch_push/rpl_ddpg_her.yaml": ("benchmarks/results/recipe/h100_push_imperfect_clip/config.yaml", []),
     "configs/fetch_push/rpl_ddpg_her_slippery.yaml": (
         "benchmarks/results/recipe/h200_push_slippery_u2000/config.yaml", []),
     "configs/fetch_slide/rpl_ddpg_her_slap.yaml": ("benchmarks/results/recipe/h200_slide_slap_u2000/config.yaml", []),
-    "configs/fetch_slide/rpl_ddpg_her_slap_tuned.yaml": ("benchmarks/results/recipe/h200_slide_slap_tuned_gap25/config.yaml", []),
+    "configs/fetch_slide/rpl_ddpg_her_slap_tuned.yaml": ("benchmarks/results/recipe/h100_slide_slap_tuned_clip/config.yaml", []),
+    "configs/fetch_slide/rpl_ddpg_her_friction.yaml": ("benchmarks/results/recipe/h100_slide_friction_clip/config.yaml", []),
     "configs/fetch_pick_and_place/scratch_ddpg_her.yaml": (
         "benchmarks/results/scratch/h100_pick_scratch_utd4/config.yaml", []),
     "configs/fetch_slide/scratch_ddpg_her.yaml": ("benchmarks/results/scratch/h100_slide_scratch_utd4/config.yaml", []),
