@@ -1,8 +1,9 @@
 # RPL: DDPG + HER residual over FetchPush's 'imperfect' controller (Residual Policy Learning
-# report, sections 4 and 5.3.1), the README's quick start: scratch_ddpg_her.yaml with the
-# controller and the residual recipe (docs/residual_recipe.md). On the CPU (5 seeds, 14 epochs)
-# the kept policy never falls below 0.97 and ends at 1.00 (benchmarks/RESULTS.md, "The
-# residual recipe"); the controller alone scores 1.00.
+# report, sections 4 and 5.3.1): scratch_ddpg_her.yaml with the controller and the residual
+# recipe (docs/residual_recipe.md). The controller alone scores 1.00; on the CPU (5 seeds, 14
+# epochs) the kept policy never falls below 0.98 and ends at 1.00 (benchmarks/RESULTS.md, "The
+# residual recipe"). The README's main job, rpl_ddpg_her_overshoot.yaml, is this over a
+# controller with room to improve.
 base: scratch_ddpg_her.yaml
 env:
   controller: imperfect
