@@ -331,7 +331,8 @@ def _hparam_name(key: str) -> str:
 
 
 HPARAM_NAMES = tuple(_hparam_name(k) for k in TRACED_KEYS)
-"""The fields of :class:`~rpl_jax.algos.common.HParams`, one per traced key, in field order."""
+"""The fields of :class:`~rpl_jax.algos.common.HParams` that the traced keys set, one per key; the
+others (:data:`~rpl_jax.algos.common.TASK_HPARAMS`) training sets from the task."""
 
 _GATE = "the critic gate replaced the loss-settling burn-in (rpl_jax.critic_gate, docs/residual_recipe.md)"
 _GUARD = "residual training judges every actor epoch by its evaluation guard (rpl_jax.critic_gate, docs/residual_recipe.md)"
