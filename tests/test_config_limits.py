@@ -41,11 +41,22 @@ print(json.dumps(out))
 """
 
 
+def _chain(path: str) -> list[str]:
+    """``path`` and the files of its ``base:`` chain (absolute paths)."""
+    files, at = [], os.path.join(ROOT, path)
+    while at is not None and at not in files:
+        files.append(at)
+        base = (yaml.safe_load(open(at)) or {}).get("base")
+        at = os.path.normpath(os.path.join(os.path.dirname(at), base)) if isinstance(base, str) else None
+    return files
+
+
 def test_shipped_configs_validate_without_importing_physics():
     # Without JAX_PLATFORMS: the backend is found without jax where no accelerator plugin is installed.
     env = {k: v for k, v in os.environ.items() if k != "JAX_PLATFORMS"}
-    # Those that consult a controller (controller_params, the pusher's masked joints) import JAX; last.
-    consult = [p for p in CONFIGS if "controller_params" in open(os.path.join(ROOT, p)).read() or "pusher" in p]
+    # Those that consult a controller (controller_params, the pusher's masked joints), themselves
+    # or through their `base:` chain, import JAX; last.
+    consult = [p for p in CONFIGS if any("controller_params" in open(f).read() or "pusher" in f for f in _chain(p))]
     order = [p for p in CONFIGS if p not in consult] + consult
     plain = [p for p in CONFIGS if p not in consult]
     proc = subprocess.run([sys.executable, "-c", PROBE, json.dumps(order), json.dumps(plain)], cwd=ROOT, env=env,
