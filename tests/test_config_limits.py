@@ -15,6 +15,7 @@ import yaml
 import envs
 from envs.validation import SHOWN_CHARS
 from rpl_jax import config, sweep
+from rpl_jax.config.files import read_config
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CONFIGS = sorted(os.path.relpath(p, ROOT) for p in glob.glob(os.path.join(ROOT, "configs", "**", "*.yaml"),
@@ -24,6 +25,7 @@ PROBE = r"""
 import json, os, sys, time
 import envs
 from rpl_jax import config, sweep
+from rpl_jax.config.files import read_config
 out = {}
 plain = set(json.loads(sys.argv[2]))
 for path in json.loads(sys.argv[1]):
@@ -41,22 +43,13 @@ print(json.dumps(out))
 """
 
 
-def _chain(path: str) -> list[str]:
-    """``path`` and the files of its ``base:`` chain (absolute paths)."""
-    files, at = [], os.path.join(ROOT, path)
-    while at is not None and at not in files:
-        files.append(at)
-        base = (yaml.safe_load(open(at)) or {}).get("base")
-        at = os.path.normpath(os.path.join(os.path.dirname(at), base)) if isinstance(base, str) else None
-    return files
-
-
 def test_shipped_configs_validate_without_importing_physics():
     # Without JAX_PLATFORMS: the backend is found without jax where no accelerator plugin is installed.
     env = {k: v for k, v in os.environ.items() if k != "JAX_PLATFORMS"}
-    # Those that consult a controller (controller_params, the pusher's masked joints), themselves
-    # or through their `base:` chain, import JAX; last.
-    consult = [p for p in CONFIGS if any("controller_params" in open(f).read() or "pusher" in f for f in _chain(p))]
+    # Those that consult a controller (controller_params, set by the file or its `base:` chain;
+    # the pusher's masked joints) import JAX; last.
+    consult = [p for p in CONFIGS if "controller_params" in (read_config(os.path.join(ROOT, p)).get("env") or {})
+               or "pusher" in p]
     order = [p for p in CONFIGS if p not in consult] + consult
     plain = [p for p in CONFIGS if p not in consult]
     proc = subprocess.run([sys.executable, "-c", PROBE, json.dumps(order), json.dumps(plain)], cwd=ROOT, env=env,

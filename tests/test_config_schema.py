@@ -38,11 +38,9 @@ def test_a_nested_section_gives_dotted_keys_and_reads_as_a_mapping():
 
 
 def test_the_hparams_struct_has_exactly_one_field_per_traced_key():
-    from rpl_jax.algos.common import HParams
+    from rpl_jax.algos.common import TASK_HPARAMS, HParams
 
     assert len(config.HPARAM_NAMES) == len(set(config.HPARAM_NAMES)) == len(config.TRACED_KEYS)
-    from rpl_jax.algos.common import TASK_HPARAMS
-
     assert {f.name for f in dataclasses.fields(HParams)} == set(config.HPARAM_NAMES) | set(TASK_HPARAMS)
     assert not set(config.HPARAM_NAMES) & set(TASK_HPARAMS)
 
