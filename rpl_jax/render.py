@@ -61,6 +61,10 @@ CAMERAS: dict[str, CameraSpec] = {
     "FetchSlide": CameraSpec(lookat=(1.55, 0.75, 0.42), distance=1.5, azimuth=150.0, elevation=-35.0),  # long table
     "Pusher": CameraSpec(azimuth=90.0, elevation=-90.0),  # top-down on the planar arm
     "ScrewCap": CameraSpec(lookat=(0.0, 0.0, -0.015), distance=0.13, azimuth=90.0, elevation=-15.0),  # side
+    # The nut's start and the peg side by side, from the front and above.
+    "NutAssembly": CameraSpec(lookat=(0.06, -0.13, 0.85), distance=0.65, azimuth=100.0, elevation=-35.0),
+    # Both hands from the side: the peg coming in from the left, the panel on the right.
+    "PegInHole": CameraSpec(lookat=(0.1, 0.0, 0.95), distance=0.8, azimuth=110.0, elevation=-20.0),
 }
 
 
