@@ -54,6 +54,7 @@ MEASURED = {
     "configs/fetch_pick_and_place/rpl_ddpg_her_sticky.yaml": (
         "benchmarks/results/recipe/h100_pick_sticky_clip/config.yaml", []),
     "configs/fetch_push/rpl_ddpg_her.yaml": ("benchmarks/results/recipe/h100_push_imperfect_clip/config.yaml", []),
+    "configs/fetch_push/rpl_ddpg_her_overshoot.yaml": ("benchmarks/results/recipe/h200_push_overshoot/config.yaml", []),
     "configs/fetch_push/rpl_ddpg_her_slippery.yaml": (
         "benchmarks/results/recipe/h200_push_slippery_u2000/config.yaml", []),
     "configs/fetch_slide/rpl_ddpg_her_slap.yaml": ("benchmarks/results/recipe/h200_slide_slap_u2000/config.yaml", []),
