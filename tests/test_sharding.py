@@ -7,7 +7,9 @@ layout rules and the sharded replay run here, on one device.
 Tolerance of 4 devices against 1 (same config, 4 replay shards, 2 epochs x 2 cycles x 10
 updates): the only difference is the order of floating-point sums, measured at 6e-8 for the
 largest parameter difference (parameters up to 1.14), 2.6e-7 relative for the metrics and
-3.6e-7 for the replay (2-core AMD EPYC with AVX-512, jax 0.10.2); the test allows 1e-5 for
+3.6e-7 for the replay (2-core AMD EPYC with AVX-512, jax 0.10.2; the same 6e-8 and 3.6e-7
+under XLA's default CPU flags and under the test session's, conftest.py, with which the probe
+runs in 26 s instead of 44); the test allows 1e-5 for
 parameters and rtol 1e-5 / atol 1e-5 for metrics, with counts and success rates equal.
 Training moved the parameters by up to 0.044, over 1e3 times the tolerance (asserted). A
 probe of 4 cycles x 20 updates per epoch is too long: on that CPU seed 0's actor ended the
@@ -44,13 +46,10 @@ EXACT = ("actor_on", "actor_start_epoch", "buffer_episodes", "env_steps", "epoch
 @pytest.fixture(scope="module")
 def probe():
     env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONPATH=os.path.dirname(HERE),
-               # XLA's default CPU flags, not the test session's faster-compiling ones
-               # (conftest.py): the tolerances above were measured under them. Under either of the
-               # test session's flags, seed 0 of a 4 x 20-update probe parted from its 1-device run
-               # already in the first evaluation (eval_return 2e-5 relative; the parameters ended
-               # 2e-3 apart) while seed 1 still agreed to 1e-7: a rounding difference amplified on
-               # one seed.
-               XLA_FLAGS="--xla_force_host_platform_device_count=4")
+               # The test session's compile flags (conftest.py) kept: the probe's 2 epochs of 2 x 10 updates
+               # agree to the same last bits under them as under XLA's defaults (a longer probe of
+               # 4 x 20 updates parted on one seed under either set).
+               XLA_FLAGS=f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=4")
     done = subprocess.run([sys.executable, "-m", "rpl_jax.testing.sharding_probe"], env=env, capture_output=True,
                           text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
