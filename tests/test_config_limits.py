@@ -25,7 +25,6 @@ PROBE = r"""
 import json, os, sys, time
 import envs
 from rpl_jax import config, sweep
-from rpl_jax.config.files import read_config
 out = {}
 plain = set(json.loads(sys.argv[2]))
 for path in json.loads(sys.argv[1]):

@@ -43,13 +43,19 @@ EXACT = ("actor_on", "actor_start_epoch", "buffer_episodes", "env_steps", "epoch
          "skipped_updates", "train_success")
 
 
+def cpu_devices_flags(n: int) -> str:
+    """This session's ``XLA_FLAGS`` (conftest.py's compile flags) plus ``n`` host CPU devices, for
+    a child process."""
+    return f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count={n}"
+
+
 @pytest.fixture(scope="module")
 def probe():
     env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONPATH=os.path.dirname(HERE),
-               # The test session's compile flags (conftest.py) kept: the probe's 2 epochs of 2 x 10 updates
-               # agree to the same last bits under them as under XLA's defaults (a longer probe of
-               # 4 x 20 updates parted on one seed under either set).
-               XLA_FLAGS=f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=4")
+               # The test session's compile flags kept: the probe's 2 epochs of 2 x 10 updates agree
+               # to the same last bits under them as under XLA's defaults (a longer probe of 4 x 20
+               # updates parted on one seed under either set).
+               XLA_FLAGS=cpu_devices_flags(4))
     done = subprocess.run([sys.executable, "-m", "rpl_jax.testing.sharding_probe"], env=env, capture_output=True,
                           text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
@@ -190,7 +196,7 @@ def launch_hosts(tmp, *args):
         sock.bind(("localhost", 0))
         port = sock.getsockname()[1]
     env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONPATH=os.path.dirname(HERE),
-               XLA_FLAGS=f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=2",  # conftest's flags kept
+               XLA_FLAGS=cpu_devices_flags(2),
                JAX_CPU_COLLECTIVES_IMPLEMENTATION="gloo",
                JAX_COMPILATION_CACHE_DIR=str(tmp / "jax-cache"), JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0")
     procs = [subprocess.Popen([sys.executable, "-m", "rpl_jax.testing.probe_cli", "train", *map(str, args),
